@@ -1,0 +1,8 @@
+//! gearsweep: parameter sweeps and bifurcation studies of a nonlinear gear-bearing
+//! system (spur pair on journal bearings with time-varying mesh stiffness, fractal
+//! backlash, tooth friction, flash temperature and wear). `../shared/MODEL.md` is the
+//! specification; every function names the section it implements.
+
+pub mod integrate;
+pub mod model;
+pub mod observe;

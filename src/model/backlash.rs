@@ -1,0 +1,58 @@
+//! Fractal backlash (Weierstrass–Mandelbrot in time), the half backlash and the
+//! backlash function, MODEL.md section 4.
+
+use std::f64::consts::PI;
+
+/// The constants of z̄(τ) for one job: amplitude Ḡ^(D−1)·T̄^(2−D), the weights γ^((D−2)n)
+/// and the angular frequencies 2π·γ^n/T̄ (per unit τ), n = 0 … N_f (section 4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fractal {
+    pub amplitude: f64,
+    pub weight: Vec<f64>,
+    /// γ^n
+    pub gamma_n: Vec<f64>,
+    /// mesh period T̄
+    pub period: f64,
+}
+
+impl Fractal {
+    /// Section 4 constants for Ω, D, Ḡ, γ and N_f.
+    pub fn new(omega: f64, d: f64, g: f64, gamma: f64, n_f: u32) -> Self {
+        let period = 2.0 * PI / omega;
+        let gamma_n: Vec<f64> = (0..=n_f).map(|n| gamma.powf(n as f64)).collect();
+        let weight = (0..=n_f).map(|n| gamma.powf((d - 2.0) * n as f64)).collect();
+        Fractal { amplitude: g.powf(d - 1.0) * period.powf(2.0 - d), weight, gamma_n, period }
+    }
+
+    /// Phase 2π·γ^n·τ/T̄ of term n at time τ (rad).
+    #[inline]
+    pub fn phase(&self, n: usize, tau: f64) -> f64 {
+        2.0 * PI * self.gamma_n[n] * tau / self.period
+    }
+
+    /// z̄(τ) = Ḡ^(D−1)·T̄^(2−D)·Σ γ^((D−2)n)·cos(2π·γ^n·τ/T̄), dimensionless (section 4).
+    pub fn z(&self, tau: f64) -> f64 {
+        let s: f64 = (0..self.weight.len()).map(|n| self.weight[n] * self.phase(n, tau).cos()).sum();
+        self.amplitude * s
+    }
+}
+
+/// Half backlash b̄ = max(0, b̄0 + z̄ + H̄), dimensionless (section 4).
+#[inline(always)]
+pub fn half_backlash(b0: f64, z: f64, wear: f64) -> f64 {
+    (b0 + z + wear).max(0.0)
+}
+
+/// Backlash function f_b(x, b): x − b on the drive side, 0 in separation, x + b on
+/// the back side, dimensionless (section 4). Generic so that its slope (1 or 0) carries
+/// into the tangent.
+#[inline(always)]
+pub fn backlash_fn<T: super::scalar::Scalar>(x: T, b: f64) -> T {
+    if x.re() > b {
+        x - b
+    } else if x.re() < -b {
+        x + b
+    } else {
+        T::cst(0.0)
+    }
+}

@@ -1,0 +1,43 @@
+//! Journal bearings: the short-bearing (Capone) oil-film force, MODEL.md section 5.
+
+use super::scalar::Scalar;
+use std::f64::consts::FRAC_PI_2;
+
+/// Capone's short-bearing force (f_x, f_y) for a journal turning counter-clockwise,
+/// section 5. Inputs in clearance units: position (x, y) and velocity (ẋ, ẏ) per unit
+/// journal angle. Output dimensionless (multiply by σ̄_b·Ω_i).
+///
+/// The attitude angle a = atan2(−(y + 2ẋ), −(x − 2ẏ)) enters only through cos a and
+/// sin a, which are the atan2 arguments over their norm; that norm is also −W·(1 − x² − y²).
+/// Where W = 0 the force is (0, 0). Requires x² + y² < 1 (else NaN).
+#[inline(always)]
+pub fn capone<T: Scalar>(x: T, y: T, xd: T, yd: T) -> (T, T) {
+    let ax = -(x - yd * 2.0);
+    let ay = -(y + xd * 2.0);
+    let n2 = ax * ax + ay * ay;
+    if n2.re() == 0.0 {
+        return (T::cst(0.0), T::cst(0.0));
+    }
+    let n = n2.sqrt();
+    let ca = ax / n;
+    let sa = ay / n;
+    let om = -(x * x + y * y) + 1.0;
+    let sq = om.sqrt();
+    let t = y * ca - x * sa;
+    let g = (T::cst(2.0) / sq) * ((t / sq).atan() + FRAC_PI_2);
+    let v = (t * g + 2.0) / om;
+    let u = x * ca + y * sa;
+    let s = u / (-(u * u) + 1.0);
+    let w = -(n / om);
+    let fx = w * (x * v * 3.0 - sa * g - ca * s * 2.0);
+    let fy = w * (y * v * 3.0 + ca * g - sa * s * 2.0);
+    (fx, fy)
+}
+
+/// Journal 2 turns clockwise: its force is the mirror image, (−f_x, f_y)(−x, y, −ẋ, ẏ)
+/// (section 5).
+#[inline(always)]
+pub fn capone_mirrored<T: Scalar>(x: T, y: T, xd: T, yd: T) -> (T, T) {
+    let (fx, fy) = capone(-x, y, -xd, yd);
+    (-fx, fy)
+}

@@ -1,0 +1,35 @@
+//! Mesh stiffness and mesh force, MODEL.md section 4.
+
+use super::backlash::backlash_fn;
+use super::scalar::Scalar;
+
+/// Time-varying mesh stiffness k̄_h(τ) = 1 + κ·cos(Ω·τ + φ_h), dimensionless (section 4).
+#[inline]
+pub fn mesh_stiffness(kappa: f64, omega: f64, phi_h: f64, tau: f64) -> f64 {
+    1.0 + kappa * (omega * tau + phi_h).cos()
+}
+
+/// Mesh stiffness in series with the thermal stiffness held as compliance c̄_Δ:
+/// k̄ = k̄_h / (1 + k̄_h·c̄_Δ), dimensionless (section 4). c̄_Δ = 0 gives k̄_h.
+#[inline(always)]
+pub fn combined_stiffness(kh: f64, compliance: f64) -> f64 {
+    kh / (1.0 + kh * compliance)
+}
+
+/// Dimensionless mesh force P̄ = 2ζ_h·Xh' + k̄·f_b(Xh, b̄) (section 4, paper Eq. 7).
+/// Multiply by k_hm·b_c for newtons.
+#[inline(always)]
+pub fn mesh_force<T: Scalar>(zeta_h: f64, k: f64, xh: T, dxh: T, b: f64) -> T {
+    dxh * (2.0 * zeta_h) + backlash_fn(xh, b) * k
+}
+
+/// Drive-flank contact force P̄_c = max(P̄, 0) if Xh > b̄, else 0 (section 4 [choice]):
+/// the force that heats and wears the teeth.
+#[inline(always)]
+pub fn contact_force(p: f64, xh: f64, b: f64) -> f64 {
+    if xh > b {
+        p.max(0.0)
+    } else {
+        0.0
+    }
+}

@@ -1,0 +1,81 @@
+//! Binning of the contact force over the mesh phase (MODEL.md section 9) and the mesh
+//! force statistics of System I's sampled period (section 11).
+
+use super::{StepObserver, StepStart};
+use crate::model::tables::PhaseTable;
+use crate::model::State;
+
+/// Accumulates P̄_c at step starts into N_w bins: step k of a period belongs to bin
+/// ⌊k·N_w/N_s⌋; a bin's value is the mean over its steps (0 if it has none), section 9.
+/// Also keeps mean, max and min of P̄ at the same step starts (section 11).
+#[derive(Debug, Clone)]
+pub struct ForceBins {
+    ns: usize,
+    sum: Vec<f64>,
+    count: Vec<u64>,
+    p_sum: f64,
+    p_max: f64,
+    p_min: f64,
+    p_count: u64,
+}
+
+/// Mean, max and min of P̄ (dimensionless) at the binned step starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceStats {
+    pub mean: f64,
+    pub max: f64,
+    pub min: f64,
+}
+
+impl ForceBins {
+    pub fn new(nw: usize, ns: usize) -> Self {
+        ForceBins {
+            ns,
+            sum: vec![0.0; nw],
+            count: vec![0; nw],
+            p_sum: 0.0,
+            p_max: f64::NEG_INFINITY,
+            p_min: f64::INFINITY,
+            p_count: 0,
+        }
+    }
+
+    /// Forgets everything (a new round).
+    pub fn reset(&mut self) {
+        self.sum.iter_mut().for_each(|x| *x = 0.0);
+        self.count.iter_mut().for_each(|x| *x = 0);
+        self.p_sum = 0.0;
+        self.p_max = f64::NEG_INFINITY;
+        self.p_min = f64::INFINITY;
+        self.p_count = 0;
+    }
+
+    /// The binned contact force table (dimensionless).
+    pub fn table(&self) -> PhaseTable {
+        PhaseTable::new(
+            self.sum.iter().zip(&self.count).map(|(s, &c)| if c > 0 { s / c as f64 } else { 0.0 }).collect(),
+        )
+    }
+
+    /// Mean, max, min of P̄; `None` before the first step.
+    pub fn stats(&self) -> Option<ForceStats> {
+        (self.p_count > 0).then(|| ForceStats {
+            mean: self.p_sum / self.p_count as f64,
+            max: self.p_max,
+            min: self.p_min,
+        })
+    }
+}
+
+impl StepObserver for ForceBins {
+    #[inline]
+    fn step(&mut self, st: &StepStart, _end: &State) {
+        let j = PhaseTable::bin_of_step(st.k, self.sum.len(), self.ns);
+        self.sum[j] += st.contact_force;
+        self.count[j] += 1;
+        self.p_sum += st.mesh_force;
+        self.p_max = self.p_max.max(st.mesh_force);
+        self.p_min = self.p_min.min(st.mesh_force);
+        self.p_count += 1;
+    }
+}
