@@ -1,1 +1,77 @@
-fn main(){}
+//! Benchmarks of the engine core: one right-hand-side evaluation, one mesh period
+//! (256 RK4 steps at the defaults), one System I job (2716 periods).
+//! `cargo bench --bench engine`; per-step time = period time / 256.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use gearsweep::integrate::Stepper;
+use gearsweep::model::rhs::{rhs_core, PhaseTerms, TimeTerms};
+use gearsweep::model::tables::PhaseTable;
+use gearsweep::model::{Model, Params, RunSettings};
+use std::hint::black_box;
+
+fn bench_rhs(c: &mut Criterion) {
+    let m = Model::new(&Params::default());
+    let tt = TimeTerms::exact(&m, 123.4);
+    let pt = PhaseTerms::at(&m, 0.3, &PhaseTable::default(), &PhaseTable::default());
+    let mut s = m.initial_state();
+    s[0] = 0.05;
+    s[1] = -0.1;
+    s[4] = 0.04;
+    s[5] = -0.1;
+    s[9] = 1e-3;
+    let mut ds = [0.0; 18];
+    c.bench_function("rhs_eval", |b| {
+        b.iter(|| {
+            rhs_core(&m, black_box(&tt), black_box(&pt), -1.0, black_box(&s), &mut ds);
+            black_box(&ds);
+        })
+    });
+    c.bench_function("rhs_eval_tangent_jvp", |b| {
+        b.iter(|| black_box(gearsweep::integrate::tangent::jvp(&m, &tt, &pt, -1.0, black_box(&s), black_box(&s))))
+    });
+}
+
+fn bench_period(c: &mut Criterion) {
+    let m = Model::new(&Params::default());
+    let run = RunSettings::default();
+    let mut st = Stepper::new(&m, &run).unwrap();
+    let mut s = m.initial_state();
+    // settle onto the attractor first
+    for n in 0..200 {
+        st.period(n, &mut s, &mut [], &mut ()).unwrap();
+    }
+    let mut n = 200;
+    c.bench_function("period_256_steps", |b| {
+        b.iter(|| {
+            st.period(n, &mut s, &mut [], &mut ()).unwrap();
+            n += 1;
+        })
+    });
+    let mut v = [[0.0; 18]];
+    v[0][8] = 1.0;
+    c.bench_function("period_256_steps_with_tangent", |b| {
+        b.iter(|| {
+            st.period(n, &mut s, &mut v, &mut ()).unwrap();
+            let nv = gearsweep::integrate::tangent::norm(&v[0]);
+            v[0].iter_mut().for_each(|x| *x /= nv);
+            n += 1;
+        })
+    });
+}
+
+criterion_group!(benches, bench_rhs, bench_period);
+
+
+fn bench_fill(c: &mut Criterion) {
+    let m = Model::new(&Params::default());
+    let mut st = Stepper::new(&m, &RunSettings::default()).unwrap();
+    let mut n = 0;
+    c.bench_function("fill_period_time_terms", |b| {
+        b.iter(|| {
+            n += 1;
+            black_box(st.stage_terms(n, 3))
+        })
+    });
+}
+criterion_group!(fill, bench_fill);
+criterion_main!(benches, fill);

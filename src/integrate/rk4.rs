@@ -88,7 +88,11 @@ pub struct Stepper {
     filled: Option<u64>,
     /// Γ, H̄, c̄_Δ on the half-step grid
     phase: Vec<PhaseTerms>,
-    fractal: Vec<Phasor>,
+    /// fractal phasors (cos, sin) and their half-step rotations, structure of arrays
+    fr_c: Vec<f64>,
+    fr_s: Vec<f64>,
+    fr_rc: Vec<f64>,
+    fr_rs: Vec<f64>,
     shaft1: Phasor,
     shaft2: Phasor,
     max_ecc2: f64,
@@ -116,7 +120,8 @@ impl Stepper {
         let grid = 2 * ns + 1;
         let mesh_terms =
             (0..grid).map(|i| TimeTerms::mesh_part(model, 2.0 * PI * i as f64 / (2 * ns) as f64)).collect();
-        let fractal = (0..model.fractal.gamma_n.len()).map(|n| Phasor::new(model.fractal.phase(n, 0.5 * h))).collect();
+        let nt = model.fractal.gamma_n.len();
+        let (fr_rs, fr_rc): (Vec<f64>, Vec<f64>) = (0..nt).map(|n| model.fractal.phase(n, 0.5 * h).sin_cos()).unzip();
         let mut st = Stepper {
             model: model.clone(),
             ns,
@@ -126,7 +131,10 @@ impl Stepper {
             time: vec![TimeTerms::default(); grid],
             filled: None,
             phase: vec![PhaseTerms::default(); grid],
-            fractal,
+            fr_c: vec![1.0; nt],
+            fr_s: vec![0.0; nt],
+            fr_rc,
+            fr_rs,
             shaft1: Phasor::new(model.d.omega1 * 0.5 * h),
             shaft2: Phasor::new(model.d.omega2 * 0.5 * h),
             max_ecc2: 0.0,
@@ -185,20 +193,26 @@ impl Stepper {
         }
         let tau0 = self.period_start(n);
         let f = &self.model.fractal;
-        for (j, ph) in self.fractal.iter_mut().enumerate() {
-            ph.anchor(f.phase(j, tau0));
+        for j in 0..self.fr_c.len() {
+            (self.fr_s[j], self.fr_c[j]) = f.phase(j, tau0).sin_cos();
         }
         self.shaft1.anchor(self.model.d.omega1 * tau0);
         self.shaft2.anchor(self.model.d.omega2 * tau0);
         let c = &self.model.c;
-        for i in 0..=2 * self.ns {
+        let nt = self.fr_c.len();
+        let (fc, fs) = (&mut self.fr_c[..nt], &mut self.fr_s[..nt]);
+        let (rc, rs, w) = (&self.fr_rc[..nt], &self.fr_rs[..nt], &f.weight[..nt]);
+        for (slot, &(kh, drive)) in self.time.iter_mut().zip(&self.mesh_terms) {
             let mut z = 0.0;
-            for (j, ph) in self.fractal.iter_mut().enumerate() {
-                z += f.weight[j] * ph.c;
-                ph.advance();
+            for j in 0..nt {
+                z += w[j] * fc[j];
             }
-            let (kh, drive) = self.mesh_terms[i];
-            self.time[i] = TimeTerms {
+            for j in 0..nt {
+                let c = fc[j] * rc[j] - fs[j] * rs[j];
+                fs[j] = fs[j] * rc[j] + fc[j] * rs[j];
+                fc[j] = c;
+            }
+            *slot = TimeTerms {
                 kh,
                 drive,
                 unb_px: c.unb_p * self.shaft1.c,

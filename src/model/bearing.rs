@@ -18,17 +18,21 @@ pub fn capone<T: Scalar>(x: T, y: T, xd: T, yd: T) -> (T, T) {
     if n2.re() == 0.0 {
         return (T::cst(0.0), T::cst(0.0));
     }
+    // Three divisions per call: 1/n, 1/sqrt(1 − x² − y²) (its square is 1/(1 − x² − y²))
+    // and S's denominator.
     let n = n2.sqrt();
-    let ca = ax / n;
-    let sa = ay / n;
+    let inv_n = T::cst(1.0) / n;
+    let ca = ax * inv_n;
+    let sa = ay * inv_n;
     let om = -(x * x + y * y) + 1.0;
-    let sq = om.sqrt();
+    let inv_sq = T::cst(1.0) / om.sqrt();
+    let inv_om = inv_sq * inv_sq;
     let t = y * ca - x * sa;
-    let g = (T::cst(2.0) / sq) * ((t / sq).atan() + FRAC_PI_2);
-    let v = (t * g + 2.0) / om;
+    let g = inv_sq * ((t * inv_sq).atan() + FRAC_PI_2) * 2.0;
+    let v = (t * g + 2.0) * inv_om;
     let u = x * ca + y * sa;
     let s = u / (-(u * u) + 1.0);
-    let w = -(n / om);
+    let w = -(n * inv_om);
     let fx = w * (x * v * 3.0 - sa * g - ca * s * 2.0);
     let fy = w * (y * v * 3.0 + ca * g - sa * s * 2.0);
     (fx, fy)

@@ -13,6 +13,10 @@ pub fn mesh_stiffness(kappa: f64, omega: f64, phi_h: f64, tau: f64) -> f64 {
 /// k̄ = k̄_h / (1 + k̄_h·c̄_Δ), dimensionless (section 4). c̄_Δ = 0 gives k̄_h.
 #[inline(always)]
 pub fn combined_stiffness(kh: f64, compliance: f64) -> f64 {
+    // Without a thermal table this is k̄_h exactly; skip the division.
+    if compliance == 0.0 {
+        return kh;
+    }
     kh / (1.0 + kh * compliance)
 }
 
