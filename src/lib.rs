@@ -6,3 +6,4 @@
 pub mod integrate;
 pub mod model;
 pub mod observe;
+pub mod job;

@@ -8,7 +8,7 @@
 //! the phase terms once per table change. The stepper stores no trajectory: it feeds an
 //! observer the start and end of every step.
 
-use crate::integrate::tangent::jvp;
+use crate::integrate::tangent::{jvp, rk4_tangent};
 use crate::model::params::RunSettings;
 use crate::model::rhs::{rhs_core, MeshEval, PhaseTerms, TimeTerms};
 use crate::model::tables::PhaseTable;
@@ -292,26 +292,17 @@ impl Stepper {
             if bad {
                 return Err(Stop { status: Status::Diverged, tau: tau0 });
             }
+            let stages = [(t0, p0, &*s), (t1, p1, &s2), (t1, p1, &s3), (t2, p2, &s4)];
             for v in tangents.iter_mut() {
-                let v1 = jvp(m, t0, p0, lambda, s, v);
-                let mut w = [0.0; N_STATE];
-                for j in 0..N_STATE {
-                    w[j] = v[j] + hh * v1[j];
-                }
-                let v2 = jvp(m, t1, p1, lambda, &s2, &w);
-                for j in 0..N_STATE {
-                    w[j] = v[j] + hh * v2[j];
-                }
-                let v3 = jvp(m, t1, p1, lambda, &s3, &w);
-                for j in 0..N_STATE {
-                    w[j] = v[j] + h * v3[j];
-                }
-                let v4 = jvp(m, t2, p2, lambda, &s4, &w);
-                for j in 0..N_STATE {
-                    v[j] += h6 * (v1[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]);
-                }
+                rk4_tangent(v, h, |c, w| {
+                    let (tt, pt, sc) = stages[c];
+                    jvp(m, tt, pt, lambda, sc, w)
+                });
             }
-            obs.step(&StepStart { k, tau: tau0, state: s, mesh_force: e0.mesh_force, contact_force: e0.contact_force }, &next);
+            let tau_end = ((base + k as u64 + 1) as f64) * h;
+            let start =
+                StepStart { k, tau: tau0, tau_end, state: s, mesh_force: e0.mesh_force, contact_force: e0.contact_force };
+            obs.step(&start, &next);
             *s = next;
             self.max_ecc2 = self.max_ecc2.max(m.ecc2(s));
             self.steps += 1;

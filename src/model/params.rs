@@ -360,3 +360,35 @@ pub fn close_matches<'a>(name: &str, candidates: impl IntoIterator<Item = &'a st
     scored.sort_by(|a, b| b.0.total_cmp(&a.0));
     scored.into_iter().take(3).map(|(_, c)| c).collect()
 }
+
+/// A `NAME=VALUE` override that cannot be applied.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OverrideError {
+    #[error("--set {0:?}: expected NAME=VALUE, e.g. --set Omega=2.5")]
+    Syntax(String),
+    #[error("--set {name}={value}: {value:?} is not a number")]
+    NotNumber { name: String, value: String },
+    #[error("--set {name}: unknown name{hint}; allowed: any parameter or run setting of MODEL.md section 12 (`gearsweep single --list` shows them)")]
+    Unknown { name: String, hint: String },
+    #[error("--set {0}")]
+    Value(String),
+}
+
+/// Applies one `NAME=VALUE` override to the parameters or the run settings.
+pub fn apply_override(params: &mut Params, run: &mut RunSettings, spec: &str) -> Result<(), OverrideError> {
+    let (name, value) = spec.split_once('=').ok_or_else(|| OverrideError::Syntax(spec.into()))?;
+    let (name, value) = (name.trim(), value.trim());
+    let v: f64 = value
+        .parse()
+        .map_err(|_| OverrideError::NotNumber { name: name.into(), value: value.into() })?;
+    let r = if Params::NAMES.contains(&name) {
+        params.set(name, v)
+    } else if RunSettings::NAMES.contains(&name) {
+        run.set(name, v)
+    } else {
+        let close = close_matches(name, Params::NAMES.iter().chain(RunSettings::NAMES).copied());
+        let hint = if close.is_empty() { String::new() } else { format!(" (did you mean {}?)", close.join(", ")) };
+        return Err(OverrideError::Unknown { name: name.into(), hint });
+    };
+    r.map_err(|e| OverrideError::Value(e.to_string()))
+}

@@ -9,6 +9,8 @@ use crate::model::State;
 pub struct StepStart<'a> {
     pub k: usize,
     pub tau: f64,
+    /// τ of the step's end (= the next step's start, computed the same way)
+    pub tau_end: f64,
     pub state: &'a State,
     pub mesh_force: f64,
     pub contact_force: f64,
@@ -24,7 +26,14 @@ impl StepObserver for () {
     fn step(&mut self, _: &StepStart, _: &State) {}
 }
 
-impl<A: StepObserver + ?Sized, B: StepObserver + ?Sized> StepObserver for (&mut A, &mut B) {
+impl<A: StepObserver + ?Sized> StepObserver for &mut A {
+    #[inline(always)]
+    fn step(&mut self, start: &StepStart, end: &State) {
+        (**self).step(start, end);
+    }
+}
+
+impl<A: StepObserver, B: StepObserver> StepObserver for (A, B) {
     #[inline(always)]
     fn step(&mut self, start: &StepStart, end: &State) {
         self.0.step(start, end);
@@ -32,7 +41,7 @@ impl<A: StepObserver + ?Sized, B: StepObserver + ?Sized> StepObserver for (&mut 
     }
 }
 
-impl<A: StepObserver + ?Sized> StepObserver for Option<&mut A> {
+impl<A: StepObserver> StepObserver for Option<A> {
     #[inline(always)]
     fn step(&mut self, start: &StepStart, end: &State) {
         if let Some(a) = self {
@@ -42,3 +51,7 @@ impl<A: StepObserver + ?Sized> StepObserver for Option<&mut A> {
 }
 
 pub mod bins;
+pub mod lyapunov;
+pub mod spectrum;
+pub mod stats;
+pub mod trajectory;

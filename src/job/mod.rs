@@ -1,0 +1,520 @@
+//! The job pipeline of MODEL.md section 10 (Systems I, II and III) and the reductions
+//! of section 11, run once per grid point. [`run_job`] owns the loop over periods; the
+//! stepper advances the state and observers reduce it.
+
+use crate::integrate::tangent::{jvp, norm};
+use crate::integrate::{Status, Stepper};
+use crate::model::tables::PhaseTable;
+use crate::model::thermal::{flash_at_mean_force, ThermalTables};
+use crate::model::wear::wear_table;
+use crate::model::{Model, Params, RunSettings, State, N_STATE};
+use crate::observe::bins::ForceBins;
+use crate::observe::lyapunov::{seeded_rng, TangentSet};
+use crate::observe::spectrum::{amplitude_spectrum, SpectrumLine, XhRecorder};
+use crate::observe::stats::{CoordStats, Moments};
+use crate::observe::trajectory::TrajectoryRecorder;
+use crate::observe::StepObserver;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Which pipeline a job runs (section 10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum System {
+    I,
+    II,
+    III,
+}
+
+impl System {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            System::I => "I",
+            System::II => "II",
+            System::III => "III",
+        }
+    }
+    pub fn parse(s: &str) -> Option<System> {
+        match s {
+            "I" => Some(System::I),
+            "II" => Some(System::II),
+            "III" => Some(System::III),
+            _ => None,
+        }
+    }
+}
+
+/// Which reductions a job computes and keeps (the `[outputs]` of a sweep spec).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Outputs {
+    /// top Lyapunov exponent
+    pub lyapunov: bool,
+    /// k > 0: also the first k exponents (k ≤ 18)
+    pub lyapunov_spectrum: u32,
+    /// Poincaré points at every recorded period end
+    pub poincare: bool,
+    /// amplitude spectrum of Xh
+    pub spectrum: bool,
+    /// highest frequency kept, in multiples of the mesh frequency
+    pub spectrum_max: f64,
+    /// per-bin tables (force, flash temperature, compliance, wear)
+    pub tables: bool,
+    /// > 0: that many state samples per period of the recorded window
+    pub trajectory: u32,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        Outputs {
+            lyapunov: true,
+            lyapunov_spectrum: 0,
+            poincare: true,
+            spectrum: false,
+            spectrum_max: 4.0,
+            tables: true,
+            trajectory: 0,
+        }
+    }
+}
+
+/// Power iterations of the step-size guard (section 11).
+pub const GUARD_ITERATIONS: usize = 20;
+/// h·ρ(J) above which a row is flagged `step_warning` (section 11).
+pub const GUARD_LIMIT: f64 = 2.5;
+
+/// One grid point to run.
+#[derive(Debug, Clone)]
+pub struct JobInput {
+    pub job_id: u64,
+    pub system: System,
+    pub params: Params,
+    pub run: RunSettings,
+    pub outputs: Outputs,
+    /// start state instead of section 6's initial state (seed_from_previous)
+    pub initial: Option<State>,
+}
+
+/// Per-bin tables of one stage (System I's sampled period or one System III round).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageTables {
+    /// `None` for System I's sampled period, the round index for System III
+    pub round: Option<u32>,
+    /// binned contact force (N)
+    pub mesh_force_n: Vec<f64>,
+    pub flash_k: Vec<f64>,
+    pub thermal_compliance: Vec<f64>,
+    /// H̄_initial (System I) or cumulative H̄_dynamic (rounds), µm
+    pub wear_um: Vec<f64>,
+}
+
+/// One System III round summary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoundRow {
+    pub round: u32,
+    pub wear_max_um: f64,
+    pub wear_mean_um: f64,
+    pub flash_max_k: f64,
+    pub rms_xh: f64,
+    pub xh_end: f64,
+}
+
+/// A Poincaré point: the recorded period (or round) index k, τ and the state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoincarePoint {
+    pub k: u32,
+    pub tau: f64,
+    pub state: State,
+}
+
+/// Everything a job produces. Values that do not apply are `None`.
+#[derive(Debug, Clone)]
+pub struct JobResult {
+    pub job_id: u64,
+    pub system: System,
+    pub status: Status,
+    pub stop_tau: Option<f64>,
+    pub final_state: State,
+    /// periods completed from the start of the job
+    pub periods_done: u64,
+    pub mean_force_n: Option<f64>,
+    pub max_force_n: Option<f64>,
+    pub min_force_n: Option<f64>,
+    pub flash_max_k: Option<f64>,
+    pub flash_mean_k: Option<f64>,
+    pub flash_at_mean_force_k: Option<f64>,
+    pub wear_initial_max_um: Option<f64>,
+    pub wear_initial_mean_um: Option<f64>,
+    pub wear_dynamic_max_um: Option<f64>,
+    pub wear_dynamic_mean_um: Option<f64>,
+    pub max_eccentricity: f64,
+    pub top_lyapunov: Option<f64>,
+    pub lyapunov_spectrum: Option<Vec<f64>>,
+    /// moments of the 9 coordinates over the recorded steps
+    pub moments: Option<[Moments; 9]>,
+    pub max_h_rho: Option<f64>,
+    pub step_warning: bool,
+    pub poincare: Vec<PoincarePoint>,
+    pub spectrum: Vec<SpectrumLine>,
+    pub tables: Vec<StageTables>,
+    pub rounds: Vec<RoundRow>,
+    pub trajectory: Vec<(f64, State)>,
+    pub elapsed_s: f64,
+}
+
+fn max_mean(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    (v.iter().copied().fold(f64::MIN, f64::max), v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Reductions over the recorded window (System II's record periods, System III's
+/// rounds after the discarded ones).
+struct Recorder {
+    stats: CoordStats,
+    xh: Option<XhRecorder>,
+    traj: Option<TrajectoryRecorder>,
+    tangents: Option<TangentSet>,
+    poincare: Option<Vec<PoincarePoint>>,
+    max_h_rho: f64,
+    guard_v: State,
+    recorded: u32,
+}
+
+impl StepObserver for Recorder {
+    #[inline]
+    fn step(&mut self, st: &crate::observe::StepStart, end: &State) {
+        self.stats.step(st, end);
+        self.xh.step(st, end);
+        self.traj.step(st, end);
+    }
+}
+
+impl Recorder {
+    fn new(job: &JobInput, stepper: &Stepper, periods: usize) -> Self {
+        let o = &job.outputs;
+        let ns = stepper.steps_per_period();
+        let k = if o.lyapunov_spectrum > 0 { o.lyapunov_spectrum as usize } else { o.lyapunov as usize };
+        let tangents = (k > 0).then(|| {
+            let mut rng = seeded_rng(job.run.lyapunov_seed, job.job_id);
+            TangentSet::new(k, N_STATE, &mut rng)
+        });
+        let mut guard_v = [1.0; N_STATE];
+        let n = norm(&guard_v);
+        guard_v.iter_mut().for_each(|x| *x /= n);
+        Recorder {
+            stats: CoordStats::default(),
+            xh: o.spectrum.then(|| XhRecorder::with_capacity(periods * ns)),
+            traj: (o.trajectory > 0).then(|| TrajectoryRecorder::new(o.trajectory as usize, ns, periods)),
+            tangents,
+            poincare: o.poincare.then(|| Vec::with_capacity(periods)),
+            max_h_rho: 0.0,
+            guard_v,
+            recorded: 0,
+        }
+    }
+
+    /// End of recorded period n: Poincaré point, tangent renormalisation, step guard.
+    fn period_end(&mut self, stepper: &mut Stepper, n: u64, s: &State) {
+        let tau = stepper.period_start(n + 1);
+        if let Some(p) = self.poincare.as_mut() {
+            p.push(PoincarePoint { k: self.recorded, tau, state: *s });
+        }
+        let period = stepper.model().d.period;
+        if let Some(t) = self.tangents.as_mut() {
+            t.renormalise(period, N_STATE);
+        }
+        let rho = spectral_radius(stepper, n, s, &mut self.guard_v);
+        self.max_h_rho = self.max_h_rho.max(stepper.h() * rho);
+        self.recorded += 1;
+    }
+}
+
+/// Estimate of ρ(J) at the end of period n (φ = 1, λ = +1) by power iteration of the
+/// Jacobian–vector product (section 11). `v` is the warm start and is updated. Uses the
+/// geometric mean of the last two growth factors so a complex dominant pair is measured
+/// by its modulus.
+pub fn spectral_radius(stepper: &mut Stepper, n: u64, s: &State, v: &mut State) -> f64 {
+    let ns = stepper.steps_per_period();
+    let (tt, pt) = stepper.stage_terms(n, 2 * ns);
+    let m = stepper.model();
+    let mut last = [0.0f64; 2];
+    for it in 0..GUARD_ITERATIONS {
+        let w = jvp(m, &tt, &pt, 1.0, s, v);
+        let g = norm(&w);
+        if !(g > 0.0) || !g.is_finite() {
+            return if g.is_finite() { 0.0 } else { f64::INFINITY };
+        }
+        for j in 0..N_STATE {
+            v[j] = w[j] / g;
+        }
+        last[it % 2] = g;
+    }
+    (last[0] * last[1]).sqrt()
+}
+
+/// The System I stage: tables and force statistics of the sampled period(s).
+struct SystemI {
+    bins: PhaseTable,
+    thermal: ThermalTables,
+    wear_initial: PhaseTable,
+}
+
+/// Runs one job: System I, then II or III from System I's final state (section 10), with
+/// the reductions of section 11.
+pub fn run_job(job: &JobInput) -> JobResult {
+    let started = Instant::now();
+    let model = Model::new(&job.params);
+    let mut stepper = Stepper::new(&model, &job.run).expect("run settings are validated before a job is built");
+    let run = &job.run;
+    let ns = stepper.steps_per_period();
+    let nw = stepper.bins();
+    let um = model.p.b_c * 1e6;
+    let fu = model.d.force_unit;
+    let mut s = job.initial.unwrap_or_else(|| model.initial_state());
+    let mut res = JobResult {
+        job_id: job.job_id,
+        system: job.system,
+        status: Status::Ok,
+        stop_tau: None,
+        final_state: s,
+        periods_done: 0,
+        mean_force_n: None,
+        max_force_n: None,
+        min_force_n: None,
+        flash_max_k: None,
+        flash_mean_k: None,
+        flash_at_mean_force_k: None,
+        wear_initial_max_um: None,
+        wear_initial_mean_um: None,
+        wear_dynamic_max_um: None,
+        wear_dynamic_mean_um: None,
+        max_eccentricity: 0.0,
+        top_lyapunov: None,
+        lyapunov_spectrum: None,
+        moments: None,
+        max_h_rho: None,
+        step_warning: false,
+        poincare: Vec::new(),
+        spectrum: Vec::new(),
+        tables: Vec::new(),
+        rounds: Vec::new(),
+        trajectory: Vec::new(),
+        elapsed_s: 0.0,
+    };
+
+    // System I (section 10, step 1).
+    let sp = run.sample_period as u64;
+    let first_sampled = sp - run.sample_average as u64;
+    let mut bins = ForceBins::new(nw, ns);
+    let mut n = 0u64;
+    let mut stopped = None;
+    while n < sp {
+        let r = if n >= first_sampled {
+            stepper.period(n, &mut s, &mut [], &mut bins)
+        } else {
+            stepper.period(n, &mut s, &mut [], &mut ())
+        };
+        if let Err(stop) = r {
+            stopped = Some(stop);
+            break;
+        }
+        n += 1;
+    }
+    let sys1 = {
+        let table = bins.table();
+        let thermal = ThermalTables::from_bins(&model.p, &model.d, &table.values);
+        let wear_initial = wear_table(&model.p, &model.d, &table.values, model.p.N_initial);
+        if let Some(st) = bins.stats() {
+            res.mean_force_n = Some(st.mean * fu);
+            res.max_force_n = Some(st.max * fu);
+            res.min_force_n = Some(st.min * fu);
+            res.flash_at_mean_force_k = Some(flash_at_mean_force(&model.p, &model.d, st.mean, nw));
+        }
+        let (fmax, fmean) = thermal.flash_max_mean();
+        res.flash_max_k = Some(fmax);
+        res.flash_mean_k = Some(fmean);
+        let (wmax, wmean) = max_mean(&wear_initial.values);
+        res.wear_initial_max_um = Some(wmax * um);
+        res.wear_initial_mean_um = Some(wmean * um);
+        if job.outputs.tables {
+            res.tables.push(StageTables {
+                round: None,
+                mesh_force_n: table.values.iter().map(|x| x * fu).collect(),
+                flash_k: thermal.flash_k.values.clone(),
+                thermal_compliance: thermal.compliance.values.clone(),
+                wear_um: wear_initial.values.iter().map(|x| x * um).collect(),
+            });
+        }
+        SystemI { bins: table, thermal, wear_initial }
+    };
+
+    if stopped.is_none() {
+        stopped = match job.system {
+            System::I => None,
+            System::II => run_system_ii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res),
+            System::III => run_system_iii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res),
+        };
+    }
+    if let Some(stop) = stopped {
+        res.status = stop.status;
+        res.stop_tau = Some(stop.tau);
+    }
+    res.final_state = s;
+    res.periods_done = n;
+    res.max_eccentricity = stepper.max_eccentricity();
+    res.elapsed_s = started.elapsed().as_secs_f64();
+    res
+}
+
+fn finish_recorder(rec: Recorder, ns: usize, job: &JobInput, res: &mut JobResult) {
+    res.moments = rec.stats.moments();
+    if rec.recorded > 0 {
+        res.max_h_rho = Some(rec.max_h_rho);
+        res.step_warning = rec.max_h_rho > GUARD_LIMIT;
+    }
+    if let Some(t) = rec.tangents {
+        if let Some(ex) = t.exponents() {
+            if job.outputs.lyapunov {
+                res.top_lyapunov = Some(ex[0]);
+            }
+            if job.outputs.lyapunov_spectrum > 0 {
+                res.lyapunov_spectrum = Some(ex);
+            }
+        }
+    }
+    if let Some(p) = rec.poincare {
+        res.poincare = p;
+    }
+    if let Some(x) = rec.xh {
+        res.spectrum = amplitude_spectrum(&x.samples, ns, job.outputs.spectrum_max);
+    }
+    if let Some(t) = rec.traj {
+        res.trajectory = t.samples;
+    }
+}
+
+/// Runs recorded period n with the recorder (tangents carried along).
+fn recorded_period(
+    stepper: &mut Stepper,
+    n: u64,
+    s: &mut State,
+    rec: &mut Recorder,
+    extra: &mut impl StepObserver,
+) -> Result<(), crate::integrate::Stop> {
+    // The tangent vectors live inside `rec`, which is also the observer: lend them out.
+    let mut tangents = rec.tangents.take();
+    let vecs: &mut [State] = match tangents.as_mut() {
+        Some(t) => &mut t.vectors,
+        None => &mut [],
+    };
+    let r = stepper.period(n, s, vecs, &mut (&mut *rec, extra));
+    rec.tangents = tangents;
+    r?;
+    rec.period_end(stepper, n, s);
+    Ok(())
+}
+
+fn run_system_ii(
+    job: &JobInput,
+    stepper: &mut Stepper,
+    s: &mut State,
+    n: &mut u64,
+    sys1: &SystemI,
+    res: &mut JobResult,
+) -> Option<crate::integrate::Stop> {
+    let run = &job.run;
+    stepper.set_tables(&sys1.wear_initial, &PhaseTable::default());
+    for _ in 0..run.transient {
+        if let Err(e) = stepper.period(*n, s, &mut [], &mut ()) {
+            return Some(e);
+        }
+        *n += 1;
+    }
+    let mut rec = Recorder::new(job, stepper, run.record as usize);
+    let mut stop = None;
+    for _ in 0..run.record {
+        if let Err(e) = recorded_period(stepper, *n, s, &mut rec, &mut ()) {
+            stop = Some(e);
+            break;
+        }
+        *n += 1;
+    }
+    finish_recorder(rec, stepper.steps_per_period(), job, res);
+    stop
+}
+
+fn run_system_iii(
+    job: &JobInput,
+    stepper: &mut Stepper,
+    s: &mut State,
+    n: &mut u64,
+    sys1: &SystemI,
+    res: &mut JobResult,
+) -> Option<crate::integrate::Stop> {
+    let run = &job.run;
+    let model = stepper.model().clone();
+    let (p, d) = (&model.p, &model.d);
+    let um = p.b_c * 1e6;
+    let nw = stepper.bins();
+    let ns = stepper.steps_per_period();
+    let mut dynamic = vec![0.0; nw];
+    let mut thermal = sys1.thermal.clone();
+    let mut wear = PhaseTable::zeros(nw);
+    let mut bins = ForceBins::new(nw, ns);
+    let mut round_stats = CoordStats::default();
+    let recorded_rounds = (run.rounds - run.discard_rounds) as usize;
+    let mut rec = Recorder::new(job, stepper, recorded_rounds);
+    let mut stop = None;
+    let _ = &sys1.bins;
+    for round in 0..run.rounds {
+        for j in 0..nw {
+            wear.values[j] = sys1.wear_initial.values[j] + dynamic[j];
+        }
+        stepper.set_tables(&wear, &thermal.compliance);
+        bins.reset();
+        round_stats.reset();
+        let r = if round >= run.discard_rounds {
+            recorded_period(stepper, *n, s, &mut rec, &mut (&mut bins, &mut round_stats))
+        } else {
+            stepper.period(*n, s, &mut [], &mut (&mut bins, &mut round_stats))
+        };
+        if let Err(e) = r {
+            stop = Some(e);
+            break;
+        }
+        *n += 1;
+        // Section 10, step 2 (III): bin, add ΔH̄·cycles_per_round, rebuild the thermal table.
+        let table = bins.table();
+        let dh = wear_table(p, d, &table.values, run.cycles_per_round);
+        for j in 0..nw {
+            dynamic[j] += dh.values[j];
+        }
+        thermal = ThermalTables::from_bins(p, d, &table.values);
+        let (wmax, wmean) = max_mean(&dynamic);
+        let (fmax, _) = thermal.flash_max_mean();
+        let rms_xh = round_stats.moments().map(|m| m[8].rms).unwrap_or(0.0);
+        res.rounds.push(RoundRow {
+            round,
+            wear_max_um: wmax * um,
+            wear_mean_um: wmean * um,
+            flash_max_k: fmax,
+            rms_xh,
+            xh_end: s[8],
+        });
+        if job.outputs.tables {
+            res.tables.push(StageTables {
+                round: Some(round),
+                mesh_force_n: table.values.iter().map(|x| x * d.force_unit).collect(),
+                flash_k: thermal.flash_k.values.clone(),
+                thermal_compliance: thermal.compliance.values.clone(),
+                wear_um: dynamic.iter().map(|x| x * um).collect(),
+            });
+        }
+    }
+    let (wmax, wmean) = max_mean(&dynamic);
+    res.wear_dynamic_max_um = Some(wmax * um);
+    res.wear_dynamic_mean_um = Some(wmean * um);
+    finish_recorder(rec, ns, job, res);
+    stop
+}

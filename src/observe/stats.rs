@@ -1,0 +1,56 @@
+//! RMS, mean and population standard deviation of the 9 coordinates over the end
+//! states of every recorded step (MODEL.md section 11).
+
+use super::{StepObserver, StepStart};
+use crate::model::State;
+
+/// Running sums of each coordinate and its square.
+#[derive(Debug, Clone, Default)]
+pub struct CoordStats {
+    n: u64,
+    sum: [f64; 9],
+    sq: [f64; 9],
+}
+
+/// RMS, mean and standard deviation of one coordinate (dimensionless).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Moments {
+    pub rms: f64,
+    pub mean: f64,
+    pub std: f64,
+}
+
+impl CoordStats {
+    pub fn reset(&mut self) {
+        *self = CoordStats::default();
+    }
+    /// Number of states seen.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+    /// Moments of every coordinate; `None` before the first step.
+    pub fn moments(&self) -> Option<[Moments; 9]> {
+        if self.n == 0 {
+            return None;
+        }
+        let n = self.n as f64;
+        let mut out = [Moments::default(); 9];
+        for i in 0..9 {
+            let mean = self.sum[i] / n;
+            let ms = self.sq[i] / n;
+            out[i] = Moments { rms: ms.sqrt(), mean, std: (ms - mean * mean).max(0.0).sqrt() };
+        }
+        Some(out)
+    }
+}
+
+impl StepObserver for CoordStats {
+    #[inline]
+    fn step(&mut self, _: &StepStart, end: &State) {
+        self.n += 1;
+        for i in 0..9 {
+            self.sum[i] += end[i];
+            self.sq[i] += end[i] * end[i];
+        }
+    }
+}

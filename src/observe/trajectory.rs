@@ -1,0 +1,40 @@
+//! Trajectory recording: `per_period` samples of the state per mesh period, taken at the
+//! end of steps ⌊(i+1)·N_s/per_period⌋ − 1 (so the last sample is the period end).
+//! Only this observer stores a trajectory.
+
+use super::{StepObserver, StepStart};
+use crate::model::State;
+
+#[derive(Debug, Clone, Default)]
+pub struct TrajectoryRecorder {
+    ns: usize,
+    per_period: usize,
+    next: usize,
+    pub samples: Vec<(f64, State)>,
+}
+
+impl TrajectoryRecorder {
+    pub fn new(per_period: usize, ns: usize, periods: usize) -> Self {
+        let per_period = per_period.min(ns);
+        TrajectoryRecorder { ns, per_period, next: 0, samples: Vec::with_capacity(per_period * periods) }
+    }
+    fn target(&self, i: usize) -> usize {
+        (i + 1) * self.ns / self.per_period - 1
+    }
+}
+
+impl StepObserver for TrajectoryRecorder {
+    #[inline]
+    fn step(&mut self, st: &StepStart, end: &State) {
+        if self.per_period == 0 {
+            return;
+        }
+        if st.k == 0 {
+            self.next = 0;
+        }
+        if self.next < self.per_period && st.k == self.target(self.next) {
+            self.samples.push((st.tau_end, *end));
+            self.next += 1;
+        }
+    }
+}
