@@ -238,6 +238,19 @@ impl Stepper {
         tangents: &mut [State],
         obs: &mut O,
     ) -> Result<(), Stop> {
+        self.steps(n, 0..self.ns, s, tangents, obs)
+    }
+
+    /// Integrates steps `ks` (a sub-range of 0 … N_s − 1) of period n; see [`Self::period`].
+    pub fn steps<O: StepObserver + ?Sized>(
+        &mut self,
+        n: u64,
+        ks: std::ops::Range<usize>,
+        s: &mut State,
+        tangents: &mut [State],
+        obs: &mut O,
+    ) -> Result<(), Stop> {
+        assert!(ks.end <= self.ns, "step range {ks:?} outside the period of {} steps", self.ns);
         self.fill_period(n);
         let ns = self.ns;
         let h = self.h;
@@ -245,7 +258,7 @@ impl Stepper {
         let h6 = h / 6.0;
         let base = n * ns as u64;
         let m = &self.model;
-        for k in 0..ns {
+        for k in ks {
             let lambda = if k < ns / 2 { -1.0 } else { 1.0 };
             let tau0 = ((base + k as u64) as f64) * h;
             let i = 2 * k;
