@@ -74,4 +74,31 @@ fn bench_fill(c: &mut Criterion) {
     });
 }
 criterion_group!(fill, bench_fill);
-criterion_main!(benches, fill);
+
+/// Whole jobs at the defaults: System I (2716 periods) and System II (2716 + 200 + 200)
+/// with and without the top Lyapunov exponent; the ratio of the last two is the cost of
+/// the exponent.
+fn bench_jobs(c: &mut Criterion) {
+    use gearsweep::job::{run_job, JobInput, Outputs, System};
+    let mk = |system, lyapunov| JobInput {
+        job_id: 0,
+        system,
+        params: Params::default(),
+        run: RunSettings::default(),
+        outputs: Outputs { lyapunov, ..Outputs::default() },
+        initial: None,
+    };
+    let mut g = c.benchmark_group("job");
+    g.sample_size(10);
+    let j1 = mk(System::I, false);
+    g.bench_function("system_i_2716_periods", |b| b.iter(|| black_box(run_job(&j1))));
+    let j2 = mk(System::II, false);
+    g.bench_function("system_ii_no_lyapunov", |b| b.iter(|| black_box(run_job(&j2))));
+    let j2l = mk(System::II, true);
+    g.bench_function("system_ii_with_lyapunov", |b| b.iter(|| black_box(run_job(&j2l))));
+    let j3 = mk(System::III, true);
+    g.bench_function("system_iii_with_lyapunov", |b| b.iter(|| black_box(run_job(&j3))));
+    g.finish();
+}
+criterion_group!(jobs, bench_jobs);
+criterion_main!(benches, fill, jobs);

@@ -107,7 +107,7 @@ fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
     if let Some(t) = r.stop_tau {
         println!("stop tau          {t:.6}");
     }
-    println!("final tau         {tau:.6} ({} periods)", r.periods_done);
+    println!("final tau         {:.6} ({} periods completed)", r.stop_tau.unwrap_or(tau), r.periods_done);
     println!("mesh force mean   {}", opt(r.mean_force_n, "N"));
     println!("mesh force max    {}", opt(r.max_force_n, "N"));
     println!("mesh force min    {}", opt(r.min_force_n, "N"));
