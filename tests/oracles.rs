@@ -164,3 +164,24 @@ fn damped_oscillator_exponent() {
     let both = exponents(&Damped(0.05), s0, 2, 0.01, 628, 0, 400);
     assert!((both[0] + both[1] + 0.1).abs() <= 1e-6, "sum of both = trace = -2ζ: {both:?}");
 }
+
+/// A cosine of amplitude a at a multiple of the mesh frequency shows a peak of a there
+/// (Hann window, single-sided 2|X_k|/Σw), and a constant offset shows nothing.
+#[test]
+fn spectrum_of_a_cosine_peaks_at_its_amplitude() {
+    use gearsweep::observe::spectrum::amplitude_spectrum;
+    let (ns, periods) = (64usize, 50usize);
+    let x: Vec<f64> = (0..ns * periods)
+        .map(|i| {
+            let t = i as f64 / ns as f64; // in mesh periods
+            3.0 + 0.7 * (2.0 * std::f64::consts::PI * 1.5 * t).cos() + 0.2 * (2.0 * std::f64::consts::PI * 2.0 * t + 0.3).cos()
+        })
+        .collect();
+    let spec = amplitude_spectrum(&x, ns, 4.0);
+    assert!((spec.last().unwrap().freq_ratio - 4.0).abs() < 1e-12);
+    let at = |f: f64| spec.iter().find(|l| (l.freq_ratio - f).abs() < 1e-9).unwrap().amplitude;
+    assert!((at(1.5) - 0.7).abs() < 1e-9, "{}", at(1.5));
+    assert!((at(2.0) - 0.2).abs() < 1e-9, "{}", at(2.0));
+    assert!(at(0.0) < 1e-9, "mean removed");
+    assert!(at(3.0) < 1e-9);
+}

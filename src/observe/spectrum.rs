@@ -44,7 +44,7 @@ pub fn amplitude_spectrum(x: &[f64], steps_per_period: usize, max_ratio: f64) ->
     let mut buf: Vec<Complex<f64>> = (0..n).map(|i| Complex::new((x[i] - mean) * w(i), 0.0)).collect();
     let wsum: f64 = (0..n).map(w).sum();
     FftPlanner::new().plan_fft_forward(n).process(&mut buf);
-    // Bin k is k/(N·h) per unit τ; the mesh frequency is N_s/(N·h)·(N/N_s)… i.e. ratio k·N_s/N.
+    // Bin k is k/(N·h) per unit τ and the mesh frequency is 1/T̄ = 1/(N_s·h): ratio k·N_s/N.
     let per_bin = steps_per_period as f64 / n as f64;
     (0..=n / 2)
         .map(|k| SpectrumLine { freq_ratio: k as f64 * per_bin, amplitude: 2.0 * buf[k].norm() / wsum })
