@@ -7,3 +7,5 @@ pub mod integrate;
 pub mod model;
 pub mod observe;
 pub mod job;
+pub mod store;
+pub mod sweep;

@@ -4,6 +4,10 @@ use clap::{Parser, Subcommand};
 use gearsweep::job::{run_job, JobInput, Outputs, System};
 use gearsweep::model::params::apply_override;
 use gearsweep::model::{Params, RunSettings};
+use gearsweep::sweep::execute::{merge, run_sweep, RunError, RunOptions};
+use gearsweep::sweep::plan::Plan;
+use gearsweep::sweep::spec::Spec;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -33,6 +37,67 @@ enum Command {
         #[arg(long)]
         list: bool,
     },
+    /// Run (or resume) a sweep spec into results/<name>/ or --out.
+    Run {
+        spec: PathBuf,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Continue an interrupted run of the same spec, skipping finished jobs.
+        #[arg(long)]
+        resume: bool,
+        /// Run only jobs with job_id % N == K.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+        /// Allow more than 10^7 jobs; replace another run in --out.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Show a spec's job count, axes and an estimated run time.
+    Plan {
+        spec: PathBuf,
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Status counts and ranges of the main columns of a results directory.
+    Inspect { dir: PathBuf },
+    /// Merge completed results directories (shards) of one spec.
+    Merge {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn parse_shard(s: &str) -> Result<(u64, u64), UsageError> {
+    let bad = || UsageError(format!("--shard {s:?}: expected K/N with 0 <= K < N, e.g. --shard 0/4"));
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u64, u64) = (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || k >= n {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
+fn threads(t: Option<usize>) -> Result<usize, UsageError> {
+    match t {
+        Some(0) => Err(UsageError("--threads 0: need at least 1 thread".into())),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+    }
+}
+
+fn load_plan(spec: &std::path::Path, force: bool) -> Result<Plan, UsageError> {
+    let spec = Spec::load(spec).map_err(|e| UsageError(e.to_string()))?;
+    Plan::new(spec, force).map_err(|e| UsageError(e.to_string()))
 }
 
 /// A failure the user caused: message and exit code 2.
@@ -45,6 +110,20 @@ fn main() -> ExitCode {
         Err(UsageError(msg)) => {
             eprintln!("error: {msg}");
             ExitCode::from(2)
+        }
+    }
+}
+
+fn run_error(e: RunError) -> Result<ExitCode, UsageError> {
+    match e {
+        RunError::Usage(m) => Err(UsageError(m)),
+        RunError::Store(e) => {
+            eprintln!("error: {e}");
+            Ok(ExitCode::from(1))
+        }
+        RunError::Interrupted { signal, .. } => {
+            eprintln!("{e}");
+            Ok(ExitCode::from(128 + signal as u8))
         }
     }
 }
@@ -75,7 +154,121 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             print_summary(&job, &r);
             Ok(ExitCode::SUCCESS)
         }
+        Command::Run { spec, out, threads: t, resume, shard, quiet, force } => {
+            let shard = shard.as_deref().map(parse_shard).transpose()?;
+            let threads = threads(t)?;
+            let plan = load_plan(&spec, force)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
+            let opts = RunOptions { out: out.clone(), threads, resume, force, shard, quiet };
+            match run_sweep(&plan, &opts) {
+                Ok(s) => {
+                    let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+                    println!(
+                        "{}: {} jobs ({} run, {} resumed) in {:.1} s on {threads} threads; {}",
+                        out.display(),
+                        s.total,
+                        s.ran,
+                        s.skipped,
+                        s.wall_s,
+                        counts.join(", ")
+                    );
+                    if s.step_warnings > 0 {
+                        println!("warning: {} jobs have max h·rho(J) > 2.5; raise steps_per_period", s.step_warnings);
+                    }
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(e) => run_error(e),
+            }
+        }
+        Command::Plan { spec, threads: t, force } => {
+            let threads = threads(t)?;
+            let plan = load_plan(&spec, force)?;
+            print_plan(&plan, threads);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Inspect { dir } => inspect(&dir),
+        Command::Merge { dirs, out } => match merge(&dirs, &out) {
+            Ok(c) => {
+                println!("{}: merged {} directories; {:?}", out.display(), dirs.len(), c);
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(e) => run_error(e),
+        },
     }
+}
+
+fn print_plan(plan: &Plan, threads: usize) {
+    let s = &plan.spec;
+    println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), &s.hash[..12]);
+    println!("jobs      {}", plan.count);
+    for a in &s.axes {
+        let v = &a.columns[0].1;
+        println!("axis      {:<12} {} values, {} … {}", a.label, v.len(), v[0], v[v.len() - 1]);
+    }
+    // Calibration: time a short System I of job 0 and scale by the periods of one job.
+    let mut job = plan.job(0);
+    let r = &s.run;
+    let cal = r.sample_period.min(40);
+    job.run.sample_period = cal;
+    job.run.sample_average = 1;
+    job.system = gearsweep::job::System::I;
+    let t = std::time::Instant::now();
+    let _ = run_job(&job);
+    let per_period = t.elapsed().as_secs_f64() / cal as f64;
+    let lyap = if s.outputs.lyapunov_spectrum > 0 { 2.5 * s.outputs.lyapunov_spectrum as f64 } else if s.outputs.lyapunov { 2.5 } else { 1.0 };
+    let periods = r.sample_period as f64
+        + match s.system {
+            System::I => 0.0,
+            System::II => r.transient as f64 + lyap * r.record as f64,
+            System::III => r.discard_rounds as f64 + lyap * (r.rounds - r.discard_rounds) as f64,
+        };
+    let total = per_period * periods * plan.count as f64 / threads as f64;
+    println!("estimate  {:.1} s per job, {} on {threads} threads (from a {cal}-period calibration)", per_period * periods, human(total));
+}
+
+fn human(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
+    use arrow_array::{Array, Float64Array, StringArray};
+    let runs = dir.join("runs.parquet");
+    if !runs.exists() {
+        let parts = dir.join(".parts");
+        return Err(UsageError(if parts.exists() {
+            format!("{}: a run in progress or interrupted (parts in .parts/); finish it with gearsweep run SPEC --resume", dir.display())
+        } else {
+            format!("{}: no runs.parquet; not a results directory", dir.display())
+        }));
+    }
+    let (b, meta) = gearsweep::store::read_parquet(&runs).map_err(|e| UsageError(e.to_string()))?;
+    let get = |k: &str| meta.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str()).unwrap_or("?");
+    println!("{}: spec {} (hash {}), {} jobs", dir.display(), get("spec_name"), &get("spec_hash")[..12.min(get("spec_hash").len())], b.num_rows());
+    if let Some(st) = b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()) {
+        let mut counts = std::collections::BTreeMap::<&str, u64>::new();
+        for s in st.iter().flatten() {
+            *counts.entry(s).or_default() += 1;
+        }
+        println!("status    {counts:?}");
+    }
+    for col in ["top_lyapunov", "rms_xh", "mean_force_N", "flash_max_K", "wear_initial_max_um", "wear_dynamic_max_um", "max_eccentricity", "max_h_rho", "elapsed_s"] {
+        if let Some(a) = b.column_by_name(col).and_then(|c| c.as_any().downcast_ref::<Float64Array>()) {
+            let v: Vec<f64> = a.iter().flatten().filter(|x| x.is_finite()).collect();
+            if v.is_empty() {
+                println!("{col:<22} (none)");
+            } else {
+                let (lo, hi) = v.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+                println!("{col:<22} {lo:.6} … {hi:.6} ({} values)", v.len());
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn print_names() {

@@ -159,6 +159,42 @@ pub struct JobResult {
     pub elapsed_s: f64,
 }
 
+impl JobResult {
+    /// A result with nothing computed yet (status `ok`), at state `s`.
+    pub fn empty(job_id: u64, system: System, s: State) -> Self {
+        JobResult {
+            job_id,
+            system,
+            status: Status::Ok,
+            stop_tau: None,
+            final_state: s,
+            periods_done: 0,
+            mean_force_n: None,
+            max_force_n: None,
+            min_force_n: None,
+            flash_max_k: None,
+            flash_mean_k: None,
+            flash_at_mean_force_k: None,
+            wear_initial_max_um: None,
+            wear_initial_mean_um: None,
+            wear_dynamic_max_um: None,
+            wear_dynamic_mean_um: None,
+            max_eccentricity: 0.0,
+            top_lyapunov: None,
+            lyapunov_spectrum: None,
+            moments: None,
+            max_h_rho: None,
+            step_warning: false,
+            poincare: Vec::new(),
+            spectrum: Vec::new(),
+            tables: Vec::new(),
+            rounds: Vec::new(),
+            trajectory: Vec::new(),
+            elapsed_s: 0.0,
+        }
+    }
+}
+
 fn max_mean(v: &[f64]) -> (f64, f64) {
     if v.is_empty() {
         return (0.0, 0.0);
@@ -264,36 +300,7 @@ pub fn run_job(job: &JobInput) -> JobResult {
     let um = model.p.b_c * 1e6;
     let fu = model.d.force_unit;
     let mut s = job.initial.unwrap_or_else(|| model.initial_state());
-    let mut res = JobResult {
-        job_id: job.job_id,
-        system: job.system,
-        status: Status::Ok,
-        stop_tau: None,
-        final_state: s,
-        periods_done: 0,
-        mean_force_n: None,
-        max_force_n: None,
-        min_force_n: None,
-        flash_max_k: None,
-        flash_mean_k: None,
-        flash_at_mean_force_k: None,
-        wear_initial_max_um: None,
-        wear_initial_mean_um: None,
-        wear_dynamic_max_um: None,
-        wear_dynamic_mean_um: None,
-        max_eccentricity: 0.0,
-        top_lyapunov: None,
-        lyapunov_spectrum: None,
-        moments: None,
-        max_h_rho: None,
-        step_warning: false,
-        poincare: Vec::new(),
-        spectrum: Vec::new(),
-        tables: Vec::new(),
-        rounds: Vec::new(),
-        trajectory: Vec::new(),
-        elapsed_s: 0.0,
-    };
+    let mut res = JobResult::empty(job.job_id, job.system, s);
 
     // System I (section 10, step 1).
     let sp = run.sample_period as u64;

@@ -1,0 +1,213 @@
+//! Results on disk: Parquet tables (zstd, with key-value metadata), part files written
+//! to a temporary name and renamed, compaction in job-id order, and the manifest.
+
+pub mod rows;
+
+use arrow_array::builder::{Float64Builder, ListBuilder};
+use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// A storage failure (exit code 1): what and where.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct StoreError {
+    pub path: String,
+    pub message: String,
+}
+
+impl StoreError {
+    pub fn at(path: &Path, e: impl std::fmt::Display) -> Self {
+        StoreError { path: path.display().to_string(), message: e.to_string() }
+    }
+}
+
+/// One column being filled.
+#[derive(Debug, Clone)]
+pub enum Col {
+    U64(Vec<u64>),
+    U32(Vec<Option<u32>>),
+    F64(Vec<Option<f64>>),
+    Str(Vec<Option<String>>),
+    Bool(Vec<bool>),
+    ListF64(Vec<Option<Vec<f64>>>),
+}
+
+/// A table being filled column by column (all columns the same length).
+#[derive(Debug, Clone, Default)]
+pub struct Columns {
+    pub cols: Vec<(String, Col)>,
+}
+
+impl Columns {
+    pub fn new() -> Self {
+        Columns::default()
+    }
+    fn col(&mut self, name: &str, make: impl FnOnce() -> Col) -> &mut Col {
+        if let Some(i) = self.cols.iter().position(|(n, _)| n == name) {
+            return &mut self.cols[i].1;
+        }
+        self.cols.push((name.to_string(), make()));
+        &mut self.cols.last_mut().unwrap().1
+    }
+    pub fn u64(&mut self, name: &str, v: u64) {
+        if let Col::U64(c) = self.col(name, || Col::U64(vec![])) {
+            c.push(v)
+        }
+    }
+    pub fn u32(&mut self, name: &str, v: Option<u32>) {
+        if let Col::U32(c) = self.col(name, || Col::U32(vec![])) {
+            c.push(v)
+        }
+    }
+    pub fn f64(&mut self, name: &str, v: Option<f64>) {
+        if let Col::F64(c) = self.col(name, || Col::F64(vec![])) {
+            c.push(v)
+        }
+    }
+    pub fn str(&mut self, name: &str, v: Option<&str>) {
+        if let Col::Str(c) = self.col(name, || Col::Str(vec![])) {
+            c.push(v.map(str::to_string))
+        }
+    }
+    pub fn bool(&mut self, name: &str, v: bool) {
+        if let Col::Bool(c) = self.col(name, || Col::Bool(vec![])) {
+            c.push(v)
+        }
+    }
+    pub fn list(&mut self, name: &str, v: Option<Vec<f64>>) {
+        if let Col::ListF64(c) = self.col(name, || Col::ListF64(vec![])) {
+            c.push(v)
+        }
+    }
+
+    pub fn rows(&self) -> usize {
+        self.cols.first().map(|(_, c)| match c {
+            Col::U64(v) => v.len(),
+            Col::U32(v) => v.len(),
+            Col::F64(v) => v.len(),
+            Col::Str(v) => v.len(),
+            Col::Bool(v) => v.len(),
+            Col::ListF64(v) => v.len(),
+        }).unwrap_or(0)
+    }
+
+    /// The Arrow record batch.
+    pub fn batch(&self) -> RecordBatch {
+        let mut fields = Vec::new();
+        let mut arrays: Vec<ArrayRef> = Vec::new();
+        for (name, c) in &self.cols {
+            let (dt, nullable, a): (DataType, bool, ArrayRef) = match c {
+                Col::U64(v) => (DataType::UInt64, false, Arc::new(UInt64Array::from(v.clone()))),
+                Col::U32(v) => (DataType::UInt32, true, Arc::new(UInt32Array::from(v.clone()))),
+                Col::F64(v) => (DataType::Float64, true, Arc::new(Float64Array::from(v.clone()))),
+                Col::Str(v) => (DataType::Utf8, true, Arc::new(StringArray::from(v.clone()))),
+                Col::Bool(v) => (DataType::Boolean, false, Arc::new(BooleanArray::from(v.clone()))),
+                Col::ListF64(v) => {
+                    let mut b = ListBuilder::new(Float64Builder::new());
+                    for item in v {
+                        match item {
+                            Some(xs) => {
+                                b.values().append_slice(xs);
+                                b.append(true);
+                            }
+                            None => b.append(false),
+                        }
+                    }
+                    let a = b.finish();
+                    (a.data_type().clone(), true, Arc::new(a))
+                }
+            };
+            fields.push(Field::new(name, dt, nullable));
+            arrays.push(a);
+        }
+        RecordBatch::try_new(Arc::new(Schema::new(fields)), arrays).expect("columns of equal length")
+    }
+}
+
+/// Writes `batch` to `path` atomically (temporary name, fsync, rename), zstd, with the
+/// given key-value metadata.
+pub fn write_parquet(path: &Path, batch: &RecordBatch, meta: &[(String, String)]) -> Result<(), StoreError> {
+    let tmp = tmp_name(path);
+    let result = (|| -> Result<(), StoreError> {
+        let f = File::create(&tmp).map_err(|e| StoreError::at(&tmp, e))?;
+        let props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
+            .set_key_value_metadata(Some(meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
+            .build();
+        let mut w = ArrowWriter::try_new(f, batch.schema(), Some(props)).map_err(|e| StoreError::at(&tmp, e))?;
+        w.write(batch).map_err(|e| StoreError::at(&tmp, e))?;
+        let f = w.into_inner().map_err(|e| StoreError::at(&tmp, e))?;
+        f.sync_all().map_err(|e| StoreError::at(&tmp, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| StoreError::at(path, e))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Writes a text file atomically.
+pub fn write_text(path: &Path, text: &str) -> Result<(), StoreError> {
+    let tmp = tmp_name(path);
+    let r = (|| {
+        std::fs::write(&tmp, text)?;
+        File::open(&tmp)?.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })()
+    .map_err(|e| StoreError::at(path, e));
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
+}
+
+fn tmp_name(path: &Path) -> PathBuf {
+    let mut n = path.file_name().unwrap_or_default().to_os_string();
+    n.push(format!(".tmp-{}", std::process::id()));
+    path.with_file_name(n)
+}
+
+/// Reads a whole Parquet file: its batches concatenated, and its key-value metadata.
+pub fn read_parquet(path: &Path) -> Result<(RecordBatch, Vec<(String, String)>), StoreError> {
+    let f = File::open(path).map_err(|e| StoreError::at(path, e))?;
+    let b = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| StoreError::at(path, e))?;
+    let meta = b
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|kv| kv.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect())
+        .unwrap_or_default();
+    let schema = b.schema().clone();
+    let batches: Vec<RecordBatch> =
+        b.build().map_err(|e| StoreError::at(path, e))?.collect::<Result<_, _>>().map_err(|e| StoreError::at(path, e))?;
+    let batch = arrow_select::concat::concat_batches(&schema, &batches).map_err(|e| StoreError::at(path, e))?;
+    Ok((batch, meta))
+}
+
+/// Concatenates batches of one table and orders the rows by `job_id`, keeping each job's
+/// rows in their own order (a stable sort), so the result does not depend on which
+/// worker finished first or how the jobs were split into parts or shards.
+pub fn concat_by_job(batches: &[RecordBatch]) -> Result<Option<RecordBatch>, String> {
+    let Some(first) = batches.first() else { return Ok(None) };
+    let all = arrow_select::concat::concat_batches(&first.schema(), batches).map_err(|e| e.to_string())?;
+    let ids = job_ids(&all)?;
+    let mut order: Vec<u32> = (0..all.num_rows() as u32).collect();
+    order.sort_by_key(|&i| ids.value(i as usize));
+    arrow_select::take::take_record_batch(&all, &UInt32Array::from(order)).map(Some).map_err(|e| e.to_string())
+}
+
+/// The `job_id` column of a batch.
+pub fn job_ids(batch: &RecordBatch) -> Result<&UInt64Array, String> {
+    batch
+        .column_by_name("job_id")
+        .and_then(|c| c.as_any().downcast_ref::<UInt64Array>())
+        .ok_or_else(|| "table has no u64 job_id column".to_string())
+}

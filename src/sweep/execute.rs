@@ -1,0 +1,480 @@
+//! The sweep executor: a rayon pool runs the plan's chains; one writer thread (the
+//! caller's) collects results and flushes them to `.parts/` at least every 30 s or 64
+//! jobs; a completed run compacts the parts into one Parquet file per table, in job-id
+//! order, so the output never depends on thread count, sharding, interruption or timing.
+
+use super::plan::Plan;
+use super::spec::text_hash;
+use crate::integrate::Status;
+use crate::job::{run_job, JobResult};
+use crate::store::rows::{TableRows, TABLES};
+use crate::store::{concat_by_job, job_ids, read_parquet, write_parquet, write_text, StoreError};
+use rayon::prelude::*;
+use std::collections::{BTreeMap, HashSet};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+/// Flush parts at least this often…
+pub const FLUSH_INTERVAL: Duration = Duration::from_secs(30);
+/// …or after this many finished jobs.
+pub const FLUSH_JOBS: usize = 64;
+/// Test hook: the job with this id panics (to test that a panic is a row, not a crash).
+pub const PANIC_ENV: &str = "GEARSWEEP_TEST_PANIC_JOB";
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub out: PathBuf,
+    pub threads: usize,
+    pub resume: bool,
+    pub force: bool,
+    /// (K, N): run the jobs with job_id % N == K (chains with seed_from_previous)
+    pub shard: Option<(u64, u64)>,
+    pub quiet: bool,
+}
+
+/// Why a run did not complete.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// the user's mistake: exit code 2, nothing written
+    #[error("{0}")]
+    Usage(String),
+    /// a storage failure: exit code 1
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// SIGINT (130) or SIGTERM (143): finished jobs are flushed
+    #[error("interrupted by signal {signal} after {done} of {total} jobs; continue with --resume")]
+    Interrupted { signal: i32, done: u64, total: u64 },
+}
+
+/// A completed run.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    pub total: u64,
+    pub ran: u64,
+    pub skipped: u64,
+    pub counts: BTreeMap<String, u64>,
+    pub wall_s: f64,
+    pub step_warnings: u64,
+}
+
+struct Finished {
+    result: JobResult,
+    message: Option<String>,
+}
+
+fn parts_dir(out: &Path) -> PathBuf {
+    out.join(".parts")
+}
+
+/// Ids of the jobs whose runs part exists; removes parts of incomplete flushes.
+fn scan_parts(parts: &Path) -> Result<(HashSet<u64>, u64), StoreError> {
+    let mut done = HashSet::new();
+    let mut next_seq = 0;
+    let mut complete = HashSet::new();
+    let entries: Vec<_> = std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().collect();
+    for e in &entries {
+        let name = e.file_name().to_string_lossy().to_string();
+        if let Some(seq) = name.strip_prefix("part-").and_then(|r| r.strip_suffix("-runs.parquet")) {
+            let (batch, _) = read_parquet(&e.path())?;
+            done.extend(job_ids(&batch).map_err(|m| StoreError::at(&e.path(), m))?.values().iter().copied());
+            complete.insert(seq.to_string());
+        }
+    }
+    for e in &entries {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.contains(".tmp-") {
+            let _ = std::fs::remove_file(e.path());
+            continue;
+        }
+        if let Some(rest) = name.strip_prefix("part-") {
+            let seq = rest.split('-').next().unwrap_or("");
+            if let Ok(n) = seq.parse::<u64>() {
+                next_seq = next_seq.max(n + 1);
+            }
+            if !complete.contains(seq) {
+                std::fs::remove_file(e.path()).map_err(|er| StoreError::at(&e.path(), er))?;
+            }
+        }
+    }
+    Ok((done, next_seq))
+}
+
+fn flush(parts: &Path, seq: &mut u64, rows: &mut TableRows, meta: &[(String, String)]) -> Result<(), StoreError> {
+    if rows.get("runs").rows() == 0 {
+        return Ok(());
+    }
+    // runs last: a part counts only once its runs file exists.
+    for t in TABLES {
+        let cols = rows.get(t);
+        if cols.rows() == 0 {
+            continue;
+        }
+        write_parquet(&parts.join(format!("part-{:06}-{t}.parquet", *seq)), &cols.batch(), meta)?;
+    }
+    *seq += 1;
+    *rows = TableRows::new();
+    Ok(())
+}
+
+/// Prepares the output directory: refuses another spec's results unless `force`,
+/// refuses a finished or started run without `resume`/`force`.
+fn prepare(out: &Path, plan: &Plan, opts: &RunOptions) -> Result<(), RunError> {
+    let parts = parts_dir(out);
+    let spec_file = parts.join("spec.toml");
+    let manifest = out.join("manifest.json");
+    let existing_hash = if spec_file.exists() {
+        Some(text_hash(&std::fs::read_to_string(&spec_file).map_err(|e| StoreError::at(&spec_file, e))?))
+    } else if manifest.exists() {
+        let m: serde_json::Value = std::fs::read_to_string(&manifest)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default();
+        m["spec_hash"].as_str().map(str::to_string)
+    } else {
+        None
+    };
+    let dir_used = out.exists() && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false);
+    match (&existing_hash, opts.resume, opts.force) {
+        (Some(h), true, _) if *h != plan.spec.hash => {
+            return Err(RunError::Usage(format!(
+                "{}: holds results of a different spec (hash {}…, this spec {}…); --resume needs the same spec",
+                out.display(),
+                &h[..12],
+                &plan.spec.hash[..12]
+            )))
+        }
+        (_, true, _) => {}
+        (_, false, true) => {
+            if parts.exists() {
+                std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
+            }
+            for t in TABLES {
+                let _ = std::fs::remove_file(out.join(format!("{t}.parquet")));
+            }
+            let _ = std::fs::remove_file(&manifest);
+        }
+        (Some(_), false, false) => {
+            return Err(RunError::Usage(format!(
+                "{}: already holds a run; pass --resume to continue it or --force to start over",
+                out.display()
+            )))
+        }
+        (None, false, false) if dir_used => {
+            return Err(RunError::Usage(format!(
+                "{}: exists and is not empty; choose another --out or pass --force",
+                out.display()
+            )))
+        }
+        _ => {}
+    }
+    std::fs::create_dir_all(&parts)
+        .map_err(|e| RunError::Usage(format!("{}: cannot create the output directory: {e}", out.display())))?;
+    write_text(&spec_file, &plan.spec.text)
+        .map_err(|e| RunError::Usage(format!("{}: output directory is not writable: {}", out.display(), e.message)))?;
+    Ok(())
+}
+
+fn run_one(plan: &Plan, id: u64, initial: Option<crate::model::State>, panic_id: Option<u64>) -> Finished {
+    let mut job = plan.job(id);
+    job.initial = initial;
+    let r = std::panic::catch_unwind(|| {
+        if panic_id == Some(id) {
+            panic!("test panic requested by {PANIC_ENV} for job {id}");
+        }
+        run_job(&job)
+    });
+    match r {
+        Ok(result) => Finished { result, message: None },
+        Err(e) => {
+            let msg = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "panic".into());
+            let mut result = JobResult::empty(id, job.system, job.initial.unwrap_or([f64::NAN; 18]));
+            result.status = Status::Panic;
+            Finished { result, message: Some(msg) }
+        }
+    }
+}
+
+/// The status counts of a completed run of the spec with `hash` in `out`, if there is one.
+fn completed_run(out: &Path, hash: &str) -> Result<Option<BTreeMap<String, u64>>, RunError> {
+    let m: Option<serde_json::Value> =
+        std::fs::read_to_string(out.join("manifest.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    match m {
+        Some(m) if m["spec_hash"].as_str() == Some(hash) => {
+            let mut counts = BTreeMap::new();
+            status_counts(&out.join("runs.parquet"), &mut counts)?;
+            Ok(Some(counts))
+        }
+        Some(_) => Err(RunError::Usage(format!(
+            "{}: holds results of a different spec; --resume needs the same spec",
+            out.display()
+        ))),
+        None => Ok(None),
+    }
+}
+
+/// Runs (or resumes) a plan into `opts.out`.
+pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError> {
+    let started = Instant::now();
+    if opts.resume && !opts.force && !parts_dir(&opts.out).exists() {
+        if let Some(counts) = completed_run(&opts.out, &plan.spec.hash)? {
+            let total = counts.values().sum();
+            return Ok(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0 });
+        }
+    }
+    prepare(&opts.out, plan, opts)?;
+    let parts = parts_dir(&opts.out);
+    let (done, mut seq) = scan_parts(&parts)?;
+    let meta = super::metadata(&plan.spec);
+    let in_shard = |c: u64| opts.shard.map_or(true, |(k, n)| c % n == k);
+    let chains: Vec<u64> = (0..plan.chain_count())
+        .filter(|&c| in_shard(c) && plan.chain(c).iter().any(|id| !done.contains(id)))
+        .collect();
+    let shard_total: u64 = (0..plan.chain_count()).filter(|&c| in_shard(c)).map(|c| plan.chain(c).len() as u64).sum();
+    let to_run: u64 = chains.iter().map(|&c| plan.chain(c).iter().filter(|id| !done.contains(id)).count() as u64).sum();
+    let skipped = shard_total - to_run;
+
+    let sigint = Arc::new(AtomicBool::new(false));
+    let sigterm = Arc::new(AtomicBool::new(false));
+    let _ = signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&sigint));
+    let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&sigterm));
+    let stop = Arc::new(AtomicBool::new(false));
+    let panic_id: Option<u64> = std::env::var(PANIC_ENV).ok().and_then(|v| v.parse().ok());
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .build()
+        .map_err(|e| RunError::Usage(format!("--threads {}: {e}", opts.threads)))?;
+    let (tx, rx) = mpsc::channel::<Finished>();
+    let worker = {
+        let plan = plan.clone();
+        let stop = Arc::clone(&stop);
+        let done = done.clone();
+        std::thread::spawn(move || {
+            pool.install(|| {
+                chains.par_iter().with_max_len(1).for_each(|&c| {
+                    let mut state = None;
+                    for id in plan.chain(c) {
+                        if stop.load(Ordering::Relaxed) {
+                            return;
+                        }
+                        let f = run_one(&plan, id, state, panic_id);
+                        state = plan.spec.seed_from_previous.then_some(f.result.final_state);
+                        if !done.contains(&id) && tx.send(f).is_err() {
+                            return;
+                        }
+                    }
+                })
+            });
+        })
+    };
+
+    let bar = (!opts.quiet && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(to_run);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        b
+    });
+    let mut rows = TableRows::new();
+    let mut pending = 0usize;
+    let mut last_flush = Instant::now();
+    let mut last_line = Instant::now();
+    let mut ran = 0u64;
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut non_ok = 0u64;
+    let mut warnings = 0u64;
+    let mut panics: Vec<(u64, String)> = Vec::new();
+    let mut signal = None;
+    loop {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(f) => {
+                let job = plan.job(f.result.job_id);
+                rows.push(&f.result, &job.params, &job.run, f.message.as_deref());
+                *counts.entry(f.result.status.as_str().to_string()).or_default() += 1;
+                if f.result.status != Status::Ok {
+                    non_ok += 1;
+                }
+                warnings += f.result.step_warning as u64;
+                if let Some(m) = f.message {
+                    panics.push((f.result.job_id, m));
+                }
+                ran += 1;
+                pending += 1;
+                if let Some(b) = &bar {
+                    b.inc(1);
+                    b.set_message(format!("non-ok {non_ok}"));
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        if signal.is_none() {
+            if sigint.load(Ordering::Relaxed) {
+                signal = Some(2);
+            } else if sigterm.load(Ordering::Relaxed) {
+                signal = Some(15);
+            }
+            if signal.is_some() {
+                stop.store(true, Ordering::Relaxed);
+            }
+        }
+        if pending >= FLUSH_JOBS || (pending > 0 && last_flush.elapsed() >= FLUSH_INTERVAL) {
+            flush(&parts, &mut seq, &mut rows, &meta)?;
+            pending = 0;
+            last_flush = Instant::now();
+        }
+        if bar.is_none() && !opts.quiet && last_line.elapsed() >= Duration::from_secs(5) {
+            let rate = ran as f64 / started.elapsed().as_secs_f64();
+            let eta = if rate > 0.0 { (to_run - ran) as f64 / rate } else { f64::NAN };
+            eprintln!("progress: {ran}/{to_run} jobs, {rate:.2} jobs/s, ETA {eta:.0} s, non-ok {non_ok}");
+            last_line = Instant::now();
+        }
+    }
+    let _ = worker.join();
+    flush(&parts, &mut seq, &mut rows, &meta)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    if let Some(sig) = signal {
+        return Err(RunError::Interrupted { signal: sig, done: skipped + ran, total: shard_total });
+    }
+    // Compaction: every part, in job-id order, into one file per table.
+    let (all_done, _) = scan_parts(&parts)?;
+    let expected: u64 = shard_total;
+    if (all_done.len() as u64) < expected {
+        return Err(RunError::Store(StoreError::at(&parts, format!("{} of {expected} jobs finished", all_done.len()))));
+    }
+    compact_dir(&parts, &opts.out, &meta)?;
+    let wall = started.elapsed().as_secs_f64();
+    let mut all_counts: BTreeMap<String, u64> = BTreeMap::new();
+    status_counts(&opts.out.join("runs.parquet"), &mut all_counts)?;
+    let manifest = manifest_json(plan, opts, &all_counts, wall, &panics);
+    write_text(&opts.out.join("manifest.json"), &manifest)?;
+    std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
+    Ok(RunSummary { total: shard_total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings })
+}
+
+/// Reads every committed part of every table under `parts` and writes the tables to `out`.
+fn compact_dir(parts: &Path, out: &Path, meta: &[(String, String)]) -> Result<(), StoreError> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().map(|e| e.path()).collect();
+    files.sort();
+    for t in TABLES {
+        let suffix = format!("-{t}.parquet");
+        let mut batches = Vec::new();
+        for f in files.iter().filter(|f| f.to_string_lossy().ends_with(&suffix)) {
+            batches.push(read_parquet(f)?.0);
+        }
+        write_table(out, t, &batches, meta)?;
+    }
+    Ok(())
+}
+
+/// Writes one table from batches (job-id order); an empty table writes no file.
+pub fn write_table(out: &Path, table: &str, batches: &[arrow_array::RecordBatch], meta: &[(String, String)]) -> Result<(), StoreError> {
+    let path = out.join(format!("{table}.parquet"));
+    match concat_by_job(batches).map_err(|e| StoreError::at(&path, e))? {
+        Some(b) => {
+            let mut m = meta.to_vec();
+            m.push(("table".into(), table.into()));
+            write_parquet(&path, &b, &m)
+        }
+        None => Ok(()),
+    }
+}
+
+/// Adds the status counts of a runs table.
+pub fn status_counts(runs: &Path, counts: &mut BTreeMap<String, u64>) -> Result<(), StoreError> {
+    let (b, _) = read_parquet(runs)?;
+    let col = b
+        .column_by_name("status")
+        .and_then(|c| c.as_any().downcast_ref::<arrow_array::StringArray>())
+        .ok_or_else(|| StoreError::at(runs, "no status column"))?;
+    for s in col.iter().flatten() {
+        *counts.entry(s.to_string()).or_default() += 1;
+    }
+    Ok(())
+}
+
+fn manifest_json(plan: &Plan, opts: &RunOptions, counts: &BTreeMap<String, u64>, wall: f64, panics: &[(u64, String)]) -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default().trim().to_string();
+    let m = serde_json::json!({
+        "engine_version": env!("CARGO_PKG_VERSION"),
+        "git_commit": env!("GEARSWEEP_GIT_COMMIT"),
+        "model_version": super::MODEL_VERSION,
+        "spec_name": plan.spec.name,
+        "spec_hash": plan.spec.hash,
+        "spec_toml": plan.spec.text,
+        "description": plan.spec.description,
+        "system": plan.spec.system.as_str(),
+        "jobs": plan.count,
+        "shard": opts.shard.map(|(k, n)| format!("{k}/{n}")),
+        "status_counts": counts,
+        "panics": panics.iter().map(|(id, m)| serde_json::json!({"job_id": id, "message": m})).collect::<Vec<_>>(),
+        "wall_time_s": wall,
+        "threads": opts.threads,
+        "machine": { "hostname": host, "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), "os": std::env::consts::OS, "arch": std::env::consts::ARCH },
+    });
+    serde_json::to_string_pretty(&m).expect("json") + "\n"
+}
+
+/// Merges completed results directories (e.g. shards) of one spec into `out`.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<BTreeMap<String, u64>, RunError> {
+    let mut hash: Option<String> = None;
+    let mut manifest0: Option<serde_json::Value> = None;
+    for d in dirs {
+        let mp = d.join("manifest.json");
+        let m: serde_json::Value = std::fs::read_to_string(&mp)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .ok_or_else(|| RunError::Usage(format!("{}: no manifest.json; is it a completed results directory?", d.display())))?;
+        let h = m["spec_hash"].as_str().unwrap_or_default().to_string();
+        if let Some(h0) = &hash {
+            if *h0 != h {
+                return Err(RunError::Usage(format!("{}: results of a different spec than {}", d.display(), dirs[0].display())));
+            }
+        }
+        hash = Some(h);
+        manifest0.get_or_insert(m);
+    }
+    std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
+    let mut meta = Vec::new();
+    for t in TABLES {
+        let mut batches = Vec::new();
+        for d in dirs {
+            let p = d.join(format!("{t}.parquet"));
+            if p.exists() {
+                let (b, m) = read_parquet(&p)?;
+                if meta.is_empty() {
+                    meta = m.into_iter().filter(|(k, _)| k != "table" && k != "ARROW:schema").collect();
+                }
+                batches.push(b);
+            }
+        }
+        let ids: Vec<u64> = batches.iter().flat_map(|b| job_ids(b).map(|a| a.values().to_vec()).unwrap_or_default()).collect();
+        if t == "runs" {
+            let unique: HashSet<u64> = ids.iter().copied().collect();
+            if unique.len() != ids.len() {
+                return Err(RunError::Usage("the directories overlap: a job id appears twice".into()));
+            }
+        }
+        write_table(out, t, &batches, &meta)?;
+    }
+    let mut counts = BTreeMap::new();
+    status_counts(&out.join("runs.parquet"), &mut counts)?;
+    let mut m = manifest0.unwrap_or_default();
+    m["shard"] = serde_json::Value::Null;
+    m["status_counts"] = serde_json::json!(counts);
+    m["merged_from"] = serde_json::json!(dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>());
+    write_text(&out.join("manifest.json"), &(serde_json::to_string_pretty(&m).expect("json") + "\n"))?;
+    Ok(counts)
+}

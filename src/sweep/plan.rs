@@ -1,0 +1,111 @@
+//! Grid → jobs: the Cartesian product of the axes, first axis slowest, job ids 0 … N−1
+//! in that order. Jobs are generated on demand from their id, so a plan of any size
+//! costs nothing to hold.
+
+use super::spec::{Spec, SpecError};
+use crate::job::JobInput;
+use crate::model::Params;
+
+/// Plans above this many jobs need `--force`.
+pub const MAX_JOBS_WITHOUT_FORCE: u64 = 10_000_000;
+
+/// A validated plan of jobs for one spec.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub spec: Spec,
+    lens: Vec<u64>,
+    pub count: u64,
+}
+
+impl Plan {
+    /// Expands and validates every job of the spec (all values and their combinations).
+    pub fn new(spec: Spec, force: bool) -> Result<Plan, SpecError> {
+        let lens: Vec<u64> = spec.axes.iter().map(|a| a.len() as u64).collect();
+        let count = lens.iter().try_fold(1u64, |acc, &l| acc.checked_mul(l)).unwrap_or(u64::MAX);
+        let file = spec.path.display().to_string();
+        if count > MAX_JOBS_WITHOUT_FORCE && !force {
+            return Err(SpecError {
+                file,
+                message: format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway"),
+            });
+        }
+        let plan = Plan { spec, lens, count };
+        // Every value of every axis, and the run settings against each job's parameters.
+        for (ai, axis) in plan.spec.axes.iter().enumerate() {
+            for i in 0..axis.len() {
+                let mut p = plan.spec.params.clone();
+                plan.apply_axis(&mut p, ai, i);
+                p.validate().map_err(|e| SpecError { file: file.clone(), message: format!("[grid] {}: {e}", axis.label) })?;
+                plan.spec
+                    .run
+                    .validate(&p)
+                    .map_err(|e| SpecError { file: file.clone(), message: format!("[grid] {}: {e}", axis.label) })?;
+            }
+        }
+        if plan.spec.axes.is_empty() {
+            plan.spec.params.validate().map_err(|e| SpecError { file: file.clone(), message: format!("[params] {e}") })?;
+            plan.spec.run.validate(&plan.spec.params).map_err(|e| SpecError { file, message: format!("[run] {e}") })?;
+        }
+        Ok(plan)
+    }
+
+    fn apply_axis(&self, p: &mut Params, axis: usize, i: usize) {
+        for (name, vals) in &self.spec.axes[axis].columns {
+            p.set(name, vals[i]).expect("axis values were validated");
+        }
+    }
+
+    /// The axis indices of job `id` (first axis slowest).
+    pub fn indices(&self, id: u64) -> Vec<usize> {
+        let mut rem = id;
+        let mut idx = vec![0; self.lens.len()];
+        for a in (0..self.lens.len()).rev() {
+            idx[a] = (rem % self.lens[a]) as usize;
+            rem /= self.lens[a];
+        }
+        idx
+    }
+
+    /// The parameters of job `id`.
+    pub fn params(&self, id: u64) -> Params {
+        let mut p = self.spec.params.clone();
+        for (a, i) in self.indices(id).into_iter().enumerate() {
+            self.apply_axis(&mut p, a, i);
+        }
+        p
+    }
+
+    /// Job `id` as a pipeline input.
+    pub fn job(&self, id: u64) -> JobInput {
+        JobInput {
+            job_id: id,
+            system: self.spec.system,
+            params: self.params(id),
+            run: self.spec.run.clone(),
+            outputs: self.spec.outputs.clone(),
+            initial: None,
+        }
+    }
+
+    /// Chains of job ids that must run in order: with `seed_from_previous` each point of
+    /// the first axis starts from the previous point's final state, so a chain is one
+    /// combination of the other axes walking the first; otherwise every job is its own
+    /// chain. Chains are numbered by their first job's position.
+    pub fn chain_count(&self) -> u64 {
+        if self.spec.seed_from_previous && !self.lens.is_empty() {
+            self.count / self.lens[0]
+        } else {
+            self.count
+        }
+    }
+
+    /// The job ids of chain `c`, in run order.
+    pub fn chain(&self, c: u64) -> Vec<u64> {
+        if self.spec.seed_from_previous && !self.lens.is_empty() {
+            let stride = self.count / self.lens[0];
+            (0..self.lens[0]).map(|i| i * stride + c).collect()
+        } else {
+            vec![c]
+        }
+    }
+}

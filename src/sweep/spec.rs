@@ -1,0 +1,369 @@
+//! Sweep specifications (`sweeps/*.toml`): parsed raw, then validated into one
+//! [`Spec`] before any work starts. Every error names the file, the key and the value
+//! and says what is allowed.
+
+use crate::job::{Outputs, System};
+use crate::model::params::{close_matches, SetError};
+use crate::model::{Params, RunSettings};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use toml::{Table, Value};
+
+/// A bad spec: exit code 2.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct SpecError {
+    pub file: String,
+    pub message: String,
+}
+
+/// The damping axis of the paper's Figs. 19–22: sets all five ratios together.
+pub const ZETA_AXIS: &str = "zeta";
+const ZETA_NAMES: [&str; 5] = ["zeta_h", "zeta_1", "zeta_2", "zeta_p", "zeta_g"];
+
+/// One swept axis: one or more parameter names that take the axis's i-th values together
+/// (one name; `zeta`'s five; or a `[grid.zip]` group).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    /// the label users wrote (`Omega`, `zeta`, `D+mu_m` for a zip group)
+    pub label: String,
+    /// (parameter name, values), all of the same length
+    pub columns: Vec<(String, Vec<f64>)>,
+}
+
+impl Axis {
+    pub fn len(&self) -> usize {
+        self.columns[0].1.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A validated sweep specification.
+#[derive(Debug, Clone)]
+pub struct Spec {
+    pub path: PathBuf,
+    pub name: String,
+    pub system: System,
+    pub description: Option<String>,
+    /// defaults with `[params]` applied
+    pub params: Params,
+    pub run: RunSettings,
+    pub seed_from_previous: bool,
+    pub axes: Vec<Axis>,
+    pub outputs: Outputs,
+    /// the spec file's text, verbatim
+    pub text: String,
+    /// SHA-256 of the text, hex
+    pub hash: String,
+}
+
+const TOP_KEYS: [&str; 7] = ["name", "system", "description", "params", "run", "grid", "outputs"];
+const OUTPUT_KEYS: [&str; 7] =
+    ["lyapunov", "lyapunov_spectrum", "poincare", "spectrum", "spectrum_max", "tables", "trajectory"];
+
+struct Ctx<'a> {
+    file: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, message: impl Into<String>) -> SpecError {
+        SpecError { file: self.file.to_string(), message: message.into() }
+    }
+    fn unknown(&self, section: &str, key: &str, allowed: &[&str]) -> SpecError {
+        let close = close_matches(key, allowed.iter().copied());
+        let hint = if close.is_empty() { String::new() } else { format!(" (did you mean {}?)", close.join(", ")) };
+        self.err(format!("unknown key {section}{key}{hint}; allowed: {}", allowed.join(", ")))
+    }
+    fn number(&self, key: &str, v: &Value) -> Result<f64, SpecError> {
+        let x = match v {
+            Value::Float(f) => *f,
+            Value::Integer(i) => *i as f64,
+            other => return Err(self.err(format!("{key} = {other}: must be a number"))),
+        };
+        if !x.is_finite() {
+            return Err(self.err(format!("{key} = {x}: must be a finite number")));
+        }
+        Ok(x)
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256 of a text, hex.
+pub fn text_hash(text: &str) -> String {
+    hex(&Sha256::digest(text.as_bytes()))
+}
+
+fn set_param(ctx: &Ctx, params: &mut Params, run: &mut RunSettings, section: &str, name: &str, x: f64) -> Result<(), SpecError> {
+    let r = if Params::NAMES.contains(&name) {
+        params.set(name, x)
+    } else if RunSettings::NAMES.contains(&name) && section == "[run] " {
+        run.set(name, x)
+    } else {
+        Err(SetError::Unknown)
+    };
+    r.map_err(|e| ctx.err(format!("{section}{e}")))
+}
+
+impl Spec {
+    /// Reads and validates a spec file.
+    pub fn load(path: &Path) -> Result<Spec, SpecError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SpecError { file: file.clone(), message: format!("cannot read the spec file: {e}") })?;
+        Spec::parse(path, &text)
+    }
+
+    /// Validates a spec from its text (`path` names it in messages).
+    pub fn parse(path: &Path, text: &str) -> Result<Spec, SpecError> {
+        let file = path.display().to_string();
+        let ctx = Ctx { file: &file };
+        let doc: Table = toml::from_str(text).map_err(|e| ctx.err(format!("malformed TOML: {}", e.to_string().trim())))?;
+        for k in doc.keys() {
+            if !TOP_KEYS.contains(&k.as_str()) {
+                return Err(ctx.unknown("", k, &TOP_KEYS));
+            }
+        }
+        let name = match doc.get("name") {
+            Some(Value::String(s)) if !s.is_empty() && !s.contains('/') && !s.contains('\\') && s != "." && s != ".." => {
+                s.clone()
+            }
+            Some(v) => return Err(ctx.err(format!("name = {v}: must be a non-empty string without '/'"))),
+            None => return Err(ctx.err("missing key name (the results directory results/<name>/)")),
+        };
+        let system = match doc.get("system") {
+            Some(Value::String(s)) => System::parse(s)
+                .ok_or_else(|| ctx.err(format!("system = {s:?}: allowed: \"I\", \"II\", \"III\"")))?,
+            Some(v) => return Err(ctx.err(format!("system = {v}: allowed: \"I\", \"II\", \"III\""))),
+            None => return Err(ctx.err("missing key system (\"I\", \"II\" or \"III\")")),
+        };
+        let description = match doc.get("description") {
+            Some(Value::String(s)) => Some(s.clone()),
+            Some(v) => return Err(ctx.err(format!("description = {v}: must be a string"))),
+            None => None,
+        };
+        let section = |key: &str| -> Result<Table, SpecError> {
+            match doc.get(key) {
+                None => Ok(Table::new()),
+                Some(Value::Table(t)) => Ok(t.clone()),
+                Some(v) => Err(ctx.err(format!("{key} = {v}: must be a table [{key}]"))),
+            }
+        };
+        let mut params = Params::default();
+        let mut run = RunSettings::default();
+        let ptab = section("params")?;
+        for (k, v) in &ptab {
+            if !Params::NAMES.contains(&k.as_str()) {
+                return Err(ctx.unknown("[params] ", k, Params::NAMES));
+            }
+            let x = ctx.number(&format!("[params] {k}"), v)?;
+            set_param(&ctx, &mut params, &mut run, "[params] ", k, x)?;
+        }
+        let mut seed_from_previous = false;
+        let rtab = section("run")?;
+        let mut run_keys: Vec<&str> = RunSettings::NAMES.to_vec();
+        run_keys.push("seed_from_previous");
+        for (k, v) in &rtab {
+            if k == "seed_from_previous" {
+                seed_from_previous = v
+                    .as_bool()
+                    .ok_or_else(|| ctx.err(format!("[run] seed_from_previous = {v}: must be true or false")))?;
+                continue;
+            }
+            if !RunSettings::NAMES.contains(&k.as_str()) {
+                return Err(ctx.unknown("[run] ", k, &run_keys));
+            }
+            let x = ctx.number(&format!("[run] {k}"), v)?;
+            set_param(&ctx, &mut params, &mut run, "[run] ", k, x)?;
+        }
+        let mut outputs = Outputs::default();
+        for (k, v) in &section("outputs")? {
+            let key = format!("[outputs] {k}");
+            let as_bool = || v.as_bool().ok_or_else(|| ctx.err(format!("{key} = {v}: must be true or false")));
+            let as_count = |max: u32| -> Result<u32, SpecError> {
+                match v {
+                    Value::Integer(i) if *i >= 0 && *i <= max as i64 => Ok(*i as u32),
+                    _ => Err(ctx.err(format!("{key} = {v}: must be a whole number in [0, {max}]"))),
+                }
+            };
+            match k.as_str() {
+                "lyapunov" => outputs.lyapunov = as_bool()?,
+                "poincare" => outputs.poincare = as_bool()?,
+                "spectrum" => outputs.spectrum = as_bool()?,
+                "tables" => outputs.tables = as_bool()?,
+                "lyapunov_spectrum" => outputs.lyapunov_spectrum = as_count(18)?,
+                "trajectory" => outputs.trajectory = as_count(1 << 16)?,
+                "spectrum_max" => {
+                    let x = ctx.number(&key, v)?;
+                    if x <= 0.0 {
+                        return Err(ctx.err(format!("{key} = {x}: must be > 0")));
+                    }
+                    outputs.spectrum_max = x;
+                }
+                _ => return Err(ctx.unknown("[outputs] ", k, &OUTPUT_KEYS)),
+            }
+        }
+        let axes = parse_grid(&ctx, &section("grid")?, &ptab)?;
+        if outputs.trajectory as u32 > run.steps_per_period {
+            return Err(ctx.err(format!(
+                "[outputs] trajectory = {}: at most steps_per_period = {} samples per period",
+                outputs.trajectory, run.steps_per_period
+            )));
+        }
+        let spec = Spec {
+            path: path.to_path_buf(),
+            name,
+            system,
+            description,
+            params,
+            run,
+            seed_from_previous,
+            axes,
+            outputs,
+            text: text.to_string(),
+            hash: text_hash(text),
+        };
+        // The fixed part must be valid on its own (an axis may still fix a bad default).
+        spec.check_fixed(&ctx)?;
+        Ok(spec)
+    }
+
+    fn check_fixed(&self, ctx: &Ctx) -> Result<(), SpecError> {
+        let swept: Vec<&str> = self.axes.iter().flat_map(|a| a.columns.iter().map(|c| c.0.as_str())).collect();
+        if let Err(e) = self.params.validate() {
+            if !swept.contains(&e.name) {
+                return Err(ctx.err(format!("[params] {e}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of jobs: the product of the axis lengths (1 without axes).
+    pub fn job_count(&self) -> u64 {
+        self.axes.iter().map(|a| a.len() as u64).product()
+    }
+}
+
+fn axis_values(ctx: &Ctx, key: &str, v: &Value) -> Result<Vec<f64>, SpecError> {
+    let vals = match v {
+        Value::Array(a) => a.iter().map(|x| ctx.number(key, x)).collect::<Result<Vec<_>, _>>()?,
+        Value::Table(t) => {
+            for k in t.keys() {
+                if !["from", "to", "step", "n"].contains(&k.as_str()) {
+                    return Err(ctx.unknown(&format!("{key}."), k, &["from", "to", "step", "n"]));
+                }
+            }
+            let get = |k: &str| -> Result<f64, SpecError> {
+                let x = t.get(k).ok_or_else(|| ctx.err(format!("{key}: missing {k} (write {{ from, to, step }} or {{ from, to, n }})")))?;
+                ctx.number(&format!("{key}.{k}"), x)
+            };
+            let (from, to) = (get("from")?, get("to")?);
+            match (t.get("step"), t.get("n")) {
+                (Some(_), Some(_)) => return Err(ctx.err(format!("{key}: give step or n, not both"))),
+                (Some(_), None) => {
+                    let step = get("step")?;
+                    if step == 0.0 || (to - from) * step < 0.0 {
+                        return Err(ctx.err(format!(
+                            "{key}.step = {step}: must be non-zero and point from {from} to {to}"
+                        )));
+                    }
+                    let n = ((to - from) / step + 1e-9).floor() as u64 + 1;
+                    if n > 10_000_000 {
+                        return Err(ctx.err(format!("{key}: {n} values; at most 10^7 per axis")));
+                    }
+                    (0..n).map(|i| tidy(from + i as f64 * step)).collect()
+                }
+                (None, Some(nv)) => {
+                    let n = match nv {
+                        Value::Integer(i) if *i >= 1 && *i <= 10_000_000 => *i as u64,
+                        _ => return Err(ctx.err(format!("{key}.n = {nv}: must be a whole number in [1, 10^7]"))),
+                    };
+                    if n == 1 {
+                        vec![from]
+                    } else {
+                        (0..n).map(|i| tidy(from + (to - from) * i as f64 / (n - 1) as f64)).collect()
+                    }
+                }
+                (None, None) => return Err(ctx.err(format!("{key}: missing step or n"))),
+            }
+        }
+        other => return Err(ctx.err(format!("{key} = {other}: must be a list of numbers or {{ from, to, step }} / {{ from, to, n }}"))),
+    };
+    if vals.is_empty() {
+        return Err(ctx.err(format!("{key}: empty axis; give at least one value")));
+    }
+    Ok(vals)
+}
+
+/// Rounds a generated grid value to 12 significant digits so that 0.02 + 3·0.01 is 0.05.
+fn tidy(x: f64) -> f64 {
+    format!("{x:.11e}").parse().unwrap_or(x)
+}
+
+fn axis_names(ctx: &Ctx, key: &str, section: &str) -> Result<Vec<String>, SpecError> {
+    if key == ZETA_AXIS {
+        return Ok(ZETA_NAMES.iter().map(|s| s.to_string()).collect());
+    }
+    if Params::NAMES.contains(&key) {
+        return Ok(vec![key.to_string()]);
+    }
+    let mut allowed: Vec<&str> = Params::NAMES.to_vec();
+    allowed.push(ZETA_AXIS);
+    Err(ctx.unknown(section, key, &allowed))
+}
+
+fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<Axis>, SpecError> {
+    let mut axes = Vec::new();
+    let mut zip: Option<&Table> = None;
+    for (k, v) in grid {
+        if k == "zip" {
+            zip = Some(v.as_table().ok_or_else(|| ctx.err("[grid] zip must be a table [grid.zip]"))?);
+            continue;
+        }
+        let names = axis_names(ctx, k, "[grid] ")?;
+        let vals = axis_values(ctx, &format!("[grid] {k}"), v)?;
+        axes.push(Axis { label: k.clone(), columns: names.into_iter().map(|n| (n, vals.clone())).collect() });
+    }
+    if let Some(z) = zip {
+        let mut cols = Vec::new();
+        let mut labels = Vec::new();
+        let mut len = None;
+        for (k, v) in z {
+            let names = axis_names(ctx, k, "[grid.zip] ")?;
+            let vals = axis_values(ctx, &format!("[grid.zip] {k}"), v)?;
+            match len {
+                None => len = Some((k.clone(), vals.len())),
+                Some((ref k0, n)) if n != vals.len() => {
+                    return Err(ctx.err(format!(
+                        "[grid.zip]: axes advance together and need equal lengths: {k0} has {n} values, {k} has {}",
+                        vals.len()
+                    )))
+                }
+                _ => {}
+            }
+            labels.push(k.clone());
+            cols.extend(names.into_iter().map(|n| (n, vals.clone())));
+        }
+        if !cols.is_empty() {
+            axes.push(Axis { label: labels.join("+"), columns: cols });
+        }
+    }
+    // An axis must not also be fixed, nor be swept twice.
+    let mut seen: Vec<&str> = Vec::new();
+    for a in &axes {
+        for (n, _) in &a.columns {
+            if params.contains_key(n.as_str()) {
+                return Err(ctx.err(format!("{n} is both fixed in [params] and swept in [grid]; keep one")));
+            }
+            if seen.contains(&n.as_str()) {
+                return Err(ctx.err(format!("{n} is swept by two axes; keep one")));
+            }
+            seen.push(n);
+        }
+    }
+    Ok(axes)
+}

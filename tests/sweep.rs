@@ -1,0 +1,253 @@
+//! Sweeps end to end (issue 4): spec expansion, the binary's run/plan/inspect/merge,
+//! Parquet read back, determinism across threads and shards, resume after kill -9.
+
+use arrow_array::RecordBatch;
+use gearsweep::store::read_parquet;
+use gearsweep::sweep::plan::Plan;
+use gearsweep::sweep::spec::Spec;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_gearsweep"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gearsweep-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SMALL: &str = r#"
+name = "small"
+system = "II"
+[run]
+sample_period = 60
+transient = 5
+record = 10
+[grid]
+Omega = { from = 1.0, to = 3.0, n = 5 }
+D = [1.43, 1.6]
+[outputs]
+spectrum = true
+trajectory = 8
+"#;
+
+fn write_spec(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("spec.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = bin().args(args).output().unwrap();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+/// Every table of a directory without the timing column, for equality.
+fn tables(dir: &Path) -> Vec<(String, RecordBatch)> {
+    let mut out = vec![];
+    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"] {
+        let p = dir.join(format!("{t}.parquet"));
+        if p.exists() {
+            let (mut b, _) = read_parquet(&p).unwrap();
+            if let Ok(i) = b.schema().index_of("elapsed_s") {
+                b.remove_column(i);
+            }
+            out.push((t.to_string(), b));
+        }
+    }
+    out
+}
+
+#[test]
+fn spec_expansion_products_zip_and_zeta() {
+    let text = r#"
+name = "x"
+system = "III"
+[grid]
+Omega = [1.0, 2.0, 3.0]
+zeta = [0.01, 0.05]
+[grid.zip]
+D = [1.43, 1.5, 1.6, 1.7]
+mu_m = { from = 0.02, to = 0.08, step = 0.02 }
+"#;
+    let spec = Spec::parse(Path::new("x.toml"), text).unwrap();
+    let plan = Plan::new(spec, false).unwrap();
+    assert_eq!(plan.count, 3 * 2 * 4);
+    // First axis slowest; zip axes advance together.
+    let p = plan.params(0);
+    assert_eq!((p.Omega, p.zeta_h, p.D, p.mu_m), (1.0, 0.01, 1.43, 0.02));
+    let p = plan.params(5);
+    assert_eq!((p.Omega, p.zeta_g, p.D, p.mu_m), (1.0, 0.05, 1.5, 0.04));
+    let p = plan.params(23);
+    assert_eq!((p.Omega, p.zeta_1, p.zeta_2, p.zeta_p, p.zeta_h, p.D, p.mu_m), (3.0, 0.05, 0.05, 0.05, 0.05, 1.7, 0.08));
+    // Ids are stable: a second expansion gives the same parameters for every id.
+    let again = Plan::new(Spec::parse(Path::new("x.toml"), text).unwrap(), false).unwrap();
+    for id in 0..plan.count {
+        assert_eq!(plan.params(id), again.params(id));
+    }
+}
+
+#[test]
+fn large_plan_expands_quickly_and_counts() {
+    let text = "name = \"big\"\nsystem = \"I\"\n[grid]\nOmega = { from = 0.5, to = 4.0, n = 1000 }\nD = { from = 1.3, to = 1.7, n = 100 }\n";
+    let plan = Plan::new(Spec::parse(Path::new("big.toml"), text).unwrap(), false).unwrap();
+    assert_eq!(plan.count, 100_000);
+    let p = plan.params(99_999);
+    assert_eq!((p.Omega, p.D), (4.0, 1.7));
+}
+
+#[test]
+fn run_writes_every_table_with_metadata_and_identical_across_threads() {
+    let d = tmp("threads");
+    let spec = write_spec(&d, SMALL);
+    let (a, b) = (d.join("a"), d.join("b"));
+    let (c1, _, e1) = run(&["run", spec.to_str().unwrap(), "--out", a.to_str().unwrap(), "--threads", "1", "--quiet"]);
+    assert_eq!(c1, 0, "{e1}");
+    let (c2, out, e2) = run(&["run", spec.to_str().unwrap(), "--out", b.to_str().unwrap(), "--threads", "2", "--quiet"]);
+    assert_eq!(c2, 0, "{e2}");
+    assert!(out.contains("10 jobs") && out.contains("ok 10"), "{out}");
+    let (ta, tb) = (tables(&a), tables(&b));
+    let names: Vec<&str> = ta.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["runs", "poincare", "spectrum", "tables", "trajectory"]);
+    assert_eq!(ta, tb, "tables differ between 1 and 2 threads");
+    let (runs, meta) = read_parquet(&a.join("runs.parquet")).unwrap();
+    assert_eq!(runs.num_rows(), 10);
+    for k in ["engine_version", "git_commit", "spec_toml", "spec_hash", "model_version"] {
+        assert!(meta.iter().any(|(n, v)| n == k && !v.is_empty()), "metadata {k} missing");
+    }
+    assert!(meta.iter().any(|(n, v)| n == "spec_toml" && v == SMALL));
+    for col in ["job_id", "Omega", "D", "mu_m", "N_initial", "system", "status", "stop_tau", "top_lyapunov", "lyapunov_spectrum",
+        "rms_xh", "std_xh", "mean_xh", "rms_x1", "rms_yg", "mean_force_N", "max_force_N", "min_force_N", "flash_max_K",
+        "flash_mean_K", "flash_at_mean_force_K", "wear_initial_max_um", "wear_initial_mean_um", "wear_dynamic_max_um",
+        "max_eccentricity", "max_h_rho", "step_warning", "elapsed_s"] {
+        assert!(runs.schema().index_of(col).is_ok(), "runs lacks {col}");
+    }
+    let (p, _) = read_parquet(&a.join("poincare.parquet")).unwrap();
+    assert_eq!(p.num_rows(), 10 * 10);
+    for col in ["job_id", "k", "tau", "x1", "xh", "dx1", "dxh"] {
+        assert!(p.schema().index_of(col).is_ok(), "poincare lacks {col}");
+    }
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(a.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["status_counts"]["ok"], 10);
+    assert_eq!(m["threads"], 1);
+    assert!(!a.join(".parts").exists());
+    // inspect and plan
+    let (c, out, _) = run(&["inspect", a.to_str().unwrap()]);
+    assert_eq!(c, 0);
+    assert!(out.contains("10 jobs") && out.contains("top_lyapunov"), "{out}");
+    let (c, out, _) = run(&["plan", spec.to_str().unwrap()]);
+    assert_eq!(c, 0);
+    assert!(out.contains("jobs      10") && out.contains("Omega") && out.contains("estimate"), "{out}");
+    // A second run into the same directory is refused; --resume of a finished run is a no-op.
+    let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", a.to_str().unwrap(), "--quiet"]);
+    assert_eq!(c, 2, "{e}");
+    let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", a.to_str().unwrap(), "--resume", "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(tables(&a), tb);
+}
+
+#[test]
+fn shards_merged_equal_the_unsharded_run() {
+    let d = tmp("shards");
+    let spec = write_spec(&d, SMALL);
+    let s = spec.to_str().unwrap();
+    let whole = d.join("whole");
+    assert_eq!(run(&["run", s, "--out", whole.to_str().unwrap(), "--quiet"]).0, 0);
+    let mut dirs = vec![];
+    for k in 0..3 {
+        let o = d.join(format!("s{k}"));
+        let (c, _, e) = run(&["run", s, "--out", o.to_str().unwrap(), "--shard", &format!("{k}/3"), "--quiet"]);
+        assert_eq!(c, 0, "{e}");
+        dirs.push(o.to_str().unwrap().to_string());
+    }
+    let merged = d.join("merged");
+    let mut args = vec!["merge"];
+    args.extend(dirs.iter().map(|s| s.as_str()));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let (c, _, e) = run(&args);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(tables(&merged), tables(&whole));
+}
+
+#[test]
+fn resume_after_kill_gives_identical_tables() {
+    let d = tmp("resume");
+    let text = SMALL.replace("n = 5", "n = 100").replace("sample_period = 60", "sample_period = 150");
+    let spec = write_spec(&d, &text);
+    let s = spec.to_str().unwrap();
+    let whole = d.join("whole");
+    assert_eq!(run(&["run", s, "--out", whole.to_str().unwrap(), "--quiet"]).0, 0);
+    let cut = d.join("cut");
+    let mut child = bin().args(["run", s, "--out", cut.to_str().unwrap(), "--quiet"]).spawn().unwrap();
+    // Let it flush at least one part, then kill -9.
+    let parts = cut.join(".parts");
+    let t0 = std::time::Instant::now();
+    while t0.elapsed().as_secs() < 60 {
+        let n = std::fs::read_dir(&parts).map(|r| r.flatten().filter(|e| e.file_name().to_string_lossy().ends_with("-runs.parquet")).count()).unwrap_or(0);
+        if n >= 1 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!cut.join("manifest.json").exists(), "the run finished before it was killed; make the spec longer");
+    let (c, out, e) = run(&["run", s, "--out", cut.to_str().unwrap(), "--resume", "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    assert!(!out.contains("0 resumed"), "{out}");
+    assert_eq!(tables(&cut), tables(&whole));
+}
+
+#[test]
+fn bad_specs_exit_2_and_write_nothing() {
+    let d = tmp("bad");
+    for (text, expect) in [
+        ("name = \"x\"\nsystem = \"IV\"\n", "allowed: \"I\", \"II\", \"III\""),
+        ("name = \"x\"\nsystem = \"I\"\n[grid]\nOmgea = [1.0]\n", "did you mean Omega"),
+        ("name = \"x\"\nsystem = \"I\"\n[params]\nD = 2.5\n", "D = 2.5"),
+        ("name = \"x\"\nsystem = \"I\"\n[grid]\nD = []\n", "empty axis"),
+        ("name = \"x\"\nsystem = \"I\"\n[grid]\nD = { from = 1.4, to = 1.6, step = -0.1 }\n", "step"),
+        ("name = \"x\"\nsystem = \"I\"\n[params]\nD = 1.5\n[grid]\nD = [1.4]\n", "both fixed"),
+        ("name = \"x\"\nsystem = \"I\"\n[grid.zip]\nD = [1.4, 1.5]\nmu_m = [0.1]\n", "equal lengths"),
+        ("name = \"x\"\nsystem = \"III\"\n[run]\ndiscard_rounds = 200\n", "must be < rounds"),
+        ("name = \"x\"\nsystem = \"I\"\n[outputs]\nlyapunov_spectrum = 19\n", "lyapunov_spectrum"),
+        ("name = \"x\"\nsystem = [\n", "malformed TOML"),
+    ] {
+        let spec = write_spec(&d, text);
+        let out = d.join("out");
+        let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+        assert_eq!(c, 2, "{text}: {e}");
+        assert!(e.contains(expect), "{text}: {e}");
+        assert!(e.contains("spec.toml"), "names the file: {e}");
+        assert!(!out.exists(), "{text}: wrote {}", out.display());
+    }
+    let spec = write_spec(&d, SMALL);
+    for args in [vec!["--shard", "3/3"], vec!["--shard", "1/0"], vec!["--shard", "x"], vec!["--threads", "0"]] {
+        let out = d.join("out2");
+        let mut a = vec!["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+        a.extend(args.iter().copied());
+        let (c, _, e) = run(&a);
+        assert_eq!(c, 2, "{args:?}: {e}");
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn a_panicking_job_is_a_row_and_the_sweep_goes_on() {
+    let d = tmp("panic");
+    let spec = write_spec(&d, SMALL);
+    let out = d.join("out");
+    let o = bin()
+        .args(["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .env("GEARSWEEP_TEST_PANIC_JOB", "3")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["status_counts"]["panic"], 1);
+    assert_eq!(m["status_counts"]["ok"], 9);
+    assert_eq!(m["panics"][0]["job_id"], 3);
+}
