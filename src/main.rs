@@ -160,6 +160,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let plan = load_plan(&spec, force)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
             let opts = RunOptions { out: out.clone(), threads, resume, force, shard, quiet };
+            let hint = format!("gearsweep run {} --out {} --resume", spec.display(), out.display());
             match run_sweep(&plan, &opts) {
                 Ok(s) => {
                     let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
@@ -176,6 +177,11 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                         println!("warning: {} jobs have max h·rho(J) > 2.5; raise steps_per_period", s.step_warnings);
                     }
                     Ok(ExitCode::SUCCESS)
+                }
+                Err(e @ RunError::Interrupted { .. }) => {
+                    let r = run_error(e);
+                    eprintln!("resume with: {hint}");
+                    r
                 }
                 Err(e) => run_error(e),
             }

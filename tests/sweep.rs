@@ -251,3 +251,58 @@ fn a_panicking_job_is_a_row_and_the_sweep_goes_on() {
     assert_eq!(m["status_counts"]["ok"], 9);
     assert_eq!(m["panics"][0]["job_id"], 3);
 }
+
+#[test]
+fn seed_from_previous_chains_are_deterministic_across_threads_and_shards() {
+    let d = tmp("seed");
+    let text = SMALL.replace("record = 10", "record = 10\nseed_from_previous = true");
+    let spec = write_spec(&d, &text);
+    let s = spec.to_str().unwrap();
+    let (a, b, plain) = (d.join("a"), d.join("b"), d.join("plain"));
+    assert_eq!(run(&["run", s, "--out", a.to_str().unwrap(), "--threads", "1", "--quiet"]).0, 0);
+    assert_eq!(run(&["run", s, "--out", b.to_str().unwrap(), "--threads", "2", "--quiet"]).0, 0);
+    assert_eq!(tables(&a), tables(&b));
+    let mut dirs = vec![];
+    for k in 0..2 {
+        let o = d.join(format!("s{k}"));
+        assert_eq!(run(&["run", s, "--out", o.to_str().unwrap(), "--shard", &format!("{k}/2"), "--quiet"]).0, 0);
+        dirs.push(o.to_str().unwrap().to_string());
+    }
+    let merged = d.join("merged");
+    let (c, _, e) = run(&["merge", &dirs[0], &dirs[1], "--out", merged.to_str().unwrap()]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(tables(&merged), tables(&a));
+    // Seeding changes the result: the second Omega point starts from the first one's end.
+    let spec2 = write_spec(&d, SMALL);
+    assert_eq!(run(&["run", spec2.to_str().unwrap(), "--out", plain.to_str().unwrap(), "--quiet"]).0, 0);
+    assert_ne!(tables(&a)[0], tables(&plain)[0]);
+}
+
+#[test]
+fn sigint_and_sigterm_flush_and_exit_130_and_143_then_resume_completes() {
+    let d = tmp("signal");
+    let text = SMALL.replace("n = 5", "n = 200").replace("sample_period = 60", "sample_period = 200");
+    let spec = write_spec(&d, &text);
+    let s = spec.to_str().unwrap();
+    let whole = d.join("whole");
+    assert_eq!(run(&["run", s, "--out", whole.to_str().unwrap(), "--quiet"]).0, 0);
+    for (sig, code) in [("INT", 130), ("TERM", 143)] {
+        let out = d.join(format!("cut-{sig}"));
+        let child = bin()
+            .args(["run", s, "--out", out.to_str().unwrap(), "--quiet"])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(700));
+        let st = Command::new("kill").args([&format!("-{sig}"), &child.id().to_string()]).status().unwrap();
+        assert!(st.success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "SIG{sig}: {err}");
+        assert!(err.contains("--resume"), "SIG{sig}: no resume hint in {err}");
+        assert!(!out.join("manifest.json").exists());
+        let (c, _, e) = run(&["run", s, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
+        assert_eq!(c, 0, "{e}");
+        assert_eq!(tables(&out), tables(&whole));
+    }
+}

@@ -138,11 +138,7 @@ pub fn write_parquet(path: &Path, batch: &RecordBatch, meta: &[(String, String)]
     let tmp = tmp_name(path);
     let result = (|| -> Result<(), StoreError> {
         let f = File::create(&tmp).map_err(|e| StoreError::at(&tmp, e))?;
-        let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
-            .set_key_value_metadata(Some(meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
-            .build();
-        let mut w = ArrowWriter::try_new(f, batch.schema(), Some(props)).map_err(|e| StoreError::at(&tmp, e))?;
+        let mut w = ArrowWriter::try_new(f, batch.schema(), Some(writer_props(meta))).map_err(|e| StoreError::at(&tmp, e))?;
         w.write(batch).map_err(|e| StoreError::at(&tmp, e))?;
         let f = w.into_inner().map_err(|e| StoreError::at(&tmp, e))?;
         f.sync_all().map_err(|e| StoreError::at(&tmp, e))?;
@@ -152,6 +148,80 @@ pub fn write_parquet(path: &Path, batch: &RecordBatch, meta: &[(String, String)]
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// Rows per row group of the tables the engine writes: small enough that a merge of
+/// many shards, which holds one row group of each open file, stays in bounded memory.
+pub const ROW_GROUP_ROWS: usize = 16_384;
+
+fn writer_props(meta: &[(String, String)]) -> WriterProperties {
+    WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
+        .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+        .set_key_value_metadata(Some(meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
+        .build()
+}
+
+/// A table written batch by batch to a temporary name and renamed on `finish`, so a
+/// table of any size streams through bounded memory and is never seen half-written.
+pub struct TableWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    meta: Vec<(String, String)>,
+    writer: Option<ArrowWriter<File>>,
+}
+
+impl TableWriter {
+    pub fn new(path: &Path, meta: &[(String, String)]) -> Self {
+        TableWriter { path: path.to_path_buf(), tmp: tmp_name(path), meta: meta.to_vec(), writer: None }
+    }
+
+    pub fn append(&mut self, batch: &RecordBatch) -> Result<(), StoreError> {
+        if batch.num_rows() == 0 {
+            return Ok(());
+        }
+        if self.writer.is_none() {
+            let f = File::create(&self.tmp).map_err(|e| StoreError::at(&self.tmp, e))?;
+            let w = ArrowWriter::try_new(f, batch.schema(), Some(writer_props(&self.meta)))
+                .map_err(|e| StoreError::at(&self.tmp, e))?;
+            self.writer = Some(w);
+        }
+        self.writer.as_mut().expect("opened").write(batch).map_err(|e| StoreError::at(&self.tmp, e))
+    }
+
+    /// Closes, fsyncs and renames; a table that received no rows writes no file.
+    pub fn finish(mut self) -> Result<bool, StoreError> {
+        let Some(w) = self.writer.take() else { return Ok(false) };
+        let r = (|| {
+            let f = w.into_inner().map_err(|e| StoreError::at(&self.tmp, e))?;
+            f.sync_all().map_err(|e| StoreError::at(&self.tmp, e))?;
+            std::fs::rename(&self.tmp, &self.path).map_err(|e| StoreError::at(&self.path, e))
+        })();
+        if r.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        r.map(|_| true)
+    }
+}
+
+impl Drop for TableWriter {
+    fn drop(&mut self) {
+        if self.writer.is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Reads a Parquet file batch by batch.
+pub fn read_batches(path: &Path, batch_size: usize) -> Result<impl Iterator<Item = Result<RecordBatch, StoreError>>, StoreError> {
+    let f = File::open(path).map_err(|e| StoreError::at(path, e))?;
+    let r = ParquetRecordBatchReaderBuilder::try_new(f)
+        .map_err(|e| StoreError::at(path, e))?
+        .with_batch_size(batch_size)
+        .build()
+        .map_err(|e| StoreError::at(path, e))?;
+    let p = path.to_path_buf();
+    Ok(r.map(move |b| b.map_err(|e| StoreError::at(&p, e))))
 }
 
 /// Writes a text file atomically.
@@ -190,18 +260,6 @@ pub fn read_parquet(path: &Path) -> Result<(RecordBatch, Vec<(String, String)>),
         b.build().map_err(|e| StoreError::at(path, e))?.collect::<Result<_, _>>().map_err(|e| StoreError::at(path, e))?;
     let batch = arrow_select::concat::concat_batches(&schema, &batches).map_err(|e| StoreError::at(path, e))?;
     Ok((batch, meta))
-}
-
-/// Concatenates batches of one table and orders the rows by `job_id`, keeping each job's
-/// rows in their own order (a stable sort), so the result does not depend on which
-/// worker finished first or how the jobs were split into parts or shards.
-pub fn concat_by_job(batches: &[RecordBatch]) -> Result<Option<RecordBatch>, String> {
-    let Some(first) = batches.first() else { return Ok(None) };
-    let all = arrow_select::concat::concat_batches(&first.schema(), batches).map_err(|e| e.to_string())?;
-    let ids = job_ids(&all)?;
-    let mut order: Vec<u32> = (0..all.num_rows() as u32).collect();
-    order.sort_by_key(|&i| ids.value(i as usize));
-    arrow_select::take::take_record_batch(&all, &UInt32Array::from(order)).map(Some).map_err(|e| e.to_string())
 }
 
 /// The `job_id` column of a batch.

@@ -8,9 +8,10 @@ use super::spec::text_hash;
 use crate::integrate::Status;
 use crate::job::{run_job, JobResult};
 use crate::store::rows::{TableRows, TABLES};
-use crate::store::{concat_by_job, job_ids, read_parquet, write_parquet, write_text, StoreError};
-use rayon::prelude::*;
+use crate::store::{job_ids, read_batches, read_parquet, write_parquet, write_text, StoreError, TableWriter};
+use arrow_array::RecordBatch;
 use std::collections::{BTreeMap, HashSet};
+use std::sync::atomic::AtomicUsize;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -237,6 +238,7 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
     let chains: Vec<u64> = (0..plan.chain_count())
         .filter(|&c| in_shard(c) && plan.chain(c).iter().any(|id| !done.contains(id)))
         .collect();
+    let chains = Arc::new(chains);
     let shard_total: u64 = (0..plan.chain_count()).filter(|&c| in_shard(c)).map(|c| plan.chain(c).len() as u64).sum();
     let to_run: u64 = chains.iter().map(|&c| plan.chain(c).iter().filter(|id| !done.contains(id)).count() as u64).sum();
     let skipped = shard_total - to_run;
@@ -252,29 +254,57 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
         .num_threads(opts.threads)
         .build()
         .map_err(|e| RunError::Usage(format!("--threads {}: {e}", opts.threads)))?;
-    let (tx, rx) = mpsc::channel::<Finished>();
+    // Workers take chains in run order from a shared counter, so results arrive nearly in
+    // order and the writer's reorder buffer holds about one chain per thread.
+    let (tx, rx) = mpsc::channel::<((usize, usize), Finished)>();
     let worker = {
         let plan = plan.clone();
         let stop = Arc::clone(&stop);
         let done = done.clone();
+        let chains = Arc::clone(&chains);
+        let threads = opts.threads;
         std::thread::spawn(move || {
-            pool.install(|| {
-                chains.par_iter().with_max_len(1).for_each(|&c| {
-                    let mut state = None;
-                    for id in plan.chain(c) {
-                        if stop.load(Ordering::Relaxed) {
+            let next = AtomicUsize::new(0);
+            pool.scope(|s| {
+                for _ in 0..threads {
+                    let tx = tx.clone();
+                    let (next, plan, stop, done, chains) = (&next, &plan, &stop, &done, &chains);
+                    s.spawn(move |_| loop {
+                        let slot = next.fetch_add(1, Ordering::Relaxed);
+                        if slot >= chains.len() || stop.load(Ordering::Relaxed) {
                             return;
                         }
-                        let f = run_one(&plan, id, state, panic_id);
-                        state = plan.spec.seed_from_previous.then_some(f.result.final_state);
-                        if !done.contains(&id) && tx.send(f).is_err() {
-                            return;
+                        let mut state = None;
+                        for (i, id) in plan.chain(chains[slot]).into_iter().enumerate() {
+                            if stop.load(Ordering::Relaxed) {
+                                return;
+                            }
+                            let f = run_one(plan, id, state, panic_id);
+                            state = plan.spec.seed_from_previous.then_some(f.result.final_state);
+                            if !done.contains(&id) && tx.send(((slot, i), f)).is_err() {
+                                return;
+                            }
                         }
-                    }
-                })
+                    });
+                }
+                drop(tx);
             });
         })
     };
+    // The run order the writer follows: every not-yet-finished (chain slot, index).
+    let mut order = chains
+        .iter()
+        .enumerate()
+        .flat_map(|(slot, &c)| {
+            plan.chain(c)
+                .into_iter()
+                .enumerate()
+                .filter(|(_, id)| !done.contains(id))
+                .map(move |(i, _)| (slot, i))
+                .collect::<Vec<_>>()
+        })
+        .peekable();
+    let mut waiting: BTreeMap<(usize, usize), Finished> = BTreeMap::new();
 
     let bar = (!opts.quiet && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(to_run);
@@ -297,7 +327,20 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
     let mut signal = None;
     loop {
         match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(f) => {
+            Ok((pos, f)) => {
+                ran += 1;
+                if let Some(b) = &bar {
+                    b.inc(1);
+                }
+                waiting.insert(pos, f);
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        // Move the finished prefix of the run order into the rows to flush.
+        while let Some(f) = order.peek().and_then(|pos| waiting.remove(pos)) {
+            order.next();
+            {
                 let job = plan.job(f.result.job_id);
                 rows.push(&f.result, &job.params, &job.run, f.message.as_deref());
                 *counts.entry(f.result.status.as_str().to_string()).or_default() += 1;
@@ -308,15 +351,11 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
                 if let Some(m) = f.message {
                     panics.push((f.result.job_id, m));
                 }
-                ran += 1;
                 pending += 1;
                 if let Some(b) = &bar {
-                    b.inc(1);
                     b.set_message(format!("non-ok {non_ok}"));
                 }
             }
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
         if signal.is_none() {
             if sigint.load(Ordering::Relaxed) {
@@ -346,7 +385,8 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
         b.finish_and_clear();
     }
     if let Some(sig) = signal {
-        return Err(RunError::Interrupted { signal: sig, done: skipped + ran, total: shard_total });
+        let flushed = shard_total - order.count() as u64;
+        return Err(RunError::Interrupted { signal: sig, done: flushed, total: shard_total });
     }
     // Compaction: every part, in job-id order, into one file per table.
     let (all_done, _) = scan_parts(&parts)?;
@@ -364,32 +404,105 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
     Ok(RunSummary { total: shard_total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings })
 }
 
-/// Reads every committed part of every table under `parts` and writes the tables to `out`.
+/// Concatenates the committed parts of every table under `parts`, in part order (which
+/// is run order), into one file per table in `out`, one batch in memory at a time.
 fn compact_dir(parts: &Path, out: &Path, meta: &[(String, String)]) -> Result<(), StoreError> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().map(|e| e.path()).collect();
+    let mut files: Vec<PathBuf> =
+        std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().map(|e| e.path()).collect();
     files.sort();
     for t in TABLES {
         let suffix = format!("-{t}.parquet");
-        let mut batches = Vec::new();
+        let mut m = meta.to_vec();
+        m.push(("table".into(), t.into()));
+        let mut w = TableWriter::new(&out.join(format!("{t}.parquet")), &m);
         for f in files.iter().filter(|f| f.to_string_lossy().ends_with(&suffix)) {
-            batches.push(read_parquet(f)?.0);
+            for b in read_batches(f, 8192)? {
+                w.append(&b?)?;
+            }
         }
-        write_table(out, t, &batches, meta)?;
+        w.finish()?;
     }
     Ok(())
 }
 
-/// Writes one table from batches (job-id order); an empty table writes no file.
-pub fn write_table(out: &Path, table: &str, batches: &[arrow_array::RecordBatch], meta: &[(String, String)]) -> Result<(), StoreError> {
-    let path = out.join(format!("{table}.parquet"));
-    match concat_by_job(batches).map_err(|e| StoreError::at(&path, e))? {
-        Some(b) => {
-            let mut m = meta.to_vec();
-            m.push(("table".into(), table.into()));
-            write_parquet(&path, &b, &m)
+/// One input of a merge: a table read batch by batch with a row cursor.
+struct MergeSource<I> {
+    batches: I,
+    batch: Option<RecordBatch>,
+    row: usize,
+}
+
+impl<I: Iterator<Item = Result<RecordBatch, StoreError>>> MergeSource<I> {
+    fn advance(&mut self) -> Result<(), StoreError> {
+        while self.batch.as_ref().is_none_or(|b| self.row >= b.num_rows()) {
+            match self.batches.next() {
+                Some(b) => {
+                    self.batch = Some(b?);
+                    self.row = 0;
+                }
+                None => {
+                    self.batch = None;
+                    return Ok(());
+                }
+            }
         }
-        None => Ok(()),
+        Ok(())
     }
+}
+
+/// Merges tables that are each in run order into one in run order: a k-way merge that
+/// holds one batch per input.
+fn merge_table(
+    inputs: &[PathBuf],
+    out: &Path,
+    meta: &[(String, String)],
+    key: &dyn Fn(u64) -> (u64, u64),
+) -> Result<(), StoreError> {
+    let mut sources = Vec::new();
+    for p in inputs {
+        let mut s = MergeSource { batches: read_batches(p, 8192)?, batch: None, row: 0 };
+        s.advance()?;
+        sources.push(s);
+    }
+    let mut w = TableWriter::new(out, meta);
+    let mut pending: Vec<RecordBatch> = Vec::new();
+    let mut pending_rows = 0;
+    let flush = |w: &mut TableWriter, pending: &mut Vec<RecordBatch>| -> Result<(), StoreError> {
+        if let Some(first) = pending.first() {
+            let all = arrow_select::concat::concat_batches(&first.schema(), pending.iter()).map_err(|e| StoreError::at(out, e))?;
+            w.append(&all)?;
+        }
+        pending.clear();
+        Ok(())
+    };
+    loop {
+        let mut live: Vec<(usize, (u64, u64))> = Vec::new();
+        for (i, s) in sources.iter().enumerate() {
+            if let Some(b) = &s.batch {
+                live.push((i, key(job_ids(b).map_err(|m| StoreError::at(out, m))?.value(s.row))));
+            }
+        }
+        let Some(&(best, _)) = live.iter().min_by_key(|(_, k)| *k) else { break };
+        let bound = live.iter().filter(|(i, _)| *i != best).map(|(_, k)| *k).min();
+        let s = &mut sources[best];
+        let b = s.batch.clone().expect("live source");
+        let ids = job_ids(&b).map_err(|m| StoreError::at(out, m))?;
+        let mut end = s.row;
+        while end < b.num_rows() && bound.is_none_or(|bd| key(ids.value(end)) < bd) {
+            end += 1;
+        }
+        pending.push(b.slice(s.row, end - s.row));
+        pending_rows += end - s.row;
+        s.row = end;
+        s.advance()?;
+        if pending_rows >= 8192 {
+            flush(&mut w, &mut pending)?;
+            pending_rows = 0;
+        }
+    }
+    flush(&mut w, &mut pending)?;
+    w.finish()?;
+    Ok(())
 }
 
 /// Adds the status counts of a runs table.
@@ -446,28 +559,30 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<BTreeMap<String, u64>, RunE
         hash = Some(h);
         manifest0.get_or_insert(m);
     }
-    std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
-    let mut meta = Vec::new();
-    for t in TABLES {
-        let mut batches = Vec::new();
-        for d in dirs {
-            let p = d.join(format!("{t}.parquet"));
-            if p.exists() {
-                let (b, m) = read_parquet(&p)?;
-                if meta.is_empty() {
-                    meta = m.into_iter().filter(|(k, _)| k != "table" && k != "ARROW:schema").collect();
+    let m0 = manifest0.clone().unwrap_or_default();
+    let text = m0["spec_toml"].as_str().unwrap_or_default();
+    let spec = super::spec::Spec::parse(Path::new("manifest.json spec_toml"), text)
+        .map_err(|e| RunError::Usage(format!("{}: {e}", dirs[0].display())))?;
+    let plan = Plan::new(spec, true).map_err(|e| RunError::Usage(e.to_string()))?;
+    // Every job id once, across all inputs.
+    let mut seen = HashSet::new();
+    for d in dirs {
+        let p = d.join("runs.parquet");
+        for b in read_batches(&p, 8192)? {
+            for id in job_ids(&b?).map_err(|m| StoreError::at(&p, m))?.values() {
+                if !seen.insert(*id) {
+                    return Err(RunError::Usage(format!("{}: job {id} appears in two of the directories", d.display())));
                 }
-                batches.push(b);
             }
         }
-        let ids: Vec<u64> = batches.iter().flat_map(|b| job_ids(b).map(|a| a.values().to_vec()).unwrap_or_default()).collect();
-        if t == "runs" {
-            let unique: HashSet<u64> = ids.iter().copied().collect();
-            if unique.len() != ids.len() {
-                return Err(RunError::Usage("the directories overlap: a job id appears twice".into()));
-            }
-        }
-        write_table(out, t, &batches, &meta)?;
+    }
+    std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
+    let meta = super::metadata(&plan.spec);
+    for t in TABLES {
+        let inputs: Vec<PathBuf> = dirs.iter().map(|d| d.join(format!("{t}.parquet"))).filter(|p| p.exists()).collect();
+        let mut m = meta.clone();
+        m.push(("table".into(), t.into()));
+        merge_table(&inputs, &out.join(format!("{t}.parquet")), &m, &|id| plan.run_key(id))?;
     }
     let mut counts = BTreeMap::new();
     status_counts(&out.join("runs.parquet"), &mut counts)?;

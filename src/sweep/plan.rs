@@ -108,4 +108,12 @@ impl Plan {
             vec![c]
         }
     }
+
+    /// The position of job `id` in run order: (chain, index in the chain). Tables are
+    /// written in this order (job-id order without `seed_from_previous`), so they do not
+    /// depend on threads, shards or interruption.
+    pub fn run_key(&self, id: u64) -> (u64, u64) {
+        let chains = self.chain_count();
+        (id % chains, id / chains)
+    }
 }
