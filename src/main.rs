@@ -183,6 +183,11 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                     eprintln!("resume with: {hint}");
                     r
                 }
+                Err(e @ RunError::Store(_)) => {
+                    let r = run_error(e);
+                    eprintln!("finished parts are kept in {}; once the cause is fixed (e.g. free disk space), resume with: {hint}", out.join(".parts").display());
+                    r
+                }
                 Err(e) => run_error(e),
             }
         }

@@ -137,9 +137,10 @@ impl Columns {
 pub fn write_parquet(path: &Path, batch: &RecordBatch, meta: &[(String, String)]) -> Result<(), StoreError> {
     let tmp = tmp_name(path);
     let result = (|| -> Result<(), StoreError> {
+        let batch = with_meta(batch, meta).map_err(|e| StoreError::at(&tmp, e))?;
         let f = File::create(&tmp).map_err(|e| StoreError::at(&tmp, e))?;
         let mut w = ArrowWriter::try_new(f, batch.schema(), Some(writer_props(meta))).map_err(|e| StoreError::at(&tmp, e))?;
-        w.write(batch).map_err(|e| StoreError::at(&tmp, e))?;
+        w.write(&batch).map_err(|e| StoreError::at(&tmp, e))?;
         let f = w.into_inner().map_err(|e| StoreError::at(&tmp, e))?;
         f.sync_all().map_err(|e| StoreError::at(&tmp, e))?;
         std::fs::rename(&tmp, path).map_err(|e| StoreError::at(path, e))
@@ -153,6 +154,14 @@ pub fn write_parquet(path: &Path, batch: &RecordBatch, meta: &[(String, String)]
 /// Rows per row group of the tables the engine writes: small enough that a merge of
 /// many shards, which holds one row group of each open file, stays in bounded memory.
 pub const ROW_GROUP_ROWS: usize = 16_384;
+
+/// The batch with `meta` as its Arrow schema metadata too: readers that take metadata
+/// from the embedded Arrow schema (pyarrow does) see the same keys as the Parquet footer.
+fn with_meta(batch: &RecordBatch, meta: &[(String, String)]) -> Result<RecordBatch, arrow_schema::ArrowError> {
+    let map: std::collections::HashMap<String, String> = meta.iter().cloned().collect();
+    let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(map));
+    batch.clone().with_schema(schema)
+}
 
 fn writer_props(meta: &[(String, String)]) -> WriterProperties {
     WriterProperties::builder()
@@ -180,13 +189,14 @@ impl TableWriter {
         if batch.num_rows() == 0 {
             return Ok(());
         }
+        let batch = with_meta(batch, &self.meta).map_err(|e| StoreError::at(&self.tmp, e))?;
         if self.writer.is_none() {
             let f = File::create(&self.tmp).map_err(|e| StoreError::at(&self.tmp, e))?;
             let w = ArrowWriter::try_new(f, batch.schema(), Some(writer_props(&self.meta)))
                 .map_err(|e| StoreError::at(&self.tmp, e))?;
             self.writer = Some(w);
         }
-        self.writer.as_mut().expect("opened").write(batch).map_err(|e| StoreError::at(&self.tmp, e))
+        self.writer.as_mut().expect("opened").write(&batch).map_err(|e| StoreError::at(&self.tmp, e))
     }
 
     /// Closes, fsyncs and renames; a table that received no rows writes no file.

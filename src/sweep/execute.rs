@@ -121,6 +121,66 @@ fn flush(parts: &Path, seq: &mut u64, rows: &mut TableRows, meta: &[(String, Str
     Ok(())
 }
 
+/// The lock that keeps two processes out of one output directory: `DIR/.lock` holds
+/// the owner's pid and host; removed when dropped.
+pub struct DirLock(PathBuf);
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default().trim().to_string()
+}
+
+/// Takes `out/.lock`, or says which process holds it. A lock left by a dead process on
+/// this host is taken over.
+pub fn acquire_lock(out: &Path) -> Result<DirLock, RunError> {
+    let path = out.join(".lock");
+    for _ in 0..3 {
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+            Ok(mut f) => {
+                use std::io::Write;
+                writeln!(f, "{} {}", std::process::id(), hostname())
+                    .map_err(|e| RunError::Usage(format!("{}: output directory is not writable: {e}", out.display())))?;
+                return Ok(DirLock(path));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                let text = std::fs::read_to_string(&path).unwrap_or_default();
+                let mut it = text.split_whitespace();
+                let pid: Option<u32> = it.next().and_then(|p| p.parse().ok());
+                let host = it.next().unwrap_or("").to_string();
+                let alive = match pid {
+                    Some(pid) if host == hostname() => Path::new(&format!("/proc/{pid}")).exists(),
+                    Some(_) => true, // another host: cannot tell, assume it runs
+                    None => false,   // unreadable or half-written lock: stale
+                };
+                if alive {
+                    return Err(RunError::Usage(format!(
+                        "{}: in use by process {} on {} (lock file {}); wait for it to finish or stop it; remove the lock only if that process is gone",
+                        out.display(),
+                        pid.map(|p| p.to_string()).unwrap_or_default(),
+                        if host.is_empty() { "?" } else { &host },
+                        path.display()
+                    )));
+                }
+                eprintln!(
+                    "note: {}: taking over a stale lock of process {} that is no longer running",
+                    out.display(),
+                    pid.map(|p| p.to_string()).unwrap_or_else(|| "?".into())
+                );
+                let _ = std::fs::remove_file(&path);
+            }
+            Err(e) => {
+                return Err(RunError::Usage(format!("{}: output directory is not writable: {e}", out.display())));
+            }
+        }
+    }
+    Err(RunError::Usage(format!("{}: could not take the lock {}", out.display(), path.display())))
+}
+
 /// Prepares the output directory: refuses another spec's results unless `force`,
 /// refuses a finished or started run without `resume`/`force`.
 fn prepare(out: &Path, plan: &Plan, opts: &RunOptions) -> Result<(), RunError> {
@@ -138,7 +198,8 @@ fn prepare(out: &Path, plan: &Plan, opts: &RunOptions) -> Result<(), RunError> {
     } else {
         None
     };
-    let dir_used = out.exists() && std::fs::read_dir(out).map(|mut d| d.next().is_some()).unwrap_or(false);
+    let dir_used = out.exists()
+        && std::fs::read_dir(out).map(|d| d.flatten().any(|e| e.file_name() != ".lock")).unwrap_or(false);
     match (&existing_hash, opts.resume, opts.force) {
         (Some(h), true, _) if *h != plan.spec.hash => {
             return Err(RunError::Usage(format!(
@@ -172,8 +233,9 @@ fn prepare(out: &Path, plan: &Plan, opts: &RunOptions) -> Result<(), RunError> {
         }
         _ => {}
     }
-    std::fs::create_dir_all(&parts)
-        .map_err(|e| RunError::Usage(format!("{}: cannot create the output directory: {e}", out.display())))?;
+    std::fs::create_dir_all(&parts).map_err(|e| {
+        RunError::Usage(format!("{}: cannot create the output directory: {e}; choose a writable --out", out.display()))
+    })?;
     write_text(&spec_file, &plan.spec.text)
         .map_err(|e| RunError::Usage(format!("{}: output directory is not writable: {}", out.display(), e.message)))?;
     Ok(())
@@ -230,7 +292,14 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
             return Ok(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0 });
         }
     }
+    // Lock before anything in an existing directory is touched; a new one is created
+    // by `prepare` and locked right after.
+    let early_lock = if opts.out.exists() { Some(acquire_lock(&opts.out)?) } else { None };
     prepare(&opts.out, plan, opts)?;
+    let _lock = match early_lock {
+        Some(l) => l,
+        None => acquire_lock(&opts.out)?,
+    };
     let parts = parts_dir(&opts.out);
     let (done, mut seq) = scan_parts(&parts)?;
     let meta = super::metadata(&plan.spec);

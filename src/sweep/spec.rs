@@ -122,7 +122,14 @@ impl Spec {
     pub fn parse(path: &Path, text: &str) -> Result<Spec, SpecError> {
         let file = path.display().to_string();
         let ctx = Ctx { file: &file };
-        let doc: Table = toml::from_str(text).map_err(|e| ctx.err(format!("malformed TOML: {}", e.to_string().trim())))?;
+        let doc: Table = toml::from_str(text).map_err(|e| {
+            // One line: the parser's message and where, without its source excerpt.
+            let where_ = e.span().map(|s| {
+                let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+                format!(" at line {line}")
+            });
+            ctx.err(format!("malformed TOML{}: {}", where_.unwrap_or_default(), e.message().trim()))
+        })?;
         for k in doc.keys() {
             if !TOP_KEYS.contains(&k.as_str()) {
                 return Err(ctx.unknown("", k, &TOP_KEYS));

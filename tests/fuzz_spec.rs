@@ -1,0 +1,124 @@
+//! Property tests of the spec parser and planner (issue 6): random and mutated documents
+//! never panic and either plan or give a message; random valid grids give the product
+//! of their axis lengths as job count, with stable ids that decode one to one.
+
+use gearsweep::sweep::plan::Plan;
+use gearsweep::sweep::spec::Spec;
+use proptest::prelude::*;
+use std::collections::HashSet;
+use std::path::Path;
+
+const VALID: &str = r#"name = "fuzz"
+system = "III"
+description = "a spec to mutate"
+[params]
+Omega = 1.5
+mu = 0.3
+[run]
+rounds = 20
+discard_rounds = 5
+steps_per_period = 256
+seed_from_previous = false
+[grid]
+D = [1.43, 1.5, 1.6]
+mu_m = { from = 0.02, to = 0.12, step = 0.01 }
+[grid.zip]
+kappa = [0.1, 0.2]
+e = { from = 0.05, to = 0.1, n = 2 }
+[outputs]
+lyapunov = true
+lyapunov_spectrum = 3
+spectrum = true
+spectrum_max = 4.0
+trajectory = 8
+"#;
+
+/// Parse and plan; every failure must carry a message naming the file.
+fn parse_and_plan(text: &str) {
+    match Spec::parse(Path::new("fuzz.toml"), text) {
+        Ok(spec) => match Plan::new(spec, false) {
+            Ok(plan) => {
+                let n = plan.count;
+                if n > 0 {
+                    let _ = plan.job(n - 1);
+                }
+            }
+            Err(e) => assert!(e.to_string().starts_with("fuzz.toml: ") && e.message.len() > 5, "{e}"),
+        },
+        Err(e) => assert!(e.to_string().starts_with("fuzz.toml: ") && e.message.len() > 5, "{e}"),
+    }
+}
+
+fn tokens() -> impl Strategy<Value = String> {
+    prop_oneof![
+        Just("-1".to_string()),
+        Just("0".to_string()),
+        Just("nan".to_string()),
+        Just("inf".to_string()),
+        Just("1e400".to_string()),
+        Just("\"x\"".to_string()),
+        Just("[]".to_string()),
+        Just("{}".to_string()),
+        Just("true".to_string()),
+        Just("99999999999".to_string()),
+        Just("2.5".to_string()),
+        Just("[grid.zip]".to_string()),
+        Just("D".to_string()),
+        Just("=".to_string()),
+        Just("\n".to_string()),
+        "[a-zA-Z_]{1,8}",
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_specs_never_panic(cuts in proptest::collection::vec((0usize..VALID.len(), 0usize..12, tokens()), 1..4)) {
+        let mut text = VALID.to_string();
+        for (at, del, tok) in cuts {
+            let at = at.min(text.len());
+            let at = (0..=at).rev().find(|&i| text.is_char_boundary(i)).unwrap_or(0);
+            let end = (at + del).min(text.len());
+            let end = (end..=text.len()).find(|&i| text.is_char_boundary(i)).unwrap_or(text.len());
+            text.replace_range(at..end, &tok);
+        }
+        parse_and_plan(&text);
+    }
+
+    #[test]
+    fn random_documents_never_panic(text in "[ -~\n]{0,200}") {
+        parse_and_plan(&text);
+    }
+
+    #[test]
+    fn valid_grids_count_and_ids(lens in proptest::collection::vec(1usize..5, 0..4), zip in 0usize..4, seed in any::<bool>()) {
+        let names = ["Omega", "D", "mu_m", "kappa"];
+        let vals = |n: usize, lo: f64| (0..n).map(|i| format!("{}", lo + 0.01 * i as f64)).collect::<Vec<_>>().join(", ");
+        let lows = [1.0, 1.3, 0.02, 0.1];
+        let mut text = format!("name = \"g\"\nsystem = \"II\"\n[run]\nseed_from_previous = {seed}\n[grid]\n");
+        for (i, &n) in lens.iter().enumerate() {
+            text += &format!("{} = [{}]\n", names[i], vals(n, lows[i]));
+        }
+        if zip > 0 {
+            text += &format!("[grid.zip]\ne_p = [{}]\ne_g = [{}]\n", vals(zip, 0.0), vals(zip, 0.02));
+        }
+        let plan = Plan::new(Spec::parse(Path::new("g.toml"), &text).unwrap(), false).unwrap();
+        let expect: u64 = lens.iter().map(|&n| n as u64).product::<u64>() * if zip > 0 { zip as u64 } else { 1 };
+        prop_assert_eq!(plan.count, expect);
+        let again = Plan::new(Spec::parse(Path::new("g.toml"), &text).unwrap(), false).unwrap();
+        let mut seen = HashSet::new();
+        for id in 0..plan.count {
+            prop_assert!(seen.insert(plan.indices(id)), "two ids decode to the same grid point");
+            prop_assert_eq!(plan.params(id), again.params(id));
+        }
+        // Chains cover every id exactly once.
+        let mut covered = HashSet::new();
+        for c in 0..plan.chain_count() {
+            for id in plan.chain(c) {
+                prop_assert!(covered.insert(id));
+            }
+        }
+        prop_assert_eq!(covered.len() as u64, plan.count);
+    }
+}
