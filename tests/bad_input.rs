@@ -148,3 +148,17 @@ fn output_directory_of_another_spec_or_unwritable() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("cannot create the output directory"), "{err}");
 }
+
+#[test]
+fn a_non_empty_directory_that_is_not_a_run_is_refused() {
+    let d = tmp("nonempty");
+    let spec = good_spec(&d);
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let (code, err) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("exists and is not empty"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&out).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert_eq!(left, vec![std::ffi::OsString::from("notes.txt")], "untouched");
+}
