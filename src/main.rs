@@ -66,6 +66,28 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Write (and with --submit, submit) a Slurm job array of N shards plus a merge job.
+    Slurm {
+        spec: PathBuf,
+        /// Number of array tasks (shards).
+        #[arg(long)]
+        shards: u64,
+        #[arg(long)]
+        partition: Option<String>,
+        /// Time limit per task, [D-]HH:MM:SS.
+        #[arg(long)]
+        time: Option<String>,
+        #[arg(long, default_value_t = 1)]
+        cpus_per_task: u32,
+        /// Memory per task, e.g. 2G.
+        #[arg(long)]
+        mem: Option<String>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Submit with sbatch (the array, then the merge with afterok).
+        #[arg(long)]
+        submit: bool,
+    },
     /// Status counts and ranges of the main columns of a results directory.
     Inspect { dir: PathBuf },
     /// Merge completed results directories (shards) of one spec.
@@ -156,6 +178,13 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
         }
         Command::Run { spec, out, threads: t, resume, shard, quiet, force } => {
             let shard = shard.as_deref().map(parse_shard).transpose()?;
+            // Test hook for the Slurm failure path: this shard fails at once.
+            if let (Some((k, _)), Ok(v)) = (shard, std::env::var("GEARSWEEP_TEST_FAIL_SHARD")) {
+                if v.trim() == k.to_string() {
+                    eprintln!("error: shard {k} fails on purpose (GEARSWEEP_TEST_FAIL_SHARD={v})");
+                    return Ok(ExitCode::from(1));
+                }
+            }
             let threads = threads(t)?;
             let plan = load_plan(&spec, force)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
@@ -195,6 +224,25 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let threads = threads(t)?;
             let plan = load_plan(&spec, force)?;
             print_plan(&plan, threads);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Slurm { spec, shards, partition, time, cpus_per_task, mem, out, submit } => {
+            let plan = load_plan(&spec, false)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
+            let opts = gearsweep::sweep::slurm::SlurmOptions { shards, partition, time, cpus_per_task, mem, out, submit };
+            let s = gearsweep::sweep::slurm::setup(&plan, &spec, &opts).map_err(UsageError)?;
+            println!("array script  {}", s.array_script.display());
+            println!("merge script  {}", s.merge_script.display());
+            println!("shards to run {:?} of {shards}", s.pending_shards);
+            if let Some(id) = &s.array_job {
+                println!("submitted array job {id}");
+            }
+            if let Some(id) = &s.merge_job {
+                println!("submitted merge job {id}");
+            }
+            if !submit {
+                println!("submit with: a=$(sbatch --parsable {}) && sbatch --dependency=afterok:$a {}", s.array_script.display(), s.merge_script.display());
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { dir } => inspect(&dir),
@@ -249,7 +297,27 @@ fn human(s: f64) -> String {
 
 fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     use arrow_array::{Array, Float64Array, StringArray};
+    use gearsweep::sweep::slurm::{shard_count, shard_state, ShardState};
     let runs = dir.join("runs.parquet");
+    if let Some(n) = shard_count(dir) {
+        let states: Vec<ShardState> = (0..n).map(|k| shard_state(dir, k)).collect();
+        println!("{}: sharded run of {n} shards", dir.display());
+        for (k, st) in states.iter().enumerate() {
+            let log = dir.join("slurm").join("logs").join(format!("shard-{k}.out"));
+            let last = std::fs::read_to_string(&log).ok().and_then(|t| t.lines().last().map(str::to_string)).unwrap_or_default();
+            println!("shard {k:<4} {:<9} {}", st.as_str(), if *st == ShardState::Complete { String::new() } else { last });
+        }
+        let bad: Vec<String> =
+            states.iter().enumerate().filter(|(_, s)| **s != ShardState::Complete).map(|(k, s)| format!("{k} ({})", s.as_str())).collect();
+        if bad.is_empty() {
+            println!("all shards complete{}", if runs.exists() { "; merged" } else { "; not merged yet" });
+        } else {
+            println!("unfinished shards: {}; resubmit with gearsweep slurm SPEC --shards {n} --out {} --submit", bad.join(", "), dir.display());
+        }
+        if !runs.exists() {
+            return Ok(ExitCode::SUCCESS);
+        }
+    }
     if !runs.exists() {
         let parts = dir.join(".parts");
         return Err(UsageError(if parts.exists() {

@@ -3,6 +3,7 @@
 
 pub mod execute;
 pub mod plan;
+pub mod slurm;
 pub mod spec;
 
 /// Version of the model the engine implements (the MODEL.md it was checked against).

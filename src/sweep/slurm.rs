@@ -1,0 +1,190 @@
+//! Sweeps as Slurm job arrays: one array task per shard (`gearsweep run --shard K/N
+//! --resume` into `DIR/shards/K`), then a merge job that depends on the array
+//! (`afterok`) and writes the same tables into `DIR` that an unsharded run would.
+//! Resubmitting reruns only the shards without a completed manifest; each resumes from
+//! its parts. We write scripts for the user's own Slurm and never schedule anything.
+
+use super::plan::Plan;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Settings of the generated scripts.
+#[derive(Debug, Clone)]
+pub struct SlurmOptions {
+    pub shards: u64,
+    pub partition: Option<String>,
+    pub time: Option<String>,
+    pub cpus_per_task: u32,
+    pub mem: Option<String>,
+    pub out: PathBuf,
+    pub submit: bool,
+}
+
+/// State of one shard directory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShardState {
+    Complete,
+    Partial,
+    Missing,
+}
+
+impl ShardState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ShardState::Complete => "complete",
+            ShardState::Partial => "partial",
+            ShardState::Missing => "missing",
+        }
+    }
+}
+
+pub fn shard_dir(out: &Path, k: u64) -> PathBuf {
+    out.join("shards").join(k.to_string())
+}
+
+/// Complete (manifest written), partial (parts or files but no manifest) or missing.
+pub fn shard_state(out: &Path, k: u64) -> ShardState {
+    let d = shard_dir(out, k);
+    if d.join("manifest.json").exists() {
+        ShardState::Complete
+    } else if d.exists() {
+        ShardState::Partial
+    } else {
+        ShardState::Missing
+    }
+}
+
+/// The number of shards a Slurm directory was set up for (from `slurm/shards`).
+pub fn shard_count(out: &Path) -> Option<u64> {
+    std::fs::read_to_string(out.join("slurm").join("shards")).ok()?.trim().parse().ok()
+}
+
+fn check_time(t: &str) -> bool {
+    let parts: Vec<&str> = t.split(['-', ':']).collect();
+    !parts.is_empty() && parts.len() <= 4 && parts.iter().all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_digit()))
+}
+
+fn sh_quote(p: &Path) -> String {
+    format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
+}
+
+/// What `write_scripts` produced and, with `--submit`, the job ids.
+#[derive(Debug, Clone)]
+pub struct SlurmSetup {
+    pub array_script: PathBuf,
+    pub merge_script: PathBuf,
+    pub pending_shards: Vec<u64>,
+    pub array_job: Option<String>,
+    pub merge_job: Option<String>,
+}
+
+/// Validates the options, writes `DIR/slurm/{array,merge}.sbatch` for the shards not
+/// yet complete, and submits them with `--submit`.
+pub fn setup(plan: &Plan, spec_path: &Path, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
+    let n = opts.shards;
+    if n == 0 || n > plan.chain_count().max(1) {
+        return Err(format!("--shards {n}: must lie in [1, {}] (the number of independent jobs or chains)", plan.chain_count()));
+    }
+    if opts.cpus_per_task == 0 {
+        return Err("--cpus-per-task 0: need at least 1".into());
+    }
+    if let Some(t) = &opts.time {
+        if !check_time(t) {
+            return Err(format!("--time {t:?}: expected Slurm's [D-]HH:MM:SS, e.g. 08:00:00"));
+        }
+    }
+    if let Some(prev) = shard_count(&opts.out) {
+        if prev != n {
+            return Err(format!("{}: set up for {prev} shards, not {n}; keep --shards {prev} or choose another --out", opts.out.display()));
+        }
+    }
+    let slurm = opts.out.join("slurm");
+    std::fs::create_dir_all(slurm.join("logs")).map_err(|e| format!("{}: cannot create: {e}", slurm.display()))?;
+    let out = std::fs::canonicalize(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
+    // The spec the shards run: a copy, so later edits of the original cannot mix runs.
+    let spec_copy = out.join("slurm").join("spec.toml");
+    if spec_copy.exists() {
+        let old = std::fs::read_to_string(&spec_copy).unwrap_or_default();
+        if super::spec::text_hash(&old) != plan.spec.hash {
+            return Err(format!("{}: set up for a different spec; choose another --out", opts.out.display()));
+        }
+    } else {
+        std::fs::write(&spec_copy, &plan.spec.text).map_err(|e| format!("{}: {e}", spec_copy.display()))?;
+    }
+    let _ = spec_path;
+    std::fs::write(out.join("slurm").join("shards"), format!("{n}\n")).map_err(|e| e.to_string())?;
+    let exe = std::env::current_exe().map_err(|e| format!("cannot locate the gearsweep binary: {e}"))?;
+    let pending: Vec<u64> = (0..n).filter(|&k| shard_state(&out, k) != ShardState::Complete).collect();
+    let mut head = String::from("#!/bin/bash\n");
+    if let Some(p) = &opts.partition {
+        head += &format!("#SBATCH --partition={p}\n");
+    }
+    if let Some(t) = &opts.time {
+        head += &format!("#SBATCH --time={t}\n");
+    }
+    if let Some(m) = &opts.mem {
+        head += &format!("#SBATCH --mem={m}\n");
+    }
+    let array_list = if pending.is_empty() {
+        "0".to_string()
+    } else {
+        pending.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",")
+    };
+    let array = format!(
+        "{head}#SBATCH --job-name=gearsweep-{name}\n#SBATCH --array={array_list}\n#SBATCH --cpus-per-task={c}\n#SBATCH --output={logs}/shard-%a.out\n\
+         set -euo pipefail\n\
+         # Each task runs one shard into its own directory and resumes from its parts.\n\
+         exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --out {out}/shards/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet\n",
+        name = plan.spec.name,
+        c = opts.cpus_per_task,
+        logs = out.join("slurm").join("logs").display(),
+        exe = sh_quote(&exe),
+        spec = sh_quote(&spec_copy),
+        out = sh_quote(&out),
+    );
+    let shards: Vec<String> = (0..n).map(|k| sh_quote(&out.join("shards").join(k.to_string()))).collect();
+    let merge = format!(
+        "{head}#SBATCH --job-name=gearsweep-{name}-merge\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/merge.out\n\
+         set -euo pipefail\n\
+         # Runs after every array task succeeded (afterok); the same tables as an unsharded run.\n\
+         exec {exe} merge {shards} --out {out}\n",
+        name = plan.spec.name,
+        logs = out.join("slurm").join("logs").display(),
+        exe = sh_quote(&exe),
+        shards = shards.join(" "),
+        out = sh_quote(&out),
+    );
+    let array_script = out.join("slurm").join("array.sbatch");
+    let merge_script = out.join("slurm").join("merge.sbatch");
+    std::fs::write(&array_script, array).map_err(|e| format!("{}: {e}", array_script.display()))?;
+    std::fs::write(&merge_script, merge).map_err(|e| format!("{}: {e}", merge_script.display()))?;
+    let mut s = SlurmSetup { array_script, merge_script, pending_shards: pending, array_job: None, merge_job: None };
+    if opts.submit {
+        let mut dep = None;
+        if !s.pending_shards.is_empty() {
+            let id = sbatch(&[], &s.array_script)?;
+            dep = Some(format!("--dependency=afterok:{id}"));
+            s.array_job = Some(id);
+        }
+        let args: Vec<&str> = dep.iter().map(|d| d.as_str()).collect();
+        s.merge_job = Some(sbatch(&args, &s.merge_script)?);
+    }
+    Ok(s)
+}
+
+fn sbatch(args: &[&str], script: &Path) -> Result<String, String> {
+    let o = Command::new("sbatch")
+        .arg("--parsable")
+        .args(args)
+        .arg(script)
+        .output()
+        .map_err(|e| format!("cannot run sbatch: {e} (is Slurm installed and SLURM_CONF set?)"))?;
+    if !o.status.success() {
+        return Err(format!("sbatch {} failed: {}", script.display(), String::from_utf8_lossy(&o.stderr).trim()));
+    }
+    let id = String::from_utf8_lossy(&o.stdout).trim().split(';').next().unwrap_or("").to_string();
+    if id.is_empty() {
+        return Err(format!("sbatch {} printed no job id", script.display()));
+    }
+    Ok(id)
+}

@@ -1,0 +1,146 @@
+//! Sweeps as Slurm job arrays on a real single-node Slurm (issue 7). Needs Debian's
+//! slurm-wlm and munge (`.ci/run` installs them) and runs only when asked:
+//! `cargo test --release --test slurm -- --ignored`. If the daemons cannot start, the
+//! test fails with their own log lines; it never skips.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+struct Cluster {
+    dir: PathBuf,
+}
+
+impl Cluster {
+    fn start(dir: &Path) -> Cluster {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm-local.sh");
+        let o = Command::new("bash").arg(&script).arg("start").env("SLURM_LOCAL_DIR", dir).output().unwrap();
+        let c = Cluster { dir: dir.to_path_buf() };
+        assert!(
+            o.status.success(),
+            "Slurm did not start:\n{}\n{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        c
+    }
+    fn conf(&self) -> PathBuf {
+        self.dir.join("slurm.conf")
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm-local.sh");
+        let _ = Command::new("bash").arg(script).arg("stop").env("SLURM_LOCAL_DIR", &self.dir).status();
+    }
+}
+
+fn gearsweep(c: &Cluster, args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gearsweep"));
+    cmd.args(args).env("SLURM_CONF", c.conf());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let o = cmd.output().unwrap();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+fn job_id(stdout: &str, what: &str) -> String {
+    stdout.lines().find_map(|l| l.strip_prefix(&format!("submitted {what} job "))).unwrap_or_else(|| panic!("no {what} job in {stdout}")).trim().to_string()
+}
+
+/// Waits until `id` leaves the queue and returns its final JobState.
+fn wait_job(c: &Cluster, id: &str) -> String {
+    let t0 = Instant::now();
+    loop {
+        let q = Command::new("squeue").args(["-h", "-j", id]).env("SLURM_CONF", c.conf()).output().unwrap();
+        if String::from_utf8_lossy(&q.stdout).trim().is_empty() {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(180), "job {id} still queued after 180 s");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let o = Command::new("scontrol").args(["-o", "show", "job", id]).env("SLURM_CONF", c.conf()).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    text.split_whitespace().find_map(|w| w.strip_prefix("JobState=")).unwrap_or("?").to_string()
+}
+
+fn tables(dir: &Path) -> Vec<(String, arrow_array::RecordBatch)> {
+    let mut out = vec![];
+    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"] {
+        let p = dir.join(format!("{t}.parquet"));
+        if p.exists() {
+            let (mut b, _) = gearsweep::store::read_parquet(&p).unwrap();
+            if let Ok(i) = b.schema().index_of("elapsed_s") {
+                b.remove_column(i);
+            }
+            out.push((t.to_string(), b));
+        }
+    }
+    out
+}
+
+const SPEC: &str = r#"name = "slurm-test"
+system = "III"
+[run]
+sample_period = 60
+rounds = 8
+discard_rounds = 2
+[grid]
+Omega = { from = 1.0, to = 3.0, n = 5 }
+D = [1.43, 1.6]
+[outputs]
+spectrum = true
+"#;
+
+#[test]
+#[ignore = "needs slurm-wlm and munge; .ci/run runs it"]
+fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
+    let root = std::env::temp_dir().join(format!("gearsweep-slurm-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let cluster = Cluster::start(&root.join("slurm"));
+    let spec = root.join("spec.toml");
+    std::fs::write(&spec, SPEC).unwrap();
+    let s = spec.to_str().unwrap();
+    let whole = root.join("whole");
+    let (c, _, e) = gearsweep(&cluster, &["run", s, "--out", whole.to_str().unwrap(), "--quiet"], &[]);
+    assert_eq!(c, 0, "{e}");
+
+    // The happy path: 3 shards and a merge.
+    let out = root.join("array");
+    let (c, o, e) = gearsweep(&cluster, &["slurm", s, "--shards", "3", "--out", out.to_str().unwrap(), "--submit"], &[]);
+    assert_eq!(c, 0, "{e}");
+    let array = job_id(&o, "array");
+    let merge = job_id(&o, "merge");
+    assert_eq!(wait_job(&cluster, &merge), "COMPLETED");
+    assert_eq!(wait_job(&cluster, &array), "COMPLETED");
+    assert_eq!(tables(&out), tables(&whole), "merged Slurm tables differ from the single-process run");
+
+    // The failure path: shard 1 fails, the merge is cancelled, inspect names the shard,
+    // a resubmission runs only that shard and completes.
+    let out2 = root.join("failing");
+    let (c, o, e) = gearsweep(
+        &cluster,
+        &["slurm", s, "--shards", "3", "--out", out2.to_str().unwrap(), "--submit"],
+        &[("GEARSWEEP_TEST_FAIL_SHARD", "1")],
+    );
+    assert_eq!(c, 0, "{e}");
+    let merge = job_id(&o, "merge");
+    let state = wait_job(&cluster, &merge);
+    assert_eq!(state, "CANCELLED", "the merge of a failed array must be cancelled, not left pending");
+    let (c, o, _) = gearsweep(&cluster, &["inspect", out2.to_str().unwrap()], &[]);
+    assert_eq!(c, 0);
+    assert!(o.contains("shard 1") && o.contains("unfinished shards: 1"), "{o}");
+    assert!(!out2.join("runs.parquet").exists());
+    let (c, o, e) = gearsweep(&cluster, &["slurm", s, "--shards", "3", "--out", out2.to_str().unwrap(), "--submit"], &[]);
+    assert_eq!(c, 0, "{e}");
+    assert!(o.contains("shards to run [1] of 3"), "{o}");
+    assert_eq!(wait_job(&cluster, &job_id(&o, "merge")), "COMPLETED");
+    assert_eq!(tables(&out2), tables(&whole));
+    let (_, o, _) = gearsweep(&cluster, &["inspect", out2.to_str().unwrap()], &[]);
+    assert!(o.contains("all shards complete; merged"), "{o}");
+    drop(cluster);
+    let _ = std::fs::remove_dir_all(&root);
+}
