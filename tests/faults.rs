@@ -1,5 +1,7 @@
 //! Faults during a run (issue 6): the lock file, a stale lock, and a disk that fills up.
 
+mod common;
+use common::result_tables;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -29,20 +31,6 @@ fn run(args: &[&str]) -> (i32, String, String) {
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
 }
 
-fn tables(dir: &Path) -> Vec<(String, arrow_array::RecordBatch)> {
-    let mut out = vec![];
-    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"] {
-        let p = dir.join(format!("{t}.parquet"));
-        if p.exists() {
-            let (mut b, _) = gearsweep::store::read_parquet(&p).unwrap();
-            if let Ok(i) = b.schema().index_of("elapsed_s") {
-                b.remove_column(i);
-            }
-            out.push((t.to_string(), b));
-        }
-    }
-    out
-}
 
 #[test]
 fn a_second_process_is_refused_and_named() {
@@ -111,7 +99,7 @@ fn disk_full_is_a_clear_error_and_resume_completes_after_space_returns() {
         assert!(st.success());
         let (c, _, e) = run(&["run", s.to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
         assert_eq!(c, 0, "{e}");
-        assert_eq!(tables(&out), tables(&whole));
+        assert_eq!(result_tables(&out), result_tables(&whole));
     };
     let r = std::panic::catch_unwind(check);
     let _ = Command::new("umount").arg(&mnt).status();

@@ -3,6 +3,8 @@
 //! `cargo test --release --test slurm -- --ignored`. If the daemons cannot start, the
 //! test fails with their own log lines; it never skips.
 
+mod common;
+use common::result_tables;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -66,20 +68,6 @@ fn wait_job(c: &Cluster, id: &str) -> String {
     text.split_whitespace().find_map(|w| w.strip_prefix("JobState=")).unwrap_or("?").to_string()
 }
 
-fn tables(dir: &Path) -> Vec<(String, arrow_array::RecordBatch)> {
-    let mut out = vec![];
-    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"] {
-        let p = dir.join(format!("{t}.parquet"));
-        if p.exists() {
-            let (mut b, _) = gearsweep::store::read_parquet(&p).unwrap();
-            if let Ok(i) = b.schema().index_of("elapsed_s") {
-                b.remove_column(i);
-            }
-            out.push((t.to_string(), b));
-        }
-    }
-    out
-}
 
 const SPEC: &str = r#"name = "slurm-test"
 system = "III"
@@ -116,7 +104,7 @@ fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
     let merge = job_id(&o, "merge");
     assert_eq!(wait_job(&cluster, &merge), "COMPLETED");
     assert_eq!(wait_job(&cluster, &array), "COMPLETED");
-    assert_eq!(tables(&out), tables(&whole), "merged Slurm tables differ from the single-process run");
+    assert_eq!(result_tables(&out), result_tables(&whole), "merged Slurm tables differ from the single-process run");
 
     // The failure path: shard 1 fails, the merge is cancelled, inspect names the shard,
     // a resubmission runs only that shard and completes.
@@ -138,7 +126,7 @@ fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
     assert_eq!(c, 0, "{e}");
     assert!(o.contains("shards to run [1] of 3"), "{o}");
     assert_eq!(wait_job(&cluster, &job_id(&o, "merge")), "COMPLETED");
-    assert_eq!(tables(&out2), tables(&whole));
+    assert_eq!(result_tables(&out2), result_tables(&whole));
     let (_, o, _) = gearsweep(&cluster, &["inspect", out2.to_str().unwrap()], &[]);
     assert!(o.contains("all shards complete; merged"), "{o}");
     drop(cluster);

@@ -1,7 +1,8 @@
 //! Sweeps end to end (issue 4): spec expansion, the binary's run/plan/inspect/merge,
 //! Parquet read back, determinism across threads and shards, resume after kill -9.
 
-use arrow_array::RecordBatch;
+mod common;
+use common::result_tables;
 use gearsweep::store::read_parquet;
 use gearsweep::sweep::plan::Plan;
 use gearsweep::sweep::spec::Spec;
@@ -45,21 +46,6 @@ fn run(args: &[&str]) -> (i32, String, String) {
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
 }
 
-/// Every table of a directory without the timing column, for equality.
-fn tables(dir: &Path) -> Vec<(String, RecordBatch)> {
-    let mut out = vec![];
-    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"] {
-        let p = dir.join(format!("{t}.parquet"));
-        if p.exists() {
-            let (mut b, _) = read_parquet(&p).unwrap();
-            if let Ok(i) = b.schema().index_of("elapsed_s") {
-                b.remove_column(i);
-            }
-            out.push((t.to_string(), b));
-        }
-    }
-    out
-}
 
 #[test]
 fn spec_expansion_products_zip_and_zeta() {
@@ -109,7 +95,7 @@ fn run_writes_every_table_with_metadata_and_identical_across_threads() {
     let (c2, out, e2) = run(&["run", spec.to_str().unwrap(), "--out", b.to_str().unwrap(), "--threads", "2", "--quiet"]);
     assert_eq!(c2, 0, "{e2}");
     assert!(out.contains("10 jobs") && out.contains("ok 10"), "{out}");
-    let (ta, tb) = (tables(&a), tables(&b));
+    let (ta, tb) = (result_tables(&a), result_tables(&b));
     let names: Vec<&str> = ta.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["runs", "poincare", "spectrum", "tables", "trajectory"]);
     assert_eq!(ta, tb, "tables differ between 1 and 2 threads");
@@ -146,7 +132,7 @@ fn run_writes_every_table_with_metadata_and_identical_across_threads() {
     assert_eq!(c, 2, "{e}");
     let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", a.to_str().unwrap(), "--resume", "--quiet"]);
     assert_eq!(c, 0, "{e}");
-    assert_eq!(tables(&a), tb);
+    assert_eq!(result_tables(&a), tb);
 }
 
 #[test]
@@ -169,7 +155,7 @@ fn shards_merged_equal_the_unsharded_run() {
     args.extend(["--out", merged.to_str().unwrap()]);
     let (c, _, e) = run(&args);
     assert_eq!(c, 0, "{e}");
-    assert_eq!(tables(&merged), tables(&whole));
+    assert_eq!(result_tables(&merged), result_tables(&whole));
 }
 
 #[test]
@@ -198,7 +184,7 @@ fn resume_after_kill_gives_identical_tables() {
     let (c, out, e) = run(&["run", s, "--out", cut.to_str().unwrap(), "--resume", "--quiet"]);
     assert_eq!(c, 0, "{e}");
     assert!(!out.contains("0 resumed"), "{out}");
-    assert_eq!(tables(&cut), tables(&whole));
+    assert_eq!(result_tables(&cut), result_tables(&whole));
 }
 
 #[test]
@@ -261,7 +247,7 @@ fn seed_from_previous_chains_are_deterministic_across_threads_and_shards() {
     let (a, b, plain) = (d.join("a"), d.join("b"), d.join("plain"));
     assert_eq!(run(&["run", s, "--out", a.to_str().unwrap(), "--threads", "1", "--quiet"]).0, 0);
     assert_eq!(run(&["run", s, "--out", b.to_str().unwrap(), "--threads", "2", "--quiet"]).0, 0);
-    assert_eq!(tables(&a), tables(&b));
+    assert_eq!(result_tables(&a), result_tables(&b));
     let mut dirs = vec![];
     for k in 0..2 {
         let o = d.join(format!("s{k}"));
@@ -271,11 +257,11 @@ fn seed_from_previous_chains_are_deterministic_across_threads_and_shards() {
     let merged = d.join("merged");
     let (c, _, e) = run(&["merge", &dirs[0], &dirs[1], "--out", merged.to_str().unwrap()]);
     assert_eq!(c, 0, "{e}");
-    assert_eq!(tables(&merged), tables(&a));
+    assert_eq!(result_tables(&merged), result_tables(&a));
     // Seeding changes the result: the second Omega point starts from the first one's end.
     let spec2 = write_spec(&d, SMALL);
     assert_eq!(run(&["run", spec2.to_str().unwrap(), "--out", plain.to_str().unwrap(), "--quiet"]).0, 0);
-    assert_ne!(tables(&a)[0], tables(&plain)[0]);
+    assert_ne!(result_tables(&a)[0], result_tables(&plain)[0]);
 }
 
 #[test]
@@ -303,6 +289,6 @@ fn sigint_and_sigterm_flush_and_exit_130_and_143_then_resume_completes() {
         assert!(!out.join("manifest.json").exists());
         let (c, _, e) = run(&["run", s, "--out", out.to_str().unwrap(), "--resume", "--quiet"]);
         assert_eq!(c, 0, "{e}");
-        assert_eq!(tables(&out), tables(&whole));
+        assert_eq!(result_tables(&out), result_tables(&whole));
     }
 }

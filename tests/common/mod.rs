@@ -94,3 +94,20 @@ pub fn arr18(v: &Value) -> [f64; 18] {
 pub fn vecf(v: &Value) -> Vec<f64> {
     v.as_array().expect("array").iter().map(|x| x.as_f64().unwrap()).collect()
 }
+
+/// Every table of a results directory without the timing column `elapsed_s`, for
+/// comparing runs that must be identical.
+pub fn result_tables(dir: &std::path::Path) -> Vec<(String, arrow_array::RecordBatch)> {
+    let mut out = vec![];
+    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"] {
+        let p = dir.join(format!("{t}.parquet"));
+        if p.exists() {
+            let (mut b, _) = gearsweep::store::read_parquet(&p).unwrap();
+            if let Ok(i) = b.schema().index_of("elapsed_s") {
+                b.remove_column(i);
+            }
+            out.push((t.to_string(), b));
+        }
+    }
+    out
+}
