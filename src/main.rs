@@ -230,7 +230,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let plan = load_plan(&spec, false)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
             let opts = gearsweep::sweep::slurm::SlurmOptions { shards, partition, time, cpus_per_task, mem, out, submit };
-            let s = gearsweep::sweep::slurm::setup(&plan, &spec, &opts).map_err(UsageError)?;
+            let s = gearsweep::sweep::slurm::setup(&plan, &opts).map_err(UsageError)?;
             println!("array script  {}", s.array_script.display());
             println!("merge script  {}", s.merge_script.display());
             println!("shards to run {:?} of {shards}", s.pending_shards);

@@ -283,7 +283,6 @@ pub fn spectral_radius(stepper: &mut Stepper, n: u64, s: &State) -> f64 {
 
 /// The System I stage: tables and force statistics of the sampled period(s).
 struct SystemI {
-    bins: PhaseTable,
     thermal: ThermalTables,
     wear_initial: PhaseTable,
 }
@@ -345,7 +344,7 @@ pub fn run_job(job: &JobInput) -> JobResult {
                 wear_um: wear_initial.values.iter().map(|x| x * um).collect(),
             });
         }
-        SystemI { bins: table, thermal, wear_initial }
+        SystemI { thermal, wear_initial }
     };
 
     if stopped.is_none() {
@@ -489,7 +488,6 @@ fn run_system_iii(
     let recorded_rounds = (run.rounds - run.discard_rounds) as usize;
     let mut rec = Recorder::new(job, stepper, recorded_rounds);
     let mut stop = None;
-    let _ = &sys1.bins;
     for round in 0..run.rounds {
         for j in 0..nw {
             wear.values[j] = sys1.wear_initial.values[j] + dynamic[j];

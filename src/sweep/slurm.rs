@@ -80,7 +80,7 @@ pub struct SlurmSetup {
 
 /// Validates the options, writes `DIR/slurm/{array,merge}.sbatch` for the shards not
 /// yet complete, and submits them with `--submit`.
-pub fn setup(plan: &Plan, spec_path: &Path, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
+pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     let n = opts.shards;
     if n == 0 || n > plan.chain_count().max(1) {
         return Err(format!("--shards {n}: must lie in [1, {}] (the number of independent jobs or chains)", plan.chain_count()));
@@ -111,7 +111,6 @@ pub fn setup(plan: &Plan, spec_path: &Path, opts: &SlurmOptions) -> Result<Slurm
     } else {
         std::fs::write(&spec_copy, &plan.spec.text).map_err(|e| format!("{}: {e}", spec_copy.display()))?;
     }
-    let _ = spec_path;
     std::fs::write(out.join("slurm").join("shards"), format!("{n}\n")).map_err(|e| e.to_string())?;
     let exe = std::env::current_exe().map_err(|e| format!("cannot locate the gearsweep binary: {e}"))?;
     let pending: Vec<u64> = (0..n).filter(|&k| shard_state(&out, k) != ShardState::Complete).collect();
