@@ -9,3 +9,4 @@ pub mod observe;
 pub mod job;
 pub mod store;
 pub mod sweep;
+pub mod plot;

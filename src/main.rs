@@ -90,6 +90,8 @@ enum Command {
     },
     /// Status counts and ranges of the main columns of a results directory.
     Inspect { dir: PathBuf },
+    /// Draw a figure (PNG or SVG) or a Markdown table from a results directory.
+    Plot(gearsweep::plot::PlotArgs),
     /// Merge completed results directories (shards) of one spec.
     Merge {
         #[arg(required = true)]
@@ -246,6 +248,16 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { dir } => inspect(&dir),
+        Command::Plot(args) => {
+            let t = std::time::Instant::now();
+            let out = gearsweep::plot::plot(&args).map_err(|e| UsageError(e.to_string()))?;
+            match (&out.path, &out.markdown) {
+                (Some(p), _) => eprintln!("{}: {} points in {:.2} s", p.display(), out.points, t.elapsed().as_secs_f64()),
+                (None, Some(md)) => print!("{md}"),
+                (None, None) => {}
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Merge { dirs, out } => match merge(&dirs, &out) {
             Ok(c) => {
                 println!("{}: merged {} directories; {:?}", out.display(), dirs.len(), c);
@@ -277,7 +289,7 @@ fn print_plan(plan: &Plan, threads: usize) {
     let lyap = if s.outputs.lyapunov_spectrum > 0 { 2.5 * s.outputs.lyapunov_spectrum as f64 } else if s.outputs.lyapunov { 2.5 } else { 1.0 };
     let periods = r.sample_period as f64
         + match s.system {
-            System::I => 0.0,
+            System::I => (lyap - 1.0) * r.record.min(r.sample_period) as f64,
             System::II => r.transient as f64 + lyap * r.record as f64,
             System::III => r.discard_rounds as f64 + lyap * (r.rounds - r.discard_rounds) as f64,
         };

@@ -155,7 +155,8 @@ pub struct JobResult {
     pub spectrum: Vec<SpectrumLine>,
     pub tables: Vec<StageTables>,
     pub rounds: Vec<RoundRow>,
-    pub trajectory: Vec<(f64, State)>,
+    /// (recorded period index k, τ, state)
+    pub trajectory: Vec<(u32, f64, State)>,
     pub elapsed_s: f64,
 }
 
@@ -202,8 +203,8 @@ fn max_mean(v: &[f64]) -> (f64, f64) {
     (v.iter().copied().fold(f64::MIN, f64::max), v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Reductions over the recorded window (System II's record periods, System III's
-/// rounds after the discarded ones).
+/// Reductions over the recorded window (System I's last `record` periods, System II's
+/// record periods, System III's rounds after the discarded ones).
 struct Recorder {
     stats: CoordStats,
     xh: Option<XhRecorder>,
@@ -305,13 +306,25 @@ pub fn run_job(job: &JobInput) -> JobResult {
     let sp = run.sample_period as u64;
     let first_sampled = sp - run.sample_average as u64;
     let mut bins = ForceBins::new(nw, ns);
+    // A System I job records its last `record` periods (at most all of them) for the
+    // section 11 reductions; observing does not change the trajectory. [choice] MODEL.md
+    // gives System I no recorded window; the paper's Figs. 3–5 draw its phase portrait.
+    let record_from = sp - (run.record.min(run.sample_period) as u64);
+    let mut rec = (job.system == System::I).then(|| Recorder::new(job, &stepper, (sp - record_from) as usize));
     let mut n = 0u64;
     let mut stopped = None;
     while n < sp {
-        let r = if n >= first_sampled {
-            stepper.period(n, &mut s, &mut [], &mut bins)
-        } else {
-            stepper.period(n, &mut s, &mut [], &mut ())
+        let sampled = n >= first_sampled;
+        let r = match rec.as_mut() {
+            Some(rec) if n >= record_from => {
+                if sampled {
+                    recorded_period(&mut stepper, n, &mut s, rec, &mut bins)
+                } else {
+                    recorded_period(&mut stepper, n, &mut s, rec, &mut ())
+                }
+            }
+            _ if sampled => stepper.period(n, &mut s, &mut [], &mut bins),
+            _ => stepper.period(n, &mut s, &mut [], &mut ()),
         };
         if let Err(stop) = r {
             stopped = Some(stop);
@@ -346,6 +359,9 @@ pub fn run_job(job: &JobInput) -> JobResult {
         }
         SystemI { thermal, wear_initial }
     };
+    if let Some(rec) = rec {
+        finish_recorder(rec, ns, job, &mut res);
+    }
 
     if stopped.is_none() {
         stopped = match job.system {

@@ -10,13 +10,16 @@ pub struct TrajectoryRecorder {
     ns: usize,
     per_period: usize,
     next: usize,
-    pub samples: Vec<(f64, State)>,
+    period: u32,
+    started: bool,
+    /// (recorded period index, τ, state)
+    pub samples: Vec<(u32, f64, State)>,
 }
 
 impl TrajectoryRecorder {
     pub fn new(per_period: usize, ns: usize, periods: usize) -> Self {
         let per_period = per_period.min(ns);
-        TrajectoryRecorder { ns, per_period, next: 0, samples: Vec::with_capacity(per_period * periods) }
+        TrajectoryRecorder { ns, per_period, next: 0, period: 0, started: false, samples: Vec::with_capacity(per_period * periods) }
     }
     fn target(&self, i: usize) -> usize {
         (i + 1) * self.ns / self.per_period - 1
@@ -30,10 +33,14 @@ impl StepObserver for TrajectoryRecorder {
             return;
         }
         if st.k == 0 {
+            if self.started {
+                self.period += 1;
+            }
+            self.started = true;
             self.next = 0;
         }
         if self.next < self.per_period && st.k == self.target(self.next) {
-            self.samples.push((st.tau_end, *end));
+            self.samples.push((self.period, st.tau_end, *end));
             self.next += 1;
         }
     }

@@ -110,8 +110,9 @@ impl TableRows {
             ro.f64("xh_end", Some(row.xh_end));
         }
         let tr = self.get("trajectory");
-        for (tau, state) in &r.trajectory {
+        for (k, tau, state) in &r.trajectory {
             tr.u64("job_id", id);
+            tr.u32("k", Some(*k));
             tr.f64("tau", Some(*tau));
             for (i, n) in names.iter().enumerate() {
                 tr.f64(n, Some(state[i]));

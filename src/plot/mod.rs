@@ -1,0 +1,549 @@
+//! `gearsweep plot DIR --kind KIND`: the paper's figure types from a results directory
+//! (PNG, or SVG by extension) and Markdown tables of a runs column.
+
+pub mod data;
+pub mod draw;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use data::{axis_label, err, fmt_value, parse_select, Frame, PResult, PlotError, Results, Select};
+use draw::{Figure, Heat, Mark, Panel, Series};
+
+use crate::model::backlash::{half_backlash, Fractal};
+use crate::model::mesh::{combined_stiffness, mesh_stiffness};
+use crate::model::Params;
+
+/// What to draw.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// Poincaré points (--y, default xh) over a swept axis (--x), top exponent beneath
+    Bifurcation,
+    /// Poincaré section (--x xh, --y dxh by default), one series per run
+    Poincare,
+    /// phase portrait from the trajectory table, Poincaré points in red
+    Phase,
+    /// a coordinate (--y, default xh) over τ from the trajectory table
+    Timeseries,
+    /// heat map of the Xh amplitude spectrum over a swept axis
+    Spectrum3d,
+    /// a runs column (--y) over a swept axis (--x), one line per value of --series
+    Lines,
+    /// wear along the path of contact (tables), or per round with --x round (rounds)
+    Wear,
+    /// a tables column over the mesh phase (--y: mesh_force_N, flash_K, stiffness, …)
+    Mesh,
+    /// the half backlash b̄0 + z̄(τ) over System I's sampled period(s)
+    Backlash,
+    /// Markdown table of a runs column (--y) over a swept axis (--x)
+    Table,
+}
+
+impl Kind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Bifurcation => "bifurcation",
+            Kind::Poincare => "poincare",
+            Kind::Phase => "phase",
+            Kind::Timeseries => "timeseries",
+            Kind::Spectrum3d => "spectrum3d",
+            Kind::Lines => "lines",
+            Kind::Wear => "wear",
+            Kind::Mesh => "mesh",
+            Kind::Backlash => "backlash",
+            Kind::Table => "table",
+        }
+    }
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlotArgs {
+    /// results directory (of `gearsweep run` or `merge`)
+    pub dir: PathBuf,
+    /// figure type
+    #[arg(long, value_enum)]
+    pub kind: Kind,
+    /// output file, PNG or SVG by extension [default: DIR/plots/KIND.png; a table goes to
+    /// stdout]
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// keep runs (a runs column or grid axis) or rows (a column of the plotted table, e.g.
+    /// k or round) with COLUMN=VALUE or COLUMN=LOW..HIGH (LOW ≤ x < HIGH); repeatable
+    #[arg(long = "select", value_name = "COLUMN=VALUE")]
+    pub select: Vec<String>,
+    /// column on the horizontal axis (default per kind)
+    #[arg(long)]
+    pub x: Option<String>,
+    /// column on the vertical axis (default per kind)
+    #[arg(long)]
+    pub y: Option<String>,
+    /// lines, table: the column whose values make the series [default: the other axes]
+    #[arg(long)]
+    pub series: Option<String>,
+    /// image size in pixels, WIDTHxHEIGHT
+    #[arg(long, default_value = "1200x800")]
+    pub size: String,
+    /// title [default: spec name, kind and selection]
+    #[arg(long)]
+    pub title: Option<String>,
+}
+
+/// What a plot command produced.
+pub struct PlotOutput {
+    /// the file written, `None` for a table printed to stdout
+    pub path: Option<PathBuf>,
+    /// the Markdown of a table kind
+    pub markdown: Option<String>,
+    pub points: usize,
+}
+
+fn parse_size(s: &str) -> PResult<(u32, u32)> {
+    let bad = || PlotError(format!("--size {s}: expected WIDTHxHEIGHT with each between 200 and 8000 pixels"));
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+    if !(200..=8000).contains(&w) || !(200..=8000).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// Runs `gearsweep plot`.
+pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
+    let size = parse_size(&args.size)?;
+    let sel: Vec<Select> = args.select.iter().map(|s| parse_select(s)).collect::<PResult<_>>()?;
+    if let Some(out) = &args.out {
+        let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        let ok: &[&str] = if args.kind == Kind::Table { &["md", "markdown", "txt"] } else { &["png", "svg"] };
+        if !ok.contains(&ext.as_str()) {
+            return err(format!("--out {}: the file must end in .{}", out.display(), ok.join(" or .")));
+        }
+    }
+    let res = Results::open(&args.dir)?;
+    let ctx = Ctx { res: &res, args, sel: &sel };
+    let title = args.title.clone().unwrap_or_else(|| {
+        let s = if args.select.is_empty() { String::new() } else { format!(" ({})", args.select.join(", ")) };
+        format!("{}: {}{s}", res.spec.name, args.kind.name())
+    });
+    if args.kind == Kind::Table {
+        let md = ctx.table(&title)?;
+        if let Some(out) = &args.out {
+            crate::store::write_text(out, &md).map_err(|e| PlotError(e.to_string()))?;
+        }
+        return Ok(PlotOutput { path: args.out.clone(), markdown: Some(md), points: 0 });
+    }
+    let fig = match args.kind {
+        Kind::Bifurcation => ctx.bifurcation()?,
+        Kind::Poincare => ctx.section("poincare", "xh", "dxh", Mark::Points)?,
+        Kind::Phase => ctx.phase()?,
+        Kind::Timeseries => ctx.section("trajectory", "tau", "xh", Mark::Lines)?,
+        Kind::Spectrum3d => ctx.spectrum3d()?,
+        Kind::Lines => ctx.lines()?,
+        Kind::Wear => {
+            if args.x.as_deref() == Some("round") {
+                ctx.per_round()?
+            } else {
+                ctx.over_phase("wear_um")?
+            }
+        }
+        Kind::Mesh => ctx.over_phase("mesh_force_N")?,
+        Kind::Backlash => ctx.backlash()?,
+        Kind::Table => unreachable!("handled above"),
+    };
+    let points = match &fig {
+        Figure::Panels { panels, .. } => panels.iter().flat_map(|p| &p.series).map(|s| s.points.len()).sum(),
+        Figure::Heat(h) => h.cells.len(),
+    };
+    let out = args.out.clone().unwrap_or_else(|| res.dir.join("plots").join(format!("{}.png", args.kind.name())));
+    write_figure(&out, size, &title, &fig)?;
+    Ok(PlotOutput { path: Some(out), markdown: None, points })
+}
+
+/// Renders into a temporary file beside `out` and renames it: no half-written figure.
+fn write_figure(out: &Path, size: (u32, u32), title: &str, fig: &Figure) -> PResult<()> {
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| PlotError(format!("{}: cannot create: {e}", dir.display())))?;
+    let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("png").to_string();
+    let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("plot");
+    let tmp = dir.join(format!(".{stem}.tmp-{}.{ext}", std::process::id()));
+    // plotters panics on some backend failures; keep them as messages.
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| draw::render(&tmp, size, title, fig)))
+        .unwrap_or_else(|_| Err("the renderer panicked".into()));
+    let r = r.and_then(|()| std::fs::rename(&tmp, out).map_err(|e| e.to_string()));
+    if let Err(e) = r {
+        let _ = std::fs::remove_file(&tmp);
+        return err(format!("{}: cannot write the figure: {e}", out.display()));
+    }
+    Ok(())
+}
+
+struct Ctx<'a> {
+    res: &'a Results,
+    args: &'a PlotArgs,
+    sel: &'a [Select],
+}
+
+/// Rows of a table grouped per job, in job order.
+type PerJob = BTreeMap<u64, Vec<usize>>;
+
+impl Ctx<'_> {
+    fn load(&self, table: &str, why: &str) -> PResult<(Frame, Vec<u64>, PerJob)> {
+        let f = self.res.table(table)?;
+        if f.rows == 0 {
+            return err(format!(
+                "{}: no {table} rows; {why} (set it in the spec's [outputs] and run again)",
+                self.res.dir.display()
+            ));
+        }
+        let (jobs, rows) = self.res.apply(self.sel, &f, table)?;
+        let ids = f.col("job_id").expect("tables have job_id");
+        let mut per: PerJob = BTreeMap::new();
+        for r in rows {
+            per.entry(ids[r] as u64).or_default().push(r);
+        }
+        if per.is_empty() {
+            return err(format!("{}: the selection leaves no {table} rows", self.res.dir.display()));
+        }
+        Ok((f, jobs, per))
+    }
+
+    /// A column of `f` or, joined on job_id, of runs.
+    fn column(&self, f: &Frame, name: &str, table: &str) -> PResult<Vec<f64>> {
+        if let Some(c) = f.col(name) {
+            return Ok(c.to_vec());
+        }
+        if let Some(col) = self.res.resolve(name) {
+            if let Some(ids) = f.col("job_id") {
+                return Ok(ids.iter().map(|j| self.res.run_value(*j as u64, &col)).collect());
+            }
+        }
+        let mut allowed: Vec<&str> = f.num.keys().map(|s| s.as_str()).collect();
+        allowed.extend(self.res.runs.num.keys().map(|s| s.as_str()));
+        let hint = data::did_you_mean(name, allowed);
+        err(format!("no numeric column {name} in {table} or runs{hint}; {table} has: {}", f.num.keys().cloned().collect::<Vec<_>>().join(", ")))
+    }
+
+    fn x_axis(&self) -> PResult<String> {
+        match &self.args.x {
+            Some(x) => self.res.resolve(x).ok_or_else(|| {
+                PlotError(format!("--x {x}: not a runs column or grid axis; grid axes: {}", self.axis_labels()))
+            }),
+            None => self
+                .res
+                .first_axis()
+                .ok_or_else(|| PlotError(format!("spec {} has no grid axis: give --x COLUMN", self.res.spec.name))),
+        }
+    }
+
+    fn axis_labels(&self) -> String {
+        self.res.spec.axes.iter().map(|a| a.label.as_str()).collect::<Vec<_>>().join(", ")
+    }
+
+    /// One series per job: Poincaré sections and trajectories.
+    fn section(&self, table: &str, dx: &str, dy: &str, mark: Mark) -> PResult<Figure> {
+        let why = if table == "poincare" { "poincare = true" } else { "trajectory = N samples per period" };
+        let (f, jobs, per) = self.load(table, why)?;
+        let (xn, yn) = (self.args.x.as_deref().unwrap_or(dx), self.args.y.as_deref().unwrap_or(dy));
+        let (xs, ys) = (self.column(&f, xn, table)?, self.column(&f, yn, table)?);
+        self.too_many(per.len())?;
+        let varying = self.res.varying_axes(&jobs, &[]);
+        let mut series = Vec::new();
+        for (job, rows) in &per {
+            let mut s = Series::new(self.res.label(*job, &varying), rows.iter().map(|&r| (xs[r], ys[r])).collect(), mark);
+            s.radius = 2;
+            series.push(s);
+        }
+        let panel = Panel { x_label: axis_label(xn), y_label: axis_label(yn), series, h_line: None };
+        Ok(Figure::Panels { panels: vec![panel], first_share: 1.0 })
+    }
+
+    fn too_many(&self, n: usize) -> PResult<()> {
+        if n > 10 {
+            return err(format!(
+                "{n} runs would each be a series (at most 10): choose some with --select, e.g. --select {}=VALUE; grid axes: {}",
+                self.res.first_axis().unwrap_or_else(|| "job_id".into()),
+                self.axis_labels()
+            ));
+        }
+        Ok(())
+    }
+
+    fn phase(&self) -> PResult<Figure> {
+        let Figure::Panels { mut panels, .. } = self.section("trajectory", "xh", "dxh", Mark::Lines)? else {
+            unreachable!()
+        };
+        let p = self.res.table("poincare")?;
+        if p.rows > 0 {
+            let (_, rows) = self.res.apply(self.sel, &p, "poincare")?;
+            let (xn, yn) = (self.args.x.as_deref().unwrap_or("xh"), self.args.y.as_deref().unwrap_or("dxh"));
+            if let (Some(xs), Some(ys)) = (p.col(xn), p.col(yn)) {
+                let mut s = Series::new("Poincaré points", rows.iter().map(|&r| (xs[r], ys[r])).collect(), Mark::Points);
+                s.color = Some(draw::POINCARE_COLOR);
+                s.radius = 3;
+                if let [only] = panels[0].series.as_mut_slice() {
+                    if only.label.is_empty() {
+                        only.label = "trajectory".into();
+                    }
+                }
+                panels[0].series.push(s);
+            }
+        }
+        Ok(Figure::Panels { panels, first_share: 1.0 })
+    }
+
+    fn bifurcation(&self) -> PResult<Figure> {
+        let (f, jobs, per) = self.load("poincare", "poincare = true")?;
+        let xn = self.x_axis()?;
+        let yn = self.args.y.as_deref().unwrap_or("xh");
+        let (xs, ys) = (self.column(&f, &xn, "poincare")?, self.column(&f, yn, "poincare")?);
+        let groups = self.groups(&jobs, &xn);
+        let mut top = Vec::new();
+        let mut low = Vec::new();
+        for (label, members) in &groups {
+            let pts: Vec<(f64, f64)> =
+                members.iter().filter_map(|j| per.get(j)).flatten().map(|&r| (xs[r], ys[r])).collect();
+            top.push(Series::new(label.clone(), pts, Mark::Points));
+            let mut lya: Vec<(f64, f64)> =
+                members.iter().map(|j| (self.res.run_value(*j, &xn), self.res.run_value(*j, "top_lyapunov"))).collect();
+            lya.sort_by(|a, b| a.0.total_cmp(&b.0));
+            if lya.iter().any(|p| p.1.is_finite()) {
+                let mut s = Series::new(label.clone(), lya, Mark::Lines);
+                s.radius = 1;
+                low.push(s);
+            }
+        }
+        let mut panels =
+            vec![Panel { x_label: axis_label(&xn), y_label: format!("Poincaré {}", axis_label(yn)), series: top, h_line: None }];
+        if !low.is_empty() {
+            panels.push(Panel { x_label: axis_label(&xn), y_label: axis_label("top_lyapunov"), series: low, h_line: Some(0.0) });
+        }
+        Ok(Figure::Panels { panels, first_share: 0.62 })
+    }
+
+    /// Jobs grouped by the values of the axes other than `x` (or of --series).
+    fn groups(&self, jobs: &[u64], x: &str) -> Vec<(String, Vec<u64>)> {
+        let cols = match &self.args.series {
+            Some(s) => vec![self.res.resolve(s).unwrap_or_else(|| s.clone())],
+            None => self.res.varying_axes(jobs, &[x]),
+        };
+        let mut out: Vec<(String, Vec<u64>)> = Vec::new();
+        for j in jobs {
+            let key = self.res.label(*j, &cols);
+            match out.iter_mut().find(|(k, _)| *k == key) {
+                Some((_, v)) => v.push(*j),
+                None => out.push((key, vec![*j])),
+            }
+        }
+        out
+    }
+
+    fn spectrum3d(&self) -> PResult<Figure> {
+        let (f, jobs, per) = self.load("spectrum", "spectrum = true")?;
+        let xn = self.x_axis()?;
+        let others = self.res.varying_axes(&jobs, &[&xn]);
+        if !others.is_empty() {
+            return err(format!(
+                "spectrum3d draws one axis: choose one value of {} with --select",
+                others.join(", ")
+            ));
+        }
+        let (fr, amp) = (self.column(&f, "freq_ratio", "spectrum")?, self.column(&f, "amplitude", "spectrum")?);
+        let mut xv: Vec<(f64, u64)> = per.keys().map(|j| (self.res.run_value(*j, &xn), *j)).collect();
+        xv.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let peak = per.values().flatten().map(|&r| amp[r]).filter(|a| a.is_finite()).fold(0.0f64, f64::max);
+        let floor = if peak > 0.0 { peak.log10() - 5.0 } else { -5.0 };
+        let mut cells = Vec::new();
+        for (i, (x, job)) in xv.iter().enumerate() {
+            let left = if i > 0 { 0.5 * (x - xv[i - 1].0) } else { f64::NAN };
+            let right = if i + 1 < xv.len() { 0.5 * (xv[i + 1].0 - x) } else { f64::NAN };
+            let half = |a: f64, b: f64| if a.is_finite() { a } else if b.is_finite() { b } else { 0.5 };
+            let (x0, x1) = (x - half(left, right), x + half(right, left));
+            let rows = &per[job];
+            for (k, &r) in rows.iter().enumerate() {
+                let f0 = fr[r];
+                let df = if k + 1 < rows.len() { fr[rows[k + 1]] - f0 } else if k > 0 { f0 - fr[rows[k - 1]] } else { 1.0 };
+                let v = if amp[r] > 0.0 { amp[r].log10().max(floor) } else { floor };
+                cells.push([x0, x1, f0 - 0.5 * df, f0 + 0.5 * df, v]);
+            }
+        }
+        Ok(Figure::Heat(Heat {
+            x_label: axis_label(&xn),
+            y_label: axis_label("freq_ratio"),
+            value_label: "log10 amplitude of X̄h".into(),
+            cells,
+        }))
+    }
+
+    fn y_required(&self, example: &str) -> PResult<String> {
+        let Some(y) = &self.args.y else {
+            return err(format!(
+                "--kind {} needs --y COLUMN, a runs column such as {example}",
+                self.args.kind.name()
+            ));
+        };
+        if self.res.runs.col(y).is_none() {
+            let hint = data::did_you_mean(y, self.res.runs.num.keys().map(|s| s.as_str()));
+            return err(format!("--y {y}: no numeric runs column {y}{hint}"));
+        }
+        Ok(y.clone())
+    }
+
+    /// Jobs of the selection, sorted by x, grouped into series.
+    fn runs_groups(&self, xn: &str) -> PResult<Vec<(String, Vec<u64>)>> {
+        let (jobs, _) = self.res.apply(self.sel, &self.res.runs, "runs")?;
+        let mut g = self.groups(&jobs, xn);
+        for (_, v) in g.iter_mut() {
+            v.sort_by(|a, b| self.res.run_value(*a, xn).total_cmp(&self.res.run_value(*b, xn)));
+        }
+        Ok(g)
+    }
+
+    fn lines(&self) -> PResult<Figure> {
+        let yn = self.y_required("rms_xh, mean_force_N or flash_at_mean_force_K")?;
+        let xn = self.x_axis()?;
+        let series = self
+            .runs_groups(&xn)?
+            .into_iter()
+            .map(|(label, jobs)| {
+                let pts = jobs.iter().map(|j| (self.res.run_value(*j, &xn), self.res.run_value(*j, &yn))).collect();
+                Series::new(label, pts, Mark::LinesPoints)
+            })
+            .collect();
+        let panel = Panel { x_label: axis_label(&xn), y_label: axis_label(&yn), series, h_line: None };
+        Ok(Figure::Panels { panels: vec![panel], first_share: 1.0 })
+    }
+
+    fn table(&self, title: &str) -> PResult<String> {
+        let yn = self.y_required("mean_force_N")?;
+        let xn = self.x_axis()?;
+        let groups = self.runs_groups(&xn)?;
+        let status = self.res.runs.text.get("status");
+        let mut xs: Vec<f64> = groups.iter().flat_map(|(_, j)| j.iter().map(|j| self.res.run_value(*j, &xn))).collect();
+        xs.sort_by(f64::total_cmp);
+        xs.dedup_by(|a, b| data::Cond::Eq(*b).num(*a));
+        let one = groups.len() == 1 && groups[0].0.is_empty();
+        let mut md = format!("Table: {title}. {} by {}.\n\n", axis_label(&yn), axis_label(&xn));
+        md.push_str(&format!("| {xn} |"));
+        for (label, _) in &groups {
+            md.push_str(&format!(" {} |", if one { yn.clone() } else { label.clone() }));
+        }
+        md.push('\n');
+        md.push_str(&"|---".repeat(groups.len() + 1));
+        md.push_str("|\n");
+        for x in &xs {
+            md.push_str(&format!("| {} |", fmt_value(*x)));
+            for (_, jobs) in &groups {
+                let cell = jobs.iter().find(|j| data::Cond::Eq(*x).num(self.res.run_value(**j, &xn))).map(|j| {
+                    let v = fmt_value(self.res.run_value(*j, &yn));
+                    match status.and_then(|s| s[self.res.row_of[j]].clone()) {
+                        Some(s) if s != "ok" => format!("{v} ({s})"),
+                        _ => v,
+                    }
+                });
+                md.push_str(&format!(" {} |", cell.unwrap_or_default()));
+            }
+            md.push('\n');
+        }
+        Ok(md)
+    }
+
+    /// A tables column over the mesh phase, one line per job (System I's sampled period
+    /// unless `--select round=…` picks System III rounds).
+    fn over_phase(&self, default_y: &str) -> PResult<Figure> {
+        let mut sel = self.sel.to_vec();
+        if !sel.iter().any(|s| s.column == "round" || s.column == "stage") {
+            sel.push(Select { column: "stage".into(), cond: data::Cond::Text("system_i".into()) });
+        }
+        let ctx = Ctx { res: self.res, args: self.args, sel: &sel };
+        let (f, jobs, per) = ctx.load("tables", "tables = true")?;
+        let yn = self.args.y.as_deref().unwrap_or(default_y);
+        let xn = self.args.x.as_deref().unwrap_or("phase");
+        let xs = self.column(&f, xn, "tables")?;
+        let ys = if yn == "stiffness" {
+            // k̄(φ) = k̄_h/(1 + k̄_h·c̄_Δ(φ)) with k̄_h at the phase (sections 4 and 10:
+            // Ω·τ = 2π·(n + φ) at phase φ of period n).
+            let c = self.column(&f, "thermal_compliance", "tables")?;
+            let ids = f.col("job_id").expect("job_id");
+            let ph = self.column(&f, "phase", "tables")?;
+            (0..f.rows)
+                .map(|r| {
+                    let j = ids[r] as u64;
+                    let (kappa, phi_h) = (self.res.run_value(j, "kappa"), self.res.run_value(j, "phi_h"));
+                    let kh = mesh_stiffness(kappa, 1.0, phi_h, 2.0 * std::f64::consts::PI * ph[r]);
+                    combined_stiffness(kh, c[r])
+                })
+                .collect()
+        } else {
+            self.column(&f, yn, "tables")?
+        };
+        let rounds = f.col("round");
+        let mut series = Vec::new();
+        let varying = self.res.varying_axes(&jobs, &[]);
+        let mut n_series = 0;
+        for (job, rows) in &per {
+            // a job with several rounds selected gives a line per round
+            let mut by_round: BTreeMap<i64, Vec<usize>> = BTreeMap::new();
+            for &r in rows {
+                let k = rounds.map(|c| c[r]).filter(|v| v.is_finite()).map(|v| v as i64).unwrap_or(-1);
+                by_round.entry(k).or_default().push(r);
+            }
+            n_series += by_round.len();
+            for (round, rs) in by_round {
+                let mut label = self.res.label(*job, &varying);
+                if round >= 0 {
+                    label = if label.is_empty() { format!("round {round}") } else { format!("{label}, round {round}") };
+                }
+                series.push(Series::new(label, rs.iter().map(|&r| (xs[r], ys[r])).collect(), Mark::LinesPoints));
+            }
+        }
+        self.too_many(n_series)?;
+        let panel = Panel { x_label: axis_label(xn), y_label: axis_label(yn), series, h_line: None };
+        Ok(Figure::Panels { panels: vec![panel], first_share: 1.0 })
+    }
+
+    fn per_round(&self) -> PResult<Figure> {
+        let (f, jobs, per) = self.load("rounds", "System III writes it")?;
+        let yn = self.args.y.as_deref().unwrap_or("wear_max_um");
+        let (xs, ys) = (self.column(&f, "round", "rounds")?, self.column(&f, yn, "rounds")?);
+        self.too_many(per.len())?;
+        let varying = self.res.varying_axes(&jobs, &[]);
+        let series = per
+            .iter()
+            .map(|(job, rows)| {
+                Series::new(self.res.label(*job, &varying), rows.iter().map(|&r| (xs[r], ys[r])).collect(), Mark::Lines)
+            })
+            .collect();
+        let panel = Panel { x_label: axis_label("round"), y_label: axis_label(yn), series, h_line: None };
+        Ok(Figure::Panels { panels: vec![panel], first_share: 1.0 })
+    }
+
+    fn backlash(&self) -> PResult<Figure> {
+        let (jobs, _) = self.res.apply(self.sel, &self.res.runs, "runs")?;
+        self.too_many(jobs.len())?;
+        let varying = self.res.varying_axes(&jobs, &[]);
+        let mut series = Vec::new();
+        for j in &jobs {
+            let mut p = Params::default();
+            for n in Params::NAMES {
+                let v = self.res.run_value(*j, n);
+                if v.is_finite() {
+                    let _ = p.set(n, v);
+                }
+            }
+            let fr = Fractal::new(p.Omega, p.D, p.G, p.gamma, p.N_f);
+            let sp = self.res.run_value(*j, "sample_period");
+            let sa = self.res.run_value(*j, "sample_average").max(1.0);
+            let (n0, n1) = (sp - sa, sp);
+            let per_period = 2000usize;
+            let total = ((n1 - n0) as usize).min(20) * per_period;
+            let pts = (0..=total)
+                .map(|i| {
+                    let tau = (n0 + i as f64 / per_period as f64) * fr.period;
+                    (tau, half_backlash(p.b0, fr.z(tau), 0.0))
+                })
+                .collect();
+            series.push(Series::new(self.res.label(*j, &varying), pts, Mark::Lines));
+        }
+        let panel = Panel { x_label: axis_label("tau"), y_label: axis_label("backlash"), series, h_line: None };
+        Ok(Figure::Panels { panels: vec![panel], first_share: 1.0 })
+    }
+}
