@@ -101,4 +101,43 @@ fn bench_jobs(c: &mut Criterion) {
     g.finish();
 }
 criterion_group!(jobs, bench_jobs);
-criterion_main!(benches, fill, jobs);
+
+/// `gearsweep plot` rendering: 10⁵ Poincaré-like points in a bifurcation diagram with its
+/// exponent panel, and a 350 × 500-cell spectrum heat map, PNG 1200×800.
+fn bench_plot(c: &mut Criterion) {
+    use gearsweep::plot::draw::{render, Figure, Heat, Mark, Panel, Series};
+    let dir = std::env::temp_dir().join(format!("gearsweep-bench-plot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let pts: Vec<(f64, f64)> = (0..100_000).map(|i| (0.5 + 3.5 * (i / 200) as f64 / 500.0, next() * 2.0 - 1.0)).collect();
+    let lya: Vec<(f64, f64)> = (0..500).map(|i| (0.5 + 3.5 * i as f64 / 500.0, next() * 0.1 - 0.05)).collect();
+    let fig = Figure::Panels {
+        panels: vec![
+            Panel { x_label: "Ω".into(), y_label: "Xh".into(), series: vec![Series::new("", pts, Mark::Points)], h_line: None },
+            Panel { x_label: "Ω".into(), y_label: "λ1".into(), series: vec![Series::new("", lya, Mark::Lines)], h_line: Some(0.0) },
+        ],
+        first_share: 0.62,
+    };
+    let mut g = c.benchmark_group("plot");
+    g.sample_size(10);
+    let png = dir.join("bif.png");
+    g.bench_function("bifurcation_1e5_points_png", |b| b.iter(|| render(&png, (1200, 800), "bench", &fig).unwrap()));
+    let cells: Vec<[f64; 5]> = (0..350 * 500)
+        .map(|i| {
+            let (x, y) = ((i / 500) as f64 * 0.01, (i % 500) as f64 * 0.005);
+            [x, x + 0.01, y, y + 0.005, -5.0 * next()]
+        })
+        .collect();
+    let heat = Figure::Heat(Heat { x_label: "Ω".into(), y_label: "f/f_m".into(), value_label: "log10 a".into(), cells });
+    g.bench_function("spectrum3d_175k_cells_png", |b| b.iter(|| render(&png, (1200, 800), "bench", &heat).unwrap()));
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+criterion_group!(plot, bench_plot);
+criterion_main!(benches, fill, jobs, plot);

@@ -27,7 +27,7 @@ enum Command {
         /// Override a parameter or run setting, e.g. --set Omega=2.5 (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
-        /// Skip the top Lyapunov exponent (Systems II and III).
+        /// Skip the top Lyapunov exponent.
         #[arg(long)]
         no_lyapunov: bool,
         /// Also compute the first K Lyapunov exponents (K ≤ 18).
@@ -252,7 +252,8 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let t = std::time::Instant::now();
             let out = gearsweep::plot::plot(&args).map_err(|e| UsageError(e.to_string()))?;
             match (&out.path, &out.markdown) {
-                (Some(p), _) => eprintln!("{}: {} points in {:.2} s", p.display(), out.points, t.elapsed().as_secs_f64()),
+                (Some(p), Some(_)) => eprintln!("{}: table written", p.display()),
+                (Some(p), None) => eprintln!("{}: {} points in {:.2} s", p.display(), out.points, t.elapsed().as_secs_f64()),
                 (None, Some(md)) => print!("{md}"),
                 (None, None) => {}
             }
@@ -402,18 +403,16 @@ fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
     if r.system == System::III {
         println!("wear dynamic max  {}", opt(r.wear_dynamic_max_um, "um"));
     }
-    if r.system != System::I {
-        if let Some(m) = r.moments {
-            println!("rms / std / mean Xh  {:.6} / {:.6} / {:.6}", m[8].rms, m[8].std, m[8].mean);
-        }
-        println!("top Lyapunov      {}", opt(r.top_lyapunov, "per unit tau"));
-        if let Some(s) = &r.lyapunov_spectrum {
-            let v: Vec<String> = s.iter().map(|x| format!("{x:.5}")).collect();
-            println!("Lyapunov spectrum [{}] (sum {:.6})", v.join(", "), s.iter().sum::<f64>());
-        }
-        if let Some(h) = r.max_h_rho {
-            println!("max h*rho(J)      {h:.3}{}", if r.step_warning { "  WARNING: above 2.5, raise steps_per_period" } else { "" });
-        }
+    if let Some(m) = r.moments {
+        println!("rms / std / mean Xh  {:.6} / {:.6} / {:.6}", m[8].rms, m[8].std, m[8].mean);
+    }
+    println!("top Lyapunov      {}", opt(r.top_lyapunov, "per unit tau"));
+    if let Some(s) = &r.lyapunov_spectrum {
+        let v: Vec<String> = s.iter().map(|x| format!("{x:.5}")).collect();
+        println!("Lyapunov spectrum [{}] (sum {:.6})", v.join(", "), s.iter().sum::<f64>());
+    }
+    if let Some(h) = r.max_h_rho {
+        println!("max h*rho(J)      {h:.3}{}", if r.step_warning { "  WARNING: above 2.5, raise steps_per_period" } else { "" });
     }
     println!("wall time         {:.3} s", r.elapsed_s);
 }

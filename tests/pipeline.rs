@@ -29,7 +29,31 @@ fn system_i_reports_forces_in_newtons_and_tables() {
     assert!(t.flash_k.iter().all(|&f| f >= 0.0) && t.flash_k.iter().any(|&f| f > 0.0));
     assert!(r.wear_initial_max_um.unwrap() > 0.0);
     assert!(r.flash_max_k.unwrap() >= r.flash_mean_k.unwrap());
-    assert!(r.top_lyapunov.is_none() && r.moments.is_none() && r.poincare.is_empty());
+    // System I's recorded window is its last min(record, sample_period) periods.
+    assert_eq!(r.poincare.len(), 10);
+    assert!(r.top_lyapunov.is_some() && r.moments.is_some() && r.max_h_rho.is_some());
+}
+
+/// Recording System I's last periods (Poincaré, tangent, trajectory) observes without
+/// changing a bit of its trajectory or of what it samples; with record = 0 there is no
+/// window and no reduction.
+#[test]
+fn system_i_window_observes_without_perturbing() {
+    let base = RunSettings { sample_period: 120, sample_average: 30, ..RunSettings::default() };
+    let none = job(System::I, Params::default(), RunSettings { record: 0, ..base.clone() }, Outputs::default());
+    let out = Outputs { trajectory: 16, spectrum: true, ..Outputs::default() };
+    let rec = job(System::I, Params::default(), RunSettings { record: 50, ..base }, out);
+    assert_eq!(none.final_state, rec.final_state);
+    assert_eq!(none.tables, rec.tables);
+    assert_eq!((none.mean_force_n, none.max_force_n, none.min_force_n), (rec.mean_force_n, rec.max_force_n, rec.min_force_n));
+    assert_eq!(none.wear_initial_max_um, rec.wear_initial_max_um);
+    assert!(none.poincare.is_empty() && none.top_lyapunov.is_none() && none.moments.is_none());
+    assert_eq!(rec.poincare.len(), 50);
+    assert_eq!(rec.poincare[49].state, rec.final_state, "the last Poincaré point is the period-120 state");
+    assert_eq!(rec.trajectory.len(), 50 * 16);
+    assert_eq!(rec.trajectory[0].0, 0);
+    assert_eq!(rec.trajectory[50 * 16 - 1].0, 49, "trajectory k counts recorded periods");
+    assert!(!rec.spectrum.is_empty() && rec.top_lyapunov.is_some());
 }
 
 /// With μ_m = 0 the flash temperature and so the thermal compliance vanish; with no

@@ -339,7 +339,7 @@ pub fn symbol(col: &str) -> String {
 /// Axis label with units (MODEL.md sections 1, 2, 11).
 pub fn axis_label(col: &str) -> String {
     let coord = |c: &str| match c {
-        "xh" => "X̄h (dynamic transmission error / b_c)".to_string(),
+        "xh" => "Xh (dynamic transmission error / b_c)".to_string(),
         "x1" | "y1" | "x2" | "y2" => format!("{} (journal centre / c_b)", c.to_uppercase()),
         c => format!("{}{} (gear centre / c_b)", c[..1].to_uppercase(), &c[1..]),
     };
@@ -352,13 +352,13 @@ pub fn axis_label(col: &str) -> String {
         "tau" => "dimensionless time τ = ω_n·t".into(),
         "phase" => "mesh phase φ (fraction of the mesh period)".into(),
         "freq_ratio" => "frequency f / f_m".into(),
-        "amplitude" => "amplitude of X̄h".into(),
+        "amplitude" => "amplitude of Xh".into(),
         "top_lyapunov" => "top Lyapunov exponent (1/τ)".into(),
         "round" => "round (mesh periods of System III)".into(),
         "k" => "recorded period k".into(),
-        "rms_xh" => "RMS of X̄h".into(),
-        "std_xh" => "standard deviation of X̄h".into(),
-        "mean_xh" => "mean of X̄h".into(),
+        "rms_xh" => "RMS of Xh".into(),
+        "std_xh" => "standard deviation of Xh".into(),
+        "mean_xh" => "mean of Xh".into(),
         "stiffness" => "mesh stiffness k̄ = k̄_h/(1 + k̄_h·c̄_Δ)".into(),
         "backlash" => "half backlash b̄0 + z̄(τ) (/ b_c)".into(),
         "thermal_compliance" => "thermal compliance c̄_Δ".into(),

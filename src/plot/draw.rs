@@ -245,7 +245,9 @@ where
     let fx = range(hm.cells.iter().flat_map(|c| [c[0], c[1]])).unwrap_or((0.0, 1.0));
     let fy = range(hm.cells.iter().flat_map(|c| [c[2], c[3]])).unwrap_or((0.0, 1.0));
     let fv = range(hm.cells.iter().map(|c| c[4])).unwrap_or((0.0, 1.0));
-    let t = |v: f64| (v - fv.0) / (fv.1 - fv.0);
+    // 32 colour levels: a discrete scale reads as well and compresses far better.
+    const LEVELS: f64 = 32.0;
+    let t = |v: f64| (((v - fv.0) / (fv.1 - fv.0) * LEVELS).floor().min(LEVELS - 1.0) + 0.5) / LEVELS;
     let mut chart = ChartBuilder::on(&main)
         .margin(12)
         .x_label_area_size(fpx * 3)

@@ -368,7 +368,7 @@ impl Ctx<'_> {
         Ok(Figure::Heat(Heat {
             x_label: axis_label(&xn),
             y_label: axis_label("freq_ratio"),
-            value_label: "log10 amplitude of X̄h".into(),
+            value_label: "log10 amplitude of Xh".into(),
             cells,
         }))
     }

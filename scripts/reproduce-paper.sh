@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# Runs every study of sweeps/paper/ and draws the figures of docs/REPRODUCTION.md.
+#
+#   scripts/reproduce-paper.sh            full specs -> results/paper/NAME, figures -> docs/figures/
+#   scripts/reproduce-paper.sh --quick    sweeps/paper/quick -> results/paper-quick/, figures there
+#
+# A finished study is not run again (its directory is resumed, which skips every job);
+# an interrupted one continues where it stopped. Needs `cargo build --release` first.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+B=${GEARSWEEP:-target/release/gearsweep}
+[ -x "$B" ] || { echo "error: $B not found: run cargo build --release first" >&2; exit 2; }
+
+if [ "${1:-}" = "--quick" ]; then
+  SPECS=sweeps/paper/quick; RES=results/paper-quick; FIG=results/paper-quick/figures; SUF=_quick
+else
+  SPECS=sweeps/paper; RES=results/paper; FIG=docs/figures; SUF=
+fi
+SIZE=${SIZE:-900x600}
+mkdir -p "$FIG"
+
+for spec in "$SPECS"/*.toml; do
+  n=$(basename "$spec" .toml)
+  if [ -f "$RES/$n/manifest.json" ]; then
+    echo "$n: done ($RES/$n)"
+  elif [ -d "$RES/$n" ]; then
+    "$B" run "$spec" --out "$RES/$n" --resume --quiet
+  else
+    "$B" run "$spec" --out "$RES/$n" --quiet
+  fi
+done
+
+p() { # p RESULTS-NAME FIGURE-FILE ARGS...
+  local d=$1 f=$2; shift 2
+  "$B" plot "$RES/$d" --out "$FIG/$f" --size "$SIZE" "$@"
+}
+
+p fig02_bifurcation fig02a_bifurcation.png --kind bifurcation
+p fig02_bifurcation fig02b_spectrum3d.png --kind spectrum3d
+for v in "" _avg100; do
+  p system_i_D$v fig03_05a_backlash$v.png --kind backlash
+  p system_i_D$v fig03_05c_mesh_force$v.png --kind mesh
+  p system_i_D$v fig06_flash_temperature$v.png --kind mesh --y flash_K
+  p system_i_D$v fig07_stiffness$v.png --kind mesh --y stiffness
+  p system_i_D$v fig09_initial_wear$v.png --kind wear
+done
+for D in 1.43 1.5 1.6; do
+  p system_i_D fig03_05b_phase_D$D.png --kind phase --select D=$D
+  p fig10_12_system_iii_D fig10_12a_phase_D$D.png --kind phase --select D=$D
+  p fig10_12_system_iii_D fig10_12c_timeseries_D$D.png --kind timeseries --select D=$D
+done
+p fig10_12_system_iii_D fig10_12b_poincare.png --kind poincare
+p fig13_15_wear_rounds fig13_dynamic_wear.png --kind wear --x round
+p fig13_15_wear_rounds fig13_wear_profile_rounds.png --kind wear --select round=75 \
+  --title "fig13_15_wear_rounds: dynamic wear along the path of contact after round 75"
+p fig13_15_wear_rounds fig14_15_rounds_075_100.png --kind phase --select k=0..25 --title "fig13_15_wear_rounds: rounds 75-100"
+p fig13_15_wear_rounds fig14_15_rounds_100_125.png --kind phase --select k=25..50 --title "fig13_15_wear_rounds: rounds 100-125"
+p fig13_15_wear_rounds fig14_15_rounds_125_150.png --kind phase --select k=50..75 --title "fig13_15_wear_rounds: rounds 125-150"
+p fig16_flash_speed fig16_flash_vs_speed.png --kind lines --y flash_at_mean_force_K
+p fig17_poincare_mu_m fig17_poincare_mu_m.png --kind poincare
+p fig18_rms_mu_m fig18_rms_mu_m.png --kind lines --x mu_m --y rms_xh
+for z in 0.01 0.05 0.1; do
+  p fig19_22_damping fig19_21_bifurcation_zeta$z.png --kind bifurcation --select zeta=$z
+done
+p fig19_22_damping fig22_poincare_omega2.5.png --kind poincare --select Omega=2.5
+
+for v in "" _avg100; do
+  "$B" plot "$RES/table1_mean_force$v" --kind table --y mean_force_N --out "$FIG/table1_mean_force$v.md"
+  "$B" plot "$RES/system_i_D$v" --kind table --y wear_initial_max_um --out "$FIG/fig09_initial_wear$v.md"
+  "$B" plot "$RES/system_i_D$v" --kind table --y mean_force_N --out "$FIG/fig03_05_mean_force$v.md"
+done
+"$B" plot "$RES/fig18_rms_mu_m" --kind table --x mu_m --y rms_xh --out "$FIG/fig18_rms_mu_m.md"
+echo "figures in $FIG"
