@@ -4,8 +4,8 @@
 #   scripts/reproduce-paper.sh            full specs -> results/paper/NAME, figures -> docs/figures/
 #   scripts/reproduce-paper.sh --quick    sweeps/paper/quick -> results/paper-quick/, figures there
 #
-# A finished study is not run again (its directory is resumed, which skips every job);
-# an interrupted one continues where it stopped. Needs `cargo build --release` first.
+# An existing study directory is resumed: finished jobs are skipped, an interrupted run
+# continues, and a spec edited since the run is refused (delete its directory). Needs `cargo build --release` first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=${GEARSWEEP:-target/release/gearsweep}
@@ -16,14 +16,13 @@ if [ "${1:-}" = "--quick" ]; then
 else
   SPECS=sweeps/paper; RES=results/paper; FIG=docs/figures; SUF=
 fi
-SIZE=${SIZE:-900x600}
+SIZE=${SIZE:-800x540}
 mkdir -p "$FIG"
 
 for spec in "$SPECS"/*.toml; do
   n=$(basename "$spec" .toml)
-  if [ -f "$RES/$n/manifest.json" ]; then
-    echo "$n: done ($RES/$n)"
-  elif [ -d "$RES/$n" ]; then
+  if [ -d "$RES/$n" ]; then
+    # skips finished jobs; refuses (exit 2) if the spec changed since: delete the directory
     "$B" run "$spec" --out "$RES/$n" --resume --quiet
   else
     "$B" run "$spec" --out "$RES/$n" --quiet
@@ -37,8 +36,8 @@ p() { # p RESULTS-NAME FIGURE-FILE ARGS...
 
 p fig02_bifurcation fig02a_bifurcation.png --kind bifurcation
 p fig02_bifurcation fig02b_spectrum3d.png --kind spectrum3d
+p system_i_D fig03_05a_backlash.png --kind backlash
 for v in "" _avg100; do
-  p system_i_D$v fig03_05a_backlash$v.png --kind backlash
   p system_i_D$v fig03_05c_mesh_force$v.png --kind mesh
   p system_i_D$v fig06_flash_temperature$v.png --kind mesh --y flash_K
   p system_i_D$v fig07_stiffness$v.png --kind mesh --y stiffness

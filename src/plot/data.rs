@@ -339,7 +339,7 @@ pub fn symbol(col: &str) -> String {
 /// Axis label with units (MODEL.md sections 1, 2, 11).
 pub fn axis_label(col: &str) -> String {
     let coord = |c: &str| match c {
-        "xh" => "Xh (dynamic transmission error / b_c)".to_string(),
+        "xh" => "Xh = DTE / b_c".to_string(),
         "x1" | "y1" | "x2" | "y2" => format!("{} (journal centre / c_b)", c.to_uppercase()),
         c => format!("{}{} (gear centre / c_b)", c[..1].to_uppercase(), &c[1..]),
     };

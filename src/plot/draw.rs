@@ -96,9 +96,46 @@ pub fn render(path: &Path, size: (u32, u32), title: &str, fig: &Figure) -> Resul
         let root = SVGBackend::new(path, size).into_drawing_area();
         draw(root, title, fig)
     } else {
-        let root = BitMapBackend::new(path, size).into_drawing_area();
-        draw(root, title, fig)
+        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+            draw(root, title, fig)?;
+        }
+        write_indexed_png(path, size, &rgb)
     }
+}
+
+/// Writes an RGB image as an 8-bit palette PNG. Figures have few colours besides the
+/// anti-aliasing blends; at most 256 are kept (the most frequent), and every other
+/// colour takes its nearest kept one. Dense trajectories then stay well under 200 KB.
+pub fn write_indexed_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> Result<(), String> {
+    use std::collections::HashMap;
+    let mut count: HashMap<[u8; 3], u32> = HashMap::new();
+    for p in rgb.chunks_exact(3) {
+        *count.entry([p[0], p[1], p[2]]).or_default() += 1;
+    }
+    let mut by_freq: Vec<([u8; 3], u32)> = count.into_iter().collect();
+    // most frequent first, ties by colour so that the palette is deterministic
+    by_freq.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let palette: Vec<[u8; 3]> = by_freq.iter().take(256).map(|c| c.0).collect();
+    let dist = |a: [u8; 3], b: [u8; 3]| -> u32 { (0..3).map(|i| (a[i] as i32 - b[i] as i32).pow(2) as u32).sum() };
+    let index: HashMap<[u8; 3], u8> = by_freq
+        .iter()
+        .map(|(c, _)| {
+            let best = (0..palette.len()).min_by_key(|&i| dist(*c, palette[i])).unwrap_or(0);
+            (*c, best as u8)
+        })
+        .collect();
+    let data: Vec<u8> = rgb.chunks_exact(3).map(|p| index[&[p[0], p[1], p[2]]]).collect();
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    enc.set_color(png::ColorType::Indexed);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_palette(palette.concat());
+    enc.set_compression(png::Compression::Best);
+    let mut wr = enc.write_header().map_err(|e| e.to_string())?;
+    wr.write_image_data(&data).map_err(|e| e.to_string())?;
+    wr.finish().map_err(|e| e.to_string())
 }
 
 fn e<E: std::fmt::Display>(x: E) -> String {
@@ -190,7 +227,11 @@ where
             Mark::Points => chart
                 .draw_series(pts.map(|q| Circle::new(q, r, c.filled())))
                 .map_err(e)?,
-            Mark::Lines => chart.draw_series(LineSeries::new(pts, c.stroke_width(2))).map_err(e)?,
+            // dense trajectories in 1-pixel lines, sparse curves in 2
+            Mark::Lines => {
+                let w = if s.points.len() > 2000 { 1 } else { 2 };
+                chart.draw_series(LineSeries::new(pts, c.stroke_width(w))).map_err(e)?
+            }
             Mark::LinesPoints => {
                 chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2))).map_err(e)?;
                 chart.draw_series(pts.map(|q| Circle::new(q, r.max(3), c.filled()))).map_err(e)?

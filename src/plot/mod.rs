@@ -33,7 +33,7 @@ pub enum Kind {
     Wear,
     /// a tables column over the mesh phase (--y: mesh_force_N, flash_K, stiffness, …)
     Mesh,
-    /// the half backlash b̄0 + z̄(τ) over System I's sampled period(s)
+    /// the half backlash b̄0 + z̄(τ) over System I's last sampled period
     Backlash,
     /// Markdown table of a runs column (--y) over a swept axis (--x)
     Table,
@@ -404,8 +404,11 @@ impl Ctx<'_> {
             .runs_groups(&xn)?
             .into_iter()
             .map(|(label, jobs)| {
-                let pts = jobs.iter().map(|j| (self.res.run_value(*j, &xn), self.res.run_value(*j, &yn))).collect();
-                Series::new(label, pts, Mark::LinesPoints)
+                let pts: Vec<(f64, f64)> =
+                    jobs.iter().map(|j| (self.res.run_value(*j, &xn), self.res.run_value(*j, &yn))).collect();
+                // markers while they can be told apart
+                let mark = if pts.len() <= 60 { Mark::LinesPoints } else { Mark::Lines };
+                Series::new(label, pts, mark)
             })
             .collect();
         let panel = Panel { x_label: axis_label(&xn), y_label: axis_label(&yn), series, h_line: None };
@@ -530,12 +533,10 @@ impl Ctx<'_> {
                 }
             }
             let fr = Fractal::new(p.Omega, p.D, p.G, p.gamma, p.N_f);
-            let sp = self.res.run_value(*j, "sample_period");
-            let sa = self.res.run_value(*j, "sample_average").max(1.0);
-            let (n0, n1) = (sp - sa, sp);
+            // the last sampled period, n = sample_period − 1 (the paper's 2716th)
+            let n0 = self.res.run_value(*j, "sample_period") - 1.0;
             let per_period = 2000usize;
-            let total = ((n1 - n0) as usize).min(20) * per_period;
-            let pts = (0..=total)
+            let pts = (0..=per_period)
                 .map(|i| {
                     let tau = (n0 + i as f64 / per_period as f64) * fr.period;
                     (tau, half_backlash(p.b0, fr.z(tau), 0.0))
