@@ -56,8 +56,9 @@ p fig13_15_wear_rounds fig14_15_rounds_075_100.png --kind phase --select k=0..25
 p fig13_15_wear_rounds fig14_15_rounds_100_125.png --kind phase --select k=25..50 --title "fig13_15_wear_rounds: rounds 100-125"
 p fig13_15_wear_rounds fig14_15_rounds_125_150.png --kind phase --select k=50..75 --title "fig13_15_wear_rounds: rounds 125-150"
 p fig16_flash_speed fig16_flash_vs_speed.png --kind lines --y flash_at_mean_force_K
+p fig16_flash_speed_avg100 fig16_flash_vs_speed_avg100.png --kind lines --y flash_at_mean_force_K
 p fig17_poincare_mu_m fig17_poincare_mu_m.png --kind poincare
-p fig18_rms_mu_m fig18_rms_mu_m.png --kind lines --x mu_m --y rms_xh
+p fig18_rms_mu_m fig18_rms_mu_m.png --kind lines --y rms_xh
 for z in 0.01 0.05 0.1; do
   p fig19_22_damping fig19_21_bifurcation_zeta$z.png --kind bifurcation --select zeta=$z
 done
@@ -68,5 +69,5 @@ for v in "" _avg100; do
   "$B" plot "$RES/system_i_D$v" --kind table --y wear_initial_max_um --out "$FIG/fig09_initial_wear$v.md"
   "$B" plot "$RES/system_i_D$v" --kind table --y mean_force_N --out "$FIG/fig03_05_mean_force$v.md"
 done
-"$B" plot "$RES/fig18_rms_mu_m" --kind table --x mu_m --y rms_xh --out "$FIG/fig18_rms_mu_m.md"
+"$B" plot "$RES/fig18_rms_mu_m" --kind table --y rms_xh --out "$FIG/fig18_rms_mu_m.md"
 echo "figures in $FIG"

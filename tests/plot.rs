@@ -30,7 +30,7 @@ fn quick() -> &'static BTreeMap<String, PathBuf> {
             .filter(|p| p.extension().is_some_and(|e| e == "toml"))
             .collect();
         specs.sort();
-        assert!(specs.len() >= 11, "expected a quick spec per study, found {}", specs.len());
+        assert!(specs.len() >= 12, "expected a quick spec per study, found {}", specs.len());
         for spec in specs {
             let name = spec.file_stem().unwrap().to_string_lossy().to_string();
             let dir = base.join(&name);
@@ -219,8 +219,8 @@ fn bad_plot_requests_exit_2_and_write_nothing() {
     refused(d, &["--kind", "lines"], &["needs --y"]);
     refused(d, &["--kind", "lines", "--y", "rms_hx"], &["no numeric runs column rms_hx", "did you mean"]);
     refused(d, &["--kind", "poincare", "--y", "zz"], &["no numeric column zz"]);
-    refused(d, &["--kind", "spectrum3d"], &["no spectrum rows", "spectrum = true"]);
-    refused(d, &["--kind", "wear", "--x", "round"], &["no rounds rows"]);
+    refused(d, &["--kind", "spectrum3d"], &["no spectrum rows", "set spectrum = true"]);
+    refused(d, &["--kind", "wear", "--x", "round"], &["no rounds rows", "only System III"]);
     refused(d, &["--kind", "poincare", "--size", "10x10"], &["--size 10x10", "WIDTHxHEIGHT"]);
     refused(d, &["--kind", "poincare", "--out", "x.jpg"], &["must end in .png or .svg"]);
     refused(d, &["--kind", "poincare", "--x", "zz", "--out", "x.gif"], &["must end in"]);

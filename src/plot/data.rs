@@ -177,7 +177,8 @@ impl Results {
 
 /// " (did you mean a, b?)" for the candidates close to `name`, or nothing.
 pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
-    let close = crate::model::params::close_matches(name, candidates);
+    let mut close = crate::model::params::close_matches(name, candidates);
+    close.dedup();
     if close.is_empty() {
         String::new()
     } else {

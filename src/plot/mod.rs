@@ -176,6 +176,10 @@ fn write_figure(out: &Path, size: (u32, u32), title: &str, fig: &Figure) -> PRes
     Ok(())
 }
 
+fn outputs_fix(setting: &str) -> String {
+    format!("set {setting} in the spec's [outputs] and run it again")
+}
+
 struct Ctx<'a> {
     res: &'a Results,
     args: &'a PlotArgs,
@@ -186,13 +190,11 @@ struct Ctx<'a> {
 type PerJob = BTreeMap<u64, Vec<usize>>;
 
 impl Ctx<'_> {
-    fn load(&self, table: &str, why: &str) -> PResult<(Frame, Vec<u64>, PerJob)> {
+    /// A table's rows after the selection, per job; `fix` says how to get the table.
+    fn load(&self, table: &str, fix: &str) -> PResult<(Frame, Vec<u64>, PerJob)> {
         let f = self.res.table(table)?;
         if f.rows == 0 {
-            return err(format!(
-                "{}: no {table} rows; {why} (set it in the spec's [outputs] and run again)",
-                self.res.dir.display()
-            ));
+            return err(format!("{}: no {table} rows; {fix}", self.res.dir.display()));
         }
         let (jobs, rows) = self.res.apply(self.sel, &f, table)?;
         let ids = f.col("job_id").expect("tables have job_id");
@@ -222,16 +224,20 @@ impl Ctx<'_> {
         err(format!("no numeric column {name} in {table} or runs{hint}; {table} has: {}", f.num.keys().cloned().collect::<Vec<_>>().join(", ")))
     }
 
-    fn x_axis(&self) -> PResult<String> {
-        match &self.args.x {
-            Some(x) => self.res.resolve(x).ok_or_else(|| {
+    /// The swept column on the horizontal axis: --x, else the first grid axis that varies
+    /// over the selected runs (so `--select zeta=0.05` leaves Ω), else the first axis.
+    fn x_axis(&self, jobs: &[u64]) -> PResult<String> {
+        if let Some(x) = &self.args.x {
+            return self.res.resolve(x).ok_or_else(|| {
                 PlotError(format!("--x {x}: not a runs column or grid axis; grid axes: {}", self.axis_labels()))
-            }),
-            None => self
-                .res
-                .first_axis()
-                .ok_or_else(|| PlotError(format!("spec {} has no grid axis: give --x COLUMN", self.res.spec.name))),
+            });
         }
+        let varying = self.res.varying_axes(jobs, &[]);
+        varying
+            .into_iter()
+            .next()
+            .or_else(|| self.res.first_axis())
+            .ok_or_else(|| PlotError(format!("spec {} has no grid axis: give --x COLUMN", self.res.spec.name)))
     }
 
     fn axis_labels(&self) -> String {
@@ -240,8 +246,8 @@ impl Ctx<'_> {
 
     /// One series per job: Poincaré sections and trajectories.
     fn section(&self, table: &str, dx: &str, dy: &str, mark: Mark) -> PResult<Figure> {
-        let why = if table == "poincare" { "poincare = true" } else { "trajectory = N samples per period" };
-        let (f, jobs, per) = self.load(table, why)?;
+        let why = if table == "poincare" { outputs_fix("poincare = true") } else { outputs_fix("trajectory = N (samples per period)") };
+        let (f, jobs, per) = self.load(table, &why)?;
         let (xn, yn) = (self.args.x.as_deref().unwrap_or(dx), self.args.y.as_deref().unwrap_or(dy));
         let (xs, ys) = (self.column(&f, xn, table)?, self.column(&f, yn, table)?);
         self.too_many(per.len())?;
@@ -291,8 +297,8 @@ impl Ctx<'_> {
     }
 
     fn bifurcation(&self) -> PResult<Figure> {
-        let (f, jobs, per) = self.load("poincare", "poincare = true")?;
-        let xn = self.x_axis()?;
+        let (f, jobs, per) = self.load("poincare", &outputs_fix("poincare = true"))?;
+        let xn = self.x_axis(&jobs)?;
         let yn = self.args.y.as_deref().unwrap_or("xh");
         let (xs, ys) = (self.column(&f, &xn, "poincare")?, self.column(&f, yn, "poincare")?);
         let groups = self.groups(&jobs, &xn);
@@ -337,8 +343,8 @@ impl Ctx<'_> {
     }
 
     fn spectrum3d(&self) -> PResult<Figure> {
-        let (f, jobs, per) = self.load("spectrum", "spectrum = true")?;
-        let xn = self.x_axis()?;
+        let (f, jobs, per) = self.load("spectrum", &outputs_fix("spectrum = true"))?;
+        let xn = self.x_axis(&jobs)?;
         let others = self.res.varying_axes(&jobs, &[&xn]);
         if !others.is_empty() {
             return err(format!(
@@ -388,20 +394,21 @@ impl Ctx<'_> {
     }
 
     /// Jobs of the selection, sorted by x, grouped into series.
-    fn runs_groups(&self, xn: &str) -> PResult<Vec<(String, Vec<u64>)>> {
+    /// The x column and the selected runs grouped into series, each sorted by x.
+    fn runs_groups(&self) -> PResult<(String, Vec<(String, Vec<u64>)>)> {
         let (jobs, _) = self.res.apply(self.sel, &self.res.runs, "runs")?;
-        let mut g = self.groups(&jobs, xn);
+        let xn = self.x_axis(&jobs)?;
+        let mut g = self.groups(&jobs, &xn);
         for (_, v) in g.iter_mut() {
-            v.sort_by(|a, b| self.res.run_value(*a, xn).total_cmp(&self.res.run_value(*b, xn)));
+            v.sort_by(|a, b| self.res.run_value(*a, &xn).total_cmp(&self.res.run_value(*b, &xn)));
         }
-        Ok(g)
+        Ok((xn, g))
     }
 
     fn lines(&self) -> PResult<Figure> {
         let yn = self.y_required("rms_xh, mean_force_N or flash_at_mean_force_K")?;
-        let xn = self.x_axis()?;
-        let series = self
-            .runs_groups(&xn)?
+        let (xn, groups) = self.runs_groups()?;
+        let series = groups
             .into_iter()
             .map(|(label, jobs)| {
                 let pts: Vec<(f64, f64)> =
@@ -417,8 +424,7 @@ impl Ctx<'_> {
 
     fn table(&self, title: &str) -> PResult<String> {
         let yn = self.y_required("mean_force_N")?;
-        let xn = self.x_axis()?;
-        let groups = self.runs_groups(&xn)?;
+        let (xn, groups) = self.runs_groups()?;
         let status = self.res.runs.text.get("status");
         let mut xs: Vec<f64> = groups.iter().flat_map(|(_, j)| j.iter().map(|j| self.res.run_value(*j, &xn))).collect();
         xs.sort_by(f64::total_cmp);
@@ -457,7 +463,7 @@ impl Ctx<'_> {
             sel.push(Select { column: "stage".into(), cond: data::Cond::Text("system_i".into()) });
         }
         let ctx = Ctx { res: self.res, args: self.args, sel: &sel };
-        let (f, jobs, per) = ctx.load("tables", "tables = true")?;
+        let (f, jobs, per) = ctx.load("tables", &outputs_fix("tables = true"))?;
         let yn = self.args.y.as_deref().unwrap_or(default_y);
         let xn = self.args.x.as_deref().unwrap_or("phase");
         let xs = self.column(&f, xn, "tables")?;
@@ -504,7 +510,7 @@ impl Ctx<'_> {
     }
 
     fn per_round(&self) -> PResult<Figure> {
-        let (f, jobs, per) = self.load("rounds", "System III writes it")?;
+        let (f, jobs, per) = self.load("rounds", "only System III runs rounds")?;
         let yn = self.args.y.as_deref().unwrap_or("wear_max_um");
         let (xs, ys) = (self.column(&f, "round", "rounds")?, self.column(&f, yn, "rounds")?);
         self.too_many(per.len())?;

@@ -55,7 +55,7 @@ pub struct Spec {
     pub outputs: Outputs,
     /// the spec file's text, verbatim
     pub text: String,
-    /// SHA-256 of the text, hex
+    /// [`text_hash`] of the text: SHA-256 of the plan order and the text, hex
     pub hash: String,
 }
 
@@ -93,9 +93,18 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// SHA-256 of a text, hex.
+/// How a spec's text maps to job ids. Part of the spec hash, so that `--resume` and
+/// `merge` refuse results whose ids meant other grid points. v2: axes in file order
+/// (v1, before 2026-12-13, took them in alphabetical order).
+pub const PLAN_ORDER: &str = "gearsweep plan order v2: axes in file order, first slowest";
+
+/// The spec hash: SHA-256 (hex) of [`PLAN_ORDER`], a newline and the spec text.
 pub fn text_hash(text: &str) -> String {
-    hex(&Sha256::digest(text.as_bytes()))
+    let mut h = Sha256::new();
+    h.update(PLAN_ORDER.as_bytes());
+    h.update(b"\n");
+    h.update(text.as_bytes());
+    hex(&h.finalize())
 }
 
 fn set_param(ctx: &Ctx, params: &mut Params, run: &mut RunSettings, section: &str, name: &str, x: f64) -> Result<(), SpecError> {
