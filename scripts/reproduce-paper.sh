@@ -65,7 +65,7 @@ done
 p fig19_22_damping fig22_poincare_omega2.5.png --kind poincare --select Omega=2.5
 
 for v in "" _avg100; do
-  "$B" plot "$RES/table1_mean_force$v" --kind table --y mean_force_N --out "$FIG/table1_mean_force$v.md"
+  "$B" plot "$RES/table1_mean_force$v" --kind table --y mean_force_N --transpose --out "$FIG/table1_mean_force$v.md"
   "$B" plot "$RES/system_i_D$v" --kind table --y wear_initial_max_um --out "$FIG/fig09_initial_wear$v.md"
   "$B" plot "$RES/system_i_D$v" --kind table --y mean_force_N --out "$FIG/fig03_05_mean_force$v.md"
 done

@@ -165,6 +165,17 @@ fn markdown_table_matches_parquet() {
         assert!((ro - o).abs() <= 1e-9, "{ro} vs {o}");
         assert!((rf - f).abs() <= 1e-5 * f.abs(), "{rf} vs {f} (6 significant digits)");
     }
+    // --transpose: the paper's layout, one column per Ω, the same values.
+    let r = plot(d, &["--kind", "table", "--y", "mean_force_N", "--transpose"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (head, rows) = parse_md(&String::from_utf8(r.stdout).unwrap());
+    assert_eq!(head.len(), omega.len() + 1);
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0][0], "mean_force_N");
+    for (i, (o, f)) in omega.iter().zip(&force).enumerate() {
+        let (ho, cf): (f64, f64) = (head[i + 1].parse().unwrap(), rows[0][i + 1].parse().unwrap());
+        assert!((ho - o).abs() <= 1e-9 && (cf - f).abs() <= 1e-5 * f.abs(), "{ho} {cf} vs {o} {f}");
+    }
     // A second axis becomes the columns; --out writes the same Markdown.
     let d = dir("fig18_rms_mu_m");
     let out = d.join("rms.md");

@@ -83,6 +83,9 @@ pub struct PlotArgs {
     /// image size in pixels, WIDTHxHEIGHT
     #[arg(long, default_value = "1200x800")]
     pub size: String,
+    /// table: the axis values as columns and one row per series (the paper's Table 1)
+    #[arg(long)]
+    pub transpose: bool,
     /// title [default: spec name, kind and selection]
     #[arg(long)]
     pub title: Option<String>,
@@ -430,27 +433,51 @@ impl Ctx<'_> {
         xs.sort_by(f64::total_cmp);
         xs.dedup_by(|a, b| data::Cond::Eq(*b).num(*a));
         let one = groups.len() == 1 && groups[0].0.is_empty();
-        let mut md = format!("Table: {title}. {} by {}.\n\n", axis_label(&yn), axis_label(&xn));
-        md.push_str(&format!("| {xn} |"));
-        for (label, _) in &groups {
-            md.push_str(&format!(" {} |", if one { yn.clone() } else { label.clone() }));
-        }
-        md.push('\n');
-        md.push_str(&"|---".repeat(groups.len() + 1));
-        md.push_str("|\n");
-        for x in &xs {
-            md.push_str(&format!("| {} |", fmt_value(*x)));
-            for (_, jobs) in &groups {
-                let cell = jobs.iter().find(|j| data::Cond::Eq(*x).num(self.res.run_value(**j, &xn))).map(|j| {
-                    let v = fmt_value(self.res.run_value(*j, &yn));
-                    match status.and_then(|s| s[self.res.row_of[j]].clone()) {
-                        Some(s) if s != "ok" => format!("{v} ({s})"),
-                        _ => v,
-                    }
-                });
-                md.push_str(&format!(" {} |", cell.unwrap_or_default()));
+        // cells[g][i]: series g at the i-th x value
+        let cells: Vec<Vec<String>> = groups
+            .iter()
+            .map(|(_, jobs)| {
+                xs.iter()
+                    .map(|x| {
+                        let j = jobs.iter().find(|j| data::Cond::Eq(*x).num(self.res.run_value(**j, &xn)));
+                        j.map(|j| {
+                            let v = fmt_value(self.res.run_value(*j, &yn));
+                            match status.and_then(|s| s[self.res.row_of[j]].clone()) {
+                                Some(s) if s != "ok" => format!("{v} ({s})"),
+                                _ => v,
+                            }
+                        })
+                        .unwrap_or_default()
+                    })
+                    .collect()
+            })
+            .collect();
+        let series: Vec<String> = groups.iter().map(|(l, _)| if one { yn.clone() } else { l.clone() }).collect();
+        let xtext: Vec<String> = xs.iter().map(|x| fmt_value(*x)).collect();
+        let row = |first: &str, rest: &mut dyn Iterator<Item = &str>| {
+            let mut s = format!("| {first} |");
+            for c in rest {
+                s.push_str(&format!(" {c} |"));
             }
-            md.push('\n');
+            s.push('\n');
+            s
+        };
+        let mut md = format!("Table: {title}. {} by {}.\n\n", axis_label(&yn), axis_label(&xn));
+        if self.args.transpose {
+            // the paper's layout: the axis values as columns, one row per series
+            md.push_str(&row(&xn, &mut xtext.iter().map(|s| s.as_str())));
+            md.push_str(&"|---".repeat(xs.len() + 1));
+            md.push_str("|\n");
+            for (g, label) in series.iter().enumerate() {
+                md.push_str(&row(label, &mut cells[g].iter().map(|s| s.as_str())));
+            }
+        } else {
+            md.push_str(&row(&xn, &mut series.iter().map(|s| s.as_str())));
+            md.push_str(&"|---".repeat(groups.len() + 1));
+            md.push_str("|\n");
+            for (i, x) in xtext.iter().enumerate() {
+                md.push_str(&row(x, &mut cells.iter().map(|c| c[i].as_str())));
+            }
         }
         Ok(md)
     }
