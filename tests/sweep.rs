@@ -292,3 +292,55 @@ fn sigint_and_sigterm_flush_and_exit_130_and_143_then_resume_completes() {
         assert_eq!(result_tables(&out), result_tables(&whole));
     }
 }
+
+/// Axes run in the order the file writes them, the first slowest (not alphabetically:
+/// `zeta` sorts after `Omega`).
+#[test]
+fn axes_run_in_file_order() {
+    let text = "name = \"x\"\nsystem = \"II\"\n[grid]\nzeta = [0.01, 0.05]\nOmega = [1.0, 2.0, 3.0]\n";
+    let plan = Plan::new(Spec::parse(Path::new("x.toml"), text).unwrap(), false).unwrap();
+    let p: Vec<(f64, f64)> = (0..6).map(|i| (plan.params(i).zeta_h, plan.params(i).Omega)).collect();
+    assert_eq!(p, [(0.01, 1.0), (0.01, 2.0), (0.01, 3.0), (0.05, 1.0), (0.05, 2.0), (0.05, 3.0)]);
+    assert_eq!(plan.spec.axes[0].label, "zeta");
+}
+
+/// A directory written before the plan order was part of the spec hash (axes then
+/// alphabetical) is refused by --resume and merge, finished or interrupted, with a
+/// message saying why; --force starts it over.
+#[test]
+fn directories_of_the_old_plan_order_are_refused() {
+    use sha2::{Digest, Sha256};
+    let dir = tmp("old-order");
+    let spec = write_spec(&dir, SMALL);
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let (code, _, err) = run(&["run", spec.to_str().unwrap(), "--out", o, "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    // Make it look finished by the old engine: the hash of the text alone.
+    let text = std::fs::read_to_string(&spec).unwrap();
+    let old: String = Sha256::digest(text.as_bytes()).iter().map(|b| format!("{b:02x}")).collect();
+    let mp = out.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&mp).unwrap()).unwrap();
+    m["spec_hash"] = serde_json::Value::String(old);
+    std::fs::write(&mp, serde_json::to_string(&m).unwrap()).unwrap();
+    for args in [vec!["--resume"], vec![]] {
+        let mut a = vec!["run", spec.to_str().unwrap(), "--out", o, "--quiet"];
+        a.extend(args);
+        let (code, _, err) = run(&a);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("alphabetical order") && err.contains("--force"), "{err}");
+    }
+    let (code, _, err) = run(&["merge", o, "--out", dir.join("merged").to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("alphabetical order"), "{err}");
+    assert!(!dir.join("merged").exists());
+    // Interrupted by the old engine: parts with a spec.toml but no spec_hash file.
+    let (code, _, err) = run(&["run", spec.to_str().unwrap(), "--out", o, "--quiet", "--force"]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::create_dir_all(out.join(".parts")).unwrap();
+    std::fs::write(out.join(".parts/spec.toml"), &text).unwrap();
+    std::fs::remove_file(&mp).unwrap();
+    let (code, _, err) = run(&["run", spec.to_str().unwrap(), "--out", o, "--quiet", "--resume"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("alphabetical order"), "{err}");
+}

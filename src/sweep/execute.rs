@@ -187,17 +187,29 @@ fn prepare(out: &Path, plan: &Plan, opts: &RunOptions) -> Result<(), RunError> {
     let parts = parts_dir(out);
     let spec_file = parts.join("spec.toml");
     let manifest = out.join("manifest.json");
-    let existing_hash = if spec_file.exists() {
-        Some(text_hash(&std::fs::read_to_string(&spec_file).map_err(|e| StoreError::at(&spec_file, e))?))
+    // The hash the directory was written with, as stored (never recomputed: the hash
+    // covers the plan order, which an older engine may have applied differently), and
+    // the spec text it holds.
+    let hash_file = parts.join("spec_hash");
+    let (existing_hash, existing_text) = if spec_file.exists() {
+        let text = std::fs::read_to_string(&spec_file).map_err(|e| StoreError::at(&spec_file, e))?;
+        // parts without spec_hash predate it: written under plan order v1
+        let h = std::fs::read_to_string(&hash_file).map(|h| h.trim().to_string()).unwrap_or_else(|_| "v1".into());
+        (Some(h), Some(text))
     } else if manifest.exists() {
         let m: serde_json::Value = std::fs::read_to_string(&manifest)
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .unwrap_or_default();
-        m["spec_hash"].as_str().map(str::to_string)
+        (m["spec_hash"].as_str().map(str::to_string), m["spec_toml"].as_str().map(str::to_string))
     } else {
-        None
+        (None, None)
     };
+    if let (Some(h), Some(text)) = (&existing_hash, &existing_text) {
+        if *h != plan.spec.hash && *text == plan.spec.text && (opts.resume || !opts.force) {
+            return Err(old_plan_order(out));
+        }
+    }
     let dir_used = out.exists()
         && std::fs::read_dir(out).map(|d| d.flatten().any(|e| e.file_name() != ".lock")).unwrap_or(false);
     match (&existing_hash, opts.resume, opts.force) {
@@ -237,6 +249,7 @@ fn prepare(out: &Path, plan: &Plan, opts: &RunOptions) -> Result<(), RunError> {
         RunError::Usage(format!("{}: cannot create the output directory: {e}; choose a writable --out", out.display()))
     })?;
     write_text(&spec_file, &plan.spec.text)
+        .and_then(|()| write_text(&hash_file, &plan.spec.hash))
         .map_err(|e| RunError::Usage(format!("{}: output directory is not writable: {}", out.display(), e.message)))?;
     Ok(())
 }
@@ -265,11 +278,25 @@ fn run_one(plan: &Plan, id: u64, initial: Option<crate::model::State>, panic_id:
     }
 }
 
-/// The status counts of a completed run of the spec with `hash` in `out`, if there is one.
-fn completed_run(out: &Path, hash: &str) -> Result<Option<BTreeMap<String, u64>>, RunError> {
+/// A directory of this very spec text whose stored hash differs: written under plan
+/// order v1 (see `spec::PLAN_ORDER`).
+fn old_plan_order(out: &Path) -> RunError {
+    RunError::Usage(format!(
+        "{}: was written by a gearsweep from before 2026-12-13, which took grid axes in alphabetical order: \
+         its job ids mean other grid points; start over with --force or choose another --out",
+        out.display()
+    ))
+}
+
+/// The status counts of a completed run of `spec` in `out`, if there is one.
+fn completed_run(out: &Path, spec: &super::spec::Spec) -> Result<Option<BTreeMap<String, u64>>, RunError> {
+    let hash = spec.hash.as_str();
     let m: Option<serde_json::Value> =
         std::fs::read_to_string(out.join("manifest.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
     match m {
+        Some(m) if m["spec_toml"].as_str() == Some(spec.text.as_str()) && m["spec_hash"].as_str() != Some(hash) => {
+            Err(old_plan_order(out))
+        }
         Some(m) if m["spec_hash"].as_str() == Some(hash) => {
             let mut counts = BTreeMap::new();
             status_counts(&out.join("runs.parquet"), &mut counts)?;
@@ -287,7 +314,7 @@ fn completed_run(out: &Path, hash: &str) -> Result<Option<BTreeMap<String, u64>>
 pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError> {
     let started = Instant::now();
     if opts.resume && !opts.force && !parts_dir(&opts.out).exists() {
-        if let Some(counts) = completed_run(&opts.out, &plan.spec.hash)? {
+        if let Some(counts) = completed_run(&opts.out, &plan.spec)? {
             let total = counts.values().sum();
             return Ok(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0 });
         }
@@ -620,6 +647,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<BTreeMap<String, u64>, RunE
             .and_then(|t| serde_json::from_str(&t).ok())
             .ok_or_else(|| RunError::Usage(format!("{}: no manifest.json; is it a completed results directory?", d.display())))?;
         let h = m["spec_hash"].as_str().unwrap_or_default().to_string();
+        if h != text_hash(m["spec_toml"].as_str().unwrap_or_default()) {
+            return Err(RunError::Usage(format!(
+                "{}: its spec hash does not match its spec under this engine's plan order (written by a gearsweep \
+                 from before 2026-12-13, which took grid axes in alphabetical order?); rerun it",
+                d.display()
+            )));
+        }
         if let Some(h0) = &hash {
             if *h0 != h {
                 return Err(RunError::Usage(format!("{}: results of a different spec than {}", d.display(), dirs[0].display())));
