@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -193,6 +194,26 @@ fn font_px(w: u32) -> u32 {
     (w as f64 / 60.0).clamp(11.0, 20.0) as u32
 }
 
+type XyChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart over the x and y ranges with label areas sized for the font.
+fn xy_chart<'a, DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fx: (f64, f64),
+    fy: (f64, f64),
+    fpx: u32,
+) -> Result<XyChart<'a, DB>, String>
+where
+    DB::ErrorType: 'static,
+{
+    ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(fpx * 3)
+        .y_label_area_size(fpx * 5)
+        .build_cartesian_2d(fx.0..fx.1, fy.0..fy.1)
+        .map_err(e)
+}
+
 fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel, w: u32) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -200,12 +221,7 @@ where
     let fx = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.0))).unwrap_or((0.0, 1.0));
     let fy = range(p.series.iter().flat_map(|s| s.points.iter().map(|q| q.1)).chain(p.h_line)).unwrap_or((0.0, 1.0));
     let fpx = font_px(w);
-    let mut chart = ChartBuilder::on(area)
-        .margin(12)
-        .x_label_area_size(fpx * 3)
-        .y_label_area_size(fpx * 5)
-        .build_cartesian_2d(fx.0..fx.1, fy.0..fy.1)
-        .map_err(e)?;
+    let mut chart = xy_chart(area, fx, fy, fpx)?;
     chart
         .configure_mesh()
         .x_desc(p.x_label.as_str())
@@ -289,12 +305,7 @@ where
     // 32 colour levels: a discrete scale reads as well and compresses far better.
     const LEVELS: f64 = 32.0;
     let t = |v: f64| (((v - fv.0) / (fv.1 - fv.0) * LEVELS).floor().min(LEVELS - 1.0) + 0.5) / LEVELS;
-    let mut chart = ChartBuilder::on(&main)
-        .margin(12)
-        .x_label_area_size(fpx * 3)
-        .y_label_area_size(fpx * 5)
-        .build_cartesian_2d(fx.0..fx.1, fy.0..fy.1)
-        .map_err(e)?;
+    let mut chart = xy_chart(&main, fx, fy, fpx)?;
     chart
         .configure_mesh()
         .disable_mesh()
