@@ -7,8 +7,30 @@ use gearsweep::model::{Params, RunSettings};
 use gearsweep::sweep::execute::{merge, run_sweep, RunError, RunOptions};
 use gearsweep::sweep::plan::Plan;
 use gearsweep::sweep::spec::Spec;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+// Output never panics: a closed pipe (`gearsweep inspect DIR | head`) or a closed
+// terminal ends the printing, not the process with a panic. These shadow std's macros
+// in this file.
+macro_rules! println {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+macro_rules! print {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+macro_rules! eprintln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
 
 #[derive(Parser)]
 #[command(name = "gearsweep", version, about = "Parameter sweeps and bifurcation studies of a nonlinear gear-bearing system")]
@@ -87,6 +109,9 @@ enum Command {
         /// Submit with sbatch (the array, then the merge with afterok).
         #[arg(long)]
         submit: bool,
+        /// Allow more than 10^7 jobs (passed on to each task's run).
+        #[arg(long)]
+        force: bool,
     },
     /// Status counts and ranges of the main columns of a results directory.
     Inspect { dir: PathBuf },
@@ -98,6 +123,9 @@ enum Command {
         dirs: Vec<PathBuf>,
         #[arg(long)]
         out: PathBuf,
+        /// Replace what --out holds (another spec's results, an unfinished run).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -111,11 +139,55 @@ fn parse_shard(s: &str) -> Result<(u64, u64), UsageError> {
     Ok((k, n))
 }
 
+/// The worker count: all cores by default; more than the cores are capped with a
+/// warning (extra threads only share the cores, and spawning 10^5 of them takes minutes).
 fn threads(t: Option<usize>) -> Result<usize, UsageError> {
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     match t {
         Some(0) => Err(UsageError("--threads 0: need at least 1 thread".into())),
+        Some(n) if n > cores => {
+            eprintln!("warning: --threads {n}: this machine gives this process {cores} cores; using {cores} threads");
+            Ok(cores)
+        }
         Some(n) => Ok(n),
-        None => Ok(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+        None => Ok(cores),
+    }
+}
+
+/// A path or argument quoted for a POSIX shell when it needs it.
+fn sh(s: &str) -> String {
+    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@%".contains(c)) {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
+/// The command that continues this run: the same spec, --out, --shard and --threads.
+fn resume_command(spec: &Path, out: &Path, shard: Option<&str>, threads: Option<usize>) -> String {
+    let mut c = format!("gearsweep run {} --out {}", sh(&spec.display().to_string()), sh(&out.display().to_string()));
+    if let Some(s) = shard {
+        c += &format!(" --shard {s}");
+    }
+    if let Some(t) = threads {
+        c += &format!(" --threads {t}");
+    }
+    c + " --resume"
+}
+
+/// The `gearsweep plot` command that draws the main figure of a spec's results: the
+/// bifurcation diagram over the first axis when Poincaré points are kept, the section
+/// itself for a single point, else the RMS of Xh (System I: the mean force) over it.
+fn main_figure(plan: &Plan, out: &Path) -> String {
+    let s = &plan.spec;
+    let dir = sh(&out.display().to_string());
+    let varying: Vec<&str> = s.axes.iter().filter(|a| a.len() > 1).map(|a| a.label.as_str()).collect();
+    let y = if s.system == System::I { "mean_force_N" } else { "rms_xh" };
+    match (s.outputs.poincare, varying.is_empty()) {
+        (true, false) => format!("gearsweep plot {dir} --kind bifurcation"),
+        (true, true) => format!("gearsweep plot {dir} --kind poincare"),
+        (false, false) => format!("gearsweep plot {dir} --kind lines --y {y}"),
+        (false, true) => format!("gearsweep plot {dir} --kind table --y {y}"),
     }
 }
 
@@ -173,15 +245,17 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             }
             let system = System::parse(&system).expect("clap checked the value");
             let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
+            outputs.check_size(system, &run).map_err(UsageError)?;
             let job = JobInput { job_id: 0, system, params, run, outputs, initial: None };
             let r = run_job(&job);
             print_summary(&job, &r);
             Ok(ExitCode::SUCCESS)
         }
         Command::Run { spec, out, threads: t, resume, shard, quiet, force } => {
-            let shard = shard.as_deref().map(parse_shard).transpose()?;
+            let shard_pair = shard.as_deref().map(parse_shard).transpose()?;
+            let shard_text = shard_pair.map(|(k, n)| format!("{k}/{n}"));
             // Test hook for the Slurm failure path: this shard fails at once.
-            if let (Some((k, _)), Ok(v)) = (shard, std::env::var("GEARSWEEP_TEST_FAIL_SHARD")) {
+            if let (Some((k, _)), Ok(v)) = (shard_pair, std::env::var("GEARSWEEP_TEST_FAIL_SHARD")) {
                 if v.trim() == k.to_string() {
                     eprintln!("error: shard {k} fails on purpose (GEARSWEEP_TEST_FAIL_SHARD={v})");
                     return Ok(ExitCode::from(1));
@@ -190,13 +264,18 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let threads = threads(t)?;
             let plan = load_plan(&spec, force)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
-            let opts = RunOptions { out: out.clone(), threads, resume, force, shard, quiet };
-            let hint = format!("gearsweep run {} --out {} --resume", spec.display(), out.display());
+            let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, quiet };
+            let hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads));
             match run_sweep(&plan, &opts) {
                 Ok(s) => {
                     let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+                    let what = if s.ran == 0 && s.skipped == s.total && s.total > 0 {
+                        " (already complete: nothing to run; --force starts over)".to_string()
+                    } else {
+                        String::new()
+                    };
                     println!(
-                        "{}: {} jobs ({} run, {} resumed) in {:.1} s on {threads} threads; {}",
+                        "{}: {} jobs ({} run, {} resumed) in {:.1} s on {threads} threads; {}{what}",
                         out.display(),
                         s.total,
                         s.ran,
@@ -206,6 +285,9 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                     );
                     if s.step_warnings > 0 {
                         println!("warning: {} jobs have max h·rho(J) > 2.5; raise steps_per_period", s.step_warnings);
+                    }
+                    if shard_pair.is_none() && s.total > 0 {
+                        println!("draw it: {}", main_figure(&plan, &out));
                     }
                     Ok(ExitCode::SUCCESS)
                 }
@@ -228,10 +310,10 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             print_plan(&plan, threads);
             Ok(ExitCode::SUCCESS)
         }
-        Command::Slurm { spec, shards, partition, time, cpus_per_task, mem, out, submit } => {
-            let plan = load_plan(&spec, false)?;
+        Command::Slurm { spec, shards, partition, time, cpus_per_task, mem, out, submit, force } => {
+            let plan = load_plan(&spec, force)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
-            let opts = gearsweep::sweep::slurm::SlurmOptions { shards, partition, time, cpus_per_task, mem, out, submit };
+            let opts = gearsweep::sweep::slurm::SlurmOptions { shards, partition, time, cpus_per_task, mem, out, submit, force };
             let s = gearsweep::sweep::slurm::setup(&plan, &opts).map_err(UsageError)?;
             println!("array script  {}", s.array_script.display());
             println!("merge script  {}", s.merge_script.display());
@@ -259,10 +341,15 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Merge { dirs, out } => match merge(&dirs, &out) {
+        Command::Merge { dirs, out, force } => match merge(&dirs, &out, force) {
             Ok(c) => {
                 println!("{}: merged {} directories; {:?}", out.display(), dirs.len(), c);
                 Ok(ExitCode::SUCCESS)
+            }
+            Err(e @ RunError::Interrupted { .. }) => {
+                let RunError::Interrupted { signal, .. } = e else { unreachable!() };
+                eprintln!("merge interrupted by signal {signal}; {} is unchanged; run the same merge again", out.display());
+                Ok(ExitCode::from(128 + signal as u8))
             }
             Err(e) => run_error(e),
         },
@@ -271,7 +358,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
 
 fn print_plan(plan: &Plan, threads: usize) {
     let s = &plan.spec;
-    println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), &s.hash[..12]);
+    println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), gearsweep::store::manifest::short(&s.hash));
     println!("jobs      {}", plan.count);
     for a in &s.axes {
         let v = &a.columns[0].1;
@@ -333,6 +420,19 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     }
     if !runs.exists() {
         let parts = dir.join(".parts");
+        if !parts.exists() {
+            if let Ok(Some(m)) = gearsweep::store::manifest::Manifest::read(dir) {
+                // a completed shard with no jobs (more shards than jobs)
+                println!(
+                    "{}: spec {} (hash {}), 0 jobs{}",
+                    dir.display(),
+                    m.spec_name,
+                    gearsweep::store::manifest::short(&m.spec_hash),
+                    m.shard.map(|s| format!(" (shard {s}, which holds no job)")).unwrap_or_default()
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
         return Err(UsageError(if parts.exists() {
             format!("{}: a run in progress or interrupted (parts in .parts/); finish it with gearsweep run SPEC --resume", dir.display())
         } else {
@@ -341,7 +441,7 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     }
     let (b, meta) = gearsweep::store::read_parquet(&runs).map_err(|e| UsageError(e.to_string()))?;
     let get = |k: &str| meta.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str()).unwrap_or("?");
-    println!("{}: spec {} (hash {}), {} jobs", dir.display(), get("spec_name"), &get("spec_hash")[..12.min(get("spec_hash").len())], b.num_rows());
+    println!("{}: spec {} (hash {}), {} jobs", dir.display(), get("spec_name"), gearsweep::store::manifest::short(get("spec_hash")), b.num_rows());
     if let Some(st) = b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()) {
         let mut counts = std::collections::BTreeMap::<&str, u64>::new();
         for s in st.iter().flatten() {

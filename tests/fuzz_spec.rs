@@ -122,3 +122,78 @@ proptest! {
         prop_assert_eq!(covered.len() as u64, plan.count);
     }
 }
+
+/// Names a random grid may sweep: single-field checks, fields checked together
+/// (geometry, N_f against γ) and integers.
+const GRID_NAMES: [(&str, &[f64]); 10] = [
+    ("Omega", &[0.5, 1.0, 2.5, 0.0, -1.0]),
+    ("D", &[1.2, 1.5, 1.9, 2.0, 1.0]),
+    ("gamma", &[1.2, 1.5, 2.0, 3.0, 1.0]),
+    ("N_f", &[0.0, 2.0, 4.0, 8.0, 12.0, 2.5]),
+    ("z_p", &[5.0, 8.0, 9.0, 20.0, 30.0, 10.5]),
+    ("z_g", &[6.0, 9.0, 45.0, 100.0]),
+    ("alpha_deg", &[14.5, 19.0, 20.0, 25.0, 30.0, 45.0]),
+    ("module", &[0.001, 0.003, 0.01, 0.0]),
+    ("r_0", &[0.005, 0.02, 0.05]),
+    ("mu_m", &[0.0, 0.06, 0.5, 1.0]),
+];
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    /// Issue 11: a grid plans if and only if every one of its jobs passes the same
+    /// validation as `[params]` (every value settable, `Params::validate` and the run
+    /// settings against the job's parameters); the refusal names a value.
+    #[test]
+    fn random_grids_pass_the_same_validation_as_params(
+        picks in proptest::collection::vec((0usize..GRID_NAMES.len(), proptest::collection::vec(0usize..6, 1..4)), 1..4),
+        fixed in proptest::option::of((0usize..GRID_NAMES.len(), 0usize..6)),
+    ) {
+        let mut axes: Vec<(&str, Vec<f64>)> = Vec::new();
+        for (n, idx) in &picks {
+            let (name, vals) = GRID_NAMES[*n];
+            if axes.iter().any(|(a, _)| *a == name) {
+                continue;
+            }
+            axes.push((name, idx.iter().map(|i| vals[i % vals.len()]).collect()));
+        }
+        let fixed = fixed.map(|(n, i)| (GRID_NAMES[n].0, GRID_NAMES[n].1[i % GRID_NAMES[n].1.len()]))
+            .filter(|(n, _)| !axes.iter().any(|(a, _)| a == n));
+        let mut text = String::from("name = \"g\"\nsystem = \"II\"\n");
+        if let Some((n, v)) = fixed {
+            text += &format!("[params]\n{n} = {v:?}\n");
+        }
+        text += "[grid]\n";
+        for (n, v) in &axes {
+            text += &format!("{n} = [{}]\n", v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", "));
+        }
+        // The reference: every job of the Cartesian product, built and validated alone.
+        let mut base = gearsweep::model::Params::default();
+        let run = gearsweep::model::RunSettings::default();
+        let mut all_valid = true;
+        if let Some((n, v)) = fixed {
+            all_valid &= base.set(n, v).is_ok();
+        }
+        let total: usize = axes.iter().map(|(_, v)| v.len()).product();
+        for job in 0..total {
+            let mut p = base.clone();
+            let mut rem = job;
+            for (n, v) in axes.iter().rev() {
+                all_valid &= p.set(n, v[rem % v.len()]).is_ok();
+                rem /= v.len();
+            }
+            all_valid &= p.validate().is_ok() && run.validate(&p).is_ok();
+        }
+        let planned = Spec::parse(Path::new("g.toml"), &text).and_then(|s| Plan::new(s, false));
+        match planned {
+            Ok(plan) => {
+                prop_assert!(all_valid, "planned a grid with an invalid job:\n{text}");
+                prop_assert_eq!(plan.count as usize, total);
+            }
+            Err(e) => {
+                prop_assert!(!all_valid, "refused a grid whose every job is valid: {e}\n{text}");
+                prop_assert!(e.message.contains(" = "), "the message names no value: {e}");
+            }
+        }
+    }
+}

@@ -16,14 +16,19 @@ use crate::model::{Model, State, N_STATE};
 use crate::observe::{StepObserver, StepStart};
 use std::f64::consts::PI;
 
-/// Why a run ended (section 10). `Panic` is assigned by the sweep executor.
+/// Why a run ended (section 10). `Panic` is assigned by the sweep executor; `NonFinite`
+/// by the job when a reduction (wear, flash temperature, a force, an exponent) came out
+/// infinite or NaN; `Interrupted` marks a job cancelled by a signal, never written (the
+/// job runs again on `--resume`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
     Ok,
     BearingContact,
     Diverged,
+    NonFinite,
     Panic,
+    Interrupted,
 }
 
 impl Status {
@@ -32,7 +37,9 @@ impl Status {
             Status::Ok => "ok",
             Status::BearingContact => "bearing_contact",
             Status::Diverged => "diverged",
+            Status::NonFinite => "non_finite",
             Status::Panic => "panic",
+            Status::Interrupted => "interrupted",
         }
     }
 }

@@ -3,7 +3,8 @@
 //! stepper advances the state and observers reduce it.
 
 use crate::integrate::tangent::jvp;
-use crate::integrate::{Status, Stepper};
+use crate::integrate::{Status, Stepper, Stop};
+use std::sync::atomic::{AtomicBool, Ordering};
 use crate::model::tables::PhaseTable;
 use crate::model::thermal::{flash_at_mean_force, ThermalTables};
 use crate::model::wear::wear_table;
@@ -74,6 +75,60 @@ impl Default for Outputs {
             tables: true,
             trajectory: 0,
         }
+    }
+}
+
+/// Most memory one job may need for its recording and its output rows (2 GiB).
+pub const MAX_JOB_BYTES: u64 = 2 << 30;
+
+impl Outputs {
+    /// Bytes one job of `system` needs at most for its stepper grids, its recorded window
+    /// and its output rows (a bound, computed before anything is allocated). Rows are
+    /// counted at about 400 bytes (a Poincaré row has 22 columns).
+    pub fn job_bytes(&self, system: System, run: &RunSettings) -> u64 {
+        let ns = run.steps_per_period as u64;
+        let nw = run.N_w as u64;
+        let recorded = match system {
+            System::I => run.record.min(run.sample_period) as u64,
+            System::II => run.record as u64,
+            System::III => run.rounds.saturating_sub(run.discard_rounds) as u64,
+        };
+        let stages = match system {
+            System::III => run.rounds as u64 + 1,
+            _ => 1,
+        };
+        let row = 400u64;
+        let stepper = (2 * ns + 1) * (std::mem::size_of::<crate::model::rhs::TimeTerms>() as u64 + 64);
+        let poincare = if self.poincare { recorded * (std::mem::size_of::<PoincarePoint>() as u64 + row) } else { 0 };
+        // samples, the FFT's complex buffer, and the lines kept
+        let spectrum = if self.spectrum { recorded * ns * (8 + 16) + (self.spectrum_max.min(1e9) * recorded as f64) as u64 * row } else { 0 };
+        let trajectory = recorded * self.trajectory as u64 * (160 + row);
+        let tables = if self.tables { stages * nw * (32 + row) } else { 0 };
+        let rounds = if system == System::III { run.rounds as u64 * row } else { 0 };
+        stepper
+            .saturating_add(poincare)
+            .saturating_add(spectrum)
+            .saturating_add(trajectory)
+            .saturating_add(tables)
+            .saturating_add(rounds)
+    }
+
+    /// Refuses settings whose one job would need more than [`MAX_JOB_BYTES`].
+    pub fn check_size(&self, system: System, run: &RunSettings) -> Result<(), String> {
+        let b = self.job_bytes(system, run);
+        if b > MAX_JOB_BYTES {
+            return Err(format!(
+                "one job would need about {:.1} GiB for its recording and output rows (record = {}, steps_per_period = {}, rounds = {}, \
+                 spectrum = {}, trajectory = {}); at most 2 GiB: lower record, rounds or steps_per_period, or turn off spectrum or trajectory",
+                b as f64 / (1u64 << 30) as f64,
+                run.record,
+                run.steps_per_period,
+                run.rounds,
+                self.spectrum,
+                self.trajectory
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -157,6 +212,9 @@ pub struct JobResult {
     pub rounds: Vec<RoundRow>,
     /// (recorded period index k, τ, state)
     pub trajectory: Vec<(u32, f64, State)>,
+    /// why the status is not `ok` where a stop τ does not say it (a panic's message,
+    /// the reduction that is not finite)
+    pub message: Option<String>,
     pub elapsed_s: f64,
 }
 
@@ -191,6 +249,7 @@ impl JobResult {
             tables: Vec::new(),
             rounds: Vec::new(),
             trajectory: Vec::new(),
+            message: None,
             elapsed_s: 0.0,
         }
     }
@@ -288,9 +347,35 @@ struct SystemI {
     wear_initial: PhaseTable,
 }
 
+/// A flag that cancels a running job at the next period boundary (SIGINT / SIGTERM).
+#[derive(Clone, Copy)]
+struct Cancel<'a>(Option<&'a AtomicBool>);
+
+impl Cancel<'_> {
+    /// `Err` (status `interrupted`) once the flag is set; checked before every period.
+    #[inline]
+    fn check(&self, stepper: &Stepper, n: u64) -> Result<(), Stop> {
+        match self.0 {
+            Some(f) if f.load(Ordering::Relaxed) => Err(Stop { status: Status::Interrupted, tau: stepper.period_start(n) }),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Runs one job: System I, then II or III from System I's final state (section 10), with
 /// the reductions of section 11.
 pub fn run_job(job: &JobInput) -> JobResult {
+    run_job_inner(job, Cancel(None))
+}
+
+/// [`run_job`] that stops at the next period boundary once `cancel` is set, and then
+/// returns `None` (a cancelled job is not a result; it runs again on `--resume`).
+pub fn run_job_cancellable(job: &JobInput, cancel: &AtomicBool) -> Option<JobResult> {
+    let r = run_job_inner(job, Cancel(Some(cancel)));
+    (r.status != Status::Interrupted).then_some(r)
+}
+
+fn run_job_inner(job: &JobInput, cancel: Cancel) -> JobResult {
     let started = Instant::now();
     let model = Model::new(&job.params);
     let mut stepper = Stepper::new(&model, &job.run).expect("run settings are validated before a job is built");
@@ -315,6 +400,10 @@ pub fn run_job(job: &JobInput) -> JobResult {
     let mut stopped = None;
     while n < sp {
         let sampled = n >= first_sampled;
+        if let Err(stop) = cancel.check(&stepper, n) {
+            stopped = Some(stop);
+            break;
+        }
         let r = match rec.as_mut() {
             Some(rec) if n >= record_from => {
                 if sampled {
@@ -336,19 +425,24 @@ pub fn run_job(job: &JobInput) -> JobResult {
         let table = bins.table();
         let thermal = ThermalTables::from_bins(&model.p, &model.d, &table.values);
         let wear_initial = wear_table(&model.p, &model.d, &table.values, model.p.N_initial);
-        if let Some(st) = bins.stats() {
+        // A System I that stopped did not finish its sampled period(s): its force, flash
+        // and wear reductions and tables are unknown (null), not the zeros of empty bins.
+        let complete = stopped.is_none();
+        if let Some(st) = bins.stats().filter(|_| complete) {
             res.mean_force_n = Some(st.mean * fu);
             res.max_force_n = Some(st.max * fu);
             res.min_force_n = Some(st.min * fu);
             res.flash_at_mean_force_k = Some(flash_at_mean_force(&model.p, &model.d, st.mean, nw));
         }
-        let (fmax, fmean) = thermal.flash_max_mean();
-        res.flash_max_k = Some(fmax);
-        res.flash_mean_k = Some(fmean);
-        let (wmax, wmean) = max_mean(&wear_initial.values);
-        res.wear_initial_max_um = Some(wmax * um);
-        res.wear_initial_mean_um = Some(wmean * um);
-        if job.outputs.tables {
+        if complete {
+            let (fmax, fmean) = thermal.flash_max_mean();
+            res.flash_max_k = Some(fmax);
+            res.flash_mean_k = Some(fmean);
+            let (wmax, wmean) = max_mean(&wear_initial.values);
+            res.wear_initial_max_um = Some(wmax * um);
+            res.wear_initial_mean_um = Some(wmean * um);
+        }
+        if job.outputs.tables && complete {
             res.tables.push(StageTables {
                 round: None,
                 mesh_force_n: table.values.iter().map(|x| x * fu).collect(),
@@ -366,8 +460,8 @@ pub fn run_job(job: &JobInput) -> JobResult {
     if stopped.is_none() {
         stopped = match job.system {
             System::I => None,
-            System::II => run_system_ii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res),
-            System::III => run_system_iii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res),
+            System::II => run_system_ii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res, cancel),
+            System::III => run_system_iii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res, cancel),
         };
     }
     if let Some(stop) = stopped {
@@ -377,8 +471,46 @@ pub fn run_job(job: &JobInput) -> JobResult {
     res.final_state = s;
     res.periods_done = n;
     res.max_eccentricity = stepper.max_eccentricity();
+    if res.status == Status::Ok {
+        if let Some(what) = first_non_finite(&res) {
+            res.status = Status::NonFinite;
+            res.message = Some(format!("{what} is not finite"));
+        }
+    }
     res.elapsed_s = started.elapsed().as_secs_f64();
     res
+}
+
+/// The first reduction of a result that is infinite or NaN, by column name.
+fn first_non_finite(r: &JobResult) -> Option<&'static str> {
+    let scalars = [
+        ("mean_force_N", r.mean_force_n),
+        ("max_force_N", r.max_force_n),
+        ("min_force_N", r.min_force_n),
+        ("flash_max_K", r.flash_max_k),
+        ("flash_mean_K", r.flash_mean_k),
+        ("flash_at_mean_force_K", r.flash_at_mean_force_k),
+        ("wear_initial_max_um", r.wear_initial_max_um),
+        ("wear_initial_mean_um", r.wear_initial_mean_um),
+        ("wear_dynamic_max_um", r.wear_dynamic_max_um),
+        ("wear_dynamic_mean_um", r.wear_dynamic_mean_um),
+        ("top_lyapunov", r.top_lyapunov),
+        ("max_eccentricity", Some(r.max_eccentricity)),
+        ("max_h_rho", r.max_h_rho),
+    ];
+    if let Some((n, _)) = scalars.iter().find(|(_, v)| v.is_some_and(|x| !x.is_finite())) {
+        return Some(n);
+    }
+    if r.lyapunov_spectrum.as_ref().is_some_and(|s| s.iter().any(|x| !x.is_finite())) {
+        return Some("lyapunov_spectrum");
+    }
+    if r.moments.is_some_and(|m| m.iter().any(|c| !(c.rms.is_finite() && c.mean.is_finite() && c.std.is_finite()))) {
+        return Some("rms_xh");
+    }
+    let tables = r.tables.iter().any(|t| {
+        [&t.mesh_force_n, &t.flash_k, &t.thermal_compliance, &t.wear_um].iter().any(|v| v.iter().any(|x| !x.is_finite()))
+    });
+    tables.then_some("tables")
 }
 
 fn finish_recorder(rec: Recorder, ns: usize, job: &JobInput, res: &mut JobResult) {
@@ -460,11 +592,12 @@ fn run_system_ii(
     n: &mut u64,
     sys1: &SystemI,
     res: &mut JobResult,
+    cancel: Cancel,
 ) -> Option<crate::integrate::Stop> {
     let run = &job.run;
     stepper.set_tables(&sys1.wear_initial, &PhaseTable::default());
     for _ in 0..run.transient {
-        if let Err(e) = stepper.period(*n, s, &mut [], &mut ()) {
+        if let Err(e) = cancel.check(stepper, *n).and_then(|()| stepper.period(*n, s, &mut [], &mut ())) {
             return Some(e);
         }
         *n += 1;
@@ -472,7 +605,7 @@ fn run_system_ii(
     let mut rec = Recorder::new(job, stepper, run.record as usize);
     let mut stop = None;
     for _ in 0..run.record {
-        if let Err(e) = recorded_period(stepper, *n, s, &mut rec, &mut ()) {
+        if let Err(e) = cancel.check(stepper, *n).and_then(|()| recorded_period(stepper, *n, s, &mut rec, &mut ())) {
             stop = Some(e);
             break;
         }
@@ -489,6 +622,7 @@ fn run_system_iii(
     n: &mut u64,
     sys1: &SystemI,
     res: &mut JobResult,
+    cancel: Cancel,
 ) -> Option<crate::integrate::Stop> {
     let run = &job.run;
     let model = stepper.model().clone();
@@ -511,6 +645,10 @@ fn run_system_iii(
         stepper.set_tables(&wear, &thermal.compliance);
         bins.reset();
         round_stats.reset();
+        if let Err(e) = cancel.check(stepper, *n) {
+            stop = Some(e);
+            break;
+        }
         let r = if round >= run.discard_rounds {
             recorded_period(stepper, *n, s, &mut rec, &mut (&mut bins, &mut round_stats))
         } else {

@@ -315,11 +315,43 @@ impl Params {
         }
         check("nu", p.nu, p.nu > 0.0 && p.nu < 0.5, "must lie in (0, 0.5)")?;
         check("alpha_deg", p.alpha_deg, p.alpha_deg > 0.0 && p.alpha_deg < 45.0, "must lie in (0, 45) degrees")?;
-        check("z_p", p.z_p as f64, p.z_p >= 5, "must be a whole number >= 5")?;
-        check("z_g", p.z_g as f64, p.z_g >= 5, "must be a whole number >= 5")?;
+        check("z_p", p.z_p as f64, p.z_p >= 5 && p.z_p <= MAX_TEETH, "must be a whole number in [5, 10000]")?;
+        check("z_g", p.z_g as f64, p.z_g >= 5 && p.z_g <= MAX_TEETH, "must be a whole number in [5, 10000]")?;
+        self.validate_geometry()
+    }
+
+    /// The checks of [`Params::validate`] that involve more than one field: a grid must
+    /// check them on every combination of the axes that set [`Params::CROSS_FIELDS`].
+    pub fn validate_geometry(&self) -> Result<(), InvalidValue> {
+        let p = self;
+        // Section 3: the rolling radius ρ_p = r_bp·tan α + p_b·(φ − ½) must stay positive
+        // over the path of contact, i.e. z·tan α > π for both gears (r_b = m·z·cos α/2,
+        // p_b = π·m·cos α); at or below it the Hertz radius and the flash temperature
+        // are undefined.
+        let t = p.alpha_deg.to_radians().tan();
+        check("z_p", p.z_p as f64, p.z_p as f64 * t > std::f64::consts::PI,
+            "too few teeth for alpha_deg: z_p·tan α must exceed π (else the rolling radius turns negative on the path of contact, section 3)")?;
+        check("z_g", p.z_g as f64, p.z_g as f64 * t > std::f64::consts::PI,
+            "too few teeth for alpha_deg: z_g·tan α must exceed π (else the rolling radius turns negative on the path of contact, section 3)")?;
+        // Section 7, Eq. 5 divides by r_b² − r_0²: the shaft must lie inside both base circles.
+        let rb = |z: u32| p.module * z as f64 * p.alpha_deg.to_radians().cos() / 2.0;
+        check("r_0", p.r_0, p.r_0 < rb(p.z_p).min(rb(p.z_g)),
+            "must be smaller than both base radii m·z·cos α/2 (section 7, Eq. 5 divides by r_b² − r_0²)")?;
         Ok(())
     }
+
+    /// The fields that [`Params::validate_geometry`] and [`RunSettings::validate`] read
+    /// together; every other check reads one field alone.
+    pub const CROSS_FIELDS: &'static [&'static str] = &["z_p", "z_g", "alpha_deg", "module", "r_0", "gamma", "N_f"];
 }
+
+/// Upper bound of the tooth counts.
+pub const MAX_TEETH: u32 = 10_000;
+/// Upper bound of `steps_per_period` (256 times the default; a period's stage grid and
+/// time terms are allocated per job).
+pub const MAX_STEPS_PER_PERIOD: u32 = 65_536;
+/// Upper bound of every period or round count.
+pub const MAX_PERIODS: u32 = 1_000_000_000;
 
 impl RunSettings {
     /// Checks the settings on their own and against the parameters (`N_f` against the step).
@@ -328,8 +360,19 @@ impl RunSettings {
         check("N_w", r.N_w as f64, r.N_w >= 1, "must be a whole number >= 1")?;
         check("steps_per_period", r.steps_per_period as f64, r.steps_per_period >= 16 && r.steps_per_period % 2 == 0,
             "must be an even whole number >= 16")?;
-        check("steps_per_period", r.steps_per_period as f64, r.steps_per_period % (2 * r.N_w) == 0,
+        check("steps_per_period", r.steps_per_period as f64, r.steps_per_period <= MAX_STEPS_PER_PERIOD,
+            "must be at most 65536")?;
+        check("N_w", r.N_w as f64, r.N_w <= r.steps_per_period / 2, "must be at most steps_per_period/2")?;
+        check("steps_per_period", r.steps_per_period as f64, r.steps_per_period as u64 % (2 * r.N_w as u64) == 0,
             "must be a multiple of 2·N_w (so the pitch point and the bin edges fall on step boundaries)")?;
+        for (name, v) in [
+            ("sample_period", r.sample_period),
+            ("transient", r.transient),
+            ("record", r.record),
+            ("rounds", r.rounds),
+        ] {
+            check(name, v as f64, v <= MAX_PERIODS, "must be at most 10^9")?;
+        }
         check("sample_period", r.sample_period as f64, r.sample_period >= 1, "must be >= 1")?;
         check("sample_average", r.sample_average as f64, r.sample_average >= 1 && r.sample_average <= r.sample_period,
             "must lie in [1, sample_period]")?;

@@ -245,7 +245,9 @@ impl Results {
         };
         let mut row_sel = Vec::new();
         for s in sel {
-            if table.has(&s.column) && s.column != "job_id" {
+            // On the runs table itself every selection chooses jobs; on another table a
+            // column of that table chooses its rows.
+            if table_name != "runs" && table.has(&s.column) && s.column != "job_id" {
                 row_sel.push(s);
                 continue;
             }

@@ -168,9 +168,24 @@ fn write_figure(out: &Path, size: (u32, u32), title: &str, fig: &Figure) -> PRes
     let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("png").to_string();
     let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("plot");
     let tmp = dir.join(format!(".{stem}.tmp-{}.{ext}", std::process::id()));
+    // A signal during rendering is handled after it: the temporary file is removed and
+    // the process exits 130 / 143 without a figure (never a half-written one).
+    let int = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let term = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let _ = signal_hook::flag::register(signal_hook::consts::SIGINT, std::sync::Arc::clone(&int));
+    let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, std::sync::Arc::clone(&term));
     // plotters panics on some backend failures; keep them as messages.
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| draw::render(&tmp, size, title, fig)))
         .unwrap_or_else(|_| Err("the renderer panicked".into()));
+    let signal = [(2, &int), (15, &term)].into_iter().find(|(_, f)| f.load(std::sync::atomic::Ordering::Relaxed)).map(|(s, _)| s);
+    if let Some(sig) = signal {
+        let _ = std::fs::remove_file(&tmp);
+        let _ = std::io::Write::write_all(
+            &mut std::io::stderr(),
+            format!("interrupted by signal {sig}; no figure written\n").as_bytes(),
+        );
+        std::process::exit(128 + sig);
+    }
     let r = r.and_then(|()| std::fs::rename(&tmp, out).map_err(|e| e.to_string()));
     if let Err(e) = r {
         let _ = std::fs::remove_file(&tmp);

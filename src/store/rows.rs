@@ -23,13 +23,16 @@ impl TableRows {
     pub fn new() -> Self {
         TableRows { tables: TABLES.iter().map(|t| (*t, Columns::new())).collect() }
     }
+    /// Rows held over all tables.
+    pub fn total_rows(&self) -> usize {
+        self.tables.iter().map(|(_, c)| c.rows()).sum()
+    }
     pub fn get(&mut self, name: &str) -> &mut Columns {
         &mut self.tables.iter_mut().find(|(n, _)| *n == name).expect("known table").1
     }
 
-    /// Appends one job's rows; `params` and `run` are the job's own values, `message` a
-    /// panic message.
-    pub fn push(&mut self, r: &JobResult, params: &Params, run: &RunSettings, message: Option<&str>) {
+    /// Appends one job's rows; `params` and `run` are the job's own values.
+    pub fn push(&mut self, r: &JobResult, params: &Params, run: &RunSettings) {
         let id = r.job_id;
         let runs = self.get("runs");
         runs.u64("job_id", id);
@@ -65,7 +68,7 @@ impl TableRows {
         runs.bool("step_warning", r.step_warning);
         runs.u64("periods_done", r.periods_done);
         runs.list("final_state", Some(r.final_state.to_vec()));
-        runs.str("message", message);
+        runs.str("message", r.message.as_deref());
         runs.f64("elapsed_s", Some(r.elapsed_s));
 
         let names = state_columns();

@@ -6,12 +6,13 @@
 use super::plan::Plan;
 use super::spec::text_hash;
 use crate::integrate::Status;
-use crate::job::{run_job, JobResult};
+use crate::job::{run_job_cancellable, JobResult};
+use crate::store::manifest::{is_hash, short, Machine, Manifest, PanicRow};
 use crate::store::rows::{TableRows, TABLES};
 use crate::store::{job_ids, read_batches, read_parquet, write_parquet, write_text, StoreError, TableWriter};
 use arrow_array::RecordBatch;
 use std::collections::{BTreeMap, HashSet};
-use std::sync::atomic::AtomicUsize;
+use std::sync::atomic::AtomicU64;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -24,6 +25,9 @@ pub const FLUSH_INTERVAL: Duration = Duration::from_secs(30);
 pub const FLUSH_JOBS: usize = 64;
 /// Test hook: the job with this id panics (to test that a panic is a row, not a crash).
 pub const PANIC_ENV: &str = "GEARSWEEP_TEST_PANIC_JOB";
+/// Test hook: after this many jobs are written to rows the run behaves as if SIGINT
+/// arrived (to leave parts behind deterministically, for the truncation property).
+pub const INTERRUPT_ENV: &str = "GEARSWEEP_TEST_INTERRUPT_AFTER";
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -62,46 +66,148 @@ pub struct RunSummary {
     pub step_warnings: u64,
 }
 
-struct Finished {
-    result: JobResult,
-    message: Option<String>,
-}
+/// Flush parts once the rows held reach this many (a few jobs with long recordings).
+pub const FLUSH_ROWS: usize = 1 << 20;
 
 fn parts_dir(out: &Path) -> PathBuf {
     out.join(".parts")
 }
 
-/// Ids of the jobs whose runs part exists; removes parts of incomplete flushes.
-fn scan_parts(parts: &Path) -> Result<(HashSet<u64>, u64), StoreError> {
-    let mut done = HashSet::new();
-    let mut next_seq = 0;
-    let mut complete = HashSet::new();
-    let entries: Vec<_> = std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().collect();
-    for e in &entries {
-        let name = e.file_name().to_string_lossy().to_string();
-        if let Some(seq) = name.strip_prefix("part-").and_then(|r| r.strip_suffix("-runs.parquet")) {
-            let (batch, _) = read_parquet(&e.path())?;
-            done.extend(job_ids(&batch).map_err(|m| StoreError::at(&e.path(), m))?.values().iter().copied());
-            complete.insert(seq.to_string());
+/// `k/n` of a shard, `all` of a whole run: stored in `.parts/shard` and compared on resume.
+fn shard_text(shard: Option<(u64, u64)>) -> String {
+    shard.map_or_else(|| "all".to_string(), |(k, n)| format!("{k}/{n}"))
+}
+
+/// `--shard K/N` as the user writes it, or nothing for a whole run.
+fn shard_flag(shard: Option<&str>) -> String {
+    match shard {
+        None | Some("all") => "no --shard".into(),
+        Some(s) => format!("--shard {s}"),
+    }
+}
+
+/// Removes temporary files (`*.tmp-PID`) that a killed process left in `dir`; called
+/// with the directory's lock held, so no live process owns them.
+fn remove_stale_tmp(dir: &Path) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            if e.file_name().to_string_lossy().contains(".tmp-") && e.path().is_file() {
+                let _ = std::fs::remove_file(e.path());
+            }
         }
     }
+}
+
+/// Ids of the jobs of the committed parts under `parts`, and the next part number.
+/// Every file of every part is read in full and must carry `hash`; a part with an
+/// unreadable file is dropped (its jobs run again) with a note naming it; a part
+/// without its runs file (an interrupted flush) is removed.
+/// What the committed parts of a run hold.
+struct Scan {
+    done: HashSet<u64>,
+    next_seq: u64,
+    /// (part number, first and last run key of its jobs), in part order
+    ranges: Vec<(u64, (u64, u64), (u64, u64))>,
+}
+
+fn scan_parts(
+    parts: &Path,
+    hash: &str,
+    in_shard: &dyn Fn(u64) -> bool,
+    shard: &str,
+    key: &dyn Fn(u64) -> (u64, u64),
+) -> Result<Scan, RunError> {
+    let entries: Vec<_> = std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().collect();
+    let mut by_seq: BTreeMap<u64, Vec<(String, PathBuf)>> = BTreeMap::new();
+    let mut next_seq = 0;
     for e in &entries {
         let name = e.file_name().to_string_lossy().to_string();
         if name.contains(".tmp-") {
             let _ = std::fs::remove_file(e.path());
             continue;
         }
-        if let Some(rest) = name.strip_prefix("part-") {
-            let seq = rest.split('-').next().unwrap_or("");
-            if let Ok(n) = seq.parse::<u64>() {
-                next_seq = next_seq.max(n + 1);
+        let Some(rest) = name.strip_prefix("part-").and_then(|r| r.strip_suffix(".parquet")) else { continue };
+        let Some((seq, table)) = rest.split_once('-') else { continue };
+        let Ok(seq) = seq.parse::<u64>() else { continue };
+        next_seq = next_seq.max(seq + 1);
+        by_seq.entry(seq).or_default().push((table.to_string(), e.path()));
+    }
+    let mut done = HashSet::new();
+    let mut ranges = Vec::new();
+    for (seq, files) in by_seq {
+        let remove_all = |files: &[(String, PathBuf)]| -> Result<(), StoreError> {
+            for (_, f) in files {
+                std::fs::remove_file(f).map_err(|e| StoreError::at(f, e))?;
             }
-            if !complete.contains(seq) {
-                std::fs::remove_file(e.path()).map_err(|er| StoreError::at(&e.path(), er))?;
+            Ok(())
+        };
+        if !files.iter().any(|(t, _)| t == "runs") {
+            remove_all(&files)?;
+            continue;
+        }
+        let mut ids = None;
+        let mut bad = None;
+        for (t, f) in &files {
+            match read_parquet(f) {
+                Ok((batch, meta)) => {
+                    let h = meta.iter().find(|(k, _)| k == "spec_hash").map(|(_, v)| v.as_str()).unwrap_or("");
+                    if h != hash {
+                        return Err(RunError::Usage(format!(
+                            "{}: written by another spec (hash {}…, this spec {}…); resume it with its own spec, or start over with --force",
+                            f.display(),
+                            short(h),
+                            short(hash)
+                        )));
+                    }
+                    if t == "runs" {
+                        ids = Some(job_ids(&batch).map_err(|m| StoreError::at(f, m))?.values().to_vec());
+                    }
+                }
+                Err(e) => {
+                    bad = Some(e);
+                    break;
+                }
             }
         }
+        if let Some(e) = bad {
+            eprintln!("note: {}: unreadable part ({}); dropping part {seq:06} and running its jobs again", parts.display(), e);
+            remove_all(&files)?;
+            continue;
+        }
+        let ids = ids.unwrap_or_default();
+        if let (Some(lo), Some(hi)) = (ids.iter().map(|&i| key(i)).min(), ids.iter().map(|&i| key(i)).max()) {
+            ranges.push((seq, lo, hi));
+        }
+        for id in ids {
+            if !in_shard(id) {
+                return Err(RunError::Usage(format!(
+                    "{}: holds job {id}, which {shard} does not run: this directory holds another shard; resume it with its own --shard",
+                    parts.display(),
+                    shard = shard_flag(Some(shard))
+                )));
+            }
+            done.insert(id);
+        }
     }
-    Ok((done, next_seq))
+    Ok(Scan { done, next_seq, ranges })
+}
+
+/// Parts grouped for compaction in run order: sorted by their first key, parts whose
+/// key ranges overlap (a resume re-ran jobs of a dropped part alongside later ones) form
+/// one group that is k-way merged; every other group is one part, copied as it is.
+fn compaction_groups(mut ranges: Vec<(u64, (u64, u64), (u64, u64))>) -> Vec<Vec<u64>> {
+    ranges.sort_by_key(|r| r.1);
+    let mut groups: Vec<(Vec<u64>, (u64, u64))> = Vec::new();
+    for (seq, lo, hi) in ranges {
+        match groups.last_mut() {
+            Some((g, end)) if lo <= *end => {
+                g.push(seq);
+                *end = (*end).max(hi);
+            }
+            _ => groups.push((vec![seq], hi)),
+        }
+    }
+    groups.into_iter().map(|(g, _)| g).collect()
 }
 
 fn flush(parts: &Path, seq: &mut u64, rows: &mut TableRows, meta: &[(String, String)]) -> Result<(), StoreError> {
@@ -181,101 +287,80 @@ pub fn acquire_lock(out: &Path) -> Result<DirLock, RunError> {
     Err(RunError::Usage(format!("{}: could not take the lock {}", out.display(), path.display())))
 }
 
-/// Prepares the output directory: refuses another spec's results unless `force`,
-/// refuses a finished or started run without `resume`/`force`.
-fn prepare(out: &Path, plan: &Plan, opts: &RunOptions) -> Result<(), RunError> {
-    let parts = parts_dir(out);
-    let spec_file = parts.join("spec.toml");
-    let manifest = out.join("manifest.json");
-    // The hash the directory was written with, as stored (never recomputed: the hash
-    // covers the plan order, which an older engine may have applied differently), and
-    // the spec text it holds.
-    let hash_file = parts.join("spec_hash");
-    let (existing_hash, existing_text) = if spec_file.exists() {
-        let text = std::fs::read_to_string(&spec_file).map_err(|e| StoreError::at(&spec_file, e))?;
-        // parts without spec_hash predate it: written under plan order v1
-        let h = std::fs::read_to_string(&hash_file).map(|h| h.trim().to_string()).unwrap_or_else(|_| "v1".into());
-        (Some(h), Some(text))
-    } else if manifest.exists() {
-        let m: serde_json::Value = std::fs::read_to_string(&manifest)
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_default();
-        (m["spec_hash"].as_str().map(str::to_string), m["spec_toml"].as_str().map(str::to_string))
-    } else {
-        (None, None)
-    };
-    if let (Some(h), Some(text)) = (&existing_hash, &existing_text) {
-        if *h != plan.spec.hash && *text == plan.spec.text && (opts.resume || !opts.force) {
-            return Err(old_plan_order(out));
-        }
-    }
-    let dir_used = out.exists()
-        && std::fs::read_dir(out).map(|d| d.flatten().any(|e| e.file_name() != ".lock")).unwrap_or(false);
-    match (&existing_hash, opts.resume, opts.force) {
-        (Some(h), true, _) if *h != plan.spec.hash => {
-            return Err(RunError::Usage(format!(
-                "{}: holds results of a different spec (hash {}…, this spec {}…); --resume needs the same spec",
-                out.display(),
-                &h[..12],
-                &plan.spec.hash[..12]
-            )))
-        }
-        (_, true, _) => {}
-        (_, false, true) => {
-            if parts.exists() {
-                std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
-            }
-            for t in TABLES {
-                let _ = std::fs::remove_file(out.join(format!("{t}.parquet")));
-            }
-            let _ = std::fs::remove_file(&manifest);
-        }
-        (Some(_), false, false) => {
-            return Err(RunError::Usage(format!(
-                "{}: already holds a run; pass --resume to continue it or --force to start over",
-                out.display()
-            )))
-        }
-        (None, false, false) if dir_used => {
-            return Err(RunError::Usage(format!(
-                "{}: exists and is not empty; choose another --out or pass --force",
-                out.display()
-            )))
-        }
-        _ => {}
-    }
-    std::fs::create_dir_all(&parts).map_err(|e| {
-        RunError::Usage(format!("{}: cannot create the output directory: {e}; choose a writable --out", out.display()))
-    })?;
-    write_text(&spec_file, &plan.spec.text)
-        .and_then(|()| write_text(&hash_file, &plan.spec.hash))
-        .map_err(|e| RunError::Usage(format!("{}: output directory is not writable: {}", out.display(), e.message)))?;
-    Ok(())
+/// What an output directory holds, as far as a run or a merge is concerned.
+#[derive(Debug)]
+pub enum Found {
+    /// does not exist, or holds nothing but a lock (and, for a Slurm set-up, `slurm/`
+    /// and `shards/`)
+    Nothing,
+    /// files that are not gearsweep results
+    Foreign,
+    /// an unfinished run: `.parts/` with the hash and shard it was started with
+    Parts { hash: String, text: String, shard: Option<String> },
+    /// a completed run, shard or merge
+    Complete(Box<Manifest>),
+    /// gearsweep files that cannot be trusted, and why
+    Broken(String),
 }
 
-fn run_one(plan: &Plan, id: u64, initial: Option<crate::model::State>, panic_id: Option<u64>) -> Finished {
-    let mut job = plan.job(id);
-    job.initial = initial;
-    let r = std::panic::catch_unwind(|| {
-        if panic_id == Some(id) {
-            panic!("test panic requested by {PANIC_ENV} for job {id}");
-        }
-        run_job(&job)
-    });
-    match r {
-        Ok(result) => Finished { result, message: None },
-        Err(e) => {
-            let msg = e
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "panic".into());
-            let mut result = JobResult::empty(id, job.system, job.initial.unwrap_or([f64::NAN; 18]));
-            result.status = Status::Panic;
-            Finished { result, message: Some(msg) }
-        }
+/// Reads what `out` holds. `slurm_layout` counts `slurm/` and `shards/` as nothing (the
+/// directory `gearsweep slurm` set up, into which its merge writes).
+pub fn find(out: &Path, slurm_layout: bool) -> Found {
+    if !out.is_dir() {
+        return Found::Nothing;
     }
+    let parts = parts_dir(out);
+    if parts.is_dir() {
+        let text = std::fs::read_to_string(parts.join("spec.toml")).ok();
+        let hash = std::fs::read_to_string(parts.join("spec_hash")).ok().map(|h| h.trim().to_string());
+        let shard = std::fs::read_to_string(parts.join("shard")).ok().map(|h| h.trim().to_string());
+        return match (hash, text) {
+            (Some(h), Some(t)) if is_hash(&h) => Found::Parts { hash: h, text: t, shard },
+            // parts without spec_hash predate it: written under plan order v1
+            (None, Some(t)) => Found::Parts { hash: "v1".into(), text: t, shard },
+            (Some(h), _) if !is_hash(&h) => Found::Broken(format!(
+                "{}: spec_hash {:?} is not a SHA-256 hash, so which spec wrote these parts is unknown",
+                parts.join("spec_hash").display(),
+                short(&h)
+            )),
+            _ => Found::Broken(format!(
+                "{}: has no spec.toml, so which spec wrote these parts is unknown",
+                parts.display()
+            )),
+        };
+    }
+    match Manifest::read(out) {
+        Ok(Some(m)) => return Found::Complete(Box::new(m)),
+        Ok(None) => {}
+        Err(e) => return Found::Broken(e),
+    }
+    let entries: Vec<String> = std::fs::read_dir(out)
+        .map(|d| d.flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect())
+        .unwrap_or_default();
+    let ignorable = |n: &str| {
+        n == ".lock" || n == ".merge" || n.contains(".tmp-") || (slurm_layout && (n == "slurm" || n == "shards"))
+    };
+    let rest: Vec<&String> = entries.iter().filter(|n| !ignorable(n)).collect();
+    if rest.is_empty() {
+        return Found::Nothing;
+    }
+    if rest.iter().any(|n| TABLES.iter().any(|t| **n == format!("{t}.parquet"))) {
+        return Found::Broken(format!(
+            "{}: holds result tables but no manifest.json (an interrupted merge or compaction?), so which spec wrote them is unknown",
+            out.display()
+        ));
+    }
+    Found::Foreign
+}
+
+/// What `run` does in its output directory.
+enum Start {
+    /// start from nothing (after clearing what `--force` replaces)
+    Fresh,
+    /// continue the parts
+    Resume,
+    /// this very run is already complete: nothing to do
+    Done(BTreeMap<String, u64>),
 }
 
 /// A directory of this very spec text whose stored hash differs: written under plan
@@ -288,56 +373,194 @@ fn old_plan_order(out: &Path) -> RunError {
     ))
 }
 
-/// The status counts of a completed run of `spec` in `out`, if there is one.
-fn completed_run(out: &Path, spec: &super::spec::Spec) -> Result<Option<BTreeMap<String, u64>>, RunError> {
-    let hash = spec.hash.as_str();
-    let m: Option<serde_json::Value> =
-        std::fs::read_to_string(out.join("manifest.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
-    match m {
-        Some(m) if m["spec_toml"].as_str() == Some(spec.text.as_str()) && m["spec_hash"].as_str() != Some(hash) => {
-            Err(old_plan_order(out))
-        }
-        Some(m) if m["spec_hash"].as_str() == Some(hash) => {
-            let mut counts = BTreeMap::new();
-            status_counts(&out.join("runs.parquet"), &mut counts)?;
-            Ok(Some(counts))
-        }
-        Some(_) => Err(RunError::Usage(format!(
-            "{}: holds results of a different spec; --resume needs the same spec",
-            out.display()
+/// Decides how to start in `opts.out` from what it holds; refuses another spec's
+/// results unless `--force`, another shard's always, and untrustworthy files unless
+/// `--force` replaces them.
+fn decide(found: Found, plan: &Plan, opts: &RunOptions) -> Result<Start, RunError> {
+    let out = opts.out.display();
+    let me = shard_text(opts.shard);
+    let hash = plan.spec.hash.as_str();
+    if opts.force && !opts.resume {
+        return Ok(Start::Fresh);
+    }
+    match found {
+        Found::Nothing => Ok(Start::Fresh),
+        Found::Foreign if opts.resume => Err(RunError::Usage(format!(
+            "{out}: holds files that are not gearsweep results; nothing to resume; choose another --out"
         ))),
-        None => Ok(None),
+        Found::Foreign => {
+            Err(RunError::Usage(format!("{out}: exists and is not empty; choose another --out or pass --force")))
+        }
+        Found::Broken(why) => Err(RunError::Usage(format!(
+            "{why}; start over with --force (it deletes them) or choose another --out"
+        ))),
+        Found::Parts { hash: h, text, shard } => {
+            if h != hash && text == plan.spec.text {
+                return Err(old_plan_order(&opts.out));
+            }
+            if h != hash {
+                return Err(RunError::Usage(if opts.resume {
+                    format!(
+                        "{out}: holds results of a different spec (hash {}…, this spec {}…); --resume needs the same spec",
+                        short(&h),
+                        short(hash)
+                    )
+                } else {
+                    format!("{out}: already holds a run of another spec; choose another --out or pass --force to replace it")
+                }));
+            }
+            if let Some(sh) = shard.filter(|s| *s != me) {
+                return Err(RunError::Usage(format!(
+                    "{out}: holds an unfinished run with {}, not {}; resume it with its own --shard or choose another --out",
+                    shard_flag(Some(&sh)),
+                    shard_flag(Some(&me))
+                )));
+            }
+            if opts.resume {
+                Ok(Start::Resume)
+            } else {
+                Err(RunError::Usage(format!(
+                    "{out}: already holds a run of this spec, interrupted; pass --resume to continue it or --force to start over"
+                )))
+            }
+        }
+        Found::Complete(m) => {
+            if m.spec_hash != hash && m.spec_toml == plan.spec.text {
+                return Err(old_plan_order(&opts.out));
+            }
+            if m.spec_hash != hash {
+                return Err(RunError::Usage(if opts.resume {
+                    format!("{out}: holds results of a different spec; --resume needs the same spec")
+                } else {
+                    format!("{out}: already holds a run of another spec ({}); choose another --out or pass --force to replace it", m.spec_name)
+                }));
+            }
+            let theirs = m.shard.clone().unwrap_or_else(|| "all".into());
+            if theirs != me {
+                return Err(RunError::Usage(format!(
+                    "{out}: holds the completed results of {}, not {}; choose another --out",
+                    if theirs == "all" { "the whole run (or a merge)".to_string() } else { shard_flag(Some(&theirs)) },
+                    shard_flag(Some(&me))
+                )));
+            }
+            Ok(Start::Done(m.status_counts.clone()))
+        }
+    }
+}
+
+/// Clears what `--force` replaces: parts, tables, manifest and temporary files.
+fn clear(out: &Path) -> Result<(), RunError> {
+    let parts = parts_dir(out);
+    if parts.exists() {
+        std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
+    }
+    for t in TABLES {
+        let p = out.join(format!("{t}.parquet"));
+        if p.exists() {
+            std::fs::remove_file(&p).map_err(|e| StoreError::at(&p, e))?;
+        }
+    }
+    let m = out.join("manifest.json");
+    if m.exists() {
+        std::fs::remove_file(&m).map_err(|e| StoreError::at(&m, e))?;
+    }
+    remove_stale_tmp(out);
+    Ok(())
+}
+
+fn run_one(plan: &Plan, id: u64, initial: Option<crate::model::State>, panic_id: Option<u64>, stop: &AtomicBool) -> Option<JobResult> {
+    let mut job = plan.job(id);
+    job.initial = initial;
+    let r = std::panic::catch_unwind(|| {
+        if panic_id == Some(id) {
+            panic!("test panic requested by {PANIC_ENV} for job {id}");
+        }
+        run_job_cancellable(&job, stop)
+    });
+    match r {
+        Ok(result) => result,
+        Err(e) => {
+            let msg = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "panic".into());
+            let mut result = JobResult::empty(id, job.system, job.initial.unwrap_or([f64::NAN; 18]));
+            result.status = Status::Panic;
+            result.message = Some(msg);
+            Some(result)
+        }
+    }
+}
+
+/// The chains of one shard (or of the whole run), numbered by slot: slot `s` is chain
+/// `k + s·n`. Computed, never listed, so a plan of any size costs nothing to hold.
+#[derive(Debug, Clone, Copy)]
+struct ShardChains {
+    k: u64,
+    n: u64,
+    chains: u64,
+}
+
+impl ShardChains {
+    fn new(plan: &Plan, shard: Option<(u64, u64)>) -> Self {
+        let (k, n) = shard.unwrap_or((0, 1));
+        ShardChains { k, n, chains: plan.chain_count() }
+    }
+    fn slots(&self) -> u64 {
+        if self.k >= self.chains {
+            0
+        } else {
+            (self.chains - self.k).div_ceil(self.n)
+        }
+    }
+    fn chain(&self, slot: u64) -> u64 {
+        self.k + slot * self.n
+    }
+    fn contains_chain(&self, c: u64) -> bool {
+        c % self.n == self.k
     }
 }
 
 /// Runs (or resumes) a plan into `opts.out`.
 pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError> {
     let started = Instant::now();
-    if opts.resume && !opts.force && !parts_dir(&opts.out).exists() {
-        if let Some(counts) = completed_run(&opts.out, &plan.spec)? {
+    // Lock before anything in an existing directory is read or touched; a new one is
+    // created below and locked right after.
+    let early_lock = if opts.out.exists() { Some(acquire_lock(&opts.out)?) } else { None };
+    let found = find(&opts.out, false);
+    match decide(found, plan, opts)? {
+        Start::Done(counts) => {
             let total = counts.values().sum();
             return Ok(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0 });
         }
+        Start::Fresh => clear(&opts.out)?,
+        Start::Resume => remove_stale_tmp(&opts.out),
     }
-    // Lock before anything in an existing directory is touched; a new one is created
-    // by `prepare` and locked right after.
-    let early_lock = if opts.out.exists() { Some(acquire_lock(&opts.out)?) } else { None };
-    prepare(&opts.out, plan, opts)?;
+    let parts = parts_dir(&opts.out);
+    std::fs::create_dir_all(&parts).map_err(|e| {
+        RunError::Usage(format!("{}: cannot create the output directory: {e}; choose a writable --out", opts.out.display()))
+    })?;
     let _lock = match early_lock {
         Some(l) => l,
         None => acquire_lock(&opts.out)?,
     };
-    let parts = parts_dir(&opts.out);
-    let (done, mut seq) = scan_parts(&parts)?;
+    let me = shard_text(opts.shard);
+    write_text(&parts.join("spec.toml"), &plan.spec.text)
+        .and_then(|()| write_text(&parts.join("spec_hash"), &plan.spec.hash))
+        .and_then(|()| write_text(&parts.join("shard"), &me))
+        .map_err(|e| RunError::Usage(format!("{}: output directory is not writable: {}", opts.out.display(), e.message)))?;
+
+    let sc = ShardChains::new(plan, opts.shard);
+    let in_shard = |id: u64| sc.contains_chain(plan.run_key(id).0);
+    let key = |id: u64| plan.run_key(id);
+    let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key)?;
+    let (done, mut seq) = (scan.done, scan.next_seq);
     let meta = super::metadata(&plan.spec);
-    let in_shard = |c: u64| opts.shard.map_or(true, |(k, n)| c % n == k);
-    let chains: Vec<u64> = (0..plan.chain_count())
-        .filter(|&c| in_shard(c) && plan.chain(c).iter().any(|id| !done.contains(id)))
-        .collect();
-    let chains = Arc::new(chains);
-    let shard_total: u64 = (0..plan.chain_count()).filter(|&c| in_shard(c)).map(|c| plan.chain(c).len() as u64).sum();
-    let to_run: u64 = chains.iter().map(|&c| plan.chain(c).iter().filter(|id| !done.contains(id)).count() as u64).sum();
-    let skipped = shard_total - to_run;
+    let chain_len = plan.chain(0).len() as u64;
+    let shard_total: u64 = sc.slots() * chain_len;
+    let to_run: u64 = shard_total - done.len() as u64;
+    let skipped = done.len() as u64;
 
     let sigint = Arc::new(AtomicBool::new(false));
     let sigterm = Arc::new(AtomicBool::new(false));
@@ -345,39 +568,44 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
     let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&sigterm));
     let stop = Arc::new(AtomicBool::new(false));
     let panic_id: Option<u64> = std::env::var(PANIC_ENV).ok().and_then(|v| v.parse().ok());
+    let interrupt_after: Option<u64> = std::env::var(INTERRUPT_ENV).ok().and_then(|v| v.parse().ok());
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build()
         .map_err(|e| RunError::Usage(format!("--threads {}: {e}", opts.threads)))?;
+    let done = Arc::new(done);
     // Workers take chains in run order from a shared counter, so results arrive nearly in
     // order and the writer's reorder buffer holds about one chain per thread.
-    let (tx, rx) = mpsc::channel::<((usize, usize), Finished)>();
+    let (tx, rx) = mpsc::channel::<((u64, usize), JobResult)>();
     let worker = {
         let plan = plan.clone();
         let stop = Arc::clone(&stop);
-        let done = done.clone();
-        let chains = Arc::clone(&chains);
+        let done = Arc::clone(&done);
         let threads = opts.threads;
         std::thread::spawn(move || {
-            let next = AtomicUsize::new(0);
+            let next = AtomicU64::new(0);
             pool.scope(|s| {
                 for _ in 0..threads {
                     let tx = tx.clone();
-                    let (next, plan, stop, done, chains) = (&next, &plan, &stop, &done, &chains);
+                    let (next, plan, stop, done) = (&next, &plan, &stop, &done);
                     s.spawn(move |_| loop {
                         let slot = next.fetch_add(1, Ordering::Relaxed);
-                        if slot >= chains.len() || stop.load(Ordering::Relaxed) {
+                        if slot >= sc.slots() || stop.load(Ordering::Relaxed) {
                             return;
                         }
+                        let ids = plan.chain(sc.chain(slot));
+                        if ids.iter().all(|id| done.contains(id)) {
+                            continue;
+                        }
                         let mut state = None;
-                        for (i, id) in plan.chain(chains[slot]).into_iter().enumerate() {
+                        for (i, id) in ids.into_iter().enumerate() {
                             if stop.load(Ordering::Relaxed) {
                                 return;
                             }
-                            let f = run_one(plan, id, state, panic_id);
-                            state = plan.spec.seed_from_previous.then_some(f.result.final_state);
-                            if !done.contains(&id) && tx.send(((slot, i), f)).is_err() {
+                            let Some(r) = run_one(plan, id, state, panic_id, stop) else { return };
+                            state = plan.spec.seed_from_previous.then_some(r.final_state);
+                            if !done.contains(&id) && tx.send(((slot, i), r)).is_err() {
                                 return;
                             }
                         }
@@ -388,70 +616,53 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
         })
     };
     // The run order the writer follows: every not-yet-finished (chain slot, index).
-    let mut order = chains
-        .iter()
-        .enumerate()
-        .flat_map(|(slot, &c)| {
-            plan.chain(c)
+    let mut order = (0..sc.slots())
+        .flat_map(|slot| {
+            let done = Arc::clone(&done);
+            plan.chain(sc.chain(slot))
                 .into_iter()
                 .enumerate()
-                .filter(|(_, id)| !done.contains(id))
+                .filter(move |(_, id)| !done.contains(id))
                 .map(move |(i, _)| (slot, i))
-                .collect::<Vec<_>>()
         })
         .peekable();
-    let mut waiting: BTreeMap<(usize, usize), Finished> = BTreeMap::new();
-
-    let bar = (!opts.quiet && std::io::stderr().is_terminal()).then(|| {
-        let b = indicatif::ProgressBar::new(to_run);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        b
-    });
+    let mut waiting: BTreeMap<(u64, usize), JobResult> = BTreeMap::new();
+    let progress = Progress::new(to_run, opts.quiet);
     let mut rows = TableRows::new();
     let mut pending = 0usize;
     let mut last_flush = Instant::now();
-    let mut last_line = Instant::now();
     let mut ran = 0u64;
-    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let mut non_ok = 0u64;
     let mut warnings = 0u64;
-    let mut panics: Vec<(u64, String)> = Vec::new();
+    let mut panics: Vec<PanicRow> = Vec::new();
     let mut signal = None;
     loop {
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok((pos, f)) => {
                 ran += 1;
-                if let Some(b) = &bar {
-                    b.inc(1);
-                }
+                progress.inc();
                 waiting.insert(pos, f);
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
         // Move the finished prefix of the run order into the rows to flush.
-        while let Some(f) = order.peek().and_then(|pos| waiting.remove(pos)) {
+        while let Some(r) = order.peek().and_then(|pos| waiting.remove(pos)) {
             order.next();
-            {
-                let job = plan.job(f.result.job_id);
-                rows.push(&f.result, &job.params, &job.run, f.message.as_deref());
-                *counts.entry(f.result.status.as_str().to_string()).or_default() += 1;
-                if f.result.status != Status::Ok {
-                    non_ok += 1;
-                }
-                warnings += f.result.step_warning as u64;
-                if let Some(m) = f.message {
-                    panics.push((f.result.job_id, m));
-                }
-                pending += 1;
-                if let Some(b) = &bar {
-                    b.set_message(format!("non-ok {non_ok}"));
-                }
+            let job = plan.job(r.job_id);
+            rows.push(&r, &job.params, &job.run);
+            if r.status != Status::Ok {
+                non_ok += 1;
             }
+            warnings += r.step_warning as u64;
+            if r.status == Status::Panic {
+                panics.push(PanicRow { job_id: r.job_id, message: r.message.clone().unwrap_or_default() });
+            }
+            pending += 1;
+            progress.non_ok(non_ok);
+        }
+        if interrupt_after.is_some_and(|n| ran >= n) {
+            sigint.store(true, Ordering::Relaxed);
         }
         if signal.is_none() {
             if sigint.load(Ordering::Relaxed) {
@@ -463,57 +674,108 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
                 stop.store(true, Ordering::Relaxed);
             }
         }
-        if pending >= FLUSH_JOBS || (pending > 0 && last_flush.elapsed() >= FLUSH_INTERVAL) {
+        if pending >= FLUSH_JOBS || rows.total_rows() >= FLUSH_ROWS || (pending > 0 && last_flush.elapsed() >= FLUSH_INTERVAL) {
             flush(&parts, &mut seq, &mut rows, &meta)?;
             pending = 0;
             last_flush = Instant::now();
         }
-        if bar.is_none() && !opts.quiet && last_line.elapsed() >= Duration::from_secs(5) {
-            let rate = ran as f64 / started.elapsed().as_secs_f64();
-            let eta = if rate > 0.0 { (to_run - ran) as f64 / rate } else { f64::NAN };
-            eprintln!("progress: {ran}/{to_run} jobs, {rate:.2} jobs/s, ETA {eta:.0} s, non-ok {non_ok}");
-            last_line = Instant::now();
-        }
+        progress.line(ran, started, non_ok);
     }
     let _ = worker.join();
     flush(&parts, &mut seq, &mut rows, &meta)?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    progress.finish();
     if let Some(sig) = signal {
         let flushed = shard_total - order.count() as u64;
         return Err(RunError::Interrupted { signal: sig, done: flushed, total: shard_total });
     }
     // Compaction: every part, in job-id order, into one file per table.
-    let (all_done, _) = scan_parts(&parts)?;
-    let expected: u64 = shard_total;
-    if (all_done.len() as u64) < expected {
-        return Err(RunError::Store(StoreError::at(&parts, format!("{} of {expected} jobs finished", all_done.len()))));
+    let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key)?;
+    if (scan.done.len() as u64) < shard_total {
+        return Err(RunError::Store(StoreError::at(&parts, format!("{} of {shard_total} jobs finished", scan.done.len()))));
     }
-    compact_dir(&parts, &opts.out, &meta)?;
+    compact_dir(&parts, &opts.out, &meta, &compaction_groups(scan.ranges), &key)?;
     let wall = started.elapsed().as_secs_f64();
     let mut all_counts: BTreeMap<String, u64> = BTreeMap::new();
-    status_counts(&opts.out.join("runs.parquet"), &mut all_counts)?;
-    let manifest = manifest_json(plan, opts, &all_counts, wall, &panics);
-    write_text(&opts.out.join("manifest.json"), &manifest)?;
+    // an empty shard (more shards than jobs) writes no tables, only its manifest
+    if opts.out.join("runs.parquet").exists() {
+        status_counts(&opts.out.join("runs.parquet"), &mut all_counts)?;
+    }
+    let manifest = new_manifest(plan, opts.shard.map(|(k, n)| format!("{k}/{n}")), all_counts.clone(), wall, opts.threads, panics);
+    write_text(&opts.out.join("manifest.json"), &manifest.to_json())?;
     std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
     Ok(RunSummary { total: shard_total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings })
 }
 
-/// Concatenates the committed parts of every table under `parts`, in part order (which
-/// is run order), into one file per table in `out`, one batch in memory at a time.
-fn compact_dir(parts: &Path, out: &Path, meta: &[(String, String)]) -> Result<(), StoreError> {
-    let mut files: Vec<PathBuf> =
-        std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().map(|e| e.path()).collect();
-    files.sort();
+/// Progress on stderr: a bar on a terminal, a line every 5 s otherwise, nothing with
+/// `--quiet`.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    lines: bool,
+    total: u64,
+    last: std::cell::Cell<Instant>,
+}
+
+impl Progress {
+    fn new(total: u64, quiet: bool) -> Self {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}")
+                    .expect("valid template")
+                    .progress_chars("=> "),
+            );
+            b
+        });
+        Progress { lines: bar.is_none() && !quiet, bar, total, last: std::cell::Cell::new(Instant::now()) }
+    }
+    fn inc(&self) {
+        if let Some(b) = &self.bar {
+            b.inc(1);
+        }
+    }
+    fn non_ok(&self, n: u64) {
+        if let Some(b) = &self.bar {
+            b.set_message(format!("non-ok {n}"));
+        }
+    }
+    fn line(&self, ran: u64, started: Instant, non_ok: u64) {
+        if self.lines && self.last.get().elapsed() >= Duration::from_secs(5) {
+            let rate = ran as f64 / started.elapsed().as_secs_f64();
+            let eta = if rate > 0.0 { (self.total - ran) as f64 / rate } else { f64::NAN };
+            eprintln!("progress: {ran}/{} jobs, {rate:.2} jobs/s, ETA {eta:.0} s, non-ok {non_ok}", self.total);
+            self.last.set(Instant::now());
+        }
+    }
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Writes the committed parts of every table under `parts` into one file per table in
+/// `out`, in run order: group by group (see [`compaction_groups`]), one batch per part
+/// in memory at a time.
+fn compact_dir(
+    parts: &Path,
+    out: &Path,
+    meta: &[(String, String)],
+    groups: &[Vec<u64>],
+    key: &dyn Fn(u64) -> (u64, u64),
+) -> Result<(), RunError> {
     for t in TABLES {
-        let suffix = format!("-{t}.parquet");
         let mut m = meta.to_vec();
         m.push(("table".into(), t.into()));
         let mut w = TableWriter::new(&out.join(format!("{t}.parquet")), &m);
-        for f in files.iter().filter(|f| f.to_string_lossy().ends_with(&suffix)) {
-            for b in read_batches(f, 8192)? {
-                w.append(&b?)?;
+        for g in groups {
+            let files: Vec<PathBuf> =
+                g.iter().map(|seq| parts.join(format!("part-{seq:06}-{t}.parquet"))).filter(|p| p.exists()).collect();
+            if files.len() == 1 {
+                for b in read_batches(&files[0], 8192)? {
+                    w.append(&b?)?;
+                }
+            } else if !files.is_empty() {
+                merge_sources(&mut w, &files, out, key, None, &|| None)?;
             }
         }
         w.finish()?;
@@ -546,23 +808,45 @@ impl<I: Iterator<Item = Result<RecordBatch, StoreError>>> MergeSource<I> {
     }
 }
 
+/// Checks the runs rows of a merge as they stream by: input `i` may hold only the jobs
+/// of its own shard, and no job may appear twice.
+type Verify<'a> = &'a dyn Fn(usize, u64) -> Result<(), RunError>;
+
 /// Merges tables that are each in run order into one in run order: a k-way merge that
-/// holds one batch per input.
+/// holds one batch per input. With `verify` (the runs table) keys must increase
+/// strictly. Stops with `Interrupted` once `stop` reports a signal.
 fn merge_table(
     inputs: &[PathBuf],
     out: &Path,
     meta: &[(String, String)],
     key: &dyn Fn(u64) -> (u64, u64),
-) -> Result<(), StoreError> {
+    verify: Option<Verify>,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(), RunError> {
+    let mut w = TableWriter::new(out, meta);
+    merge_sources(&mut w, inputs, out, key, verify, stop)?;
+    w.finish()?;
+    Ok(())
+}
+
+/// The k-way merge of [`merge_table`] into an open writer.
+fn merge_sources(
+    w: &mut TableWriter,
+    inputs: &[PathBuf],
+    out: &Path,
+    key: &dyn Fn(u64) -> (u64, u64),
+    verify: Option<Verify>,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(), RunError> {
     let mut sources = Vec::new();
     for p in inputs {
         let mut s = MergeSource { batches: read_batches(p, 8192)?, batch: None, row: 0 };
         s.advance()?;
         sources.push(s);
     }
-    let mut w = TableWriter::new(out, meta);
     let mut pending: Vec<RecordBatch> = Vec::new();
     let mut pending_rows = 0;
+    let mut last: Option<(u64, u64)> = None;
     let flush = |w: &mut TableWriter, pending: &mut Vec<RecordBatch>| -> Result<(), StoreError> {
         if let Some(first) = pending.first() {
             let all = arrow_select::concat::concat_batches(&first.schema(), pending.iter()).map_err(|e| StoreError::at(out, e))?;
@@ -572,6 +856,9 @@ fn merge_table(
         Ok(())
     };
     loop {
+        if let Some(signal) = stop() {
+            return Err(RunError::Interrupted { signal, done: 0, total: 0 });
+        }
         let mut live: Vec<(usize, (u64, u64))> = Vec::new();
         for (i, s) in sources.iter().enumerate() {
             if let Some(b) = &s.batch {
@@ -585,19 +872,41 @@ fn merge_table(
         let ids = job_ids(&b).map_err(|m| StoreError::at(out, m))?;
         let mut end = s.row;
         while end < b.num_rows() && bound.is_none_or(|bd| key(ids.value(end)) < bd) {
+            if let Some(v) = verify {
+                let k = key(ids.value(end));
+                if last.is_some_and(|l| k <= l) {
+                    return Err(RunError::Usage(format!(
+                        "{}: job {} appears twice among the merged directories",
+                        inputs[best].display(),
+                        ids.value(end)
+                    )));
+                }
+                last = Some(k);
+                v(best, ids.value(end))?;
+            }
             end += 1;
+        }
+        if end == s.row {
+            // equal keys in two inputs: a job twice (only the runs table is verified)
+            end += 1;
+            if verify.is_some() {
+                return Err(RunError::Usage(format!(
+                    "{}: job {} appears twice among the merged directories",
+                    inputs[best].display(),
+                    ids.value(s.row)
+                )));
+            }
         }
         pending.push(b.slice(s.row, end - s.row));
         pending_rows += end - s.row;
         s.row = end;
         s.advance()?;
         if pending_rows >= 8192 {
-            flush(&mut w, &mut pending)?;
+            flush(w, &mut pending)?;
             pending_rows = 0;
         }
     }
-    flush(&mut w, &mut pending)?;
-    w.finish()?;
+    flush(w, &mut pending)?;
     Ok(())
 }
 
@@ -614,85 +923,292 @@ pub fn status_counts(runs: &Path, counts: &mut BTreeMap<String, u64>) -> Result<
     Ok(())
 }
 
-fn manifest_json(plan: &Plan, opts: &RunOptions, counts: &BTreeMap<String, u64>, wall: f64, panics: &[(u64, String)]) -> String {
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default().trim().to_string();
-    let m = serde_json::json!({
-        "engine_version": env!("CARGO_PKG_VERSION"),
-        "git_commit": env!("GEARSWEEP_GIT_COMMIT"),
-        "model_version": super::MODEL_VERSION,
-        "spec_name": plan.spec.name,
-        "spec_hash": plan.spec.hash,
-        "spec_toml": plan.spec.text,
-        "description": plan.spec.description,
-        "system": plan.spec.system.as_str(),
-        "jobs": plan.count,
-        "shard": opts.shard.map(|(k, n)| format!("{k}/{n}")),
-        "status_counts": counts,
-        "panics": panics.iter().map(|(id, m)| serde_json::json!({"job_id": id, "message": m})).collect::<Vec<_>>(),
-        "wall_time_s": wall,
-        "threads": opts.threads,
-        "machine": { "hostname": host, "cpus": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), "os": std::env::consts::OS, "arch": std::env::consts::ARCH },
-    });
-    serde_json::to_string_pretty(&m).expect("json") + "\n"
+/// The manifest of a completed run of `plan` (or of one shard).
+fn new_manifest(
+    plan: &Plan,
+    shard: Option<String>,
+    counts: BTreeMap<String, u64>,
+    wall: f64,
+    threads: usize,
+    panics: Vec<PanicRow>,
+) -> Manifest {
+    Manifest {
+        engine_version: env!("CARGO_PKG_VERSION").into(),
+        git_commit: env!("GEARSWEEP_GIT_COMMIT").into(),
+        model_version: super::MODEL_VERSION.into(),
+        spec_name: plan.spec.name.clone(),
+        spec_hash: plan.spec.hash.clone(),
+        spec_toml: plan.spec.text.clone(),
+        description: plan.spec.description.clone(),
+        system: plan.spec.system.as_str().into(),
+        jobs: plan.count,
+        shard,
+        status_counts: counts,
+        panics,
+        wall_time_s: wall,
+        threads,
+        machine: Machine::here(),
+        merged_from: None,
+    }
 }
 
-/// Merges completed results directories (e.g. shards) of one spec into `out`.
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<BTreeMap<String, u64>, RunError> {
-    let mut hash: Option<String> = None;
-    let mut manifest0: Option<serde_json::Value> = None;
+/// The signal (2 or 15) that arrived since the flags were registered, if any.
+fn signal_flags() -> impl Fn() -> Option<i32> {
+    let int = Arc::new(AtomicBool::new(false));
+    let term = Arc::new(AtomicBool::new(false));
+    let _ = signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&int));
+    let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term));
+    move || {
+        if int.load(Ordering::Relaxed) {
+            Some(2)
+        } else if term.load(Ordering::Relaxed) {
+            Some(15)
+        } else {
+            None
+        }
+    }
+}
+
+/// The shard `K/N` of a manifest's `shard` field.
+fn parse_shard_field(s: &str) -> Option<(u64, u64)> {
+    let (k, n) = s.split_once('/')?;
+    let (k, n) = (k.parse().ok()?, n.parse().ok()?);
+    (n > 0 && k < n).then_some((k, n))
+}
+
+/// Merges the completed shard directories of one run (all N of them, or one whole run)
+/// into `out`. `out` must hold nothing (or the Slurm layout, or an earlier merge of the
+/// same spec) unless `force`; it is locked, the tables are written under `out/.merge/`
+/// and moved into place once all are complete, tables from before are removed, and the
+/// manifest comes last.
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<String, u64>, RunError> {
+    let mut manifests: Vec<Manifest> = Vec::new();
     for d in dirs {
-        let mp = d.join("manifest.json");
-        let m: serde_json::Value = std::fs::read_to_string(&mp)
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
+        if parts_dir(d).exists() {
+            return Err(RunError::Usage(format!(
+                "{}: an unfinished run (parts in .parts/); finish it with gearsweep run SPEC --out {} --resume first",
+                d.display(),
+                d.display()
+            )));
+        }
+        let m = Manifest::read(d)
+            .map_err(RunError::Usage)?
             .ok_or_else(|| RunError::Usage(format!("{}: no manifest.json; is it a completed results directory?", d.display())))?;
-        let h = m["spec_hash"].as_str().unwrap_or_default().to_string();
-        if h != text_hash(m["spec_toml"].as_str().unwrap_or_default()) {
+        if m.spec_hash != text_hash(&m.spec_toml) {
             return Err(RunError::Usage(format!(
                 "{}: its spec hash does not match its spec under this engine's plan order (written by a gearsweep \
                  from before 2026-12-13, which took grid axes in alphabetical order?); rerun it",
                 d.display()
             )));
         }
-        if let Some(h0) = &hash {
-            if *h0 != h {
+        if let Some(m0) = manifests.first() {
+            if m0.spec_hash != m.spec_hash {
                 return Err(RunError::Usage(format!("{}: results of a different spec than {}", d.display(), dirs[0].display())));
             }
         }
-        hash = Some(h);
-        manifest0.get_or_insert(m);
+        manifests.push(m);
     }
-    let m0 = manifest0.clone().unwrap_or_default();
-    let text = m0["spec_toml"].as_str().unwrap_or_default();
-    let spec = super::spec::Spec::parse(Path::new("manifest.json spec_toml"), text)
+    let m0 = manifests[0].clone();
+    let spec = super::spec::Spec::parse(Path::new("manifest.json spec_toml"), &m0.spec_toml)
         .map_err(|e| RunError::Usage(format!("{}: {e}", dirs[0].display())))?;
     let plan = Plan::new(spec, true).map_err(|e| RunError::Usage(e.to_string()))?;
-    // Every job id once, across all inputs.
-    let mut seen = HashSet::new();
-    for d in dirs {
-        let p = d.join("runs.parquet");
-        for b in read_batches(&p, 8192)? {
-            for id in job_ids(&b?).map_err(|m| StoreError::at(&p, m))?.values() {
-                if !seen.insert(*id) {
-                    return Err(RunError::Usage(format!("{}: job {id} appears in two of the directories", d.display())));
+    let chain_len = plan.chain(0).len() as u64;
+    // Which shard each input is; together they must be the whole run.
+    let mut shards: Vec<Option<(u64, u64)>> = Vec::new();
+    for (d, m) in dirs.iter().zip(&manifests) {
+        let sh = match &m.shard {
+            None => None,
+            Some(s) => Some(parse_shard_field(s).ok_or_else(|| {
+                RunError::Usage(format!("{}: manifest.json shard {s:?} is not K/N", d.display()))
+            })?),
+        };
+        let want = ShardChains::new(&plan, sh).slots() * chain_len;
+        if m.jobs_here() != want {
+            return Err(RunError::Usage(format!(
+                "{}: holds {} of the {want} jobs of {}; rerun it with --resume",
+                d.display(),
+                m.jobs_here(),
+                sh.map_or("the run".to_string(), |(k, n)| format!("shard {k}/{n}"))
+            )));
+        }
+        shards.push(sh);
+    }
+    match shards.iter().find_map(|s| *s) {
+        None if dirs.len() > 1 => {
+            return Err(RunError::Usage(format!(
+                "{} and {} are both whole runs of one spec: every job would appear twice; merge the shard directories of one run",
+                dirs[0].display(),
+                dirs[1].display()
+            )))
+        }
+        None => {}
+        Some((_, n)) => {
+            let mut have = vec![None::<&PathBuf>; n as usize];
+            for (d, s) in dirs.iter().zip(&shards) {
+                match s {
+                    Some((k, nn)) if *nn == n => {
+                        if let Some(prev) = have[*k as usize] {
+                            return Err(RunError::Usage(format!(
+                                "{} and {}: both hold shard {k}/{n}; give each shard once",
+                                prev.display(),
+                                d.display()
+                            )));
+                        }
+                        have[*k as usize] = Some(d);
+                    }
+                    Some((k, nn)) => {
+                        return Err(RunError::Usage(format!(
+                            "{}: shard {k}/{nn}, but {} is a shard of {n}; merge the shards of one run",
+                            d.display(),
+                            dirs[0].display()
+                        )))
+                    }
+                    None => {
+                        return Err(RunError::Usage(format!(
+                            "{}: a whole run, not a shard; merge the shard directories of one run",
+                            d.display()
+                        )))
+                    }
                 }
+            }
+            let missing: Vec<String> = (0..n).filter(|&k| have[k as usize].is_none()).map(|k| k.to_string()).collect();
+            if !missing.is_empty() {
+                return Err(RunError::Usage(format!(
+                    "shards {} of {n} are missing ({} of {n} given): merge all {n} shard directories of the run, or run the missing ones with --shard K/{n}",
+                    missing.join(", "),
+                    dirs.len()
+                )));
             }
         }
     }
+    // The target: locked, and nothing there that is not ours to replace.
+    for d in dirs {
+        if same_dir(d, out) {
+            return Err(RunError::Usage(format!("{}: is also an input; merge into another --out", out.display())));
+        }
+    }
+    let lock = if out.exists() { Some(acquire_lock(out)?) } else { None };
+    match find(out, true) {
+        Found::Nothing => {}
+        Found::Complete(m) if m.spec_hash == plan.spec.hash && m.shard.is_none() => {}
+        _ if force => {}
+        Found::Complete(m) => {
+            return Err(RunError::Usage(format!(
+                "{}: already holds a run of {}; choose another --out or pass --force to replace it",
+                out.display(),
+                if m.spec_hash == plan.spec.hash { format!("shard {} of this spec", m.shard.unwrap_or_default()) } else { format!("another spec ({})", m.spec_name) }
+            )))
+        }
+        Found::Parts { .. } => {
+            return Err(RunError::Usage(format!(
+                "{}: already holds an unfinished run; choose another --out or pass --force to replace it",
+                out.display()
+            )))
+        }
+        Found::Foreign => {
+            return Err(RunError::Usage(format!("{}: exists and is not empty; choose another --out or pass --force", out.display())))
+        }
+        Found::Broken(why) => {
+            return Err(RunError::Usage(format!("{why}; pass --force to replace it or choose another --out")))
+        }
+    }
     std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
+    let _lock = match lock {
+        Some(l) => l,
+        None => acquire_lock(out)?,
+    };
+    let stage = out.join(".merge");
+    if stage.exists() {
+        std::fs::remove_dir_all(&stage).map_err(|e| StoreError::at(&stage, e))?;
+    }
+    remove_stale_tmp(out);
+    std::fs::create_dir_all(&stage).map_err(|e| StoreError::at(&stage, e))?;
+    let stop = signal_flags();
+    let r = merge_into(dirs, &stage, &plan, &shards, &stop);
+    let r = r.and_then(|written| {
+        // From here the old results go: manifest first (so a crash leaves no claim of
+        // completeness), then every table from before, then the new ones move in.
+        let m = out.join("manifest.json");
+        if m.exists() {
+            std::fs::remove_file(&m).map_err(|e| StoreError::at(&m, e))?;
+        }
+        if let Some(p) = Some(parts_dir(out)).filter(|p| p.exists()) {
+            std::fs::remove_dir_all(&p).map_err(|e| StoreError::at(&p, e))?;
+        }
+        for t in TABLES {
+            let p = out.join(format!("{t}.parquet"));
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|e| StoreError::at(&p, e))?;
+            }
+        }
+        for t in &written {
+            let name = format!("{t}.parquet");
+            std::fs::rename(stage.join(&name), out.join(&name)).map_err(|e| StoreError::at(&out.join(&name), e))?;
+        }
+        Ok(())
+    });
+    let _ = std::fs::remove_dir_all(&stage);
+    r?;
+    let mut counts = BTreeMap::new();
+    if out.join("runs.parquet").exists() {
+        status_counts(&out.join("runs.parquet"), &mut counts)?;
+    }
+    let mut m = m0;
+    m.shard = None;
+    m.status_counts = counts.clone();
+    m.panics = manifests.iter().flat_map(|m| m.panics.clone()).collect();
+    m.panics.sort_by_key(|p| p.job_id);
+    m.merged_from = Some(dirs.iter().map(|d| d.display().to_string()).collect());
+    write_text(&out.join("manifest.json"), &m.to_json())?;
+    Ok(counts)
+}
+
+/// Whether two paths name one directory (both must exist to be compared).
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Writes the merged tables into `stage`; returns the tables written.
+fn merge_into(
+    dirs: &[PathBuf],
+    stage: &Path,
+    plan: &Plan,
+    shards: &[Option<(u64, u64)>],
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<Vec<&'static str>, RunError> {
     let meta = super::metadata(&plan.spec);
+    let mut written = Vec::new();
     for t in TABLES {
-        let inputs: Vec<PathBuf> = dirs.iter().map(|d| d.join(format!("{t}.parquet"))).filter(|p| p.exists()).collect();
+        // the input index of each file, for the runs check
+        let inputs: Vec<(usize, PathBuf)> =
+            dirs.iter().enumerate().map(|(i, d)| (i, d.join(format!("{t}.parquet")))).filter(|(_, p)| p.exists()).collect();
+        if inputs.is_empty() {
+            continue;
+        }
+        let paths: Vec<PathBuf> = inputs.iter().map(|(_, p)| p.clone()).collect();
         let mut m = meta.clone();
         m.push(("table".into(), t.into()));
-        merge_table(&inputs, &out.join(format!("{t}.parquet")), &m, &|id| plan.run_key(id))?;
+        let in_own_shard = |src: usize, id: u64| -> Result<(), RunError> {
+            let (i, p) = &inputs[src];
+            if id >= plan.count {
+                return Err(RunError::Usage(format!("{}: job {id} is not a job of the spec ({} jobs)", p.display(), plan.count)));
+            }
+            match shards[*i] {
+                Some((k, n)) if plan.run_key(id).0 % n != k => Err(RunError::Usage(format!(
+                    "{}: holds job {id}, which is not in shard {k}/{n}",
+                    p.display()
+                ))),
+                _ => Ok(()),
+            }
+        };
+        let verify: Option<Verify> = (t == "runs").then_some(&in_own_shard as Verify);
+        merge_table(&paths, &stage.join(format!("{t}.parquet")), &m, &|id| plan.run_key(id), verify, stop)?;
+        if stage.join(format!("{t}.parquet")).exists() {
+            written.push(t);
+        }
     }
-    let mut counts = BTreeMap::new();
-    status_counts(&out.join("runs.parquet"), &mut counts)?;
-    let mut m = manifest0.unwrap_or_default();
-    m["shard"] = serde_json::Value::Null;
-    m["status_counts"] = serde_json::json!(counts);
-    m["merged_from"] = serde_json::json!(dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>());
-    write_text(&out.join("manifest.json"), &(serde_json::to_string_pretty(&m).expect("json") + "\n"))?;
-    Ok(counts)
+    Ok(written)
 }

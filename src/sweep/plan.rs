@@ -8,6 +8,9 @@ use crate::model::Params;
 
 /// Plans above this many jobs need `--force`.
 pub const MAX_JOBS_WITHOUT_FORCE: u64 = 10_000_000;
+/// No plan may exceed this many jobs, even with `--force` (an overnight sweep is
+/// 10⁴–10⁵; 10⁹ default jobs are about eight core-years).
+pub const MAX_JOBS: u64 = 1_000_000_000;
 
 /// A validated plan of jobs for one spec.
 #[derive(Debug, Clone)]
@@ -21,31 +24,87 @@ impl Plan {
     /// Expands and validates every job of the spec (all values and their combinations).
     pub fn new(spec: Spec, force: bool) -> Result<Plan, SpecError> {
         let lens: Vec<u64> = spec.axes.iter().map(|a| a.len() as u64).collect();
-        let count = lens.iter().try_fold(1u64, |acc, &l| acc.checked_mul(l)).unwrap_or(u64::MAX);
+        let count = lens.iter().try_fold(1u64, |acc, &l| acc.checked_mul(l));
         let file = spec.path.display().to_string();
+        let err = |message: String| SpecError { file: file.clone(), message };
+        let count = match count {
+            Some(c) if c <= MAX_JOBS => c,
+            _ => {
+                let shown = count.map(|c| c.to_string()).unwrap_or_else(|| "more than 2^64".into());
+                return Err(err(format!(
+                    "the grid has {shown} jobs; at most 10^9 in one spec, even with --force: split the grid into several specs"
+                )));
+            }
+        };
         if count > MAX_JOBS_WITHOUT_FORCE && !force {
-            return Err(SpecError {
-                file,
-                message: format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway"),
-            });
+            return Err(err(format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway")));
         }
         let plan = Plan { spec, lens, count };
-        // Every value of every axis, and the run settings against each job's parameters.
+        let is_cross =
+            |a: &super::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
+        // Every value of every other axis on its own (their checks read one field), with
+        // the run settings against each job's parameters.
         for (ai, axis) in plan.spec.axes.iter().enumerate() {
+            if is_cross(axis) {
+                continue;
+            }
             for i in 0..axis.len() {
                 let mut p = plan.spec.params.clone();
                 plan.apply_axis(&mut p, ai, i);
-                p.validate().map_err(|e| SpecError { file: file.clone(), message: format!("[grid] {}: {e}", axis.label) })?;
-                plan.spec
-                    .run
-                    .validate(&p)
-                    .map_err(|e| SpecError { file: file.clone(), message: format!("[grid] {}: {e}", axis.label) })?;
+                p.validate().map_err(|e| err(format!("[grid] {}: {e}", axis.label)))?;
+                plan.spec.run.validate(&p).map_err(|e| err(format!("[grid] {}: {e}", axis.label)))?;
+            }
+        }
+        // Every combination of the axes that set fields checked together (geometry, N_f
+        // against γ): the same validation as [params] on each.
+        let cross: Vec<usize> = (0..plan.spec.axes.len()).filter(|&a| is_cross(&plan.spec.axes[a])).collect();
+        if !cross.is_empty() {
+            let mut idx = vec![0usize; cross.len()];
+            loop {
+                let mut p = plan.spec.params.clone();
+                for (c, &a) in cross.iter().enumerate() {
+                    plan.apply_axis(&mut p, a, idx[c]);
+                }
+                let r = p.validate().and_then(|()| plan.spec.run.validate(&p));
+                if let Err(e) = r {
+                    let at: Vec<String> = cross
+                        .iter()
+                        .enumerate()
+                        .map(|(c, &a)| {
+                            let ax = &plan.spec.axes[a];
+                            format!("{} = {}", ax.label, ax.columns[0].1[idx[c]])
+                        })
+                        .collect();
+                    return Err(err(format!("[grid] at {}: {e}", at.join(", "))));
+                }
+                // odometer over the cross axes
+                let mut c = cross.len();
+                loop {
+                    if c == 0 {
+                        break;
+                    }
+                    c -= 1;
+                    idx[c] += 1;
+                    if idx[c] < plan.spec.axes[cross[c]].len() {
+                        break;
+                    }
+                    idx[c] = 0;
+                    if c == 0 {
+                        c = usize::MAX;
+                        break;
+                    }
+                }
+                if c == usize::MAX {
+                    break;
+                }
             }
         }
         if plan.spec.axes.is_empty() {
-            plan.spec.params.validate().map_err(|e| SpecError { file: file.clone(), message: format!("[params] {e}") })?;
-            plan.spec.run.validate(&plan.spec.params).map_err(|e| SpecError { file, message: format!("[run] {e}") })?;
+            plan.spec.params.validate().map_err(|e| err(format!("[params] {e}")))?;
+            plan.spec.run.validate(&plan.spec.params).map_err(|e| err(format!("[run] {e}")))?;
         }
+        // What one job holds in memory, before any is built (the run settings are valid).
+        plan.spec.outputs.check_size(plan.spec.system, &plan.spec.run).map_err(|m| err(format!("[run] {m}")))?;
         Ok(plan)
     }
 

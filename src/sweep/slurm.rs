@@ -18,6 +18,8 @@ pub struct SlurmOptions {
     pub mem: Option<String>,
     pub out: PathBuf,
     pub submit: bool,
+    /// allow more than 10^7 jobs (each task's run gets `--force` too)
+    pub force: bool,
 }
 
 /// State of one shard directory.
@@ -64,6 +66,23 @@ fn check_time(t: &str) -> bool {
     !parts.is_empty() && parts.len() <= 4 && parts.iter().all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_digit()))
 }
 
+/// A Slurm partition list: letters, digits and `_ . -`, comma-separated.
+fn check_partition(p: &str) -> bool {
+    !p.is_empty() && p.chars().all(|c| c.is_ascii_alphanumeric() || "_.-,".contains(c))
+}
+
+/// Slurm's memory size: a whole number with an optional K, M, G or T.
+fn check_mem(m: &str) -> bool {
+    let digits = m.trim_end_matches(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']);
+    !digits.is_empty() && digits.len() + 1 >= m.len() && digits.chars().all(|c| c.is_ascii_digit())
+}
+
+/// The spec name as a Slurm job name: anything but letters, digits and `_ . + -`
+/// becomes `_`, so a name can never write a line into a script.
+fn job_name(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || "_.+-".contains(c) { c } else { '_' }).collect()
+}
+
 fn sh_quote(p: &Path) -> String {
     format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
 }
@@ -90,8 +109,28 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     }
     if let Some(t) = &opts.time {
         if !check_time(t) {
-            return Err(format!("--time {t:?}: expected Slurm's [D-]HH:MM:SS, e.g. 08:00:00"));
+            return Err(format!("--time {}: expected Slurm's [D-]HH:MM:SS, e.g. 08:00:00", t.escape_debug()));
         }
+    }
+    if let Some(p) = &opts.partition {
+        if !check_partition(p) {
+            return Err(format!(
+                "--partition {:?}: a partition name has letters, digits and _ . - only (several: comma-separated)",
+                p.escape_debug().to_string()
+            ));
+        }
+    }
+    if let Some(m) = &opts.mem {
+        if !check_mem(m) {
+            return Err(format!("--mem {:?}: expected a size such as 2G, 500M or 4096 (megabytes)", m.escape_debug().to_string()));
+        }
+    }
+    let out_text = opts.out.display().to_string();
+    if out_text.chars().any(|c| c.is_control() || c.is_whitespace()) {
+        return Err(format!(
+            "--out {:?}: a Slurm output path must not contain spaces or control characters (it goes into #SBATCH lines)",
+            out_text.escape_debug().to_string()
+        ));
     }
     if let Some(prev) = shard_count(&opts.out) {
         if prev != n {
@@ -101,6 +140,13 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     let slurm = opts.out.join("slurm");
     std::fs::create_dir_all(slurm.join("logs")).map_err(|e| format!("{}: cannot create: {e}", slurm.display()))?;
     let out = std::fs::canonicalize(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
+    if out.display().to_string().chars().any(|c| c.is_control() || c.is_whitespace()) {
+        return Err(format!(
+            "--out {}: its full path {:?} contains spaces or control characters, which cannot go into #SBATCH lines",
+            opts.out.display(),
+            out.display().to_string().escape_debug().to_string()
+        ));
+    }
     // The spec the shards run: a copy, so later edits of the original cannot mix runs.
     let spec_copy = out.join("slurm").join("spec.toml");
     if spec_copy.exists() {
@@ -133,8 +179,9 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
         "{head}#SBATCH --job-name=gearsweep-{name}\n#SBATCH --array={array_list}\n#SBATCH --cpus-per-task={c}\n#SBATCH --output={logs}/shard-%a.out\n\
          set -euo pipefail\n\
          # Each task runs one shard into its own directory and resumes from its parts.\n\
-         exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --out {out}/shards/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet\n",
-        name = plan.spec.name,
+         exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --out {out}/shards/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet{force}\n",
+        name = job_name(&plan.spec.name),
+        force = if opts.force { " --force" } else { "" },
         c = opts.cpus_per_task,
         logs = out.join("slurm").join("logs").display(),
         exe = sh_quote(&exe),
@@ -147,7 +194,7 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
          set -euo pipefail\n\
          # Runs after every array task succeeded (afterok); the same tables as an unsharded run.\n\
          exec {exe} merge {shards} --out {out}\n",
-        name = plan.spec.name,
+        name = job_name(&plan.spec.name),
         logs = out.join("slurm").join("logs").display(),
         exe = sh_quote(&exe),
         shards = shards.join(" "),

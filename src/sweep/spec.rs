@@ -145,10 +145,22 @@ impl Spec {
             }
         }
         let name = match doc.get("name") {
-            Some(Value::String(s)) if !s.is_empty() && !s.contains('/') && !s.contains('\\') && s != "." && s != ".." => {
+            Some(Value::String(s))
+                if !s.is_empty()
+                    && s.len() <= 200
+                    && !s.contains(['/', '\\'])
+                    && !s.chars().any(char::is_control)
+                    && s != "."
+                    && s != ".." =>
+            {
                 s.clone()
             }
-            Some(v) => return Err(ctx.err(format!("name = {v}: must be a non-empty string without '/'"))),
+            Some(v) => {
+                return Err(ctx.err(format!(
+                    "name = {}: must be a non-empty string of at most 200 characters without '/', '\\' or control characters (it names results/<name>/)",
+                    v.to_string().escape_default()
+                )))
+            }
             None => return Err(ctx.err("missing key name (the results directory results/<name>/)")),
         };
         let system = match doc.get("system") {
@@ -250,8 +262,11 @@ impl Spec {
 
     fn check_fixed(&self, ctx: &Ctx) -> Result<(), SpecError> {
         let swept: Vec<&str> = self.axes.iter().flat_map(|a| a.columns.iter().map(|c| c.0.as_str())).collect();
+        let cross_swept = swept.iter().any(|n| Params::CROSS_FIELDS.contains(n));
         if let Err(e) = self.params.validate() {
-            if !swept.contains(&e.name) {
+            // a field checked together with a swept one is checked per combination (plan)
+            let cross = cross_swept && Params::CROSS_FIELDS.contains(&e.name);
+            if !swept.contains(&e.name) && !cross {
                 return Err(ctx.err(format!("[params] {e}")));
             }
         }
@@ -332,6 +347,18 @@ fn axis_names(ctx: &Ctx, key: &str, section: &str) -> Result<Vec<String>, SpecEr
     Err(ctx.unknown(section, key, &allowed))
 }
 
+/// Every value of an axis must be settable (a whole number for an integer parameter), so
+/// that expanding a job can never fail.
+fn check_settable(ctx: &Ctx, section: &str, names: &[String], vals: &[f64]) -> Result<(), SpecError> {
+    let mut p = Params::default();
+    for n in names {
+        for &v in vals {
+            p.set(n, v).map_err(|e| ctx.err(format!("{section}{e}")))?;
+        }
+    }
+    Ok(())
+}
+
 fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<Axis>, SpecError> {
     let mut axes = Vec::new();
     let mut zip: Option<&Table> = None;
@@ -342,6 +369,7 @@ fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<Axis>, Spec
         }
         let names = axis_names(ctx, k, "[grid] ")?;
         let vals = axis_values(ctx, &format!("[grid] {k}"), v)?;
+        check_settable(ctx, "[grid] ", &names, &vals)?;
         axes.push(Axis { label: k.clone(), columns: names.into_iter().map(|n| (n, vals.clone())).collect() });
     }
     if let Some(z) = zip {
@@ -351,6 +379,7 @@ fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<Axis>, Spec
         for (k, v) in z {
             let names = axis_names(ctx, k, "[grid.zip] ")?;
             let vals = axis_values(ctx, &format!("[grid.zip] {k}"), v)?;
+            check_settable(ctx, "[grid.zip] ", &names, &vals)?;
             match len {
                 None => len = Some((k.clone(), vals.len())),
                 Some((ref k0, n)) if n != vals.len() => {

@@ -25,5 +25,5 @@ for d in map(pathlib.Path, sys.argv[1:]):
         checked += 1
         print(f"{f}: {df.height} rows, {len(df.columns)} columns (pyarrow and polars)")
 runs = pl.read_parquet(pathlib.Path(sys.argv[1]) / "runs.parquet")
-assert runs["status"].is_in(["ok", "bearing_contact", "diverged", "panic"]).all()
+assert runs["status"].is_in(["ok", "bearing_contact", "diverged", "non_finite", "panic"]).all()
 print(f"{checked} passed, 0 failed")

@@ -1,0 +1,104 @@
+//! `manifest.json`: what a completed results directory holds, read and written through
+//! one serde struct.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A job that panicked: its id and message.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PanicRow {
+    pub job_id: u64,
+    pub message: String,
+}
+
+/// The machine a run was made on.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Machine {
+    pub hostname: String,
+    pub cpus: usize,
+    pub os: String,
+    pub arch: String,
+}
+
+impl Machine {
+    /// This machine.
+    pub fn here() -> Self {
+        Machine {
+            hostname: std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default().trim().to_string(),
+            cpus: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+            os: std::env::consts::OS.into(),
+            arch: std::env::consts::ARCH.into(),
+        }
+    }
+}
+
+/// The manifest of a completed run, shard or merge.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub engine_version: String,
+    pub git_commit: String,
+    pub model_version: String,
+    pub spec_name: String,
+    pub spec_hash: String,
+    pub spec_toml: String,
+    #[serde(default)]
+    pub description: Option<String>,
+    pub system: String,
+    /// jobs of the whole plan (a shard holds fewer: see `status_counts`)
+    pub jobs: u64,
+    /// `K/N` for one shard of a sharded run, `null` for a whole run or a merge
+    #[serde(default)]
+    pub shard: Option<String>,
+    pub status_counts: BTreeMap<String, u64>,
+    #[serde(default)]
+    pub panics: Vec<PanicRow>,
+    #[serde(default)]
+    pub wall_time_s: f64,
+    #[serde(default)]
+    pub threads: usize,
+    #[serde(default)]
+    pub machine: Machine,
+    /// the directories a merge read
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merged_from: Option<Vec<String>>,
+}
+
+impl Manifest {
+    /// Reads `DIR/manifest.json`: `Ok(None)` if there is none, `Err` with a one-line
+    /// reason if it cannot be read or is not a gearsweep manifest.
+    pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
+        let p = dir.join("manifest.json");
+        let text = match std::fs::read_to_string(&p) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(format!("{}: cannot read: {e}", p.display())),
+        };
+        let m: Manifest =
+            serde_json::from_str(&text).map_err(|e| format!("{}: not a gearsweep manifest ({e})", p.display()))?;
+        if !is_hash(&m.spec_hash) {
+            return Err(format!("{}: spec_hash {:?} is not a SHA-256 hash", p.display(), m.spec_hash));
+        }
+        Ok(Some(m))
+    }
+
+    /// Jobs this directory holds (the sum of the status counts).
+    pub fn jobs_here(&self) -> u64 {
+        self.status_counts.values().sum()
+    }
+
+    /// The manifest as pretty JSON with a final newline.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a manifest serialises") + "\n"
+    }
+}
+
+/// A SHA-256 in hex, as the spec hash is written.
+pub fn is_hash(s: &str) -> bool {
+    s.len() == 64 && s.bytes().all(|b| b.is_ascii_hexdigit())
+}
+
+/// The first 12 characters of a hash for messages (all of it if shorter).
+pub fn short(h: &str) -> &str {
+    h.get(..12).unwrap_or(h)
+}
