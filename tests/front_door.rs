@@ -230,7 +230,7 @@ fn no_input_makes_the_binary_panic() {
     let out = d.join("out");
     for (case, body, expect) in [
         ("a fraction on an integer axis", "[grid]\nz_g = { from = 40, to = 41, n = 3 }\n", "z_g = 40.5"),
-        ("N_w = 2^31", "[run]\nN_w = 2147483648\n", "N_w = 2147483648: must be at most steps_per_period/2"),
+        ("N_w = 2^31", "[run]\nN_w = 2147483648\n", "steps_per_period = 256: must be a multiple of 2·N_w"),
     ] {
         let sp = spec(&d, "p.toml", &format!("name = \"p\"\nsystem = \"II\"\n{body}"));
         let (c, _, e) = run(&["run", s(&sp), "--out", s(&out), "--quiet"]);

@@ -127,9 +127,11 @@ fn run_writes_every_table_with_metadata_and_identical_across_threads() {
     let (c, out, _) = run(&["plan", spec.to_str().unwrap()]);
     assert_eq!(c, 0);
     assert!(out.contains("jobs      10") && out.contains("Omega") && out.contains("estimate"), "{out}");
-    // A second run into the same directory is refused; --resume of a finished run is a no-op.
-    let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", a.to_str().unwrap(), "--quiet"]);
-    assert_eq!(c, 2, "{e}");
+    // A second run of the same spec into its finished directory, and --resume of it, are
+    // no-ops that say so (issue 11: the README's command must never block itself).
+    let (c, o, e) = run(&["run", spec.to_str().unwrap(), "--out", a.to_str().unwrap(), "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    assert!(o.contains("already complete"), "{o}");
     let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", a.to_str().unwrap(), "--resume", "--quiet"]);
     assert_eq!(c, 0, "{e}");
     assert_eq!(result_tables(&a), tb);

@@ -362,7 +362,6 @@ impl RunSettings {
             "must be an even whole number >= 16")?;
         check("steps_per_period", r.steps_per_period as f64, r.steps_per_period <= MAX_STEPS_PER_PERIOD,
             "must be at most 65536")?;
-        check("N_w", r.N_w as f64, r.N_w <= r.steps_per_period / 2, "must be at most steps_per_period/2")?;
         check("steps_per_period", r.steps_per_period as f64, r.steps_per_period as u64 % (2 * r.N_w as u64) == 0,
             "must be a multiple of 2·N_w (so the pitch point and the bin edges fall on step boundaries)")?;
         for (name, v) in [
