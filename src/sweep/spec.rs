@@ -158,7 +158,10 @@ impl Spec {
             Some(v) => {
                 return Err(ctx.err(format!(
                     "name = {}: must be a non-empty string of at most 200 characters without '/', '\\' or control characters (it names results/<name>/)",
-                    v.to_string().escape_default()
+                    match v {
+                        Value::String(s) => format!("{s:?}"),
+                        other => other.to_string(),
+                    }
                 )))
             }
             None => return Err(ctx.err("missing key name (the results directory results/<name>/)")),
