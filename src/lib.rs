@@ -10,3 +10,4 @@ pub mod job;
 pub mod store;
 pub mod sweep;
 pub mod plot;
+pub mod signals;

@@ -346,8 +346,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                 println!("{}: merged {} directories; {:?}", out.display(), dirs.len(), c);
                 Ok(ExitCode::SUCCESS)
             }
-            Err(e @ RunError::Interrupted { .. }) => {
-                let RunError::Interrupted { signal, .. } = e else { unreachable!() };
+            Err(RunError::Interrupted { signal, .. }) => {
                 eprintln!("merge interrupted by signal {signal}; {} is unchanged; run the same merge again", out.display());
                 Ok(ExitCode::from(128 + signal as u8))
             }

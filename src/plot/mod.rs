@@ -170,15 +170,11 @@ fn write_figure(out: &Path, size: (u32, u32), title: &str, fig: &Figure) -> PRes
     let tmp = dir.join(format!(".{stem}.tmp-{}.{ext}", std::process::id()));
     // A signal during rendering is handled after it: the temporary file is removed and
     // the process exits 130 / 143 without a figure (never a half-written one).
-    let int = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let term = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let _ = signal_hook::flag::register(signal_hook::consts::SIGINT, std::sync::Arc::clone(&int));
-    let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, std::sync::Arc::clone(&term));
+    let signals = crate::signals::Signals::register();
     // plotters panics on some backend failures; keep them as messages.
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| draw::render(&tmp, size, title, fig)))
         .unwrap_or_else(|_| Err("the renderer panicked".into()));
-    let signal = [(2, &int), (15, &term)].into_iter().find(|(_, f)| f.load(std::sync::atomic::Ordering::Relaxed)).map(|(s, _)| s);
-    if let Some(sig) = signal {
+    if let Some(sig) = signals.raised() {
         let _ = std::fs::remove_file(&tmp);
         let _ = std::io::Write::write_all(
             &mut std::io::stderr(),

@@ -6,6 +6,7 @@
 use super::plan::Plan;
 use super::spec::text_hash;
 use crate::integrate::Status;
+use crate::signals::Signals;
 use crate::job::{run_job_cancellable, JobResult};
 use crate::store::manifest::{is_hash, short, Machine, Manifest, PanicRow};
 use crate::store::rows::{TableRows, TABLES};
@@ -78,11 +79,11 @@ fn shard_text(shard: Option<(u64, u64)>) -> String {
     shard.map_or_else(|| "all".to_string(), |(k, n)| format!("{k}/{n}"))
 }
 
-/// `--shard K/N` as the user writes it, or nothing for a whole run.
-fn shard_flag(shard: Option<&str>) -> String {
+/// A [`shard_text`] as the user writes it: `--shard K/N`, or `no --shard`.
+fn shard_flag(shard: &str) -> String {
     match shard {
-        None | Some("all") => "no --shard".into(),
-        Some(s) => format!("--shard {s}"),
+        "all" => "no --shard".into(),
+        s => format!("--shard {s}"),
     }
 }
 
@@ -98,10 +99,6 @@ fn remove_stale_tmp(dir: &Path) {
     }
 }
 
-/// Ids of the jobs of the committed parts under `parts`, and the next part number.
-/// Every file of every part is read in full and must carry `hash`; a part with an
-/// unreadable file is dropped (its jobs run again) with a note naming it; a part
-/// without its runs file (an interrupted flush) is removed.
 /// What the committed parts of a run hold.
 struct Scan {
     done: HashSet<u64>,
@@ -110,6 +107,10 @@ struct Scan {
     ranges: Vec<(u64, (u64, u64), (u64, u64))>,
 }
 
+/// Reads the committed parts under `parts`: the ids of their jobs, the next part number
+/// and each part's key range. Every file of every part is read in full and must carry
+/// `hash`; a part with an unreadable file is dropped (its jobs run again) with a note
+/// naming it; a part without its runs file (an interrupted flush) is removed.
 fn scan_parts(
     parts: &Path,
     hash: &str,
@@ -183,7 +184,7 @@ fn scan_parts(
                 return Err(RunError::Usage(format!(
                     "{}: holds job {id}, which {shard} does not run: this directory holds another shard; resume it with its own --shard",
                     parts.display(),
-                    shard = shard_flag(Some(shard))
+                    shard = shard_flag(shard)
                 )));
             }
             done.insert(id);
@@ -412,8 +413,8 @@ fn decide(found: Found, plan: &Plan, opts: &RunOptions) -> Result<Start, RunErro
             if let Some(sh) = shard.filter(|s| *s != me) {
                 return Err(RunError::Usage(format!(
                     "{out}: holds an unfinished run with {}, not {}; resume it with its own --shard or choose another --out",
-                    shard_flag(Some(&sh)),
-                    shard_flag(Some(&me))
+                    shard_flag(&sh),
+                    shard_flag(&me)
                 )));
             }
             if opts.resume {
@@ -439,8 +440,8 @@ fn decide(found: Found, plan: &Plan, opts: &RunOptions) -> Result<Start, RunErro
             if theirs != me {
                 return Err(RunError::Usage(format!(
                     "{out}: holds the completed results of {}, not {}; choose another --out",
-                    if theirs == "all" { "the whole run (or a merge)".to_string() } else { shard_flag(Some(&theirs)) },
-                    shard_flag(Some(&me))
+                    if theirs == "all" { "the whole run (or a merge)".to_string() } else { shard_flag(&theirs) },
+                    shard_flag(&me)
                 )));
             }
             Ok(Start::Done(m.status_counts.clone()))
@@ -562,10 +563,7 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
     let to_run: u64 = shard_total - done.len() as u64;
     let skipped = done.len() as u64;
 
-    let sigint = Arc::new(AtomicBool::new(false));
-    let sigterm = Arc::new(AtomicBool::new(false));
-    let _ = signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&sigint));
-    let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&sigterm));
+    let signals = Signals::register();
     let stop = Arc::new(AtomicBool::new(false));
     let panic_id: Option<u64> = std::env::var(PANIC_ENV).ok().and_then(|v| v.parse().ok());
     let interrupt_after: Option<u64> = std::env::var(INTERRUPT_ENV).ok().and_then(|v| v.parse().ok());
@@ -662,14 +660,10 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
             progress.non_ok(non_ok);
         }
         if interrupt_after.is_some_and(|n| ran >= n) {
-            sigint.store(true, Ordering::Relaxed);
+            signals.raise_int();
         }
         if signal.is_none() {
-            if sigint.load(Ordering::Relaxed) {
-                signal = Some(2);
-            } else if sigterm.load(Ordering::Relaxed) {
-                signal = Some(15);
-            }
+            signal = signals.raised();
             if signal.is_some() {
                 stop.store(true, Ordering::Relaxed);
             }
@@ -952,23 +946,6 @@ fn new_manifest(
     }
 }
 
-/// The signal (2 or 15) that arrived since the flags were registered, if any.
-fn signal_flags() -> impl Fn() -> Option<i32> {
-    let int = Arc::new(AtomicBool::new(false));
-    let term = Arc::new(AtomicBool::new(false));
-    let _ = signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&int));
-    let _ = signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&term));
-    move || {
-        if int.load(Ordering::Relaxed) {
-            Some(2)
-        } else if term.load(Ordering::Relaxed) {
-            Some(15)
-        } else {
-            None
-        }
-    }
-}
-
 /// The shard `K/N` of a manifest's `shard` field.
 fn parse_shard_field(s: &str) -> Option<(u64, u64)> {
     let (k, n) = s.split_once('/')?;
@@ -1123,8 +1100,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
     }
     remove_stale_tmp(out);
     std::fs::create_dir_all(&stage).map_err(|e| StoreError::at(&stage, e))?;
-    let stop = signal_flags();
-    let r = merge_into(dirs, &stage, &plan, &shards, &stop);
+    let signals = Signals::register();
+    let r = merge_into(dirs, &stage, &plan, &shards, &|| signals.raised());
     let r = r.and_then(|written| {
         // From here the old results go: manifest first (so a crash leaves no claim of
         // completeness), then every table from before, then the new ones move in.

@@ -58,45 +58,29 @@ impl Plan {
         // Every combination of the axes that set fields checked together (geometry, N_f
         // against γ): the same validation as [params] on each.
         let cross: Vec<usize> = (0..plan.spec.axes.len()).filter(|&a| is_cross(&plan.spec.axes[a])).collect();
-        if !cross.is_empty() {
-            let mut idx = vec![0usize; cross.len()];
-            loop {
-                let mut p = plan.spec.params.clone();
-                for (c, &a) in cross.iter().enumerate() {
-                    plan.apply_axis(&mut p, a, idx[c]);
-                }
-                let r = p.validate().and_then(|()| plan.spec.run.validate(&p));
-                if let Err(e) = r {
-                    let at: Vec<String> = cross
-                        .iter()
-                        .enumerate()
-                        .map(|(c, &a)| {
-                            let ax = &plan.spec.axes[a];
-                            format!("{} = {}", ax.label, ax.columns[0].1[idx[c]])
-                        })
-                        .collect();
-                    return Err(err(format!("[grid] at {}: {e}", at.join(", "))));
-                }
-                // odometer over the cross axes
-                let mut c = cross.len();
-                loop {
-                    if c == 0 {
-                        break;
-                    }
-                    c -= 1;
-                    idx[c] += 1;
-                    if idx[c] < plan.spec.axes[cross[c]].len() {
-                        break;
-                    }
-                    idx[c] = 0;
-                    if c == 0 {
-                        c = usize::MAX;
-                        break;
-                    }
-                }
-                if c == usize::MAX {
-                    break;
-                }
+        let cross_lens: Vec<u64> = cross.iter().map(|&a| plan.lens[a]).collect();
+        let mut idx = vec![0usize; cross.len()];
+        for combo in 0..if cross.is_empty() { 0 } else { cross_lens.iter().product::<u64>() } {
+            // combo in the mixed radix of the cross axes, the last fastest
+            let mut rem = combo;
+            for c in (0..cross.len()).rev() {
+                idx[c] = (rem % cross_lens[c]) as usize;
+                rem /= cross_lens[c];
+            }
+            let mut p = plan.spec.params.clone();
+            for (c, &a) in cross.iter().enumerate() {
+                plan.apply_axis(&mut p, a, idx[c]);
+            }
+            if let Err(e) = p.validate().and_then(|()| plan.spec.run.validate(&p)) {
+                let at: Vec<String> = cross
+                    .iter()
+                    .enumerate()
+                    .map(|(c, &a)| {
+                        let ax = &plan.spec.axes[a];
+                        format!("{} = {}", ax.label, ax.columns[0].1[idx[c]])
+                    })
+                    .collect();
+                return Err(err(format!("[grid] at {}: {e}", at.join(", "))));
             }
         }
         if plan.spec.axes.is_empty() {
