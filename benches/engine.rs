@@ -61,7 +61,6 @@ fn bench_period(c: &mut Criterion) {
 
 criterion_group!(benches, bench_rhs, bench_period);
 
-
 fn bench_fill(c: &mut Criterion) {
     let m = Model::new(&Params::default());
     let mut st = Stepper::new(&m, &RunSettings::default()).unwrap();
@@ -120,7 +119,12 @@ fn bench_plot(c: &mut Criterion) {
     let fig = Figure::Panels {
         panels: vec![
             Panel { x_label: "Ω".into(), y_label: "Xh".into(), series: vec![Series::new("", pts, Mark::Points)], h_line: None },
-            Panel { x_label: "Ω".into(), y_label: "λ1".into(), series: vec![Series::new("", lya, Mark::Lines)], h_line: Some(0.0) },
+            Panel {
+                x_label: "Ω".into(),
+                y_label: "λ1".into(),
+                series: vec![Series::new("", lya, Mark::Lines)],
+                h_line: Some(0.0),
+            },
         ],
         first_share: 0.62,
     };

@@ -4,10 +4,10 @@
 //! specification; every function names the section it implements.
 
 pub mod integrate;
+pub mod job;
 pub mod model;
 pub mod observe;
-pub mod job;
-pub mod store;
-pub mod sweep;
 pub mod plot;
 pub mod signals;
+pub mod store;
+pub mod sweep;

@@ -298,7 +298,10 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                 }
                 Err(e @ RunError::Store(_)) => {
                     let r = run_error(e);
-                    eprintln!("finished parts are kept in {}; once the cause is fixed (e.g. free disk space), resume with: {hint}", out.join(".parts").display());
+                    eprintln!(
+                        "finished parts are kept in {}; once the cause is fixed (e.g. free disk space), resume with: {hint}",
+                        out.join(".parts").display()
+                    );
                     r
                 }
                 Err(e) => run_error(e),
@@ -325,7 +328,11 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                 println!("submitted merge job {id}");
             }
             if !submit {
-                println!("submit with: a=$(sbatch --parsable {}) && sbatch --dependency=afterok:$a {}", s.array_script.display(), s.merge_script.display());
+                println!(
+                    "submit with: a=$(sbatch --parsable {}) && sbatch --dependency=afterok:$a {}",
+                    s.array_script.display(),
+                    s.merge_script.display()
+                );
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -373,7 +380,13 @@ fn print_plan(plan: &Plan, threads: usize) {
     let t = std::time::Instant::now();
     let _ = run_job(&job);
     let per_period = t.elapsed().as_secs_f64() / cal as f64;
-    let lyap = if s.outputs.lyapunov_spectrum > 0 { 2.5 * s.outputs.lyapunov_spectrum as f64 } else if s.outputs.lyapunov { 2.5 } else { 1.0 };
+    let lyap = if s.outputs.lyapunov_spectrum > 0 {
+        2.5 * s.outputs.lyapunov_spectrum as f64
+    } else if s.outputs.lyapunov {
+        2.5
+    } else {
+        1.0
+    };
     let periods = r.sample_period as f64
         + match s.system {
             System::I => (lyap - 1.0) * r.record.min(r.sample_period) as f64,
@@ -381,7 +394,11 @@ fn print_plan(plan: &Plan, threads: usize) {
             System::III => r.discard_rounds as f64 + lyap * (r.rounds - r.discard_rounds) as f64,
         };
     let total = per_period * periods * plan.count as f64 / threads as f64;
-    println!("estimate  {:.1} s per job, {} on {threads} threads (from a {cal}-period calibration)", per_period * periods, human(total));
+    println!(
+        "estimate  {:.1} s per job, {} on {threads} threads (from a {cal}-period calibration)",
+        per_period * periods,
+        human(total)
+    );
 }
 
 fn human(s: f64) -> String {
@@ -406,12 +423,20 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
             let last = std::fs::read_to_string(&log).ok().and_then(|t| t.lines().last().map(str::to_string)).unwrap_or_default();
             println!("shard {k:<4} {:<9} {}", st.as_str(), if *st == ShardState::Complete { String::new() } else { last });
         }
-        let bad: Vec<String> =
-            states.iter().enumerate().filter(|(_, s)| **s != ShardState::Complete).map(|(k, s)| format!("{k} ({})", s.as_str())).collect();
+        let bad: Vec<String> = states
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s != ShardState::Complete)
+            .map(|(k, s)| format!("{k} ({})", s.as_str()))
+            .collect();
         if bad.is_empty() {
             println!("all shards complete{}", if runs.exists() { "; merged" } else { "; not merged yet" });
         } else {
-            println!("unfinished shards: {}; resubmit with gearsweep slurm SPEC --shards {n} --out {} --submit", bad.join(", "), dir.display());
+            println!(
+                "unfinished shards: {}; resubmit with gearsweep slurm SPEC --shards {n} --out {} --submit",
+                bad.join(", "),
+                dir.display()
+            );
         }
         if !runs.exists() {
             return Ok(ExitCode::SUCCESS);
@@ -433,14 +458,23 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
             }
         }
         return Err(UsageError(if parts.exists() {
-            format!("{}: a run in progress or interrupted (parts in .parts/); finish it with gearsweep run SPEC --resume", dir.display())
+            format!(
+                "{}: a run in progress or interrupted (parts in .parts/); finish it with gearsweep run SPEC --resume",
+                dir.display()
+            )
         } else {
             format!("{}: no runs.parquet; not a results directory", dir.display())
         }));
     }
     let (b, meta) = gearsweep::store::read_parquet(&runs).map_err(|e| UsageError(e.to_string()))?;
     let get = |k: &str| meta.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str()).unwrap_or("?");
-    println!("{}: spec {} (hash {}), {} jobs", dir.display(), get("spec_name"), gearsweep::store::manifest::short(get("spec_hash")), b.num_rows());
+    println!(
+        "{}: spec {} (hash {}), {} jobs",
+        dir.display(),
+        get("spec_name"),
+        gearsweep::store::manifest::short(get("spec_hash")),
+        b.num_rows()
+    );
     if let Some(st) = b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()) {
         let mut counts = std::collections::BTreeMap::<&str, u64>::new();
         for s in st.iter().flatten() {
@@ -448,7 +482,17 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         }
         println!("status    {counts:?}");
     }
-    for col in ["top_lyapunov", "rms_xh", "mean_force_N", "flash_max_K", "wear_initial_max_um", "wear_dynamic_max_um", "max_eccentricity", "max_h_rho", "elapsed_s"] {
+    for col in [
+        "top_lyapunov",
+        "rms_xh",
+        "mean_force_N",
+        "flash_max_K",
+        "wear_initial_max_um",
+        "wear_dynamic_max_um",
+        "max_eccentricity",
+        "max_h_rho",
+        "elapsed_s",
+    ] {
         if let Some(a) = b.column_by_name(col).and_then(|c| c.as_any().downcast_ref::<Float64Array>()) {
             let v: Vec<f64> = a.iter().flatten().filter(|x| x.is_finite()).collect();
             if v.is_empty() {

@@ -26,7 +26,11 @@ const CASES: &[(&str, &str, &[&str])] = &[
     ("unknown [params] key", "[params]\nOmgea = 1.0\n", &["[params] Omgea", "did you mean Omega"]),
     ("unknown [run] key", "[run]\nround = 10\n", &["[run] round", "did you mean rounds"]),
     ("unknown [grid] key", "[grid]\nmu_n = [0.1]\n", &["[grid] mu_n", "did you mean mu_m"]),
-    ("unknown [outputs] key", "[outputs]\nlyapunov_spectra = 2\n", &["[outputs] lyapunov_spectra", "did you mean lyapunov_spectrum"]),
+    (
+        "unknown [outputs] key",
+        "[outputs]\nlyapunov_spectra = 2\n",
+        &["[outputs] lyapunov_spectra", "did you mean lyapunov_spectrum"],
+    ),
     ("wrong type (string for a number)", "[params]\nOmega = \"fast\"\n", &["[params] Omega = \"fast\"", "must be a number"]),
     ("wrong type (number for a bool)", "[outputs]\npoincare = 1\n", &["[outputs] poincare = 1", "true or false"]),
     ("wrong type (fraction for an integer)", "[run]\nrounds = 10.5\n", &["rounds = 10.5", "whole number"]),
@@ -43,7 +47,11 @@ const CASES: &[(&str, &str, &[&str])] = &[
     ("mu_m outside [0, 1)", "[grid]\nmu_m = [-0.1]\n", &["mu_m = -0.1", "[0, 1)"]),
     ("steps_per_period odd", "[run]\nsteps_per_period = 255\n", &["steps_per_period = 255", "even"]),
     ("steps_per_period under 16", "[run]\nsteps_per_period = 8\nN_w = 4\n", &["steps_per_period = 8", ">= 16"]),
-    ("steps_per_period not a multiple of 2·N_w", "[run]\nsteps_per_period = 200\n", &["steps_per_period = 200", "multiple of 2·N_w"]),
+    (
+        "steps_per_period not a multiple of 2·N_w",
+        "[run]\nsteps_per_period = 200\n",
+        &["steps_per_period = 200", "multiple of 2·N_w"],
+    ),
     ("N_f too high for the step", "[params]\nN_f = 14\n", &["N_f = 14", "8 steps"]),
     ("b_c <= 0", "[params]\nb_c = 0.0\n", &["b_c = 0", "> 0"]),
     ("face <= 0", "[params]\nface = -0.02\n", &["face = -0.02", "> 0"]),
@@ -51,11 +59,23 @@ const CASES: &[(&str, &str, &[&str])] = &[
     ("NaN", "[params]\nkappa = nan\n", &["kappa = NaN", "finite"]),
     ("infinite", "[grid]\nOmega = [inf]\n", &["Omega = inf", "finite"]),
     ("empty axis", "[grid]\nOmega = []\n", &["[grid] Omega", "empty axis"]),
-    ("step of the wrong sign", "[grid]\nOmega = { from = 1.0, to = 2.0, step = -0.1 }\n", &["Omega.step = -0.1", "non-zero and point from 1 to 2"]),
+    (
+        "step of the wrong sign",
+        "[grid]\nOmega = { from = 1.0, to = 2.0, step = -0.1 }\n",
+        &["Omega.step = -0.1", "non-zero and point from 1 to 2"],
+    ),
     ("step zero", "[grid]\nOmega = { from = 1.0, to = 2.0, step = 0 }\n", &["Omega.step = 0", "non-zero"]),
-    ("zip axes of unequal length", "[grid.zip]\nD = [1.4, 1.5]\nmu_m = [0.1]\n", &["[grid.zip]", "equal lengths", "D has 2", "mu_m has 1"]),
+    (
+        "zip axes of unequal length",
+        "[grid.zip]\nD = [1.4, 1.5]\nmu_m = [0.1]\n",
+        &["[grid.zip]", "equal lengths", "D has 2", "mu_m has 1"],
+    ),
     ("axis also in [params]", "[params]\nD = 1.5\n[grid]\nD = [1.4]\n", &["D is both fixed in [params] and swept"]),
-    ("more than 10^7 jobs", "[grid]\nOmega = { from = 0.5, to = 4.0, n = 10000 }\nD = { from = 1.1, to = 1.9, n = 10000 }\n", &["10^7", "--force"]),
+    (
+        "more than 10^7 jobs",
+        "[grid]\nOmega = { from = 0.5, to = 4.0, n = 10000 }\nD = { from = 1.1, to = 1.9, n = 10000 }\n",
+        &["10^7", "--force"],
+    ),
     ("discard_rounds >= rounds", "[run]\nrounds = 10\ndiscard_rounds = 10\n", &["discard_rounds = 10", "< rounds"]),
     ("lyapunov_spectrum over 18", "[outputs]\nlyapunov_spectrum = 19\n", &["lyapunov_spectrum = 19", "[0, 18]"]),
 ];
@@ -65,7 +85,11 @@ fn every_bad_spec_exits_2_names_file_key_value_and_writes_nothing() {
     let d = tmp("specs");
     let out = d.join("results");
     for (case, body, expect) in CASES {
-        let text = if *case == "system not I/II/III" { "name = \"bad\"\nsystem = \"IV\"\n".to_string() } else { format!("{HEAD}{body}") };
+        let text = if *case == "system not I/II/III" {
+            "name = \"bad\"\nsystem = \"IV\"\n".to_string()
+        } else {
+            format!("{HEAD}{body}")
+        };
         let spec = d.join("bad.toml");
         std::fs::write(&spec, &text).unwrap();
         let (code, err) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
@@ -84,7 +108,8 @@ fn every_bad_spec_exits_2_names_file_key_value_and_writes_nothing() {
 
 fn good_spec(d: &Path) -> PathBuf {
     let p = d.join("good.toml");
-    std::fs::write(&p, format!("{HEAD}[run]\nsample_period = 20\ntransient = 2\nrecord = 3\n[grid]\nOmega = [1.0, 2.0]\n")).unwrap();
+    std::fs::write(&p, format!("{HEAD}[run]\nsample_period = 20\ntransient = 2\nrecord = 3\n[grid]\nOmega = [1.0, 2.0]\n"))
+        .unwrap();
     p
 }
 
@@ -128,7 +153,8 @@ fn output_directory_of_another_spec_or_unwritable() {
     assert_eq!(code, 0, "{err}");
     let before = std::fs::read(out.join("runs.parquet")).unwrap();
     let other = d.join("other.toml");
-    std::fs::write(&other, format!("{HEAD}[run]\nsample_period = 20\ntransient = 2\nrecord = 3\n[grid]\nOmega = [3.0]\n")).unwrap();
+    std::fs::write(&other, format!("{HEAD}[run]\nsample_period = 20\ntransient = 2\nrecord = 3\n[grid]\nOmega = [3.0]\n"))
+        .unwrap();
     let (code, err) = run(&["run", other.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 2);
     assert!(err.contains("already holds a run") && err.contains("--force"), "{err}");

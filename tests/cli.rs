@@ -29,9 +29,8 @@ fn single_systems_ii_and_iii() {
         gearsweep(&["single", "--system", "II", "--set", "sample_period=50", "--set", "record=20", "--set", "transient=5"]);
     assert_eq!(code, 0, "{err}");
     assert!(field(&out, "top Lyapunov").ends_with("per unit tau"));
-    let (code, out, err) = gearsweep(&[
-        "single", "--system", "III", "--set", "sample_period=50", "--set", "rounds=20", "--set", "discard_rounds=5",
-    ]);
+    let (code, out, err) =
+        gearsweep(&["single", "--system", "III", "--set", "sample_period=50", "--set", "rounds=20", "--set", "discard_rounds=5"]);
     assert_eq!(code, 0, "{err}");
     assert!(field(&out, "wear dynamic max").ends_with("um"));
     assert!(field(&out, "final tau").contains("(70 periods completed)"));

@@ -39,7 +39,6 @@ fn run(args: &[&str]) -> (i32, String, String) {
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
 }
 
-
 #[test]
 fn a_second_process_is_refused_and_named() {
     let d = tmp("lock");

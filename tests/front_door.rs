@@ -21,7 +21,11 @@ fn s(p: &Path) -> &str {
 
 /// An Ω × ζ grid of short System II jobs, run into `dir/out`.
 fn omega_zeta(d: &Path) -> PathBuf {
-    let sp = spec(d, "oz.toml", &format!("name = \"oz\"\nsystem = \"II\"\n{QUICK}[grid]\nOmega = [1.0, 2.0, 3.0]\nzeta = [0.01, 0.05]\n"));
+    let sp = spec(
+        d,
+        "oz.toml",
+        &format!("name = \"oz\"\nsystem = \"II\"\n{QUICK}[grid]\nOmega = [1.0, 2.0, 3.0]\nzeta = [0.01, 0.05]\n"),
+    );
     let out = d.join("out");
     let (c, _, e) = run(&["run", s(&sp), "--out", s(&out), "--quiet"]);
     assert_eq!(c, 0, "{e}");
@@ -29,8 +33,9 @@ fn omega_zeta(d: &Path) -> PathBuf {
 }
 
 fn files(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> =
-        std::fs::read_dir(dir).map(|r| r.flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect()).unwrap_or_default();
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| r.flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect())
+        .unwrap_or_default();
     v.sort();
     v
 }
@@ -177,7 +182,8 @@ fn merge_takes_the_lock_of_its_target() {
 #[test]
 fn merging_an_incomplete_set_of_shards_is_refused() {
     let d = tmp("fd-merge-incomplete");
-    let b = spec(&d, "b.toml", &format!("name = \"b\"\nsystem = \"II\"\n{QUICK}[grid]\nOmega = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5]\n"));
+    let b =
+        spec(&d, "b.toml", &format!("name = \"b\"\nsystem = \"II\"\n{QUICK}[grid]\nOmega = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5]\n"));
     let sh = shards(&d, &b, 3);
     let out = d.join("merged");
     let (c, _, e) = run(&["merge", s(&sh[0]), s(&sh[2]), "--out", s(&out)]);
@@ -264,10 +270,18 @@ fn every_size_has_an_upper_bound_checked_before_anything_is_allocated() {
     let d = tmp("fd-bounds");
     let out = d.join("out");
     for (case, body, expect) in [
-        ("steps_per_period = 2^32 - 2", "[run]\nsteps_per_period = 4294967294\n", "steps_per_period = 4294967294: must be at most 65536"),
+        (
+            "steps_per_period = 2^32 - 2",
+            "[run]\nsteps_per_period = 4294967294\n",
+            "steps_per_period = 4294967294: must be at most 65536",
+        ),
         ("record = 2^32 - 1", "[run]\nrecord = 4294967295\n", "record = 4294967295: must be at most 10^9"),
         ("a recording of 10^8 periods with the spectrum", "[run]\nrecord = 100000000\n[outputs]\nspectrum = true\n", "GiB"),
-        ("10^12 jobs", "[grid]\nOmega = { from = 1, to = 2, n = 1000000 }\nD = { from = 1.1, to = 1.9, n = 1000000 }\n", "at most 10^9"),
+        (
+            "10^12 jobs",
+            "[grid]\nOmega = { from = 1, to = 2, n = 1000000 }\nD = { from = 1.1, to = 1.9, n = 1000000 }\n",
+            "at most 10^9",
+        ),
     ] {
         let sp = spec(&d, "b.toml", &format!("name = \"b\"\nsystem = \"II\"\n{body}"));
         let t = Instant::now();
@@ -277,7 +291,8 @@ fn every_size_has_an_upper_bound_checked_before_anything_is_allocated() {
         assert!(!out.exists(), "{case}: left {:?}", files(&out));
         assert!(t.elapsed() < Duration::from_secs(20), "{case}: refused only after {:?}", t.elapsed());
     }
-    let (c, _, e) = run(&["single", "--system", "II", "--set", "record=100000000", "--set", "steps_per_period=65536", "--set", "N_f=2"]);
+    let (c, _, e) =
+        run(&["single", "--system", "II", "--set", "record=100000000", "--set", "steps_per_period=65536", "--set", "N_f=2"]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("GiB"), "{e}");
 }
@@ -305,7 +320,11 @@ fn axis_combinations_and_meaningless_geometries_are_refused() {
     for (case, body, expect) in [
         ("a negative rolling radius (z·tan α < π)", "[params]\nz_p = 8\n", "z_p = 8: too few teeth"),
         ("too few teeth from the grid", "[grid]\nz_g = [45, 6]\n", "z_g = 6: too few teeth"),
-        ("a combination of a fixed and a swept value", "[params]\nz_p = 9\nr_0 = 0.005\n[grid]\nalpha_deg = [20, 19]\n", "at alpha_deg = 19: z_p = 9"),
+        (
+            "a combination of a fixed and a swept value",
+            "[params]\nz_p = 9\nr_0 = 0.005\n[grid]\nalpha_deg = [20, 19]\n",
+            "at alpha_deg = 19: z_p = 9",
+        ),
         ("N_f against γ on two axes", "[grid]\nN_f = [2, 3]\ngamma = [1.5, 4.0]\n", "at N_f = 3, gamma = 4: N_f = 3"),
         ("the shaft outside the base circle", "[params]\nr_0 = 0.05\n", "r_0 = 0.05: must be smaller than both base radii"),
     ] {
@@ -316,7 +335,11 @@ fn axis_combinations_and_meaningless_geometries_are_refused() {
         assert!(!out.exists(), "{case}");
     }
     // A fixed value that only a swept one makes valid is accepted: z_p = 8 with α = 25°.
-    let sp = spec(&d, "ok.toml", &format!("name = \"ok\"\nsystem = \"I\"\n{QUICK}[params]\nz_p = 8\nr_0 = 0.005\n[grid]\nalpha_deg = [25, 30]\n"));
+    let sp = spec(
+        &d,
+        "ok.toml",
+        &format!("name = \"ok\"\nsystem = \"I\"\n{QUICK}[params]\nz_p = 8\nr_0 = 0.005\n[grid]\nalpha_deg = [25, 30]\n"),
+    );
     let (c, _, e) = run(&["plan", s(&sp)]);
     assert_eq!(c, 0, "{e}");
 }
@@ -358,7 +381,11 @@ fn a_truncated_part_is_dropped_and_rerun_on_resume() {
 fn resume_checks_the_spec_and_the_shard_of_what_it_continues() {
     let d = tmp("fd-identity");
     let sp = many(&d);
-    let other = spec(&d, "o.toml", &format!("name = \"m\"\nsystem = \"II\"\n{QUICK}[grid]\nOmega = {{ from = 0.5, to = 4.0, n = 201 }}\n"));
+    let other = spec(
+        &d,
+        "o.toml",
+        &format!("name = \"m\"\nsystem = \"II\"\n{QUICK}[grid]\nOmega = {{ from = 0.5, to = 4.0, n = 201 }}\n"),
+    );
     // .parts/spec.toml deleted: which spec wrote the parts is unknown.
     let out = d.join("a");
     interrupted(&sp, &out, 100, &[]);
@@ -424,7 +451,11 @@ fn the_interrupt_hint_repeats_the_exact_command() {
 fn a_long_job_stops_promptly_on_sigint() {
     let d = tmp("fd-long-job");
     // one System I job of 10^6 periods (over a minute)
-    let sp = spec(&d, "long.toml", "name = \"long\"\nsystem = \"I\"\n[run]\nsample_period = 1000000\nrecord = 0\n[grid]\nOmega = [1.0]\n");
+    let sp = spec(
+        &d,
+        "long.toml",
+        "name = \"long\"\nsystem = \"I\"\n[run]\nsample_period = 1000000\nrecord = 0\n[grid]\nOmega = [1.0]\n",
+    );
     let out = d.join("out");
     let mut child = bin().args(["run", s(&sp), "--out", s(&out), "--quiet"]).stderr(Stdio::piped()).spawn().unwrap();
     std::thread::sleep(Duration::from_millis(1500));
@@ -453,7 +484,14 @@ fn a_job_stopped_in_system_i_reports_null_flash_and_wear_and_no_tables() {
     let mut initial = [0.0; 18];
     initial[0] = 1.0;
     let run = RunSettings { sample_period: 50, ..RunSettings::default() };
-    let job = JobInput { job_id: 0, system: System::II, params: Params::default(), run, outputs: Outputs::default(), initial: Some(initial) };
+    let job = JobInput {
+        job_id: 0,
+        system: System::II,
+        params: Params::default(),
+        run,
+        outputs: Outputs::default(),
+        initial: Some(initial),
+    };
     let r = run_job(&job);
     assert_eq!(r.stop_tau, Some(0.0));
     assert_ne!(r.status.as_str(), "ok", "the case must stop");

@@ -49,7 +49,12 @@ fn gearsweep(c: &Cluster, args: &[&str], env: &[(&str, &str)]) -> (i32, String, 
 }
 
 fn job_id(stdout: &str, what: &str) -> String {
-    stdout.lines().find_map(|l| l.strip_prefix(&format!("submitted {what} job "))).unwrap_or_else(|| panic!("no {what} job in {stdout}")).trim().to_string()
+    stdout
+        .lines()
+        .find_map(|l| l.strip_prefix(&format!("submitted {what} job ")))
+        .unwrap_or_else(|| panic!("no {what} job in {stdout}"))
+        .trim()
+        .to_string()
 }
 
 /// Waits until `id` leaves the queue and returns its final JobState.
@@ -67,7 +72,6 @@ fn wait_job(c: &Cluster, id: &str) -> String {
     let text = String::from_utf8_lossy(&o.stdout);
     text.split_whitespace().find_map(|w| w.strip_prefix("JobState=")).unwrap_or("?").to_string()
 }
-
 
 const SPEC: &str = r#"name = "slurm-test"
 system = "III"

@@ -46,7 +46,6 @@ fn run(args: &[&str]) -> (i32, String, String) {
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
 }
 
-
 #[test]
 fn spec_expansion_products_zip_and_zeta() {
     let text = r#"
@@ -105,10 +104,36 @@ fn run_writes_every_table_with_metadata_and_identical_across_threads() {
         assert!(meta.iter().any(|(n, v)| n == k && !v.is_empty()), "metadata {k} missing");
     }
     assert!(meta.iter().any(|(n, v)| n == "spec_toml" && v == SMALL));
-    for col in ["job_id", "Omega", "D", "mu_m", "N_initial", "system", "status", "stop_tau", "top_lyapunov", "lyapunov_spectrum",
-        "rms_xh", "std_xh", "mean_xh", "rms_x1", "rms_yg", "mean_force_N", "max_force_N", "min_force_N", "flash_max_K",
-        "flash_mean_K", "flash_at_mean_force_K", "wear_initial_max_um", "wear_initial_mean_um", "wear_dynamic_max_um",
-        "max_eccentricity", "max_h_rho", "step_warning", "elapsed_s"] {
+    for col in [
+        "job_id",
+        "Omega",
+        "D",
+        "mu_m",
+        "N_initial",
+        "system",
+        "status",
+        "stop_tau",
+        "top_lyapunov",
+        "lyapunov_spectrum",
+        "rms_xh",
+        "std_xh",
+        "mean_xh",
+        "rms_x1",
+        "rms_yg",
+        "mean_force_N",
+        "max_force_N",
+        "min_force_N",
+        "flash_max_K",
+        "flash_mean_K",
+        "flash_at_mean_force_K",
+        "wear_initial_max_um",
+        "wear_initial_mean_um",
+        "wear_dynamic_max_um",
+        "max_eccentricity",
+        "max_h_rho",
+        "step_warning",
+        "elapsed_s",
+    ] {
         assert!(runs.schema().index_of(col).is_ok(), "runs lacks {col}");
     }
     let (p, _) = read_parquet(&a.join("poincare.parquet")).unwrap();
@@ -174,7 +199,9 @@ fn resume_after_kill_gives_identical_tables() {
     let parts = cut.join(".parts");
     let t0 = std::time::Instant::now();
     while t0.elapsed().as_secs() < 60 {
-        let n = std::fs::read_dir(&parts).map(|r| r.flatten().filter(|e| e.file_name().to_string_lossy().ends_with("-runs.parquet")).count()).unwrap_or(0);
+        let n = std::fs::read_dir(&parts)
+            .map(|r| r.flatten().filter(|e| e.file_name().to_string_lossy().ends_with("-runs.parquet")).count())
+            .unwrap_or(0);
         if n >= 1 {
             break;
         }

@@ -125,8 +125,7 @@ impl Stepper {
         }
         let h = model.d.period / ns as f64;
         let grid = 2 * ns + 1;
-        let mesh_terms =
-            (0..grid).map(|i| TimeTerms::mesh_part(model, 2.0 * PI * i as f64 / (2 * ns) as f64)).collect();
+        let mesh_terms = (0..grid).map(|i| TimeTerms::mesh_part(model, 2.0 * PI * i as f64 / (2 * ns) as f64)).collect();
         let nt = model.fractal.gamma_n.len();
         let (fr_rs, fr_rc): (Vec<f64>, Vec<f64>) = (0..nt).map(|n| model.fractal.phase(n, 0.5 * h).sin_cos()).unzip();
         let mut st = Stepper {
@@ -320,8 +319,7 @@ impl Stepper {
                 });
             }
             let tau_end = ((base + k as u64 + 1) as f64) * h;
-            let start =
-                StepStart { k, tau: tau0, tau_end, state: s, mesh_force: e0.mesh_force, contact_force: e0.contact_force };
+            let start = StepStart { k, tau: tau0, tau_end, state: s, mesh_force: e0.mesh_force, contact_force: e0.contact_force };
             obs.step(&start, &next);
             *s = next;
             self.max_ecc2 = self.max_ecc2.max(m.ecc2(s));

@@ -4,7 +4,6 @@
 
 use crate::integrate::tangent::jvp;
 use crate::integrate::{Status, Stepper, Stop};
-use std::sync::atomic::{AtomicBool, Ordering};
 use crate::model::tables::PhaseTable;
 use crate::model::thermal::{flash_at_mean_force, ThermalTables};
 use crate::model::wear::wear_table;
@@ -16,6 +15,7 @@ use crate::observe::stats::{CoordStats, Moments};
 use crate::observe::trajectory::TrajectoryRecorder;
 use crate::observe::StepObserver;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Which pipeline a job runs (section 10).
@@ -101,7 +101,11 @@ impl Outputs {
         let stepper = (2 * ns + 1) * (std::mem::size_of::<crate::model::rhs::TimeTerms>() as u64 + 64);
         let poincare = if self.poincare { recorded * (std::mem::size_of::<PoincarePoint>() as u64 + row) } else { 0 };
         // samples, the FFT's complex buffer, and the lines kept
-        let spectrum = if self.spectrum { recorded * ns * (8 + 16) + (self.spectrum_max.min(1e9) * recorded as f64) as u64 * row } else { 0 };
+        let spectrum = if self.spectrum {
+            recorded * ns * (8 + 16) + (self.spectrum_max.min(1e9) * recorded as f64) as u64 * row
+        } else {
+            0
+        };
         let trajectory = recorded * self.trajectory as u64 * (160 + row);
         let tables = if self.tables { stages * nw * (32 + row) } else { 0 };
         let rounds = if system == System::III { run.rounds as u64 * row } else { 0 };

@@ -67,8 +67,7 @@ impl Derived {
         let I_g = m_g * r_g * r_g / 2.0;
         let m_e = I_p * I_g / (I_p * r_bg * r_bg + I_g * r_bp * r_bp);
         let omega_n = (p.k_hm / m_e).sqrt();
-        let sigma_b_bar =
-            p.mu_oil * p.R * p.L.powi(3) / (4.0 * p.c_b * p.c_b) * omega_n / (p.k_hm * p.b_c);
+        let sigma_b_bar = p.mu_oil * p.R * p.L.powi(3) / (4.0 * p.c_b * p.c_b) * omega_n / (p.k_hm * p.b_c);
         Derived {
             r_p,
             r_g,

@@ -335,8 +335,12 @@ impl Params {
             "too few teeth for alpha_deg: z_g·tan α must exceed π (else the rolling radius turns negative on the path of contact, section 3)")?;
         // Section 7, Eq. 5 divides by r_b² − r_0²: the shaft must lie inside both base circles.
         let rb = |z: u32| p.module * z as f64 * p.alpha_deg.to_radians().cos() / 2.0;
-        check("r_0", p.r_0, p.r_0 < rb(p.z_p).min(rb(p.z_g)),
-            "must be smaller than both base radii m·z·cos α/2 (section 7, Eq. 5 divides by r_b² − r_0²)")?;
+        check(
+            "r_0",
+            p.r_0,
+            p.r_0 < rb(p.z_p).min(rb(p.z_g)),
+            "must be smaller than both base radii m·z·cos α/2 (section 7, Eq. 5 divides by r_b² − r_0²)",
+        )?;
         Ok(())
     }
 
@@ -358,23 +362,36 @@ impl RunSettings {
     pub fn validate(&self, params: &Params) -> Result<(), InvalidValue> {
         let r = self;
         check("N_w", r.N_w as f64, r.N_w >= 1, "must be a whole number >= 1")?;
-        check("steps_per_period", r.steps_per_period as f64, r.steps_per_period >= 16 && r.steps_per_period % 2 == 0,
-            "must be an even whole number >= 16")?;
-        check("steps_per_period", r.steps_per_period as f64, r.steps_per_period <= MAX_STEPS_PER_PERIOD,
-            "must be at most 65536")?;
-        check("steps_per_period", r.steps_per_period as f64, r.steps_per_period as u64 % (2 * r.N_w as u64) == 0,
-            "must be a multiple of 2·N_w (so the pitch point and the bin edges fall on step boundaries)")?;
-        for (name, v) in [
-            ("sample_period", r.sample_period),
-            ("transient", r.transient),
-            ("record", r.record),
-            ("rounds", r.rounds),
-        ] {
+        check(
+            "steps_per_period",
+            r.steps_per_period as f64,
+            r.steps_per_period >= 16 && r.steps_per_period % 2 == 0,
+            "must be an even whole number >= 16",
+        )?;
+        check(
+            "steps_per_period",
+            r.steps_per_period as f64,
+            r.steps_per_period <= MAX_STEPS_PER_PERIOD,
+            "must be at most 65536",
+        )?;
+        check(
+            "steps_per_period",
+            r.steps_per_period as f64,
+            r.steps_per_period as u64 % (2 * r.N_w as u64) == 0,
+            "must be a multiple of 2·N_w (so the pitch point and the bin edges fall on step boundaries)",
+        )?;
+        for (name, v) in
+            [("sample_period", r.sample_period), ("transient", r.transient), ("record", r.record), ("rounds", r.rounds)]
+        {
             check(name, v as f64, v <= MAX_PERIODS, "must be at most 10^9")?;
         }
         check("sample_period", r.sample_period as f64, r.sample_period >= 1, "must be >= 1")?;
-        check("sample_average", r.sample_average as f64, r.sample_average >= 1 && r.sample_average <= r.sample_period,
-            "must lie in [1, sample_period]")?;
+        check(
+            "sample_average",
+            r.sample_average as f64,
+            r.sample_average >= 1 && r.sample_average <= r.sample_period,
+            "must lie in [1, sample_period]",
+        )?;
         check("cycles_per_round", r.cycles_per_round, r.cycles_per_round >= 0.0, "must be >= 0")?;
         check("rounds", r.rounds as f64, r.rounds >= 1, "must be >= 1")?;
         check("discard_rounds", r.discard_rounds as f64, r.discard_rounds < r.rounds, "must be < rounds")?;
@@ -394,11 +411,8 @@ impl RunSettings {
 /// The closest names to `name` among `candidates` (for "did you mean" messages).
 pub fn close_matches<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> {
     let lname = name.to_lowercase();
-    let mut scored: Vec<(f64, &str)> = candidates
-        .into_iter()
-        .map(|c| (strsim::jaro_winkler(&lname, &c.to_lowercase()), c))
-        .filter(|(s, _)| *s > 0.75)
-        .collect();
+    let mut scored: Vec<(f64, &str)> =
+        candidates.into_iter().map(|c| (strsim::jaro_winkler(&lname, &c.to_lowercase()), c)).filter(|(s, _)| *s > 0.75).collect();
     scored.sort_by(|a, b| b.0.total_cmp(&a.0));
     scored.into_iter().take(3).map(|(_, c)| c).collect()
 }
@@ -420,9 +434,7 @@ pub enum OverrideError {
 pub fn apply_override(params: &mut Params, run: &mut RunSettings, spec: &str) -> Result<(), OverrideError> {
     let (name, value) = spec.split_once('=').ok_or_else(|| OverrideError::Syntax(spec.into()))?;
     let (name, value) = (name.trim(), value.trim());
-    let v: f64 = value
-        .parse()
-        .map_err(|_| OverrideError::NotNumber { name: name.into(), value: value.into() })?;
+    let v: f64 = value.parse().map_err(|_| OverrideError::NotNumber { name: name.into(), value: value.into() })?;
     let r = if Params::NAMES.contains(&name) {
         params.set(name, v)
     } else if RunSettings::NAMES.contains(&name) {

@@ -117,13 +117,11 @@ pub fn rhs_core<T: Scalar>(
     let a1x = (-((dx1 - dxp) * c.two_z1) - (x1 - xp) * p.k_i + f1x * c.film1) * c.inv_m1;
     let a1y = (-((dy1 - dyp) * c.two_z1) - (y1 - yp) * p.k_i + f1y * c.film1 - c.w1) * c.inv_m1;
     let apx = (-(dxp * c.two_zp) - (dxp - dx1) * c.two_z1 - (xp - x1) * p.k_i + fric + tt.unb_px) * c.inv_mp;
-    let apy =
-        (-(dyp * c.two_zp) - (dyp - dy1) * c.two_z1 - (yp - y1) * p.k_i - pm + (tt.unb_py - c.wp)) * c.inv_mp;
+    let apy = (-(dyp * c.two_zp) - (dyp - dy1) * c.two_z1 - (yp - y1) * p.k_i - pm + (tt.unb_py - c.wp)) * c.inv_mp;
     let a2x = (-((dx2 - dxg) * c.two_z2) - (x2 - xg) * p.k_i + f2x * c.film2) * c.inv_m2;
     let a2y = (-((dy2 - dyg) * c.two_z2) - (y2 - yg) * p.k_i + f2y * c.film2 - c.w2) * c.inv_m2;
     let agx = (-(dxg * c.two_zg) - (dxg - dx2) * c.two_z2 - (xg - x2) * p.k_i - fric + tt.unb_gx) * c.inv_mg;
-    let agy =
-        (-(dyg * c.two_zg) - (dyg - dy2) * c.two_z2 - (yg - y2) * p.k_i + pm + (tt.unb_gy - c.wg)) * c.inv_mg;
+    let agy = (-(dyg * c.two_zg) - (dyg - dy2) * c.two_z2 - (yg - y2) * p.k_i + pm + (tt.unb_gy - c.wg)) * c.inv_mg;
     let ahh = -(pm * (1.0 + p.mu * lambda * pt.lever)) + tt.drive + (apy - agy);
 
     *ds = [dx1, dy1, dxp, dyp, dx2, dy2, dxg, dyg, dxh, a1x, a1y, apx, apy, a2x, a2y, agx, agy, ahh];

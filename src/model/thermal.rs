@@ -34,8 +34,7 @@ fn inv(x: f64) -> f64 {
 pub fn base_expansion(p: &Params, r_b: f64) -> f64 {
     let nu = p.nu;
     p.lam_f * r_b * p.dT_0
-        + (1.0 + nu) * p.lam_f / (1.0 - nu) * r_b * (r_b * r_b * (1.0 - 2.0 * nu) - p.r_0 * p.r_0)
-            / (r_b * r_b - p.r_0 * p.r_0)
+        + (1.0 + nu) * p.lam_f / (1.0 - nu) * r_b * (r_b * r_b * (1.0 - 2.0 * nu) - p.r_0 * p.r_0) / (r_b * r_b - p.r_0 * p.r_0)
             * (p.dT_M - p.dT_0)
 }
 
@@ -102,7 +101,5 @@ pub fn flash_at_mean_force(p: &Params, d: &Derived, mean_force: f64, n_w: usize)
     if !is_loaded(mean_force, p.F_m) {
         return 0.0;
     }
-    (0..n_w)
-        .map(|j| flash_temperature(p, d, PhaseTable::centre(j, n_w), mean_force * d.force_unit))
-        .fold(0.0, f64::max)
+    (0..n_w).map(|j| flash_temperature(p, d, PhaseTable::centre(j, n_w), mean_force * d.force_unit)).fold(0.0, f64::max)
 }

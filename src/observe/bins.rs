@@ -52,18 +52,12 @@ impl ForceBins {
 
     /// The binned contact force table (dimensionless).
     pub fn table(&self) -> PhaseTable {
-        PhaseTable::new(
-            self.sum.iter().zip(&self.count).map(|(s, &c)| if c > 0 { s / c as f64 } else { 0.0 }).collect(),
-        )
+        PhaseTable::new(self.sum.iter().zip(&self.count).map(|(s, &c)| if c > 0 { s / c as f64 } else { 0.0 }).collect())
     }
 
     /// Mean, max, min of P̄; `None` before the first step.
     pub fn stats(&self) -> Option<ForceStats> {
-        (self.p_count > 0).then(|| ForceStats {
-            mean: self.p_sum / self.p_count as f64,
-            max: self.p_max,
-            min: self.p_min,
-        })
+        (self.p_count > 0).then(|| ForceStats { mean: self.p_sum / self.p_count as f64, max: self.p_max, min: self.p_min })
     }
 }
 

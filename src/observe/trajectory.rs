@@ -19,7 +19,14 @@ pub struct TrajectoryRecorder {
 impl TrajectoryRecorder {
     pub fn new(per_period: usize, ns: usize, periods: usize) -> Self {
         let per_period = per_period.min(ns);
-        TrajectoryRecorder { ns, per_period, next: 0, period: 0, started: false, samples: Vec::with_capacity(per_period * periods) }
+        TrajectoryRecorder {
+            ns,
+            per_period,
+            next: 0,
+            period: 0,
+            started: false,
+            samples: Vec::with_capacity(per_period * periods),
+        }
     }
     fn target(&self, i: usize) -> usize {
         (i + 1) * self.ns / self.per_period - 1

@@ -54,7 +54,10 @@ pub struct Heat {
 
 pub enum Figure {
     /// panels stacked top to bottom; the first gets `first_share` of the height
-    Panels { panels: Vec<Panel>, first_share: f64 },
+    Panels {
+        panels: Vec<Panel>,
+        first_share: f64,
+    },
     Heat(Heat),
 }
 
@@ -240,9 +243,7 @@ where
         let pts = s.points.iter().copied().filter(|q| q.0.is_finite() && q.1.is_finite());
         let r = s.radius;
         let anno = match s.mark {
-            Mark::Points => chart
-                .draw_series(pts.map(|q| Circle::new(q, r, c.filled())))
-                .map_err(e)?,
+            Mark::Points => chart.draw_series(pts.map(|q| Circle::new(q, r, c.filled()))).map_err(e)?,
             // dense trajectories in 1-pixel lines, sparse curves in 2
             Mark::Lines => {
                 let w = if s.points.len() > 2000 { 1 } else { 2 };

@@ -235,16 +235,20 @@ impl Ctx<'_> {
         let mut allowed: Vec<&str> = f.num.keys().map(|s| s.as_str()).collect();
         allowed.extend(self.res.runs.num.keys().map(|s| s.as_str()));
         let hint = data::did_you_mean(name, allowed);
-        err(format!("no numeric column {name} in {table} or runs{hint}; {table} has: {}", f.num.keys().cloned().collect::<Vec<_>>().join(", ")))
+        err(format!(
+            "no numeric column {name} in {table} or runs{hint}; {table} has: {}",
+            f.num.keys().cloned().collect::<Vec<_>>().join(", ")
+        ))
     }
 
     /// The swept column on the horizontal axis: --x, else the first grid axis that varies
     /// over the selected runs (so `--select zeta=0.05` leaves Ω), else the first axis.
     fn x_axis(&self, jobs: &[u64]) -> PResult<String> {
         if let Some(x) = &self.args.x {
-            return self.res.resolve(x).ok_or_else(|| {
-                PlotError(format!("--x {x}: not a runs column or grid axis; grid axes: {}", self.axis_labels()))
-            });
+            return self
+                .res
+                .resolve(x)
+                .ok_or_else(|| PlotError(format!("--x {x}: not a runs column or grid axis; grid axes: {}", self.axis_labels())));
         }
         let varying = self.res.varying_axes(jobs, &[]);
         varying
@@ -260,7 +264,8 @@ impl Ctx<'_> {
 
     /// One series per job: Poincaré sections and trajectories.
     fn section(&self, table: &str, dx: &str, dy: &str, mark: Mark) -> PResult<Figure> {
-        let why = if table == "poincare" { outputs_fix("poincare = true") } else { outputs_fix("trajectory = N (samples per period)") };
+        let why =
+            if table == "poincare" { outputs_fix("poincare = true") } else { outputs_fix("trajectory = N (samples per period)") };
         let (f, jobs, per) = self.load(table, &why)?;
         let (xn, yn) = (self.args.x.as_deref().unwrap_or(dx), self.args.y.as_deref().unwrap_or(dy));
         let (xs, ys) = (self.column(&f, xn, table)?, self.column(&f, yn, table)?);
@@ -288,9 +293,7 @@ impl Ctx<'_> {
     }
 
     fn phase(&self) -> PResult<Figure> {
-        let Figure::Panels { mut panels, .. } = self.section("trajectory", "xh", "dxh", Mark::Lines)? else {
-            unreachable!()
-        };
+        let Figure::Panels { mut panels, .. } = self.section("trajectory", "xh", "dxh", Mark::Lines)? else { unreachable!() };
         let p = self.res.table("poincare")?;
         if p.rows > 0 {
             let (_, rows) = self.res.apply(self.sel, &p, "poincare")?;
@@ -319,8 +322,7 @@ impl Ctx<'_> {
         let mut top = Vec::new();
         let mut low = Vec::new();
         for (label, members) in &groups {
-            let pts: Vec<(f64, f64)> =
-                members.iter().filter_map(|j| per.get(j)).flatten().map(|&r| (xs[r], ys[r])).collect();
+            let pts: Vec<(f64, f64)> = members.iter().filter_map(|j| per.get(j)).flatten().map(|&r| (xs[r], ys[r])).collect();
             top.push(Series::new(label.clone(), pts, Mark::Points));
             let mut lya: Vec<(f64, f64)> =
                 members.iter().map(|j| (self.res.run_value(*j, &xn), self.res.run_value(*j, "top_lyapunov"))).collect();
@@ -361,10 +363,7 @@ impl Ctx<'_> {
         let xn = self.x_axis(&jobs)?;
         let others = self.res.varying_axes(&jobs, &[&xn]);
         if !others.is_empty() {
-            return err(format!(
-                "spectrum3d draws one axis: choose one value of {} with --select",
-                others.join(", ")
-            ));
+            return err(format!("spectrum3d draws one axis: choose one value of {} with --select", others.join(", ")));
         }
         let (fr, amp) = (self.column(&f, "freq_ratio", "spectrum")?, self.column(&f, "amplitude", "spectrum")?);
         let mut xv: Vec<(f64, u64)> = per.keys().map(|j| (self.res.run_value(*j, &xn), *j)).collect();
@@ -375,12 +374,26 @@ impl Ctx<'_> {
         for (i, (x, job)) in xv.iter().enumerate() {
             let left = if i > 0 { 0.5 * (x - xv[i - 1].0) } else { f64::NAN };
             let right = if i + 1 < xv.len() { 0.5 * (xv[i + 1].0 - x) } else { f64::NAN };
-            let half = |a: f64, b: f64| if a.is_finite() { a } else if b.is_finite() { b } else { 0.5 };
+            let half = |a: f64, b: f64| {
+                if a.is_finite() {
+                    a
+                } else if b.is_finite() {
+                    b
+                } else {
+                    0.5
+                }
+            };
             let (x0, x1) = (x - half(left, right), x + half(right, left));
             let rows = &per[job];
             for (k, &r) in rows.iter().enumerate() {
                 let f0 = fr[r];
-                let df = if k + 1 < rows.len() { fr[rows[k + 1]] - f0 } else if k > 0 { f0 - fr[rows[k - 1]] } else { 1.0 };
+                let df = if k + 1 < rows.len() {
+                    fr[rows[k + 1]] - f0
+                } else if k > 0 {
+                    f0 - fr[rows[k - 1]]
+                } else {
+                    1.0
+                };
                 let v = if amp[r] > 0.0 { amp[r].log10().max(floor) } else { floor };
                 cells.push([x0, x1, f0 - 0.5 * df, f0 + 0.5 * df, v]);
             }
@@ -395,10 +408,7 @@ impl Ctx<'_> {
 
     fn y_required(&self, example: &str) -> PResult<String> {
         let Some(y) = &self.args.y else {
-            return err(format!(
-                "--kind {} needs --y COLUMN, a runs column such as {example}",
-                self.args.kind.name()
-            ));
+            return err(format!("--kind {} needs --y COLUMN, a runs column such as {example}", self.args.kind.name()));
         };
         if self.res.runs.col(y).is_none() {
             let hint = data::did_you_mean(y, self.res.runs.num.keys().map(|s| s.as_str()));

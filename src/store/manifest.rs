@@ -74,8 +74,7 @@ impl Manifest {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(format!("{}: cannot read: {e}", p.display())),
         };
-        let m: Manifest =
-            serde_json::from_str(&text).map_err(|e| format!("{}: not a gearsweep manifest ({e})", p.display()))?;
+        let m: Manifest = serde_json::from_str(&text).map_err(|e| format!("{}: not a gearsweep manifest ({e})", p.display()))?;
         if !is_hash(&m.spec_hash) {
             return Err(format!("{}: spec_hash {:?} is not a SHA-256 hash", p.display(), m.spec_hash));
         }

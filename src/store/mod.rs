@@ -90,14 +90,17 @@ impl Columns {
     }
 
     pub fn rows(&self) -> usize {
-        self.cols.first().map(|(_, c)| match c {
-            Col::U64(v) => v.len(),
-            Col::U32(v) => v.len(),
-            Col::F64(v) => v.len(),
-            Col::Str(v) => v.len(),
-            Col::Bool(v) => v.len(),
-            Col::ListF64(v) => v.len(),
-        }).unwrap_or(0)
+        self.cols
+            .first()
+            .map(|(_, c)| match c {
+                Col::U64(v) => v.len(),
+                Col::U32(v) => v.len(),
+                Col::F64(v) => v.len(),
+                Col::Str(v) => v.len(),
+                Col::Bool(v) => v.len(),
+                Col::ListF64(v) => v.len(),
+            })
+            .unwrap_or(0)
     }
 
     /// The Arrow record batch.

@@ -6,16 +6,16 @@
 use super::plan::Plan;
 use super::spec::text_hash;
 use crate::integrate::Status;
-use crate::signals::Signals;
 use crate::job::{run_job_cancellable, JobResult};
+use crate::signals::Signals;
 use crate::store::manifest::{is_hash, short, Machine, Manifest, PanicRow};
 use crate::store::rows::{TableRows, TABLES};
 use crate::store::{job_ids, read_batches, read_parquet, write_parquet, write_text, StoreError, TableWriter};
 use arrow_array::RecordBatch;
 use std::collections::{BTreeMap, HashSet};
-use std::sync::atomic::AtomicU64;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicU64;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
@@ -324,10 +324,7 @@ pub fn find(out: &Path, slurm_layout: bool) -> Found {
                 parts.join("spec_hash").display(),
                 short(&h)
             )),
-            _ => Found::Broken(format!(
-                "{}: has no spec.toml, so which spec wrote these parts is unknown",
-                parts.display()
-            )),
+            _ => Found::Broken(format!("{}: has no spec.toml, so which spec wrote these parts is unknown", parts.display())),
         };
     }
     match Manifest::read(out) {
@@ -338,9 +335,8 @@ pub fn find(out: &Path, slurm_layout: bool) -> Found {
     let entries: Vec<String> = std::fs::read_dir(out)
         .map(|d| d.flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect())
         .unwrap_or_default();
-    let ignorable = |n: &str| {
-        n == ".lock" || n == ".merge" || n.contains(".tmp-") || (slurm_layout && (n == "slurm" || n == "shards"))
-    };
+    let ignorable =
+        |n: &str| n == ".lock" || n == ".merge" || n.contains(".tmp-") || (slurm_layout && (n == "slurm" || n == "shards"));
     let rest: Vec<&String> = entries.iter().filter(|n| !ignorable(n)).collect();
     if rest.is_empty() {
         return Found::Nothing;
@@ -389,12 +385,10 @@ fn decide(found: Found, plan: &Plan, opts: &RunOptions) -> Result<Start, RunErro
         Found::Foreign if opts.resume => Err(RunError::Usage(format!(
             "{out}: holds files that are not gearsweep results; nothing to resume; choose another --out"
         ))),
-        Found::Foreign => {
-            Err(RunError::Usage(format!("{out}: exists and is not empty; choose another --out or pass --force")))
+        Found::Foreign => Err(RunError::Usage(format!("{out}: exists and is not empty; choose another --out or pass --force"))),
+        Found::Broken(why) => {
+            Err(RunError::Usage(format!("{why}; start over with --force (it deletes them) or choose another --out")))
         }
-        Found::Broken(why) => Err(RunError::Usage(format!(
-            "{why}; start over with --force (it deletes them) or choose another --out"
-        ))),
         Found::Parts { hash: h, text, shard } => {
             if h != hash && text == plan.spec.text {
                 return Err(old_plan_order(&opts.out));
@@ -433,7 +427,10 @@ fn decide(found: Found, plan: &Plan, opts: &RunOptions) -> Result<Start, RunErro
                 return Err(RunError::Usage(if opts.resume {
                     format!("{out}: holds results of a different spec; --resume needs the same spec")
                 } else {
-                    format!("{out}: already holds a run of another spec ({}); choose another --out or pass --force to replace it", m.spec_name)
+                    format!(
+                        "{out}: already holds a run of another spec ({}); choose another --out or pass --force to replace it",
+                        m.spec_name
+                    )
                 }));
             }
             let theirs = m.shard.clone().unwrap_or_else(|| "all".into());
@@ -469,7 +466,13 @@ fn clear(out: &Path) -> Result<(), RunError> {
     Ok(())
 }
 
-fn run_one(plan: &Plan, id: u64, initial: Option<crate::model::State>, panic_id: Option<u64>, stop: &AtomicBool) -> Option<JobResult> {
+fn run_one(
+    plan: &Plan,
+    id: u64,
+    initial: Option<crate::model::State>,
+    panic_id: Option<u64>,
+    stop: &AtomicBool,
+) -> Option<JobResult> {
     let mut job = plan.job(id);
     job.initial = initial;
     let r = std::panic::catch_unwind(|| {
@@ -694,7 +697,8 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
     if opts.out.join("runs.parquet").exists() {
         status_counts(&opts.out.join("runs.parquet"), &mut all_counts)?;
     }
-    let manifest = new_manifest(plan, opts.shard.map(|(k, n)| format!("{k}/{n}")), all_counts.clone(), wall, opts.threads, panics);
+    let manifest =
+        new_manifest(plan, opts.shard.map(|(k, n)| format!("{k}/{n}")), all_counts.clone(), wall, opts.threads, panics);
     write_text(&opts.out.join("manifest.json"), &manifest.to_json())?;
     std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
     Ok(RunSummary { total: shard_total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings })
@@ -714,9 +718,11 @@ impl Progress {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
             );
             b
         });
@@ -843,7 +849,8 @@ fn merge_sources(
     let mut last: Option<(u64, u64)> = None;
     let flush = |w: &mut TableWriter, pending: &mut Vec<RecordBatch>| -> Result<(), StoreError> {
         if let Some(first) = pending.first() {
-            let all = arrow_select::concat::concat_batches(&first.schema(), pending.iter()).map_err(|e| StoreError::at(out, e))?;
+            let all =
+                arrow_select::concat::concat_batches(&first.schema(), pending.iter()).map_err(|e| StoreError::at(out, e))?;
             w.append(&all)?;
         }
         pending.clear();
@@ -995,9 +1002,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
     for (d, m) in dirs.iter().zip(&manifests) {
         let sh = match &m.shard {
             None => None,
-            Some(s) => Some(parse_shard_field(s).ok_or_else(|| {
-                RunError::Usage(format!("{}: manifest.json shard {s:?} is not K/N", d.display()))
-            })?),
+            Some(s) => Some(
+                parse_shard_field(s)
+                    .ok_or_else(|| RunError::Usage(format!("{}: manifest.json shard {s:?} is not K/N", d.display())))?,
+            ),
         };
         let want = ShardChains::new(&plan, sh).slots() * chain_len;
         if m.jobs_here() != want {
@@ -1073,7 +1081,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
             return Err(RunError::Usage(format!(
                 "{}: already holds a run of {}; choose another --out or pass --force to replace it",
                 out.display(),
-                if m.spec_hash == plan.spec.hash { format!("shard {} of this spec", m.shard.unwrap_or_default()) } else { format!("another spec ({})", m.spec_name) }
+                if m.spec_hash == plan.spec.hash {
+                    format!("shard {} of this spec", m.shard.unwrap_or_default())
+                } else {
+                    format!("another spec ({})", m.spec_name)
+                }
             )))
         }
         Found::Parts { .. } => {
@@ -1083,11 +1095,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
             )))
         }
         Found::Foreign => {
-            return Err(RunError::Usage(format!("{}: exists and is not empty; choose another --out or pass --force", out.display())))
+            return Err(RunError::Usage(format!(
+                "{}: exists and is not empty; choose another --out or pass --force",
+                out.display()
+            )))
         }
-        Found::Broken(why) => {
-            return Err(RunError::Usage(format!("{why}; pass --force to replace it or choose another --out")))
-        }
+        Found::Broken(why) => return Err(RunError::Usage(format!("{why}; pass --force to replace it or choose another --out"))),
     }
     std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
     let _lock = match lock {
@@ -1174,10 +1187,9 @@ fn merge_into(
                 return Err(RunError::Usage(format!("{}: job {id} is not a job of the spec ({} jobs)", p.display(), plan.count)));
             }
             match shards[*i] {
-                Some((k, n)) if plan.run_key(id).0 % n != k => Err(RunError::Usage(format!(
-                    "{}: holds job {id}, which is not in shard {k}/{n}",
-                    p.display()
-                ))),
+                Some((k, n)) if plan.run_key(id).0 % n != k => {
+                    Err(RunError::Usage(format!("{}: holds job {id}, which is not in shard {k}/{n}", p.display())))
+                }
                 _ => Ok(()),
             }
         };

@@ -40,8 +40,7 @@ impl Plan {
             return Err(err(format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway")));
         }
         let plan = Plan { spec, lens, count };
-        let is_cross =
-            |a: &super::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
+        let is_cross = |a: &super::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
         // Every value of every other axis on its own (their checks read one field), with
         // the run settings against each job's parameters.
         for (ai, axis) in plan.spec.axes.iter().enumerate() {

@@ -122,7 +122,10 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     }
     if let Some(m) = &opts.mem {
         if !check_mem(m) {
-            return Err(format!("--mem {:?}: expected a size such as 2G, 500M or 4096 (megabytes)", m.escape_debug().to_string()));
+            return Err(format!(
+                "--mem {:?}: expected a size such as 2G, 500M or 4096 (megabytes)",
+                m.escape_debug().to_string()
+            ));
         }
     }
     let out_text = opts.out.display().to_string();
@@ -134,7 +137,10 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     }
     if let Some(prev) = shard_count(&opts.out) {
         if prev != n {
-            return Err(format!("{}: set up for {prev} shards, not {n}; keep --shards {prev} or choose another --out", opts.out.display()));
+            return Err(format!(
+                "{}: set up for {prev} shards, not {n}; keep --shards {prev} or choose another --out",
+                opts.out.display()
+            ));
         }
     }
     let slurm = opts.out.join("slurm");
@@ -170,11 +176,8 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     if let Some(m) = &opts.mem {
         head += &format!("#SBATCH --mem={m}\n");
     }
-    let array_list = if pending.is_empty() {
-        "0".to_string()
-    } else {
-        pending.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",")
-    };
+    let array_list =
+        if pending.is_empty() { "0".to_string() } else { pending.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",") };
     let array = format!(
         "{head}#SBATCH --job-name=gearsweep-{name}\n#SBATCH --array={array_list}\n#SBATCH --cpus-per-task={c}\n#SBATCH --output={logs}/shard-%a.out\n\
          set -euo pipefail\n\

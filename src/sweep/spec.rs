@@ -60,8 +60,7 @@ pub struct Spec {
 }
 
 const TOP_KEYS: [&str; 7] = ["name", "system", "description", "params", "run", "grid", "outputs"];
-const OUTPUT_KEYS: [&str; 7] =
-    ["lyapunov", "lyapunov_spectrum", "poincare", "spectrum", "spectrum_max", "tables", "trajectory"];
+const OUTPUT_KEYS: [&str; 7] = ["lyapunov", "lyapunov_spectrum", "poincare", "spectrum", "spectrum_max", "tables", "trajectory"];
 
 struct Ctx<'a> {
     file: &'a str,
@@ -167,8 +166,9 @@ impl Spec {
             None => return Err(ctx.err("missing key name (the results directory results/<name>/)")),
         };
         let system = match doc.get("system") {
-            Some(Value::String(s)) => System::parse(s)
-                .ok_or_else(|| ctx.err(format!("system = {s:?}: allowed: \"I\", \"II\", \"III\"")))?,
+            Some(Value::String(s)) => {
+                System::parse(s).ok_or_else(|| ctx.err(format!("system = {s:?}: allowed: \"I\", \"II\", \"III\"")))?
+            }
             Some(v) => return Err(ctx.err(format!("system = {v}: allowed: \"I\", \"II\", \"III\""))),
             None => return Err(ctx.err("missing key system (\"I\", \"II\" or \"III\")")),
         };
@@ -200,9 +200,8 @@ impl Spec {
         run_keys.push("seed_from_previous");
         for (k, v) in &rtab {
             if k == "seed_from_previous" {
-                seed_from_previous = v
-                    .as_bool()
-                    .ok_or_else(|| ctx.err(format!("[run] seed_from_previous = {v}: must be true or false")))?;
+                seed_from_previous =
+                    v.as_bool().ok_or_else(|| ctx.err(format!("[run] seed_from_previous = {v}: must be true or false")))?;
                 continue;
             }
             if !RunSettings::NAMES.contains(&k.as_str()) {
@@ -292,7 +291,9 @@ fn axis_values(ctx: &Ctx, key: &str, v: &Value) -> Result<Vec<f64>, SpecError> {
                 }
             }
             let get = |k: &str| -> Result<f64, SpecError> {
-                let x = t.get(k).ok_or_else(|| ctx.err(format!("{key}: missing {k} (write {{ from, to, step }} or {{ from, to, n }})")))?;
+                let x = t
+                    .get(k)
+                    .ok_or_else(|| ctx.err(format!("{key}: missing {k} (write {{ from, to, step }} or {{ from, to, n }})")))?;
                 ctx.number(&format!("{key}.{k}"), x)
             };
             let (from, to) = (get("from")?, get("to")?);
@@ -301,9 +302,7 @@ fn axis_values(ctx: &Ctx, key: &str, v: &Value) -> Result<Vec<f64>, SpecError> {
                 (Some(_), None) => {
                     let step = get("step")?;
                     if step == 0.0 || (to - from) * step < 0.0 {
-                        return Err(ctx.err(format!(
-                            "{key}.step = {step}: must be non-zero and point from {from} to {to}"
-                        )));
+                        return Err(ctx.err(format!("{key}.step = {step}: must be non-zero and point from {from} to {to}")));
                     }
                     let n = ((to - from) / step + 1e-9).floor() as u64 + 1;
                     if n > 10_000_000 {
@@ -325,7 +324,9 @@ fn axis_values(ctx: &Ctx, key: &str, v: &Value) -> Result<Vec<f64>, SpecError> {
                 (None, None) => return Err(ctx.err(format!("{key}: missing step or n"))),
             }
         }
-        other => return Err(ctx.err(format!("{key} = {other}: must be a list of numbers or {{ from, to, step }} / {{ from, to, n }}"))),
+        other => {
+            return Err(ctx.err(format!("{key} = {other}: must be a list of numbers or {{ from, to, step }} / {{ from, to, n }}")))
+        }
     };
     if vals.is_empty() {
         return Err(ctx.err(format!("{key}: empty axis; give at least one value")));
