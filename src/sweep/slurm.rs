@@ -128,7 +128,8 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
             ));
         }
     }
-    let out_text = opts.out.display().to_string();
+    // The full path goes into #SBATCH lines: checked before anything is created.
+    let out_text = std::path::absolute(&opts.out).unwrap_or_else(|_| opts.out.clone()).display().to_string();
     if out_text.chars().any(|c| c.is_control() || c.is_whitespace()) {
         return Err(format!(
             "--out {:?}: a Slurm output path must not contain spaces or control characters (it goes into #SBATCH lines)",
