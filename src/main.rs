@@ -527,8 +527,8 @@ fn opt(v: Option<f64>, unit: &str) -> String {
 }
 
 fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
-    let tau = gearsweep::integrate::Stepper::new(&gearsweep::model::Model::new(&job.params), &job.run)
-        .map(|s| s.period_start(r.periods_done))
+    let tau = gearsweep::integrate::GearSystem::new(&gearsweep::model::Model::new(&job.params), &job.run)
+        .map(|s| gearsweep::integrate::System::period_start(&s, r.periods_done))
         .unwrap_or(f64::NAN);
     println!("system            {}", r.system.as_str());
     println!("status            {}", r.status.as_str());

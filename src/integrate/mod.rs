@@ -1,8 +1,72 @@
-//! Steppers and the tangent: the fixed-step RK4 of MODEL.md section 10 and the exact
-//! Jacobian–vector product of section 11.
+//! Integration on a fixed step grid (MODEL.md sections 10–11): the [`System`] trait for a
+//! non-autonomous ODE whose stage terms live on a grid of half-steps per period, the one
+//! classical RK4 driver [`Rk4`] that advances any such system with its tangent vectors,
+//! and the gear-bearing system itself ([`GearSystem`]).
 
-pub mod generic;
+pub mod gear;
 pub mod rk4;
 pub mod tangent;
 
-pub use rk4::{Status, Stepper, Stop};
+pub use gear::{GearSystem, StepCountError};
+pub use rk4::Rk4;
+
+use crate::model::scalar::Scalar;
+use crate::model::N_STATE;
+
+/// Why an integration stopped (section 10). The integrator knows nothing of panics or of
+/// reductions that are not finite: those are the job's and the sweep's statuses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StopReason {
+    /// the system's stop test fired (the gear: a journal touched its bearing, ε ≥ 1)
+    BearingContact,
+    /// a state entry left [−bound, bound] or became NaN
+    Diverged,
+    /// the run was cancelled at a period boundary (SIGINT / SIGTERM)
+    Interrupted,
+}
+
+/// A stopped integration: why, and the start τ of the step that failed (section 10).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stop {
+    /// why the integration stopped
+    pub reason: StopReason,
+    /// start τ of the failing step (the period start for an interruption)
+    pub tau: f64,
+}
+
+/// Divergence bound of section 10.
+pub const DIVERGENCE_BOUND: f64 = 1e6;
+
+/// A non-autonomous ODE s' = f(τ, s) integrated on a fixed grid: `steps_per_period` RK4
+/// steps of size `h` per period, stage c ∈ {0, ½, ½, 1} of step k sitting on half-step
+/// i = 2k + 2c of the period. The state is always [`N_STATE`] long; a smaller system uses
+/// its first [`System::dim`] entries and leaves the rest zero.
+pub trait System {
+    /// What one evaluation learned besides the derivative (the gear: mesh and contact force, ε²).
+    type Eval: Copy;
+    /// Entries of the state that belong to the system (≤ [`N_STATE`]).
+    fn dim(&self) -> usize {
+        N_STATE
+    }
+    /// Steps per period N_s.
+    fn steps_per_period(&self) -> usize;
+    /// Step size h (τ units).
+    fn h(&self) -> f64;
+    /// Makes the stage terms of the 2·N_s + 1 half-steps of period n current (cheap when
+    /// they already are).
+    fn prepare(&mut self, n: u64);
+    /// The right-hand side at half-step i of the prepared period for step k, generic in the
+    /// number type (f64 for the trajectory, dual numbers for the tangent).
+    fn eval<T: Scalar>(&self, k: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval;
+    /// Why a step whose stage evaluated to `e` must stop, if it must.
+    fn stop(&self, e: &Self::Eval) -> Option<StopReason>;
+    /// Largest |s_j| a finite trajectory may reach before it counts as diverged.
+    fn bound(&self) -> f64 {
+        DIVERGENCE_BOUND
+    }
+    /// τ of the start of period n (the Poincaré time, section 11).
+    #[inline]
+    fn period_start(&self, n: u64) -> f64 {
+        ((n * self.steps_per_period() as u64) as f64) * self.h()
+    }
+}

@@ -1,32 +1,37 @@
-//! The exact Jacobian–vector product J(s)·v of the right-hand side (MODEL.md section 11):
-//! one forward-mode dual evaluation of the same generic code the trajectory uses, so the
-//! tangent can never disagree with the model. f_b's slope is 1 or 0; the sign and
-//! table switches are locally constant.
+//! The exact Jacobian–vector product J(s)·v of a [`System`] (MODEL.md section 11): one
+//! forward-mode dual evaluation of the same generic code the trajectory uses, so the
+//! tangent can never disagree with the model. For the gear, f_b's slope is 1 or 0 and the
+//! sign and table switches are locally constant.
 
-use crate::model::rhs::{rhs_core, PhaseTerms, TimeTerms};
+use super::System;
 use crate::model::scalar::Dual;
-use crate::model::{Model, State, N_STATE};
+use crate::model::{State, N_STATE};
 
-/// J(s)·v for the right-hand side with the given time and phase terms.
+/// J·v at half-step i of the prepared period, for step k.
 #[inline]
-pub fn jvp(m: &Model, tt: &TimeTerms, pt: &PhaseTerms, lambda: f64, s: &State, v: &State) -> State {
+pub fn jvp<S: System>(sys: &S, k: usize, i: usize, s: &State, v: &State) -> State {
     let mut sd = [Dual::default(); N_STATE];
-    for i in 0..N_STATE {
-        sd[i] = Dual::new(s[i], v[i]);
+    for j in 0..N_STATE {
+        sd[j] = Dual::new(s[j], v[j]);
     }
     let mut out = [Dual::default(); N_STATE];
-    rhs_core(m, tt, pt, lambda, &sd, &mut out);
+    sys.eval(k, i, &sd, &mut out);
     let mut r = [0.0; N_STATE];
-    for i in 0..N_STATE {
-        r[i] = out[i].du;
+    for j in 0..N_STATE {
+        r[j] = out[j].du;
     }
     r
 }
 
-/// Euclidean norm.
-#[inline]
-pub fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+/// The full Jacobian at half-step i for step k, column j = J·e_j (`N_STATE` products).
+pub fn jacobian<S: System>(sys: &S, k: usize, i: usize, s: &State) -> [[f64; N_STATE]; N_STATE] {
+    let mut cols = [[0.0; N_STATE]; N_STATE];
+    for (j, col) in cols.iter_mut().enumerate() {
+        let mut e = [0.0; N_STATE];
+        e[j] = 1.0;
+        *col = jvp(sys, k, i, s, &e);
+    }
+    cols
 }
 
 /// One RK4 step of the variational equation v' = J(s(τ))·v with the stages of the

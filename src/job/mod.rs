@@ -1,22 +1,73 @@
-//! The job pipeline of MODEL.md section 10 (Systems I, II and III) and the reductions
-//! of section 11, run once per grid point. [`run_job`] owns the loop over periods; the
-//! stepper advances the state and observers reduce it.
+//! The job pipelines of MODEL.md section 10 (Systems I, II and III), run once per grid
+//! point: each composes the gear system, the RK4 driver and the observers of section 11.
+//! [`run_job`] runs System I and then II or III from its final state.
 
-use crate::integrate::tangent::jvp;
-use crate::integrate::{Status, Stepper, Stop};
+use crate::integrate::{GearSystem, Rk4, Stop, StopReason};
 use crate::model::tables::PhaseTable;
 use crate::model::thermal::{flash_at_mean_force, ThermalTables};
 use crate::model::wear::wear_table;
-use crate::model::{Model, Params, RunSettings, State, N_STATE};
+use crate::model::{Model, Params, RunSettings, State, N_STATE, XH};
 use crate::observe::bins::ForceBins;
-use crate::observe::lyapunov::{seeded_rng, TangentSet};
+use crate::observe::eccentricity::MaxEccentricity;
+use crate::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};
+use crate::observe::poincare::Poincare;
 use crate::observe::spectrum::{amplitude_spectrum, SpectrumLine, XhRecorder};
 use crate::observe::stats::{CoordStats, Moments};
+use crate::observe::step_guard::{StepGuard, GUARD_LIMIT};
 use crate::observe::trajectory::TrajectoryRecorder;
-use crate::observe::StepObserver;
+use crate::observe::{Observer, PeriodEnd, StepStart};
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
+
+pub use crate::observe::poincare::PoincarePoint;
+
+/// Why a job ended: `ok`, or why its integration stopped (section 10), or `non_finite`
+/// when a reduction (wear, flash temperature, a force, an exponent) came out infinite or
+/// NaN. `Panic` is never produced by a job: the sweep layer assigns it to a job that
+/// panicked. `Interrupted` marks a job cancelled by a signal, never written (the job
+/// runs again on `--resume`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// the job ran to its end
+    Ok,
+    /// a journal touched its bearing
+    BearingContact,
+    /// the state diverged
+    Diverged,
+    /// a reduction is infinite or NaN
+    NonFinite,
+    /// the job panicked (assigned by the sweep layer)
+    Panic,
+    /// cancelled by a signal (never written)
+    Interrupted,
+}
+
+impl Status {
+    /// The value of the `status` column.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::BearingContact => "bearing_contact",
+            Status::Diverged => "diverged",
+            Status::NonFinite => "non_finite",
+            Status::Panic => "panic",
+            Status::Interrupted => "interrupted",
+        }
+    }
+}
+
+impl From<StopReason> for Status {
+    fn from(r: StopReason) -> Status {
+        match r {
+            StopReason::BearingContact => Status::BearingContact,
+            StopReason::Diverged => Status::Diverged,
+            StopReason::Interrupted => Status::Interrupted,
+        }
+    }
+}
 
 /// Which pipeline a job runs (section 10).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -136,9 +187,6 @@ impl Outputs {
     }
 }
 
-/// h·ρ(J) above which a row is flagged `step_warning` (section 11).
-pub const GUARD_LIMIT: f64 = 2.5;
-
 /// One grid point to run.
 #[derive(Debug, Clone)]
 pub struct JobInput {
@@ -173,14 +221,6 @@ pub struct RoundRow {
     pub flash_max_k: f64,
     pub rms_xh: f64,
     pub xh_end: f64,
-}
-
-/// A Poincaré point: the recorded period (or round) index k, τ and the state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PoincarePoint {
-    pub k: u32,
-    pub tau: f64,
-    pub state: State,
 }
 
 /// Everything a job produces. Values that do not apply are `None`.
@@ -266,215 +306,182 @@ fn max_mean(v: &[f64]) -> (f64, f64) {
     (v.iter().copied().fold(f64::MIN, f64::max), v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Reductions over the recorded window (System I's last `record` periods, System II's
-/// record periods, System III's rounds after the discarded ones).
-struct Recorder {
-    stats: CoordStats,
-    xh: Option<XhRecorder>,
-    traj: Option<TrajectoryRecorder>,
-    tangents: Option<TangentSet>,
-    poincare: Option<Vec<PoincarePoint>>,
-    max_h_rho: f64,
-    recorded: u32,
-}
-
-impl StepObserver for Recorder {
-    #[inline]
-    fn step(&mut self, st: &crate::observe::StepStart, end: &State) {
-        self.stats.step(st, end);
-        self.xh.step(st, end);
-        self.traj.step(st, end);
-    }
-}
-
-impl Recorder {
-    fn new(job: &JobInput, stepper: &Stepper, periods: usize) -> Self {
-        let o = &job.outputs;
-        let ns = stepper.steps_per_period();
-        let k = if o.lyapunov_spectrum > 0 { o.lyapunov_spectrum as usize } else { o.lyapunov as usize };
-        let tangents = (k > 0).then(|| {
-            let mut rng = seeded_rng(job.run.lyapunov_seed, job.job_id);
-            TangentSet::new(k, N_STATE, &mut rng)
-        });
-        Recorder {
-            stats: CoordStats::default(),
-            xh: o.spectrum.then(|| XhRecorder::with_capacity(periods * ns)),
-            traj: (o.trajectory > 0).then(|| TrajectoryRecorder::new(o.trajectory as usize, ns, periods)),
-            tangents,
-            poincare: o.poincare.then(|| Vec::with_capacity(periods)),
-            max_h_rho: 0.0,
-            recorded: 0,
-        }
-    }
-
-    /// End of recorded period n: Poincaré point and step guard.
-    fn period_end(&mut self, stepper: &mut Stepper, n: u64, s: &State) {
-        let tau = stepper.period_start(n + 1);
-        if let Some(p) = self.poincare.as_mut() {
-            p.push(PoincarePoint { k: self.recorded, tau, state: *s });
-        }
-        let rho = spectral_radius(stepper, n, s);
-        self.max_h_rho = self.max_h_rho.max(stepper.h() * rho);
-        self.recorded += 1;
-    }
-}
-
-/// ρ(J) at the end of period n (φ = 1, λ = +1), section 11's step-size guard: the
-/// full Jacobian from 18 Jacobian–vector products, then its eigenvalues (faer).
-/// MODEL.md asks for "a few power iterations"; measured here, 40 of them from a fixed
-/// start underestimated ρ by up to 2.7× where two real eigenvalues (−41, −16) were
-/// close and the start vector was nearly orthogonal to the dominant one, so the guard
-/// computes ρ exactly (about 30 µs per recorded period, under 2 % of a default job).
-pub fn spectral_radius(stepper: &mut Stepper, n: u64, s: &State) -> f64 {
-    let ns = stepper.steps_per_period();
-    let (tt, pt) = stepper.stage_terms(n, 2 * ns);
-    let m = stepper.model();
-    let mut cols = [[0.0; N_STATE]; N_STATE];
-    for (j, col) in cols.iter_mut().enumerate() {
-        let mut e = [0.0; N_STATE];
-        e[j] = 1.0;
-        *col = jvp(m, &tt, &pt, 1.0, s, &e);
-    }
-    if cols.iter().flatten().any(|x| !x.is_finite()) {
-        return f64::INFINITY;
-    }
-    let jac = faer::Mat::<f64>::from_fn(N_STATE, N_STATE, |i, j| cols[j][i]);
-    match jac.as_ref().eigenvalues() {
-        Ok(ev) => ev.iter().map(|z| z.re.hypot(z.im)).fold(0.0, f64::max),
-        Err(_) => f64::INFINITY,
-    }
-}
-
-/// The System I stage: tables and force statistics of the sampled period(s).
+/// What System I hands to System II or III: its thermal tables and initial wear table.
 struct SystemI {
     thermal: ThermalTables,
     wear_initial: PhaseTable,
 }
 
-/// A flag that cancels a running job at the next period boundary (SIGINT / SIGTERM).
-#[derive(Clone, Copy)]
-struct Cancel<'a>(Option<&'a AtomicBool>);
+/// The analyses of the recorded window (System I's last `record` periods, System II's
+/// record periods, System III's rounds after the discarded ones), one observer each.
+struct Analyses {
+    stats: CoordStats,
+    xh: Option<XhRecorder>,
+    traj: Option<TrajectoryRecorder>,
+    lyapunov: Option<Lyapunov>,
+    poincare: Option<Poincare>,
+    guard: StepGuard,
+}
 
-impl Cancel<'_> {
-    /// `Err` (status `interrupted`) once the flag is set; checked before every period.
+impl Observer<GearSystem> for Analyses {
     #[inline]
-    fn check(&self, stepper: &Stepper, n: u64) -> Result<(), Stop> {
-        match self.0 {
-            Some(f) if f.load(Ordering::Relaxed) => Err(Stop { status: Status::Interrupted, tau: stepper.period_start(n) }),
-            _ => Ok(()),
+    fn step(&mut self, st: &StepStart<crate::model::MeshEval>, end: &State, tangents: &mut [State]) {
+        Observer::<GearSystem>::step(&mut self.stats, st, end, tangents);
+        Observer::<GearSystem>::step(&mut self.xh, st, end, tangents);
+        Observer::<GearSystem>::step(&mut self.traj, st, end, tangents);
+        Observer::<GearSystem>::step(&mut self.lyapunov, st, end, tangents);
+    }
+    fn period_end(&mut self, end: &PeriodEnd<GearSystem>, tangents: &mut [State]) -> ControlFlow<StopReason> {
+        self.poincare.period_end(end, tangents)?;
+        self.guard.period_end(end, tangents)
+    }
+}
+
+/// The recorded window: the tangent vectors it owns and lends to the driver, and its analyses.
+struct Recorder {
+    tangents: Vec<State>,
+    obs: Analyses,
+}
+
+impl Recorder {
+    /// The recorder of `periods` recorded periods. One tangent vector (the top exponent) is
+    /// renormalised at every period end, as section 11 says. Several (the spectrum) are
+    /// QR-re-orthonormalised at every bin edge (N_s/N_w steps) instead: the oil-film modes
+    /// contract by e^(−8…−19) per unit τ, so over a whole period their vectors fall below
+    /// round-off from the leading directions and ln|R_ii| saturates near ln(ε)/T̄ or
+    /// underflows to −∞ (measured; see tests/lyapunov_gear.rs).
+    fn new(job: &JobInput, sys: &GearSystem, periods: usize) -> Self {
+        let o = &job.outputs;
+        let ns = crate::integrate::System::steps_per_period(sys);
+        let k = if o.lyapunov_spectrum > 0 { o.lyapunov_spectrum as usize } else { o.lyapunov as usize };
+        let tangents = if k > 0 { random_orthonormal(k, N_STATE, &mut seeded_rng(job.run.lyapunov_seed, job.job_id)) } else { vec![] };
+        let lyapunov = (k > 0).then(|| {
+            if k == 1 {
+                Lyapunov::new(1, N_STATE, ns, sys.model().d.period)
+            } else {
+                let chunk = ns / sys.bins();
+                Lyapunov::new(k, N_STATE, chunk, chunk as f64 * crate::integrate::System::h(sys))
+            }
+        });
+        let obs = Analyses {
+            stats: CoordStats::default(),
+            xh: o.spectrum.then(|| XhRecorder::with_capacity(periods * ns)),
+            traj: (o.trajectory > 0).then(|| TrajectoryRecorder::new(o.trajectory as usize, ns, periods)),
+            lyapunov,
+            poincare: o.poincare.then(|| Poincare::with_capacity(periods)),
+            guard: StepGuard::default(),
+        };
+        Recorder { tangents, obs }
+    }
+
+    /// Moves the analyses' results into `res`.
+    fn finish(self, job: &JobInput, ns: usize, res: &mut JobResult) {
+        let a = self.obs;
+        res.moments = a.stats.moments();
+        res.max_h_rho = a.guard.max_h_rho();
+        res.step_warning = res.max_h_rho.is_some_and(|x| x > GUARD_LIMIT);
+        if let Some(ex) = a.lyapunov.and_then(|l| l.exponents()) {
+            if job.outputs.lyapunov {
+                res.top_lyapunov = Some(ex[0]);
+            }
+            if job.outputs.lyapunov_spectrum > 0 {
+                res.lyapunov_spectrum = Some(ex);
+            }
         }
+        if let Some(p) = a.poincare {
+            res.poincare = p.points;
+        }
+        if let Some(x) = a.xh {
+            res.spectrum = amplitude_spectrum(&x.samples, ns, job.outputs.spectrum_max);
+        }
+        if let Some(t) = a.traj {
+            res.trajectory = t.samples;
+        }
+    }
+}
+
+/// One job's integration: the driver around the gear system, the state, the next period
+/// index, the eccentricity every step feeds, and the cancel flag checked before every period.
+struct Run<'c> {
+    rk: Rk4<GearSystem>,
+    s: State,
+    n: u64,
+    ecc: MaxEccentricity,
+    cancel: Option<&'c AtomicBool>,
+}
+
+impl Run<'_> {
+    /// Steps per period and bins per period.
+    fn grid(&self) -> (usize, usize) {
+        (self.rk.steps_per_period(), self.rk.system().bins())
+    }
+
+    /// Period n: `Err` (interrupted) if the cancel flag is set, else the period through the
+    /// driver with `obs` and the eccentricity fed; n advances when it completes.
+    #[inline]
+    fn period<O: Observer<GearSystem>>(&mut self, tangents: &mut [State], obs: &mut O) -> Result<(), Stop> {
+        if self.cancel.is_some_and(|f| f.load(Ordering::Relaxed)) {
+            return Err(Stop { reason: StopReason::Interrupted, tau: self.rk.period_start(self.n) });
+        }
+        self.rk.period(self.n, &mut self.s, tangents, &mut (&mut self.ecc, obs))?;
+        self.n += 1;
+        Ok(())
+    }
+
+    /// `count` periods with `obs`, no tangents.
+    fn periods<O: Observer<GearSystem>>(&mut self, count: u64, obs: &mut O) -> Result<(), Stop> {
+        for _ in 0..count {
+            self.period(&mut [], obs)?;
+        }
+        Ok(())
+    }
+
+    /// `count` recorded periods through `rec`; its results go into `res` even on a stop.
+    fn recorded(&mut self, count: u64, mut rec: Recorder, job: &JobInput, res: &mut JobResult) -> Result<(), Stop> {
+        let mut r = Ok(());
+        for _ in 0..count {
+            r = self.period(&mut rec.tangents, &mut rec.obs);
+            if r.is_err() {
+                break;
+            }
+        }
+        rec.finish(job, self.grid().0, res);
+        r
     }
 }
 
 /// Runs one job: System I, then II or III from System I's final state (section 10), with
 /// the reductions of section 11.
 pub fn run_job(job: &JobInput) -> JobResult {
-    run_job_inner(job, Cancel(None))
+    run_job_inner(job, None)
 }
 
 /// [`run_job`] that stops at the next period boundary once `cancel` is set, and then
 /// returns `None` (a cancelled job is not a result; it runs again on `--resume`).
 pub fn run_job_cancellable(job: &JobInput, cancel: &AtomicBool) -> Option<JobResult> {
-    let r = run_job_inner(job, Cancel(Some(cancel)));
+    let r = run_job_inner(job, Some(cancel));
     (r.status != Status::Interrupted).then_some(r)
 }
 
-fn run_job_inner(job: &JobInput, cancel: Cancel) -> JobResult {
+fn run_job_inner(job: &JobInput, cancel: Option<&AtomicBool>) -> JobResult {
     let started = Instant::now();
     let model = Model::new(&job.params);
-    let mut stepper = Stepper::new(&model, &job.run).expect("run settings are validated before a job is built");
-    let run = &job.run;
-    let ns = stepper.steps_per_period();
-    let nw = stepper.bins();
-    let um = model.p.b_c * 1e6;
-    let fu = model.d.force_unit;
-    let mut s = job.initial.unwrap_or_else(|| model.initial_state());
+    let sys = GearSystem::new(&model, &job.run).expect("run settings are validated before a job is built");
+    let s = job.initial.unwrap_or_else(|| model.initial_state());
+    let mut run = Run { rk: Rk4::new(sys), s, n: 0, ecc: MaxEccentricity::new(&model), cancel };
     let mut res = JobResult::empty(job.job_id, job.system, s);
-
-    // System I (section 10, step 1).
-    let sp = run.sample_period as u64;
-    let first_sampled = sp - run.sample_average as u64;
-    let mut bins = ForceBins::new(nw, ns);
-    // A System I job records its last `record` periods (at most all of them) for the
-    // section 11 reductions; observing does not change the trajectory. [choice] MODEL.md
-    // gives System I no recorded window; the paper's Figs. 3–5 draw its phase portrait.
-    let record_from = sp - (run.record.min(run.sample_period) as u64);
-    let mut rec = (job.system == System::I).then(|| Recorder::new(job, &stepper, (sp - record_from) as usize));
-    let mut n = 0u64;
-    let mut stopped = None;
-    while n < sp {
-        let sampled = n >= first_sampled;
-        if let Err(stop) = cancel.check(&stepper, n) {
-            stopped = Some(stop);
-            break;
-        }
-        let r = match rec.as_mut() {
-            Some(rec) if n >= record_from => {
-                if sampled {
-                    recorded_period(&mut stepper, n, &mut s, rec, &mut bins)
-                } else {
-                    recorded_period(&mut stepper, n, &mut s, rec, &mut ())
-                }
-            }
-            _ if sampled => stepper.period(n, &mut s, &mut [], &mut bins),
-            _ => stepper.period(n, &mut s, &mut [], &mut ()),
-        };
-        if let Err(stop) = r {
-            stopped = Some(stop);
-            break;
-        }
-        n += 1;
-    }
-    let sys1 = {
-        let table = bins.table();
-        let thermal = ThermalTables::from_bins(&model.p, &model.d, &table.values);
-        let wear_initial = wear_table(&model.p, &model.d, &table.values, model.p.N_initial);
-        // A System I that stopped did not finish its sampled period(s): its force, flash
-        // and wear reductions and tables are unknown (null), not the zeros of empty bins.
-        let complete = stopped.is_none();
-        if let Some(st) = bins.stats().filter(|_| complete) {
-            res.mean_force_n = Some(st.mean * fu);
-            res.max_force_n = Some(st.max * fu);
-            res.min_force_n = Some(st.min * fu);
-            res.flash_at_mean_force_k = Some(flash_at_mean_force(&model.p, &model.d, st.mean, nw));
-        }
-        if complete {
-            let (fmax, fmean) = thermal.flash_max_mean();
-            res.flash_max_k = Some(fmax);
-            res.flash_mean_k = Some(fmean);
-            let (wmax, wmean) = max_mean(&wear_initial.values);
-            res.wear_initial_max_um = Some(wmax * um);
-            res.wear_initial_mean_um = Some(wmean * um);
-        }
-        if job.outputs.tables && complete {
-            res.tables.push(StageTables {
-                round: None,
-                mesh_force_n: table.values.iter().map(|x| x * fu).collect(),
-                flash_k: thermal.flash_k.values.clone(),
-                thermal_compliance: thermal.compliance.values.clone(),
-                wear_um: wear_initial.values.iter().map(|x| x * um).collect(),
-            });
-        }
-        SystemI { thermal, wear_initial }
-    };
-    if let Some(rec) = rec {
-        finish_recorder(rec, ns, job, &mut res);
-    }
-
-    if stopped.is_none() {
-        stopped = match job.system {
-            System::I => None,
-            System::II => run_system_ii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res, cancel),
-            System::III => run_system_iii(job, &mut stepper, &mut s, &mut n, &sys1, &mut res, cancel),
-        };
-    }
-    if let Some(stop) = stopped {
-        res.status = stop.status;
+    let outcome = system_i(job, &mut run, &mut res).and_then(|sys1| match job.system {
+        System::I => Ok(()),
+        System::II => system_ii(job, &mut run, &sys1, &mut res),
+        System::III => system_iii(job, &mut run, &sys1, &mut res),
+    });
+    if let Err(stop) = outcome {
+        res.status = stop.reason.into();
         res.stop_tau = Some(stop.tau);
     }
-    res.final_state = s;
-    res.periods_done = n;
-    res.max_eccentricity = stepper.max_eccentricity();
+    res.final_state = run.s;
+    res.periods_done = run.n;
+    res.max_eccentricity = run.ecc.max();
     if res.status == Status::Ok {
         if let Some(what) = first_non_finite(&res) {
             res.status = Status::NonFinite;
@@ -483,6 +490,138 @@ fn run_job_inner(job: &JobInput, cancel: Cancel) -> JobResult {
     }
     res.elapsed_s = started.elapsed().as_secs_f64();
     res
+}
+
+/// System I (section 10, step 1): `sample_period` periods from the initial state; the
+/// last `sample_average` are binned into the contact-force table, from which the thermal
+/// tables and the initial wear follow. A System I job also records its last `record`
+/// periods (at most all of them) for the section 11 reductions; observing does not
+/// change the trajectory. [choice] MODEL.md gives System I no recorded window; the
+/// paper's Figs. 3–5 draw its phase portrait. A System I that stopped did not finish its
+/// sampled period(s): its force, flash and wear reductions and tables stay null.
+fn system_i(job: &JobInput, run: &mut Run, res: &mut JobResult) -> Result<SystemI, Stop> {
+    let r = &job.run;
+    let (ns, nw) = run.grid();
+    let sp = r.sample_period as u64;
+    let first_sampled = sp - r.sample_average as u64;
+    let record_from = sp - (r.record.min(r.sample_period) as u64);
+    let mut bins = ForceBins::new(nw, ns);
+    let mut rec = (job.system == System::I).then(|| Recorder::new(job, run.rk.system(), (sp - record_from) as usize));
+    let mut outcome = Ok(());
+    while run.n < sp && outcome.is_ok() {
+        let n = run.n;
+        let sampled = n >= first_sampled;
+        outcome = match rec.as_mut() {
+            Some(rec) if n >= record_from && sampled => run.period(&mut rec.tangents, &mut (&mut rec.obs, &mut bins)),
+            Some(rec) if n >= record_from => run.period(&mut rec.tangents, &mut rec.obs),
+            _ if sampled => run.period(&mut [], &mut bins),
+            _ => run.period(&mut [], &mut ()),
+        };
+    }
+    if let Some(rec) = rec {
+        rec.finish(job, ns, res);
+    }
+    outcome?;
+    let m = run.rk.system().model();
+    let (um, fu) = (m.p.b_c * 1e6, m.d.force_unit);
+    let table = bins.table();
+    let thermal = ThermalTables::from_bins(&m.p, &m.d, &table.values);
+    let wear_initial = wear_table(&m.p, &m.d, &table.values, m.p.N_initial);
+    if let Some(st) = bins.stats() {
+        res.mean_force_n = Some(st.mean * fu);
+        res.max_force_n = Some(st.max * fu);
+        res.min_force_n = Some(st.min * fu);
+        res.flash_at_mean_force_k = Some(flash_at_mean_force(&m.p, &m.d, st.mean, nw));
+    }
+    let (fmax, fmean) = thermal.flash_max_mean();
+    res.flash_max_k = Some(fmax);
+    res.flash_mean_k = Some(fmean);
+    let (wmax, wmean) = max_mean(&wear_initial.values);
+    res.wear_initial_max_um = Some(wmax * um);
+    res.wear_initial_mean_um = Some(wmean * um);
+    if job.outputs.tables {
+        res.tables.push(StageTables {
+            round: None,
+            mesh_force_n: table.values.iter().map(|x| x * fu).collect(),
+            flash_k: thermal.flash_k.values.clone(),
+            thermal_compliance: thermal.compliance.values.clone(),
+            wear_um: wear_initial.values.iter().map(|x| x * um).collect(),
+        });
+    }
+    Ok(SystemI { thermal, wear_initial })
+}
+
+/// System II (section 10, step 2): the initial wear table fixed, `transient` periods,
+/// then `record` recorded periods.
+fn system_ii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult) -> Result<(), Stop> {
+    run.rk.system_mut().set_tables(&sys1.wear_initial, &PhaseTable::default());
+    run.periods(job.run.transient as u64, &mut ())?;
+    let rec = Recorder::new(job, run.rk.system(), job.run.record as usize);
+    run.recorded(job.run.record as u64, rec, job, res)
+}
+
+/// System III (section 10, step 2): `rounds` rounds of one period each; after every
+/// round the contact force is binned, ΔH̄·cycles_per_round is added to the dynamic wear
+/// and the thermal table is rebuilt. Rounds after `discard_rounds` are recorded.
+fn system_iii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult) -> Result<(), Stop> {
+    let r = &job.run;
+    let model = run.rk.system().model().clone();
+    let (p, d) = (&model.p, &model.d);
+    let um = p.b_c * 1e6;
+    let (ns, nw) = run.grid();
+    let mut dynamic = vec![0.0; nw];
+    let mut thermal = sys1.thermal.clone();
+    let mut wear = PhaseTable::zeros(nw);
+    let mut bins = ForceBins::new(nw, ns);
+    let mut round_stats = CoordStats::default();
+    let mut rec = Recorder::new(job, run.rk.system(), (r.rounds - r.discard_rounds) as usize);
+    let mut outcome = Ok(());
+    for round in 0..r.rounds {
+        for j in 0..nw {
+            wear.values[j] = sys1.wear_initial.values[j] + dynamic[j];
+        }
+        run.rk.system_mut().set_tables(&wear, &thermal.compliance);
+        bins.reset();
+        round_stats.reset();
+        outcome = if round >= r.discard_rounds {
+            run.period(&mut rec.tangents, &mut (&mut rec.obs, (&mut bins, &mut round_stats)))
+        } else {
+            run.period(&mut [], &mut (&mut bins, &mut round_stats))
+        };
+        if outcome.is_err() {
+            break;
+        }
+        let table = bins.table();
+        let dh = wear_table(p, d, &table.values, r.cycles_per_round);
+        for j in 0..nw {
+            dynamic[j] += dh.values[j];
+        }
+        thermal = ThermalTables::from_bins(p, d, &table.values);
+        let (wmax, wmean) = max_mean(&dynamic);
+        let (fmax, _) = thermal.flash_max_mean();
+        res.rounds.push(RoundRow {
+            round,
+            wear_max_um: wmax * um,
+            wear_mean_um: wmean * um,
+            flash_max_k: fmax,
+            rms_xh: round_stats.moments().map(|m| m[XH].rms).unwrap_or(0.0),
+            xh_end: run.s[XH],
+        });
+        if job.outputs.tables {
+            res.tables.push(StageTables {
+                round: Some(round),
+                mesh_force_n: table.values.iter().map(|x| x * d.force_unit).collect(),
+                flash_k: thermal.flash_k.values.clone(),
+                thermal_compliance: thermal.compliance.values.clone(),
+                wear_um: dynamic.iter().map(|x| x * um).collect(),
+            });
+        }
+    }
+    let (wmax, wmean) = max_mean(&dynamic);
+    res.wear_dynamic_max_um = Some(wmax * um);
+    res.wear_dynamic_mean_um = Some(wmean * um);
+    rec.finish(job, ns, res);
+    outcome
 }
 
 /// The first reduction of a result that is infinite or NaN, by column name.
@@ -517,183 +656,3 @@ fn first_non_finite(r: &JobResult) -> Option<&'static str> {
     tables.then_some("tables")
 }
 
-fn finish_recorder(rec: Recorder, ns: usize, job: &JobInput, res: &mut JobResult) {
-    res.moments = rec.stats.moments();
-    if rec.recorded > 0 {
-        res.max_h_rho = Some(rec.max_h_rho);
-        res.step_warning = rec.max_h_rho > GUARD_LIMIT;
-    }
-    if let Some(t) = rec.tangents {
-        if let Some(ex) = t.exponents() {
-            if job.outputs.lyapunov {
-                res.top_lyapunov = Some(ex[0]);
-            }
-            if job.outputs.lyapunov_spectrum > 0 {
-                res.lyapunov_spectrum = Some(ex);
-            }
-        }
-    }
-    if let Some(p) = rec.poincare {
-        res.poincare = p;
-    }
-    if let Some(x) = rec.xh {
-        res.spectrum = amplitude_spectrum(&x.samples, ns, job.outputs.spectrum_max);
-    }
-    if let Some(t) = rec.traj {
-        res.trajectory = t.samples;
-    }
-}
-
-/// Runs recorded period n with the recorder, tangent vectors carried along. One vector
-/// (the top exponent) is renormalised at the period end, as section 11 says. Several
-/// (the spectrum) are QR-re-orthonormalised at every bin edge (N_s/N_w steps) instead:
-/// the oil-film modes contract by e^(−8…−19) per unit τ, so over a whole period their
-/// vectors fall below round-off from the leading directions and ln|R_ii| saturates
-/// near ln(ε)/T̄ or underflows to −∞ (measured; see tests/lyapunov_gear.rs).
-fn recorded_period(
-    stepper: &mut Stepper,
-    n: u64,
-    s: &mut State,
-    rec: &mut Recorder,
-    extra: &mut impl StepObserver,
-) -> Result<(), crate::integrate::Stop> {
-    let ns = stepper.steps_per_period();
-    let period = stepper.model().d.period;
-    // The tangent vectors live inside `rec`, which is also the observer: lend them out.
-    let mut tangents = rec.tangents.take();
-    let r = match tangents.as_mut() {
-        None => stepper.period(n, s, &mut [], &mut (&mut *rec, &mut *extra)),
-        Some(t) if t.len() == 1 => {
-            let r = stepper.period(n, s, &mut t.vectors, &mut (&mut *rec, &mut *extra));
-            if r.is_ok() {
-                t.renormalise(period, N_STATE);
-            }
-            r
-        }
-        Some(t) => {
-            let chunk = ns / stepper.bins();
-            let mut r = Ok(());
-            for c in 0..stepper.bins() {
-                r = stepper.steps(n, c * chunk..(c + 1) * chunk, s, &mut t.vectors, &mut (&mut *rec, &mut *extra));
-                if r.is_err() {
-                    break;
-                }
-                t.renormalise(chunk as f64 * stepper.h(), N_STATE);
-            }
-            r
-        }
-    };
-    rec.tangents = tangents;
-    r?;
-    rec.period_end(stepper, n, s);
-    Ok(())
-}
-
-fn run_system_ii(
-    job: &JobInput,
-    stepper: &mut Stepper,
-    s: &mut State,
-    n: &mut u64,
-    sys1: &SystemI,
-    res: &mut JobResult,
-    cancel: Cancel,
-) -> Option<crate::integrate::Stop> {
-    let run = &job.run;
-    stepper.set_tables(&sys1.wear_initial, &PhaseTable::default());
-    for _ in 0..run.transient {
-        if let Err(e) = cancel.check(stepper, *n).and_then(|()| stepper.period(*n, s, &mut [], &mut ())) {
-            return Some(e);
-        }
-        *n += 1;
-    }
-    let mut rec = Recorder::new(job, stepper, run.record as usize);
-    let mut stop = None;
-    for _ in 0..run.record {
-        if let Err(e) = cancel.check(stepper, *n).and_then(|()| recorded_period(stepper, *n, s, &mut rec, &mut ())) {
-            stop = Some(e);
-            break;
-        }
-        *n += 1;
-    }
-    finish_recorder(rec, stepper.steps_per_period(), job, res);
-    stop
-}
-
-fn run_system_iii(
-    job: &JobInput,
-    stepper: &mut Stepper,
-    s: &mut State,
-    n: &mut u64,
-    sys1: &SystemI,
-    res: &mut JobResult,
-    cancel: Cancel,
-) -> Option<crate::integrate::Stop> {
-    let run = &job.run;
-    let model = stepper.model().clone();
-    let (p, d) = (&model.p, &model.d);
-    let um = p.b_c * 1e6;
-    let nw = stepper.bins();
-    let ns = stepper.steps_per_period();
-    let mut dynamic = vec![0.0; nw];
-    let mut thermal = sys1.thermal.clone();
-    let mut wear = PhaseTable::zeros(nw);
-    let mut bins = ForceBins::new(nw, ns);
-    let mut round_stats = CoordStats::default();
-    let recorded_rounds = (run.rounds - run.discard_rounds) as usize;
-    let mut rec = Recorder::new(job, stepper, recorded_rounds);
-    let mut stop = None;
-    for round in 0..run.rounds {
-        for j in 0..nw {
-            wear.values[j] = sys1.wear_initial.values[j] + dynamic[j];
-        }
-        stepper.set_tables(&wear, &thermal.compliance);
-        bins.reset();
-        round_stats.reset();
-        if let Err(e) = cancel.check(stepper, *n) {
-            stop = Some(e);
-            break;
-        }
-        let r = if round >= run.discard_rounds {
-            recorded_period(stepper, *n, s, &mut rec, &mut (&mut bins, &mut round_stats))
-        } else {
-            stepper.period(*n, s, &mut [], &mut (&mut bins, &mut round_stats))
-        };
-        if let Err(e) = r {
-            stop = Some(e);
-            break;
-        }
-        *n += 1;
-        // Section 10, step 2 (III): bin, add ΔH̄·cycles_per_round, rebuild the thermal table.
-        let table = bins.table();
-        let dh = wear_table(p, d, &table.values, run.cycles_per_round);
-        for j in 0..nw {
-            dynamic[j] += dh.values[j];
-        }
-        thermal = ThermalTables::from_bins(p, d, &table.values);
-        let (wmax, wmean) = max_mean(&dynamic);
-        let (fmax, _) = thermal.flash_max_mean();
-        let rms_xh = round_stats.moments().map(|m| m[8].rms).unwrap_or(0.0);
-        res.rounds.push(RoundRow {
-            round,
-            wear_max_um: wmax * um,
-            wear_mean_um: wmean * um,
-            flash_max_k: fmax,
-            rms_xh,
-            xh_end: s[8],
-        });
-        if job.outputs.tables {
-            res.tables.push(StageTables {
-                round: Some(round),
-                mesh_force_n: table.values.iter().map(|x| x * d.force_unit).collect(),
-                flash_k: thermal.flash_k.values.clone(),
-                thermal_compliance: thermal.compliance.values.clone(),
-                wear_um: dynamic.iter().map(|x| x * um).collect(),
-            });
-        }
-    }
-    let (wmax, wmean) = max_mean(&dynamic);
-    res.wear_dynamic_max_um = Some(wmax * um);
-    res.wear_dynamic_mean_um = Some(wmean * um);
-    finish_recorder(rec, ns, job, res);
-    stop
-}

@@ -1,7 +1,24 @@
 //! Journal bearings: the short-bearing (Capone) oil-film force, MODEL.md section 5.
 
 use super::scalar::Scalar;
+use super::{State, X1, X2, Y1, Y2};
 use std::f64::consts::FRAC_PI_2;
+
+/// The larger journal eccentricity² in clearance units from the journal positions
+/// (x1, y1), (x2, y2) (state units) and the clearance ratio r (section 10's stop test:
+/// ≥ 1 is bearing contact). The one place ε² is computed.
+#[inline(always)]
+pub fn journal_ecc2(r: f64, x1: f64, y1: f64, x2: f64, y2: f64) -> f64 {
+    let e1 = (x1 * x1 + y1 * y1) * (r * r);
+    let e2 = (x2 * x2 + y2 * y2) * (r * r);
+    e1.max(e2)
+}
+
+/// [`journal_ecc2`] of a state.
+#[inline(always)]
+pub fn eccentricity2(r: f64, s: &State) -> f64 {
+    journal_ecc2(r, s[X1], s[Y1], s[X2], s[Y2])
+}
 
 /// Capone's short-bearing force (f_x, f_y) for a journal turning counter-clockwise,
 /// section 5. Inputs in clearance units: position (x, y) and velocity (ẋ, ẏ) per unit

@@ -3,10 +3,11 @@
 use super::backlash::backlash_fn;
 use super::scalar::Scalar;
 
-/// Time-varying mesh stiffness k̄_h(τ) = 1 + κ·cos(Ω·τ + φ_h), dimensionless (section 4).
+/// Time-varying mesh stiffness k̄_h = 1 + κ·cos(θ), θ = Ω·τ + φ_h, dimensionless
+/// (section 4). The one place k̄_h is computed.
 #[inline]
-pub fn mesh_stiffness(kappa: f64, omega: f64, phi_h: f64, tau: f64) -> f64 {
-    1.0 + kappa * (omega * tau + phi_h).cos()
+pub fn mesh_stiffness(kappa: f64, theta: f64) -> f64 {
+    1.0 + kappa * theta.cos()
 }
 
 /// Mesh stiffness in series with the thermal stiffness held as compliance c̄_Δ:

@@ -25,6 +25,18 @@ pub const N_STATE: usize = 18;
 pub type State = [f64; N_STATE];
 /// Names of the 9 coordinates in state order (section 1).
 pub const COORDS: [&str; 9] = ["x1", "y1", "xp", "yp", "x2", "y2", "xg", "yg", "xh"];
+/// Number of coordinates (positions); velocity of coordinate i is state entry `N_COORDS + i`.
+pub const N_COORDS: usize = 9;
+/// State index of the pinion journal's x (section 1).
+pub const X1: usize = 0;
+/// State index of the pinion journal's y.
+pub const Y1: usize = 1;
+/// State index of the gear journal's x.
+pub const X2: usize = 4;
+/// State index of the gear journal's y.
+pub const Y2: usize = 5;
+/// State index of the dynamic transmission error Xh (section 1).
+pub const XH: usize = 8;
 
 /// Everything the right-hand side needs for one parameter set: the parameters, their
 /// derived scales and the per-job constants, so that no call recomputes them.
@@ -98,16 +110,13 @@ impl Model {
     /// Initial state of section 6 [choice]: Xh = b̄0 + F_m, everything else 0.
     pub fn initial_state(&self) -> State {
         let mut s = [0.0; N_STATE];
-        s[8] = self.p.b0 + self.p.F_m;
+        s[XH] = self.p.b0 + self.p.F_m;
         s
     }
 
     /// Largest journal eccentricity² (clearance units) of a state (section 10).
     #[inline(always)]
     pub fn ecc2(&self, s: &State) -> f64 {
-        let r = self.d.clearance_ratio;
-        let e1 = (s[0] * s[0] + s[1] * s[1]) * (r * r);
-        let e2 = (s[4] * s[4] + s[5] * s[5]) * (r * r);
-        e1.max(e2)
+        bearing::eccentricity2(self.d.clearance_ratio, s)
     }
 }

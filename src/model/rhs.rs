@@ -5,7 +5,7 @@
 //! between RK4's stages; [`rhs`] computes both exactly for a stand-alone evaluation.
 
 use super::backlash::half_backlash;
-use super::bearing::{capone, capone_mirrored};
+use super::bearing::{capone, capone_mirrored, journal_ecc2};
 use super::geometry::friction_lever;
 use super::mesh::{combined_stiffness, contact_force, mesh_force, mesh_stiffness};
 use super::scalar::Scalar;
@@ -34,21 +34,20 @@ impl TimeTerms {
     #[inline]
     pub fn mesh_part(m: &Model, mesh_angle: f64) -> (f64, f64) {
         let p = &m.p;
-        let kh = 1.0 + p.kappa * (mesh_angle + p.phi_h).cos();
+        let kh = mesh_stiffness(p.kappa, mesh_angle + p.phi_h);
         let drive = p.F_m + p.F_a * mesh_angle.cos() + m.c.te * (mesh_angle + p.phi_e).cos();
         (kh, drive)
     }
 
     /// All time terms evaluated directly at τ.
     pub fn exact(m: &Model, tau: f64) -> Self {
-        let p = &m.p;
         let d = &m.d;
-        let a = p.Omega * tau;
         let (s1, c1) = (d.omega1 * tau).sin_cos();
         let (s2, c2) = (d.omega2 * tau).sin_cos();
+        let (kh, drive) = Self::mesh_part(m, m.p.Omega * tau);
         TimeTerms {
-            kh: mesh_stiffness(p.kappa, p.Omega, p.phi_h, tau),
-            drive: p.F_m + p.F_a * a.cos() + m.c.te * (a + p.phi_e).cos(),
+            kh,
+            drive,
             unb_px: m.c.unb_p * c1,
             unb_py: m.c.unb_p * s1,
             unb_gx: m.c.unb_g * c2,
@@ -127,9 +126,8 @@ pub fn rhs_core<T: Scalar>(
     *ds = [dx1, dy1, dxp, dyp, dx2, dy2, dxg, dyg, dxh, a1x, a1y, apx, apy, a2x, a2y, agx, agy, ahh];
 
     let pr = pm.re();
-    let e1 = j1x.re() * j1x.re() + j1y.re() * j1y.re();
-    let e2 = j2x.re() * j2x.re() + j2y.re() * j2y.re();
-    MeshEval { mesh_force: pr, contact_force: contact_force(pr, xh.re(), b), ecc2: e1.max(e2) }
+    let ecc2 = journal_ecc2(r, x1.re(), y1.re(), x2.re(), y2.re());
+    MeshEval { mesh_force: pr, contact_force: contact_force(pr, xh.re(), b), ecc2 }
 }
 
 /// Stand-alone right-hand side f(τ, φ, λ, s) of section 6, every term computed

@@ -1,7 +1,9 @@
 //! Binning of the contact force over the mesh phase (MODEL.md section 9) and the mesh
 //! force statistics of System I's sampled period (section 11).
 
-use super::{StepObserver, StepStart};
+use super::{Observer, StepStart};
+use crate::integrate::GearSystem;
+use crate::model::rhs::MeshEval;
 use crate::model::tables::PhaseTable;
 use crate::model::State;
 
@@ -61,15 +63,16 @@ impl ForceBins {
     }
 }
 
-impl StepObserver for ForceBins {
+impl Observer<GearSystem> for ForceBins {
     #[inline]
-    fn step(&mut self, st: &StepStart, _end: &State) {
+    fn step(&mut self, st: &StepStart<MeshEval>, _end: &State, _: &mut [State]) {
         let j = PhaseTable::bin_of_step(st.k, self.sum.len(), self.ns);
-        self.sum[j] += st.contact_force;
+        let e = st.eval;
+        self.sum[j] += e.contact_force;
         self.count[j] += 1;
-        self.p_sum += st.mesh_force;
-        self.p_max = self.p_max.max(st.mesh_force);
-        self.p_min = self.p_min.min(st.mesh_force);
+        self.p_sum += e.mesh_force;
+        self.p_max = self.p_max.max(e.mesh_force);
+        self.p_min = self.p_min.min(e.mesh_force);
         self.p_count += 1;
     }
 }

@@ -2,8 +2,9 @@
 //! end of every recorded step, mean removed, periodic Hann window, single-sided
 //! amplitude 2|X_k|/Σw, frequency in multiples of the mesh frequency.
 
-use super::{StepObserver, StepStart};
-use crate::model::State;
+use super::{Observer, StepStart};
+use crate::integrate::System;
+use crate::model::{State, XH};
 use rustfft::{num_complex::Complex, FftPlanner};
 
 /// Collects Xh at every recorded step end (capacity reserved up front).
@@ -18,10 +19,10 @@ impl XhRecorder {
     }
 }
 
-impl StepObserver for XhRecorder {
+impl<S: System> Observer<S> for XhRecorder {
     #[inline]
-    fn step(&mut self, _: &StepStart, end: &State) {
-        self.samples.push(end[8]);
+    fn step(&mut self, _: &StepStart<S::Eval>, end: &State, _: &mut [State]) {
+        self.samples.push(end[XH]);
     }
 }
 

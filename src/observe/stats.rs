@@ -1,7 +1,8 @@
 //! RMS, mean and population standard deviation of the 9 coordinates over the end
 //! states of every recorded step (MODEL.md section 11).
 
-use super::{StepObserver, StepStart};
+use super::{Observer, StepStart};
+use crate::integrate::System;
 use crate::model::State;
 
 /// Running sums of each coordinate and its square.
@@ -44,9 +45,9 @@ impl CoordStats {
     }
 }
 
-impl StepObserver for CoordStats {
+impl<S: System> Observer<S> for CoordStats {
     #[inline]
-    fn step(&mut self, _: &StepStart, end: &State) {
+    fn step(&mut self, _: &StepStart<S::Eval>, end: &State, _: &mut [State]) {
         self.n += 1;
         for i in 0..9 {
             self.sum[i] += end[i];

@@ -2,7 +2,8 @@
 //! end of steps ⌊(i+1)·N_s/per_period⌋ − 1 (so the last sample is the period end).
 //! Only this observer stores a trajectory.
 
-use super::{StepObserver, StepStart};
+use super::{Observer, StepStart};
+use crate::integrate::System;
 use crate::model::State;
 
 #[derive(Debug, Clone, Default)]
@@ -33,9 +34,9 @@ impl TrajectoryRecorder {
     }
 }
 
-impl StepObserver for TrajectoryRecorder {
+impl<S: System> Observer<S> for TrajectoryRecorder {
     #[inline]
-    fn step(&mut self, st: &StepStart, end: &State) {
+    fn step(&mut self, st: &StepStart<S::Eval>, end: &State, _: &mut [State]) {
         if self.per_period == 0 {
             return;
         }

@@ -525,7 +525,7 @@ impl Ctx<'_> {
                 .map(|r| {
                     let j = ids[r] as u64;
                     let (kappa, phi_h) = (self.res.run_value(j, "kappa"), self.res.run_value(j, "phi_h"));
-                    let kh = mesh_stiffness(kappa, 1.0, phi_h, 2.0 * std::f64::consts::PI * ph[r]);
+                    let kh = mesh_stiffness(kappa, 2.0 * std::f64::consts::PI * ph[r] + phi_h);
                     combined_stiffness(kh, c[r])
                 })
                 .collect()

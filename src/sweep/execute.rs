@@ -5,7 +5,7 @@
 
 use super::plan::Plan;
 use super::spec::text_hash;
-use crate::integrate::Status;
+use crate::job::Status;
 use crate::job::{run_job_cancellable, JobResult};
 use crate::signals::Signals;
 use crate::store::manifest::{is_hash, short, Machine, Manifest, PanicRow};

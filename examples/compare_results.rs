@@ -1,0 +1,104 @@
+//! Compares the tables of two results directories column by column, bit for bit, all
+//! columns but `elapsed_s`: the proof a behaviour-preserving refactor asks for.
+//! `cargo run --release --example compare_results BEFORE AFTER` — with several
+//! directories of spec results below BEFORE and AFTER (one per spec), every pair of
+//! sub-directories of the same name is compared. Exit 0 when every column of BEFORE is
+//! in AFTER with the same bits (columns only AFTER has are listed), else 1.
+use arrow_array::{Array, RecordBatch};
+use gearsweep::store::read_parquet;
+use std::path::Path;
+
+const TABLES: [&str; 6] = ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"];
+
+/// The bits of every value of a column, nulls as None (floats by their bit pattern).
+fn column_bits(a: &dyn Array) -> Vec<Option<String>> {
+    use arrow_array::cast::AsArray;
+    use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
+    use arrow_schema::DataType;
+    (0..a.len())
+        .map(|i| {
+            if a.is_null(i) {
+                return None;
+            }
+            Some(match a.data_type() {
+                DataType::Float64 => format!("{:016x}", a.as_primitive::<Float64Type>().value(i).to_bits()),
+                DataType::UInt64 => a.as_primitive::<UInt64Type>().value(i).to_string(),
+                DataType::UInt32 => a.as_primitive::<UInt32Type>().value(i).to_string(),
+                DataType::Boolean => a.as_boolean().value(i).to_string(),
+                DataType::Utf8 => a.as_string::<i32>().value(i).to_string(),
+                DataType::List(_) => column_bits(a.as_list::<i32>().value(i).as_ref())
+                    .into_iter()
+                    .map(|x| x.unwrap_or_else(|| "null".into()))
+                    .collect::<Vec<_>>()
+                    .join(","),
+                t => format!("unsupported type {t}"),
+            })
+        })
+        .collect()
+}
+
+fn compare_dir(before: &Path, after: &Path) -> Result<Vec<String>, String> {
+    let mut notes = vec![];
+    for t in TABLES {
+        let (pb, pa) = (before.join(format!("{t}.parquet")), after.join(format!("{t}.parquet")));
+        match (pb.exists(), pa.exists()) {
+            (false, false) => continue,
+            (true, false) | (false, true) => return Err(format!("{t}.parquet exists in only one of them")),
+            _ => {}
+        }
+        let (b, _): (RecordBatch, _) = read_parquet(&pb).map_err(|e| e.to_string())?;
+        let (a, _): (RecordBatch, _) = read_parquet(&pa).map_err(|e| e.to_string())?;
+        if a.num_rows() != b.num_rows() {
+            return Err(format!("{t}: {} rows before, {} after", b.num_rows(), a.num_rows()));
+        }
+        for f in b.schema().fields() {
+            let name = f.name();
+            if name == "elapsed_s" {
+                continue;
+            }
+            let Some(ca) = a.column_by_name(name) else { return Err(format!("{t}.{name} is gone")) };
+            if ca.data_type() != f.data_type() {
+                return Err(format!("{t}.{name}: type {} before, {} after", f.data_type(), ca.data_type()));
+            }
+            let (xb, xa) = (column_bits(b.column_by_name(name).unwrap().as_ref()), column_bits(ca.as_ref()));
+            if let Some(i) = (0..xb.len()).find(|&i| xb[i] != xa[i]) {
+                return Err(format!("{t}.{name} row {i}: {:?} before, {:?} after", xb[i], xa[i]));
+            }
+        }
+        for f in a.schema().fields() {
+            if b.column_by_name(f.name()).is_none() {
+                notes.push(format!("{t}.{} is new", f.name()));
+            }
+        }
+        notes.push(format!("{t}: {} rows × {} columns identical", b.num_rows(), b.num_columns() - (t == "runs") as usize));
+    }
+    Ok(notes)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [before, after] = &args[..] else {
+        eprintln!("usage: compare_results BEFORE AFTER");
+        std::process::exit(2);
+    };
+    let (before, after) = (Path::new(before), Path::new(after));
+    let mut pairs = vec![];
+    if before.join("runs.parquet").exists() {
+        pairs.push((before.to_path_buf(), after.to_path_buf()));
+    } else {
+        let mut names: Vec<_> = std::fs::read_dir(before).unwrap().flatten().filter(|e| e.path().is_dir()).map(|e| e.file_name()).collect();
+        names.sort();
+        pairs.extend(names.into_iter().map(|n| (before.join(&n), after.join(&n))));
+    }
+    let mut failed = false;
+    for (b, a) in pairs {
+        match compare_dir(&b, &a) {
+            Ok(notes) => println!("{}: identical ({})", b.display(), notes.join("; ")),
+            Err(e) => {
+                failed = true;
+                println!("{}: DIFFERENT: {e}", b.display());
+            }
+        }
+    }
+    std::process::exit(failed as i32);
+}
