@@ -3,7 +3,7 @@
 //! `cargo bench --bench engine`; per-step time = period time / 256.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use gearsweep::integrate::Stepper;
+use gearsweep::integrate::{GearSystem, Rk4, System};
 use gearsweep::model::rhs::{rhs_core, PhaseTerms, TimeTerms};
 use gearsweep::model::tables::PhaseTable;
 use gearsweep::model::{Model, Params, RunSettings};
@@ -26,15 +26,17 @@ fn bench_rhs(c: &mut Criterion) {
             black_box(&ds);
         })
     });
+    let mut sys = GearSystem::new(&m, &RunSettings::default()).unwrap();
+    sys.prepare(480);
     c.bench_function("rhs_eval_tangent_jvp", |b| {
-        b.iter(|| black_box(gearsweep::integrate::tangent::jvp(&m, &tt, &pt, -1.0, black_box(&s), black_box(&s))))
+        b.iter(|| black_box(gearsweep::integrate::tangent::jvp(&sys, 76, 153, black_box(&s), black_box(&s))))
     });
 }
 
 fn bench_period(c: &mut Criterion) {
     let m = Model::new(&Params::default());
     let run = RunSettings::default();
-    let mut st = Stepper::new(&m, &run).unwrap();
+    let mut st = Rk4::new(GearSystem::new(&m, &run).unwrap());
     let mut s = m.initial_state();
     // settle onto the attractor first
     for n in 0..200 {
@@ -52,7 +54,7 @@ fn bench_period(c: &mut Criterion) {
     c.bench_function("period_256_steps_with_tangent", |b| {
         b.iter(|| {
             st.period(n, &mut s, &mut v, &mut ()).unwrap();
-            let nv = gearsweep::integrate::tangent::norm(&v[0]);
+            let nv = v[0].iter().map(|x| x * x).sum::<f64>().sqrt();
             v[0].iter_mut().for_each(|x| *x /= nv);
             n += 1;
         })
@@ -63,7 +65,7 @@ criterion_group!(benches, bench_rhs, bench_period);
 
 fn bench_fill(c: &mut Criterion) {
     let m = Model::new(&Params::default());
-    let mut st = Stepper::new(&m, &RunSettings::default()).unwrap();
+    let mut st = GearSystem::new(&m, &RunSettings::default()).unwrap();
     let mut n = 0;
     c.bench_function("fill_period_time_terms", |b| {
         b.iter(|| {

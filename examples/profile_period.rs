@@ -1,10 +1,10 @@
 //! Times default periods, best of several repetitions (this VM's timings are noisy):
 //! `cargo run --release --example profile_period [PERIODS] [REPS]`.
-use gearsweep::integrate::Stepper;
+use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::model::{Model, Params, RunSettings};
 fn main() {
     let m = Model::new(&Params::default());
-    let mut st = Stepper::new(&m, &RunSettings::default()).unwrap();
+    let mut st = Rk4::new(GearSystem::new(&m, &RunSettings::default()).unwrap());
     let mut s = m.initial_state();
     let mut args = std::env::args().skip(1);
     let n_periods: u64 = args.next().and_then(|a| a.parse().ok()).unwrap_or(300);

@@ -7,15 +7,16 @@
 //! irregularly (orders 1–3.5 measured), so the test raises the mean load to F_m = 0.2,
 //! where that periodic orbit stays in drive-flank contact, and checks that it does.
 
-use gearsweep::integrate::Stepper;
+use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::model::backlash::half_backlash;
 use gearsweep::model::{Model, Params, RunSettings, State};
-use gearsweep::observe::{StepObserver, StepStart};
+use gearsweep::model::rhs::MeshEval;
+use gearsweep::observe::{Observer, StepStart};
 
 /// Counts step starts in separation or back-side contact (Xh ≤ b̄ with no wear table).
 struct Separations<'a>(&'a Model, u64);
-impl StepObserver for Separations<'_> {
-    fn step(&mut self, st: &StepStart, _: &State) {
+impl Observer<GearSystem> for Separations<'_> {
+    fn step(&mut self, st: &StepStart<MeshEval>, _: &State, _: &mut [State]) {
         let b = half_backlash(self.0.p.b0, self.0.fractal.z(st.tau), 0.0);
         if st.state[8] <= b {
             self.1 += 1;
@@ -23,8 +24,8 @@ impl StepObserver for Separations<'_> {
     }
 }
 
-fn stepper(m: &Model, ns: u32) -> Stepper {
-    Stepper::new(m, &RunSettings { steps_per_period: ns, N_w: 16, ..RunSettings::default() }).unwrap()
+fn stepper(m: &Model, ns: u32) -> Rk4<GearSystem> {
+    Rk4::new(GearSystem::new(m, &RunSettings { steps_per_period: ns, N_w: 16, ..RunSettings::default() }).unwrap())
 }
 
 fn dist(a: &State, b: &State) -> f64 {

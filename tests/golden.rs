@@ -2,7 +2,9 @@
 
 mod common;
 use common::*;
-use gearsweep::integrate::{Status, Stepper};
+use gearsweep::integrate::{GearSystem, Rk4};
+use gearsweep::job::Status;
+use gearsweep::observe::eccentricity::MaxEccentricity;
 use gearsweep::model::backlash::Fractal;
 use gearsweep::model::bearing::capone;
 use gearsweep::model::rhs::rhs;
@@ -125,15 +127,16 @@ fn golden_trajectory() {
             ..RunSettings::default()
         };
         let periods = case["periods"].as_u64().unwrap();
-        let mut st = Stepper::new(&m, &run).unwrap();
+        let mut st = Rk4::new(GearSystem::new(&m, &run).unwrap());
+        let mut ecc = MaxEccentricity::new(&m);
         let mut s = arr18(&case["initial_state"]);
         assert_eq!(s, m.initial_state(), "case {i}: initial state of section 6");
-        let mut bins = ForceBins::new(st.bins(), st.steps_per_period());
+        let mut bins = ForceBins::new(st.system().bins(), st.steps_per_period());
         for n in 0..periods {
             if n + 1 == periods {
-                st.period(n, &mut s, &mut [], &mut bins).unwrap();
+                st.period(n, &mut s, &mut [], &mut (&mut ecc, &mut bins)).unwrap();
             } else {
-                st.period(n, &mut s, &mut [], &mut ()).unwrap();
+                st.period(n, &mut s, &mut [], &mut ecc).unwrap();
             }
         }
         let si = &case["system_i"];
@@ -145,15 +148,15 @@ fn golden_trajectory() {
         c.num(tol, &format!("case {i} mean_force"), stats.mean, si["mean_force"].as_f64().unwrap());
         c.num(tol, &format!("case {i} max_force"), stats.max, si["max_force"].as_f64().unwrap());
         c.num(tol, &format!("case {i} min_force"), stats.min, si["min_force"].as_f64().unwrap());
-        c.num(tol, &format!("case {i} max_ecc"), st.max_eccentricity(), si["max_eccentricity"].as_f64().unwrap());
+        c.num(tol, &format!("case {i} max_ecc"), ecc.max(), si["max_eccentricity"].as_f64().unwrap());
 
         let rd = &case["round"];
         let wear = wear_table(&m.p, &m.d, &table.values, m.p.N_initial);
         let th = ThermalTables::from_bins(&m.p, &m.d, &table.values);
         c.vec(tol, &format!("case {i} round wear"), &wear.values, &rd["wear_table"]);
         c.vec(tol, &format!("case {i} round compliance"), &th.compliance.values, &rd["compliance_table"]);
-        st.set_tables(&wear, &th.compliance);
-        let mut rb = ForceBins::new(st.bins(), st.steps_per_period());
+        st.system_mut().set_tables(&wear, &th.compliance);
+        let mut rb = ForceBins::new(st.system().bins(), st.steps_per_period());
         st.period(periods, &mut s, &mut [], &mut rb).unwrap();
         c.vec(tol, &format!("case {i} round final_state"), &s, &rd["final_state"]);
         c.vec(tol, &format!("case {i} round bins"), &rb.table().values, &rd["contact_force_bins"]);

@@ -1,7 +1,7 @@
 //! Lyapunov exponents of the gear model (issue 3): the spectrum against Liouville's
 //! formula, and the tangent method against a two-trajectory estimate.
 
-use gearsweep::integrate::Stepper;
+use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::job::{run_job, JobInput, Outputs, System};
 use gearsweep::model::rhs::rhs;
 use gearsweep::model::tables::PhaseTable;
@@ -9,8 +9,9 @@ use gearsweep::model::thermal::is_loaded;
 use gearsweep::model::wear::wear_table;
 use gearsweep::model::{Model, Params, RunSettings, State, N_STATE};
 use gearsweep::observe::bins::ForceBins;
-use gearsweep::observe::lyapunov::{seeded_rng, TangentSet};
-use gearsweep::observe::{StepObserver, StepStart};
+use gearsweep::model::rhs::MeshEval;
+use gearsweep::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};
+use gearsweep::observe::{Observer, StepStart};
 
 /// tr J at every step start by central differences of the stand-alone right-hand side
 /// (independent of the dual-number tangent).
@@ -21,8 +22,8 @@ struct TraceFd<'a> {
     n: u64,
 }
 
-impl StepObserver for TraceFd<'_> {
-    fn step(&mut self, st: &StepStart, _end: &State) {
+impl Observer<GearSystem> for TraceFd<'_> {
+    fn step(&mut self, st: &StepStart<MeshEval>, _end: &State, _: &mut [State]) {
         let phi = st.k as f64 / self.ns as f64;
         let lambda = if st.k < self.ns / 2 { -1.0 } else { 1.0 };
         let none = PhaseTable::default();
@@ -44,21 +45,20 @@ impl StepObserver for TraceFd<'_> {
 #[test]
 fn spectrum_sum_equals_mean_jacobian_trace() {
     let m = Model::new(&Params::default());
-    let mut st = Stepper::new(&m, &RunSettings::default()).unwrap();
+    let mut st = Rk4::new(GearSystem::new(&m, &RunSettings::default()).unwrap());
     let mut s = m.initial_state();
     for n in 0..300 {
         st.period(n, &mut s, &mut [], &mut ()).unwrap();
     }
-    let mut ts = TangentSet::new(18, N_STATE, &mut seeded_rng(1, 0));
+    // The schedule the jobs use for a spectrum: QR at every bin edge.
+    let mut tangents = random_orthonormal(18, N_STATE, &mut seeded_rng(1, 0));
+    let chunk = st.steps_per_period() / st.system().bins();
+    let mut lya = Lyapunov::new(18, N_STATE, chunk, chunk as f64 * st.h());
     let mut tr = TraceFd { m: &m, ns: st.steps_per_period(), sum: 0.0, n: 0 };
-    let chunk = st.steps_per_period() / st.bins();
     for n in 300..400 {
-        for c in 0..st.bins() {
-            st.steps(n, c * chunk..(c + 1) * chunk, &mut s, &mut ts.vectors, &mut tr).unwrap();
-            ts.renormalise(chunk as f64 * st.h(), N_STATE);
-        }
+        st.period(n, &mut s, &mut tangents, &mut (&mut lya, &mut tr)).unwrap();
     }
-    let ex = ts.exponents().unwrap();
+    let ex = lya.exponents().unwrap();
     eprintln!("exponents {ex:?}");
     let sum: f64 = ex.iter().sum();
     let trace = tr.sum / tr.n as f64;
@@ -70,9 +70,9 @@ fn spectrum_sum_equals_mean_jacobian_trace() {
 /// same System II window as `run_job`.
 fn two_trajectory(p: &Params, run: &RunSettings) -> f64 {
     let m = Model::new(p);
-    let mut st = Stepper::new(&m, run).unwrap();
+    let mut st = Rk4::new(GearSystem::new(&m, run).unwrap());
     let mut s = m.initial_state();
-    let mut bins = ForceBins::new(st.bins(), st.steps_per_period());
+    let mut bins = ForceBins::new(st.system().bins(), st.steps_per_period());
     let sp = run.sample_period as u64;
     for n in 0..sp {
         if n + 1 == sp {
@@ -83,7 +83,7 @@ fn two_trajectory(p: &Params, run: &RunSettings) -> f64 {
     }
     let table = bins.table();
     assert!(table.values.iter().any(|&b| is_loaded(b, p.F_m)));
-    st.set_tables(&wear_table(&m.p, &m.d, &table.values, p.N_initial), &PhaseTable::default());
+    st.system_mut().set_tables(&wear_table(&m.p, &m.d, &table.values, p.N_initial), &PhaseTable::default());
     let mut n = sp;
     for _ in 0..run.transient {
         st.period(n, &mut s, &mut [], &mut ()).unwrap();

@@ -1,14 +1,18 @@
-//! Known oracles for the tangent and Lyapunov machinery (issue 3): the dual-number
-//! Jacobian–vector product against finite differences, Lorenz's exponents, the damped
-//! oscillator, and the inlined arc tangent against libm.
+//! Known oracles for the integrator, the tangent and the Lyapunov machinery (issues 3
+//! and 12): the dual-number Jacobian–vector product against finite differences, Lorenz's
+//! exponents, the damped oscillator, the forced linear oscillator's exact steady state,
+//! and the inlined arc tangent against libm. Every system here runs through the
+//! production driver (`Rk4<S: System>`), the production Lyapunov observer and the
+//! production Poincaré observer, as ChaosTools' tests do.
 
-use gearsweep::integrate::generic::{rk4_step, OdeSystem};
 use gearsweep::integrate::tangent::jvp;
+use gearsweep::integrate::{GearSystem, Rk4, StopReason, System};
 use gearsweep::model::rhs::{rhs, PhaseTerms, TimeTerms};
 use gearsweep::model::scalar::{atan, Scalar};
 use gearsweep::model::tables::PhaseTable;
-use gearsweep::model::{Model, Params, State, N_STATE};
-use gearsweep::observe::lyapunov::{seeded_rng, TangentSet};
+use gearsweep::model::{Model, Params, RunSettings, State, N_STATE};
+use gearsweep::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};
+use gearsweep::observe::poincare::Poincare;
 
 /// A small deterministic generator for test inputs.
 struct Lcg(u64);
@@ -38,13 +42,16 @@ fn inlined_atan_matches_libm_within_two_ulps() {
     assert!(atan(f64::NAN).is_nan());
 }
 
-/// The exact Jacobian–vector product equals a central finite difference of the
-/// stand-alone right-hand side at random states away from the backlash kinks.
+/// The exact Jacobian–vector product of the production gear system equals a central
+/// finite difference of the stand-alone right-hand side at random states away from the
+/// backlash kinks, at random stages of random periods with random tables.
 #[test]
 fn jvp_matches_central_difference_at_random_states() {
     let mut g = Lcg(42);
     let mut checked = 0;
     let mut tries = 0;
+    let run = RunSettings::default();
+    let ns = run.steps_per_period as usize;
     while checked < 30 {
         tries += 1;
         assert!(tries < 10_000);
@@ -54,13 +61,19 @@ fn jvp_matches_central_difference_at_random_states() {
         let m = Model::new(&p);
         let wear = PhaseTable::new((0..64).map(|_| 0.5 * g.next()).collect());
         let comp = PhaseTable::new((0..64).map(|_| 0.3 * g.next()).collect());
-        let tau = 1000.0 * g.next();
-        let phi = g.next();
-        let lambda = if phi < 0.5 { -1.0 } else { 1.0 };
+        let mut sys = GearSystem::new(&m, &run).unwrap();
+        sys.set_tables(&wear, &comp);
+        let n = (g.next() * 2000.0) as u64;
+        let k = ((g.next() * ns as f64) as usize).min(ns - 1);
+        let i = 2 * k + (g.next() * 3.0) as usize % 3;
+        sys.prepare(n);
+        let tau = sys.period_start(n) + i as f64 * 0.5 * sys.h();
+        let phi = i as f64 / (2 * ns) as f64;
+        let lambda = if k < ns / 2 { -1.0 } else { 1.0 };
         let mut s = [0.0; N_STATE];
-        for i in 0..8 {
-            s[i] = g.sym(0.3);
-            s[9 + i] = g.sym(0.02);
+        for j in 0..8 {
+            s[j] = g.sym(0.3);
+            s[9 + j] = g.sym(0.02);
         }
         s[8] = g.sym(2.5);
         s[17] = g.sym(0.5);
@@ -75,70 +88,114 @@ fn jvp_matches_central_difference_at_random_states() {
         for x in v.iter_mut() {
             *x = g.sym(1.0);
         }
-        let jv = jvp(&m, &tt, &pt, lambda, &s, &v);
+        let jv = jvp(&sys, k, i, &s, &v);
         let eps = 1e-6;
         let mut sp = s;
         let mut sm = s;
-        for i in 0..N_STATE {
-            sp[i] += eps * v[i];
-            sm[i] -= eps * v[i];
+        for j in 0..N_STATE {
+            sp[j] += eps * v[j];
+            sm[j] -= eps * v[j];
         }
         let (fp, _) = rhs(&m, tau, phi, lambda, &sp, &wear, &comp);
         let (fm, _) = rhs(&m, tau, phi, lambda, &sm, &wear, &comp);
-        let fd: Vec<f64> = (0..N_STATE).map(|i| (fp[i] - fm[i]) / (2.0 * eps)).collect();
-        let diff: f64 = (0..N_STATE).map(|i| (jv[i] - fd[i]).powi(2)).sum::<f64>().sqrt();
+        let fd: Vec<f64> = (0..N_STATE).map(|j| (fp[j] - fm[j]) / (2.0 * eps)).collect();
+        let diff: f64 = (0..N_STATE).map(|j| (jv[j] - fd[j]).powi(2)).sum::<f64>().sqrt();
         let size: f64 = jv.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // The grid's phasor-rotated terms agree with the exact ones to round-off, so the
+        // tolerance also covers the grid against TimeTerms::exact.
         assert!(diff <= 1e-6 * size, "state {checked}: |Jv - FD| = {diff:e}, |Jv| = {size:e}");
         checked += 1;
     }
 }
 
-struct Lorenz;
-impl OdeSystem for Lorenz {
+/// Lorenz (σ = 10, ρ = 28, β = 8/3) on a grid of `steps` steps of size h per "period".
+struct Lorenz {
+    h: f64,
+    steps: usize,
+}
+impl System for Lorenz {
+    type Eval = ();
     fn dim(&self) -> usize {
         3
     }
-    fn eval<T: Scalar>(&self, _t: f64, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
+    fn steps_per_period(&self) -> usize {
+        self.steps
+    }
+    fn h(&self) -> f64 {
+        self.h
+    }
+    fn prepare(&mut self, _: u64) {}
+    fn eval<T: Scalar>(&self, _: usize, _: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
         let (x, y, z) = (s[0], s[1], s[2]);
         ds[0] = (y - x) * 10.0;
         ds[1] = x * (-z + 28.0) - y;
         ds[2] = x * y - z * (8.0 / 3.0);
     }
+    fn stop(&self, _: &()) -> Option<StopReason> {
+        None
+    }
 }
 
-struct Damped(f64);
-impl OdeSystem for Damped {
+/// x'' + 2ζx' + x = F·cos(ω·t) on a grid of `steps` steps per forcing period 2π/ω
+/// (F = 0: the free damped oscillator). Stage time of half-step i of period n is
+/// t = (n·steps + i/2)·h, the same grid the gear's time terms live on.
+struct Forced {
+    zeta: f64,
+    force: f64,
+    omega: f64,
+    steps: usize,
+    h: f64,
+    /// cos(ω·t) on the half-steps of the prepared period
+    cos: Vec<f64>,
+}
+impl Forced {
+    fn new(zeta: f64, force: f64, omega: f64, steps: usize, h: f64) -> Self {
+        Forced { zeta, force, omega, steps, h, cos: vec![0.0; 2 * steps + 1] }
+    }
+}
+impl System for Forced {
+    type Eval = ();
     fn dim(&self) -> usize {
         2
     }
-    fn eval<T: Scalar>(&self, _t: f64, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
+    fn steps_per_period(&self) -> usize {
+        self.steps
+    }
+    fn h(&self) -> f64 {
+        self.h
+    }
+    fn prepare(&mut self, n: u64) {
+        let t0 = self.period_start(n);
+        for (i, c) in self.cos.iter_mut().enumerate() {
+            *c = (self.omega * (t0 + i as f64 * 0.5 * self.h)).cos();
+        }
+    }
+    fn eval<T: Scalar>(&self, _: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
         ds[0] = s[1];
-        ds[1] = -(s[1] * (2.0 * self.0)) - s[0];
+        ds[1] = -(s[1] * (2.0 * self.zeta)) - s[0] + self.force * self.cos[i];
+    }
+    fn stop(&self, _: &()) -> Option<StopReason> {
+        None
     }
 }
 
-/// Exponents of `sys` from `k` tangent vectors over `periods` renormalisation intervals
-/// of `steps` RK4 steps of size `h`, after `transient` intervals.
-fn exponents<S: OdeSystem>(sys: &S, s0: State, k: usize, h: f64, steps: usize, transient: usize, periods: usize) -> Vec<f64> {
+/// Exponents of `sys` from `k` tangent vectors renormalised at every period end over
+/// `periods` periods after `transient` periods, through the production driver and the
+/// production Lyapunov observer.
+fn exponents<S: System>(sys: S, s0: State, k: usize, transient: u64, periods: u64) -> Vec<f64> {
+    let dim = sys.dim();
+    let mut rk = Rk4::new(sys);
+    let (steps, dt) = (rk.steps_per_period(), rk.steps_per_period() as f64 * rk.h());
     let mut s = s0;
-    let mut t = 0.0;
-    let mut n = 0u64;
-    for _ in 0..transient * steps {
-        rk4_step(sys, t, h, &mut s, &mut []);
-        n += 1;
-        t = n as f64 * h;
+    for n in 0..transient {
+        rk.period(n, &mut s, &mut [], &mut ()).unwrap();
     }
-    let mut rng = seeded_rng(1, 0);
-    let mut ts = TangentSet::new(k, sys.dim(), &mut rng);
-    for _ in 0..periods {
-        for _ in 0..steps {
-            rk4_step(sys, t, h, &mut s, &mut ts.vectors);
-            n += 1;
-            t = n as f64 * h;
-        }
-        ts.renormalise(steps as f64 * h, sys.dim());
+    let mut tangents = random_orthonormal(k, dim, &mut seeded_rng(1, 0));
+    let mut lya = Lyapunov::new(k, dim, steps, dt);
+    for n in transient..transient + periods {
+        rk.period(n, &mut s, &mut tangents, &mut lya).unwrap();
     }
-    ts.exponents().unwrap()
+    lya.exponents().unwrap()
 }
 
 #[test]
@@ -147,9 +204,10 @@ fn lorenz_top_exponent_and_spectrum_sum() {
     s0[0] = 1.0;
     s0[1] = 1.0;
     s0[2] = 20.0;
-    let top = exponents(&Lorenz, s0, 1, 0.01, 100, 20, 5000)[0];
+    let lorenz = || Lorenz { h: 0.01, steps: 100 };
+    let top = exponents(lorenz(), s0, 1, 20, 5000)[0];
     assert!((top - 0.906).abs() <= 0.02, "Lorenz top exponent {top}");
-    let full = exponents(&Lorenz, s0, 3, 0.01, 100, 20, 2000);
+    let full = exponents(lorenz(), s0, 3, 20, 2000);
     let sum: f64 = full.iter().sum();
     assert!((sum + 13.667).abs() <= 0.01, "Lorenz spectrum {full:?} sums to {sum}");
     assert!((full[0] - 0.906).abs() <= 0.03 && full[1].abs() < 0.03, "Lorenz spectrum {full:?}");
@@ -159,10 +217,51 @@ fn lorenz_top_exponent_and_spectrum_sum() {
 fn damped_oscillator_exponent() {
     let mut s0 = [0.0; N_STATE];
     s0[0] = 1.0;
-    let top = exponents(&Damped(0.05), s0, 1, 0.01, 628, 0, 400)[0];
+    let free = || Forced::new(0.05, 0.0, 1.0, 628, 0.01);
+    let top = exponents(free(), s0, 1, 0, 400)[0];
     assert!((top + 0.05).abs() <= 1e-3, "damped oscillator exponent {top}");
-    let both = exponents(&Damped(0.05), s0, 2, 0.01, 628, 0, 400);
+    let both = exponents(free(), s0, 2, 0, 400);
     assert!((both[0] + both[1] + 0.1).abs() <= 1e-6, "sum of both = trace = -2ζ: {both:?}");
+}
+
+/// The forced linear oscillator settles on x(t) = A·cos(ω·t − δ) with
+/// A = F/√((1 − ω²)² + (2ζω)²), tan δ = 2ζω/(1 − ω²): its Poincaré points (production
+/// observer, one per forcing period) converge to (A·cos δ, A·ω·sin δ) at fourth order in
+/// h, and both exponents are −ζ (the forcing does not change the linear flow).
+#[test]
+fn forced_oscillator_poincare_points_hit_the_exact_steady_state() {
+    let (zeta, force, omega): (f64, f64, f64) = (0.1, 0.7, 1.3);
+    let amp = force / ((1.0 - omega * omega).powi(2) + (2.0 * zeta * omega).powi(2)).sqrt();
+    let delta = (2.0 * zeta * omega).atan2(1.0 - omega * omega);
+    let exact = [amp * delta.cos(), amp * omega * delta.sin()];
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let mut errs = vec![];
+    for steps in [32usize, 64, 128] {
+        let mut rk = Rk4::new(Forced::new(zeta, force, omega, steps, period / steps as f64));
+        let mut s = [0.0; N_STATE];
+        // e^(−ζ·t) over 400 periods is 1e-84: only the steady state is left.
+        for n in 0..400 {
+            rk.period(n, &mut s, &mut [], &mut ()).unwrap();
+        }
+        let mut p = Poincare::default();
+        for n in 400..410 {
+            rk.period(n, &mut s, &mut [], &mut p).unwrap();
+        }
+        assert_eq!(p.points.len(), 10);
+        let last = p.points.last().unwrap();
+        assert!((last.tau - 410.0 * steps as f64 * (period / steps as f64)).abs() < 1e-9);
+        let spread = p.points.iter().map(|q| (q.state[0] - last.state[0]).abs()).fold(0.0, f64::max);
+        assert!(spread < 1e-12, "{steps} steps: Poincaré points not periodic ({spread:e})");
+        errs.push(((last.state[0] - exact[0]).powi(2) + (last.state[1] - exact[1]).powi(2)).sqrt());
+    }
+    let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!("forced oscillator errors {errs:?}, orders {orders:?}");
+    assert!(errs[2] < 2e-7, "error at 128 steps {:e}", errs[2]);
+    for o in &orders {
+        assert!((o - 4.0).abs() <= 0.3, "observed order {o} (errors {errs:?})");
+    }
+    let both = exponents(Forced::new(zeta, force, omega, 128, period / 128.0), [0.0; N_STATE], 2, 0, 200);
+    assert!(both.iter().all(|l| (l + zeta).abs() < 1e-3), "exponents {both:?}, expected −ζ twice");
 }
 
 /// A cosine of amplitude a at a multiple of the mesh frequency shows a peak of a there

@@ -1,6 +1,6 @@
 //! The job pipeline of MODEL.md section 10 and the reductions of section 11 (issue 3).
 
-use gearsweep::integrate::Status;
+use gearsweep::job::Status;
 use gearsweep::job::{run_job, JobInput, JobResult, Outputs, System};
 use gearsweep::model::{Params, RunSettings};
 
