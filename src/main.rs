@@ -115,6 +115,8 @@ enum Command {
     },
     /// Status counts and ranges of the main columns of a results directory.
     Inspect { dir: PathBuf },
+    /// List the columns of every table the engine writes (name, type, unit, meaning), as Markdown.
+    Columns,
     /// Draw a figure (PNG or SVG) or a Markdown table from a results directory.
     Plot(gearsweep::plot::PlotArgs),
     /// Merge completed results directories (shards) of one spec.
@@ -337,6 +339,10 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Inspect { dir } => inspect(&dir),
+        Command::Columns => {
+            print!("{}", gearsweep::store::schema::markdown());
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Plot(args) => {
             let t = std::time::Instant::now();
             let out = gearsweep::plot::plot(&args).map_err(|e| UsageError(e.to_string()))?;
@@ -482,6 +488,7 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         }
         println!("status    {counts:?}");
     }
+    let runs_schema = gearsweep::store::schema::table("runs").expect("runs is declared");
     for col in [
         "top_lyapunov",
         "rms_xh",
@@ -489,17 +496,19 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         "flash_max_K",
         "wear_initial_max_um",
         "wear_dynamic_max_um",
+        "wear_dynamic_mean_um",
         "max_eccentricity",
         "max_h_rho",
         "elapsed_s",
     ] {
+        let unit = runs_schema.column(col).map(|c| c.unit).unwrap_or("");
         if let Some(a) = b.column_by_name(col).and_then(|c| c.as_any().downcast_ref::<Float64Array>()) {
             let v: Vec<f64> = a.iter().flatten().filter(|x| x.is_finite()).collect();
             if v.is_empty() {
                 println!("{col:<22} (none)");
             } else {
                 let (lo, hi) = v.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
-                println!("{col:<22} {lo:.6} … {hi:.6} ({} values)", v.len());
+                println!("{col:<22} {lo:.6} … {hi:.6} {unit:<3} ({} values)", v.len());
             }
         }
     }

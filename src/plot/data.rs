@@ -339,41 +339,21 @@ pub fn symbol(col: &str) -> String {
     }
 }
 
-/// Axis label with units (MODEL.md sections 1, 2, 11).
+/// Axis label with units (MODEL.md sections 1, 2, 11): the parameters' own and the plot's
+/// derived quantities here, every table column's from the declared schema.
 pub fn axis_label(col: &str) -> String {
-    let coord = |c: &str| match c {
-        "xh" => "Xh = DTE / b_c".to_string(),
-        "x1" | "y1" | "x2" | "y2" => format!("{} (journal centre / c_b)", c.to_uppercase()),
-        c => format!("{}{} (gear centre / c_b)", c[..1].to_uppercase(), &c[1..]),
-    };
-    let is_coord = |c: &str| crate::model::COORDS.contains(&c);
     match col {
         "Omega" => "relative speed Ω = ω_h/ω_n".into(),
         "D" => "fractal dimension D".into(),
         "mu_m" => "tooth friction coefficient μm".into(),
         "zeta_h" => "damping ratio ζ".into(),
-        "tau" => "dimensionless time τ = ω_n·t".into(),
-        "phase" => "mesh phase φ (fraction of the mesh period)".into(),
-        "freq_ratio" => "frequency f / f_m".into(),
-        "amplitude" => "amplitude of Xh".into(),
-        "top_lyapunov" => "top Lyapunov exponent (1/τ)".into(),
-        "round" => "round (mesh periods of System III)".into(),
-        "k" => "recorded period k".into(),
-        "rms_xh" => "RMS of Xh".into(),
-        "std_xh" => "standard deviation of Xh".into(),
-        "mean_xh" => "mean of Xh".into(),
         "stiffness" => "mesh stiffness k̄ = k̄_h/(1 + k̄_h·c̄_Δ)".into(),
         "backlash" => "half backlash b̄0 + z̄(τ) (/ b_c)".into(),
-        "thermal_compliance" => "thermal compliance c̄_Δ".into(),
-        c if c.starts_with('d') && is_coord(&c[1..]) => {
-            let q = coord(&c[1..]);
-            let sym = q.split(' ').next().unwrap_or("");
-            format!("{sym}' (d/dτ)")
-        }
-        c if is_coord(c) => coord(c),
-        c if c.ends_with("_N") => format!("{} (N)", c.trim_end_matches("_N").replace('_', " ")),
-        c if c.ends_with("_K") => format!("{} (K)", c.trim_end_matches("_K").replace('_', " ")),
-        c if c.ends_with("_um") => format!("{} (μm)", c.trim_end_matches("_um").replace('_', " ")),
-        c => c.to_string(),
+        c => match crate::store::schema::find_column(c) {
+            Some(column) if !crate::model::Params::NAMES.contains(&c) && !crate::model::RunSettings::NAMES.contains(&c) => {
+                column.axis_label()
+            }
+            _ => c.to_string(),
+        },
     }
 }

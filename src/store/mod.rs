@@ -3,10 +3,12 @@
 
 pub mod manifest;
 pub mod rows;
+pub mod schema;
 
 use arrow_array::builder::{Float64Builder, ListBuilder};
-use arrow_array::{Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
-use arrow_schema::{DataType, Field, Schema};
+use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use arrow_schema::Schema;
+use schema::{Kind, TableSchema};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
@@ -32,7 +34,7 @@ impl StoreError {
 
 /// One column being filled.
 #[derive(Debug, Clone)]
-pub enum Col {
+enum Col {
     U64(Vec<u64>),
     U32(Vec<Option<u32>>),
     F64(Vec<Option<f64>>),
@@ -41,98 +43,142 @@ pub enum Col {
     ListF64(Vec<Option<Vec<f64>>>),
 }
 
-/// A table being filled column by column (all columns the same length).
-#[derive(Debug, Clone, Default)]
+impl Col {
+    fn of(kind: Kind) -> Col {
+        match kind {
+            Kind::U64 => Col::U64(vec![]),
+            Kind::U32 => Col::U32(vec![]),
+            Kind::F64 => Col::F64(vec![]),
+            Kind::Str => Col::Str(vec![]),
+            Kind::Bool => Col::Bool(vec![]),
+            Kind::ListF64 => Col::ListF64(vec![]),
+        }
+    }
+}
+
+/// A value pushed where the declared schema does not expect it: a bug in the row code,
+/// returned as an error (never a silent drop, never a panic on the writer).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("table {table}: {problem}")]
+pub struct SchemaError {
+    /// the table
+    pub table: &'static str,
+    /// what did not match
+    pub problem: String,
+}
+
+/// A table being filled row by row, in the column order its [`TableSchema`] declares.
+/// Every value names its column; a name or type out of order is a [`SchemaError`], and
+/// a row ends only when every column has its value.
+#[derive(Debug, Clone)]
 pub struct Columns {
-    pub cols: Vec<(String, Col)>,
+    schema: &'static TableSchema,
+    data: Vec<Col>,
+    next: usize,
+    rows: usize,
+}
+
+macro_rules! setter {
+    ($(#[$doc:meta])* $fn:ident, $kind:ident, $t:ty, $conv:expr) => {
+        $(#[$doc])*
+        pub fn $fn(&mut self, name: &str, v: $t) -> Result<(), SchemaError> {
+            match self.slot(name, Kind::$kind)? {
+                Col::$kind(c) => {
+                    c.push($conv(v));
+                    Ok(())
+                }
+                _ => unreachable!("columns are built from their kinds"),
+            }
+        }
+    };
 }
 
 impl Columns {
-    pub fn new() -> Self {
-        Columns::default()
+    /// An empty table of `schema`.
+    pub fn new(schema: &'static TableSchema) -> Self {
+        Columns { schema, data: schema.columns.iter().map(|c| Col::of(c.kind)).collect(), next: 0, rows: 0 }
     }
-    fn col(&mut self, name: &str, make: impl FnOnce() -> Col) -> &mut Col {
-        if let Some(i) = self.cols.iter().position(|(n, _)| n == name) {
-            return &mut self.cols[i].1;
-        }
-        self.cols.push((name.to_string(), make()));
-        &mut self.cols.last_mut().unwrap().1
-    }
-    pub fn u64(&mut self, name: &str, v: u64) {
-        if let Col::U64(c) = self.col(name, || Col::U64(vec![])) {
-            c.push(v)
-        }
-    }
-    pub fn u32(&mut self, name: &str, v: Option<u32>) {
-        if let Col::U32(c) = self.col(name, || Col::U32(vec![])) {
-            c.push(v)
-        }
-    }
-    pub fn f64(&mut self, name: &str, v: Option<f64>) {
-        if let Col::F64(c) = self.col(name, || Col::F64(vec![])) {
-            c.push(v)
-        }
-    }
-    pub fn str(&mut self, name: &str, v: Option<&str>) {
-        if let Col::Str(c) = self.col(name, || Col::Str(vec![])) {
-            c.push(v.map(str::to_string))
-        }
-    }
-    pub fn bool(&mut self, name: &str, v: bool) {
-        if let Col::Bool(c) = self.col(name, || Col::Bool(vec![])) {
-            c.push(v)
-        }
-    }
-    pub fn list(&mut self, name: &str, v: Option<Vec<f64>>) {
-        if let Col::ListF64(c) = self.col(name, || Col::ListF64(vec![])) {
-            c.push(v)
-        }
+    /// The schema.
+    pub fn schema(&self) -> &'static TableSchema {
+        self.schema
     }
 
+    fn slot(&mut self, name: &str, kind: Kind) -> Result<&mut Col, SchemaError> {
+        let table = self.schema.name;
+        let Some(c) = self.schema.columns.get(self.next) else {
+            return Err(SchemaError { table, problem: format!("value for {name} after the last column") });
+        };
+        if c.name != name || c.kind != kind {
+            return Err(SchemaError {
+                table,
+                problem: format!("{} value for {name} where column {} ({}) comes", kind.as_str(), c.name, c.kind.as_str()),
+            });
+        }
+        self.next += 1;
+        Ok(&mut self.data[self.next - 1])
+    }
+
+    setter!(/// Appends a u64 value.
+        u64, U64, u64, |v| v);
+    setter!(/// Appends a u32 value or null.
+        u32, U32, Option<u32>, |v| v);
+    setter!(/// Appends an f64 value or null.
+        f64, F64, Option<f64>, |v| v);
+    setter!(/// Appends a string or null.
+        str, Str, Option<&str>, |v: Option<&str>| v.map(str::to_string));
+    setter!(/// Appends a boolean.
+        bool, Bool, bool, |v| v);
+    setter!(/// Appends a list of f64 or null.
+        list, ListF64, Option<Vec<f64>>, |v| v);
+
+    /// Ends a row: every column must have had its value.
+    pub fn end_row(&mut self) -> Result<(), SchemaError> {
+        if let Some(c) = self.schema.columns.get(self.next) {
+            return Err(SchemaError { table: self.schema.name, problem: format!("row ended before column {}", c.name) });
+        }
+        self.next = 0;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Complete rows held.
     pub fn rows(&self) -> usize {
-        self.cols
-            .first()
-            .map(|(_, c)| match c {
-                Col::U64(v) => v.len(),
-                Col::U32(v) => v.len(),
-                Col::F64(v) => v.len(),
-                Col::Str(v) => v.len(),
-                Col::Bool(v) => v.len(),
-                Col::ListF64(v) => v.len(),
-            })
-            .unwrap_or(0)
+        self.rows
     }
 
-    /// The Arrow record batch.
-    pub fn batch(&self) -> RecordBatch {
-        let mut fields = Vec::new();
-        let mut arrays: Vec<ArrayRef> = Vec::new();
-        for (name, c) in &self.cols {
-            let (dt, nullable, a): (DataType, bool, ArrayRef) = match c {
-                Col::U64(v) => (DataType::UInt64, false, Arc::new(UInt64Array::from(v.clone()))),
-                Col::U32(v) => (DataType::UInt32, true, Arc::new(UInt32Array::from(v.clone()))),
-                Col::F64(v) => (DataType::Float64, true, Arc::new(Float64Array::from(v.clone()))),
-                Col::Str(v) => (DataType::Utf8, true, Arc::new(StringArray::from(v.clone()))),
-                Col::Bool(v) => (DataType::Boolean, false, Arc::new(BooleanArray::from(v.clone()))),
-                Col::ListF64(v) => {
-                    let mut b = ListBuilder::new(Float64Builder::new());
-                    for item in v {
-                        match item {
-                            Some(xs) => {
-                                b.values().append_slice(xs);
-                                b.append(true);
-                            }
-                            None => b.append(false),
-                        }
-                    }
-                    let a = b.finish();
-                    (a.data_type().clone(), true, Arc::new(a))
-                }
-            };
-            fields.push(Field::new(name, dt, nullable));
-            arrays.push(a);
+    /// The Arrow record batch, fields from the schema.
+    pub fn batch(&self) -> Result<RecordBatch, SchemaError> {
+        if self.next != 0 {
+            return Err(SchemaError { table: self.schema.name, problem: "a row is unfinished".into() });
         }
-        RecordBatch::try_new(Arc::new(Schema::new(fields)), arrays).expect("columns of equal length")
+        let arrays: Vec<ArrayRef> = self
+            .data
+            .iter()
+            .map(|c| -> ArrayRef {
+                match c {
+                    Col::U64(v) => Arc::new(UInt64Array::from(v.clone())),
+                    Col::U32(v) => Arc::new(UInt32Array::from(v.clone())),
+                    Col::F64(v) => Arc::new(Float64Array::from(v.clone())),
+                    Col::Str(v) => Arc::new(StringArray::from(v.clone())),
+                    Col::Bool(v) => Arc::new(BooleanArray::from(v.clone())),
+                    Col::ListF64(v) => {
+                        let mut b = ListBuilder::new(Float64Builder::new());
+                        for item in v {
+                            match item {
+                                Some(xs) => {
+                                    b.values().append_slice(xs);
+                                    b.append(true);
+                                }
+                                None => b.append(false),
+                            }
+                        }
+                        Arc::new(b.finish())
+                    }
+                }
+            })
+            .collect();
+        RecordBatch::try_new(Arc::new(Schema::new(self.schema.fields())), arrays)
+            .map_err(|e| SchemaError { table: self.schema.name, problem: e.to_string() })
     }
 }
 

@@ -160,6 +160,19 @@ fn scan_parts(
                             short(hash)
                         )));
                     }
+                    if let Some(declared) = crate::store::schema::table(t) {
+                        let names: Vec<&str> = batch.schema_ref().fields().iter().map(|x| x.name().as_str()).collect();
+                        let missing: Vec<&str> =
+                            declared.columns.iter().map(|c| c.name).filter(|n| !names.contains(n)).collect();
+                        if !missing.is_empty() || names.len() != declared.columns.len() {
+                            return Err(RunError::Usage(format!(
+                                "{}: written by another version of gearsweep (its {t} columns differ from this version's{}); \
+                                 start over with --force",
+                                f.display(),
+                                if missing.is_empty() { String::new() } else { format!(": no {}", missing.join(", ")) }
+                            )));
+                        }
+                    }
                     if t == "runs" {
                         ids = Some(job_ids(&batch).map_err(|m| StoreError::at(f, m))?.values().to_vec());
                     }
@@ -216,12 +229,12 @@ fn flush(parts: &Path, seq: &mut u64, rows: &mut TableRows, meta: &[(String, Str
         return Ok(());
     }
     // runs last: a part counts only once its runs file exists.
-    for t in TABLES {
-        let cols = rows.get(t);
+    for (schema, cols) in rows.iter() {
         if cols.rows() == 0 {
             continue;
         }
-        write_parquet(&parts.join(format!("part-{:06}-{t}.parquet", *seq)), &cols.batch(), meta)?;
+        let path = parts.join(format!("part-{:06}-{}.parquet", *seq, schema.name));
+        write_parquet(&path, &cols.batch().map_err(|e| StoreError::at(&path, e))?, meta)?;
     }
     *seq += 1;
     *rows = TableRows::new();
@@ -651,7 +664,7 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, RunError>
         while let Some(r) = order.peek().and_then(|pos| waiting.remove(pos)) {
             order.next();
             let job = plan.job(r.job_id);
-            rows.push(&r, &job.params, &job.run);
+            rows.push(&r, &job.params, &job.run).map_err(|e| StoreError::at(&parts, e))?;
             if r.status != Status::Ok {
                 non_ok += 1;
             }

@@ -1,0 +1,293 @@
+//! The declared output schema: every table the engine writes is one list of columns
+//! (name, Arrow type, unit, one-line description, axis label). The Arrow schema, the row
+//! writer ([`super::Columns`]), `gearsweep columns`, `inspect`, the plot axis labels and
+//! the README's column list are generated from or checked against these lists.
+
+use crate::model::{Params, RunSettings};
+use arrow_schema::{DataType, Field};
+use std::sync::{Arc, LazyLock};
+
+/// The Arrow type of a column (with its nullability).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// UInt64, never null
+    U64,
+    /// UInt32, nullable
+    U32,
+    /// Float64, nullable
+    F64,
+    /// Utf8, nullable
+    Str,
+    /// Boolean, never null
+    Bool,
+    /// List<Float64>, nullable
+    ListF64,
+}
+
+impl Kind {
+    /// The Arrow data type.
+    pub fn data_type(self) -> DataType {
+        match self {
+            Kind::U64 => DataType::UInt64,
+            Kind::U32 => DataType::UInt32,
+            Kind::F64 => DataType::Float64,
+            Kind::Str => DataType::Utf8,
+            Kind::Bool => DataType::Boolean,
+            Kind::ListF64 => DataType::List(Arc::new(Field::new("item", DataType::Float64, true))),
+        }
+    }
+    /// Whether the column may hold nulls.
+    pub fn nullable(self) -> bool {
+        !matches!(self, Kind::U64 | Kind::Bool)
+    }
+    /// The type as the README and `gearsweep columns` write it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Kind::U64 => "u64",
+            Kind::U32 => "u32",
+            Kind::F64 => "f64",
+            Kind::Str => "string",
+            Kind::Bool => "bool",
+            Kind::ListF64 => "list<f64>",
+        }
+    }
+}
+
+/// One column: name, type, unit ("" for dimensionless), description and axis label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    /// the column name (part of the interface)
+    pub name: &'static str,
+    /// its Arrow type
+    pub kind: Kind,
+    /// its unit, "" when dimensionless
+    pub unit: &'static str,
+    /// one line saying what it holds
+    pub doc: &'static str,
+    /// the axis label of a plot of it ("" = the description with the unit)
+    pub label: &'static str,
+}
+
+impl Column {
+    /// The Arrow field.
+    pub fn field(&self) -> Field {
+        Field::new(self.name, self.kind.data_type(), self.kind.nullable())
+    }
+    /// The axis label: the declared one, else "description (unit)".
+    pub fn axis_label(&self) -> String {
+        match (self.label, self.unit) {
+            ("", "") => self.doc.to_string(),
+            ("", u) => format!("{} ({u})", self.doc),
+            (l, _) => l.to_string(),
+        }
+    }
+}
+
+const fn col(name: &'static str, kind: Kind, unit: &'static str, doc: &'static str, label: &'static str) -> Column {
+    Column { name, kind, unit, doc, label }
+}
+const fn f(name: &'static str, unit: &'static str, doc: &'static str, label: &'static str) -> Column {
+    col(name, Kind::F64, unit, doc, label)
+}
+
+/// A table: its name (the file is `<name>.parquet`), what one row is, and its columns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableSchema {
+    /// the table name
+    pub name: &'static str,
+    /// what one row is
+    pub doc: &'static str,
+    /// the columns in file order
+    pub columns: Vec<Column>,
+}
+
+impl TableSchema {
+    /// The column of that name.
+    pub fn column(&self, name: &str) -> Option<&Column> {
+        self.columns.iter().find(|c| c.name == name)
+    }
+    /// The Arrow fields in file order.
+    pub fn fields(&self) -> Vec<Field> {
+        self.columns.iter().map(Column::field).collect()
+    }
+}
+
+const JOB_ID: Column = col("job_id", Kind::U64, "", "job id (0 … N−1 in plan order)", "job id");
+
+/// The 18 state columns of a Poincaré or trajectory row: 9 positions, 9 velocities.
+const STATE: [Column; 18] = [
+    f("x1", "", "pinion journal x / c_b", "X1 (journal centre / c_b)"),
+    f("y1", "", "pinion journal y / c_b", "Y1 (journal centre / c_b)"),
+    f("xp", "", "pinion centre x / c_b", "Xp (gear centre / c_b)"),
+    f("yp", "", "pinion centre y / c_b", "Yp (gear centre / c_b)"),
+    f("x2", "", "gear journal x / c_b", "X2 (journal centre / c_b)"),
+    f("y2", "", "gear journal y / c_b", "Y2 (journal centre / c_b)"),
+    f("xg", "", "gear centre x / c_b", "Xg (gear centre / c_b)"),
+    f("yg", "", "gear centre y / c_b", "Yg (gear centre / c_b)"),
+    f("xh", "", "dynamic transmission error Xh = DTE / b_c", "Xh = DTE / b_c"),
+    f("dx1", "", "dX1/dτ", "X1' (d/dτ)"),
+    f("dy1", "", "dY1/dτ", "Y1' (d/dτ)"),
+    f("dxp", "", "dXp/dτ", "Xp' (d/dτ)"),
+    f("dyp", "", "dYp/dτ", "Yp' (d/dτ)"),
+    f("dx2", "", "dX2/dτ", "X2' (d/dτ)"),
+    f("dy2", "", "dY2/dτ", "Y2' (d/dτ)"),
+    f("dxg", "", "dXg/dτ", "Xg' (d/dτ)"),
+    f("dyg", "", "dYg/dτ", "Yg' (d/dτ)"),
+    f("dxh", "", "dXh/dτ", "Xh' (d/dτ)"),
+];
+
+/// The columns of `runs` after the parameters and run settings.
+const RUNS_RESULTS: [Column; 33] = [
+    col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
+    col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
+    f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
+    f("top_lyapunov", "1/τ", "top Lyapunov exponent of the recorded window", "top Lyapunov exponent (1/τ)"),
+    col("lyapunov_spectrum", Kind::ListF64, "1/τ", "the first lyapunov_spectrum exponents, largest first", ""),
+    f("rms_xh", "", "RMS of Xh over the recorded steps", "RMS of Xh"),
+    f("std_xh", "", "standard deviation of Xh over the recorded steps", "standard deviation of Xh"),
+    f("mean_xh", "", "mean of Xh over the recorded steps", "mean of Xh"),
+    f("rms_x1", "", "RMS of X1 over the recorded steps", ""),
+    f("rms_y1", "", "RMS of Y1 over the recorded steps", ""),
+    f("rms_xp", "", "RMS of Xp over the recorded steps", ""),
+    f("rms_yp", "", "RMS of Yp over the recorded steps", ""),
+    f("rms_x2", "", "RMS of X2 over the recorded steps", ""),
+    f("rms_y2", "", "RMS of Y2 over the recorded steps", ""),
+    f("rms_xg", "", "RMS of Xg over the recorded steps", ""),
+    f("rms_yg", "", "RMS of Yg over the recorded steps", ""),
+    f("mean_force_N", "N", "mean mesh force of System I's sampled period(s)", "mean force (N)"),
+    f("max_force_N", "N", "largest mesh force of System I's sampled period(s)", "max force (N)"),
+    f("min_force_N", "N", "smallest mesh force of System I's sampled period(s)", "min force (N)"),
+    f("flash_max_K", "K", "largest binned flash temperature of System I", "flash max (K)"),
+    f("flash_mean_K", "K", "mean binned flash temperature of System I", "flash mean (K)"),
+    f("flash_at_mean_force_K", "K", "flash temperature at the mean force (section 7)", "flash at mean force (K)"),
+    f("wear_initial_max_um", "µm", "largest initial wear depth H_initial", "wear initial max (μm)"),
+    f("wear_initial_mean_um", "µm", "mean initial wear depth H_initial", "wear initial mean (μm)"),
+    f("wear_dynamic_max_um", "µm", "largest dynamic wear depth after the last round (System III)", "wear dynamic max (μm)"),
+    f("wear_dynamic_mean_um", "µm", "mean dynamic wear depth after the last round (System III)", "wear dynamic mean (μm)"),
+    f("max_eccentricity", "", "largest journal eccentricity over every step (clearance units)", ""),
+    f("max_h_rho", "", "largest h·ρ(J) over the recorded period ends (step-size guard)", ""),
+    col("step_warning", Kind::Bool, "", "max_h_rho > 2.5: the step may be too coarse", ""),
+    col("periods_done", Kind::U64, "", "mesh periods completed from the start of the job", ""),
+    col("final_state", Kind::ListF64, "", "the 18 state entries at the end (or before the failing step)", ""),
+    col("message", Kind::Str, "", "why the status is not ok, where stop_tau does not say it", ""),
+    f("elapsed_s", "s", "wall time of the job (the one column that measures time)", ""),
+];
+
+fn runs() -> TableSchema {
+    let mut columns = vec![JOB_ID];
+    columns.extend(Params::NAMES.iter().zip(Params::DOCS).map(|(&n, &d)| f(n, "", d, "")));
+    columns.extend(RunSettings::NAMES.iter().zip(RunSettings::DOCS).map(|(&n, &d)| f(n, "", d, "")));
+    columns.extend(RUNS_RESULTS);
+    TableSchema { name: "runs", doc: "one row per job: its parameters, run settings, status and reductions", columns }
+}
+
+fn with_state(name: &'static str, doc: &'static str, head: &[Column]) -> TableSchema {
+    let mut columns = head.to_vec();
+    columns.extend(STATE);
+    TableSchema { name, doc, columns }
+}
+
+fn build() -> [TableSchema; 6] {
+    let k_tau = [
+        JOB_ID,
+        col("k", Kind::U32, "", "recorded period (or round) index, from 0", "recorded period k"),
+        f("tau", "", "dimensionless time τ = ω_n·t", "dimensionless time τ = ω_n·t"),
+    ];
+    [
+        with_state("poincare", "one row per recorded period end: the state there", &k_tau),
+        TableSchema {
+            name: "spectrum",
+            doc: "one row per line of the amplitude spectrum of Xh",
+            columns: vec![
+                JOB_ID,
+                f("freq_ratio", "", "frequency in multiples of the mesh frequency f / f_m", "frequency f / f_m"),
+                f("amplitude", "", "single-sided amplitude of Xh (Hann window)", "amplitude of Xh"),
+            ],
+        },
+        TableSchema {
+            name: "tables",
+            doc: "one row per mesh-phase bin of System I's sampled period or of a System III round",
+            columns: vec![
+                JOB_ID,
+                col("stage", Kind::Str, "", "system_i or round", ""),
+                col("round", Kind::U32, "", "the round (null for system_i)", "round (mesh periods of System III)"),
+                col("bin", Kind::U32, "", "bin index j of N_w", ""),
+                f("phase", "", "bin centre (j + ½)/N_w as a fraction of the mesh period", "mesh phase φ (fraction of the mesh period)"),
+                f("mesh_force_N", "N", "binned contact force", "mesh force (N)"),
+                f("flash_K", "K", "flash temperature", "flash (K)"),
+                f("thermal_compliance", "", "thermal compliance c̄_Δ", "thermal compliance c̄_Δ"),
+                f("wear_um", "µm", "wear depth (initial for system_i, cumulative dynamic for rounds)", "wear (μm)"),
+            ],
+        },
+        TableSchema {
+            name: "rounds",
+            doc: "one row per System III round",
+            columns: vec![
+                JOB_ID,
+                col("round", Kind::U32, "", "the round, from 0", "round (mesh periods of System III)"),
+                f("wear_max_um", "µm", "largest cumulative dynamic wear depth", "wear max (μm)"),
+                f("wear_mean_um", "µm", "mean cumulative dynamic wear depth", "wear mean (μm)"),
+                f("flash_max_K", "K", "largest flash temperature of the round", "flash max (K)"),
+                f("rms_xh", "", "RMS of Xh over the round", "RMS of Xh"),
+                f("xh_end", "", "Xh at the end of the round", "Xh at the round end"),
+            ],
+        },
+        with_state("trajectory", "one row per state sample of the recorded window", &k_tau),
+        runs(),
+    ]
+}
+
+static SCHEMAS: LazyLock<[TableSchema; 6]> = LazyLock::new(build);
+
+/// Every table, in writing order (`runs` last: a part is complete once its runs file exists).
+pub fn tables() -> &'static [TableSchema; 6] {
+    &SCHEMAS
+}
+
+/// The table of that name.
+pub fn table(name: &str) -> Option<&'static TableSchema> {
+    SCHEMAS.iter().find(|t| t.name == name)
+}
+
+/// The column of that name in the first table that has it (runs first).
+pub fn find_column(name: &str) -> Option<&'static Column> {
+    let runs = std::iter::once(&SCHEMAS[5]);
+    runs.chain(SCHEMAS.iter()).find_map(|t| t.column(name))
+}
+
+/// The column list as Markdown, one section per table: what the README shows and
+/// `gearsweep columns` prints. Parameters and run settings are summarised in one line.
+pub fn markdown() -> String {
+    let mut out = String::new();
+    let settable = Params::NAMES.len() + RunSettings::NAMES.len();
+    for t in tables() {
+        out.push_str(&format!("`{}.parquet`: {}.\n\n| column | type | unit | what |\n|---|---|---|---|\n", t.name, t.doc));
+        let mut params_written = false;
+        let mut state_written = false;
+        for c in &t.columns {
+            if STATE.iter().any(|s| s.name == c.name) {
+                if !state_written {
+                    out.push_str(
+                        "| `x1` `y1` `xp` `yp` `x2` `y2` `xg` `yg` `xh`, then `dx1` … `dxh` | f64 | | \
+                         the state: journal and gear centres / c_b, Xh = DTE / b_c, then their d/dτ |\n",
+                    );
+                    state_written = true;
+                }
+                continue;
+            }
+            let is_param = t.name == "runs" && (Params::NAMES.contains(&c.name) || RunSettings::NAMES.contains(&c.name));
+            if is_param {
+                if !params_written {
+                    out.push_str(&format!(
+                        "| every parameter and run setting ({settable}, by its MODEL.md name) | f64 | | the job's value |\n"
+                    ));
+                    params_written = true;
+                }
+                continue;
+            }
+            out.push_str(&format!("| `{}` | {} | {} | {} |\n", c.name, c.kind.as_str(), c.unit, c.doc));
+        }
+        out.push('\n');
+    }
+    out
+}
