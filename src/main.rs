@@ -4,7 +4,8 @@ use clap::{Parser, Subcommand};
 use gearsweep::job::{run_job, JobInput, Outputs, System};
 use gearsweep::model::params::apply_override;
 use gearsweep::model::{Params, RunSettings};
-use gearsweep::sweep::execute::{merge, run_sweep, RunError, RunOptions};
+use gearsweep::sweep::execute::{run_sweep, RunError, RunOptions};
+use gearsweep::sweep::merge::merge;
 use gearsweep::sweep::plan::Plan;
 use gearsweep::sweep::spec::Spec;
 use std::path::{Path, PathBuf};
@@ -266,9 +267,9 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let threads = threads(t)?;
             let plan = load_plan(&spec, force)?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
-            let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, quiet };
+            let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair };
             let hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads));
-            match run_sweep(&plan, &opts) {
+            match run_sweep(&plan, &opts, &CliReport::new(quiet)) {
                 Ok(s) => {
                     let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
                     let what = if s.ran == 0 && s.skipped == s.total && s.total > 0 {
@@ -302,7 +303,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                     let r = run_error(e);
                     eprintln!(
                         "finished parts are kept in {}; once the cause is fixed (e.g. free disk space), resume with: {hint}",
-                        out.join(".parts").display()
+                        gearsweep::store::dir::ResultsDir::new(&out).parts().display()
                     );
                     r
                 }
@@ -420,12 +421,13 @@ fn human(s: f64) -> String {
 fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     use arrow_array::{Array, Float64Array, StringArray};
     use gearsweep::sweep::slurm::{shard_count, shard_state, ShardState};
-    let runs = dir.join("runs.parquet");
+    let rd = gearsweep::store::dir::ResultsDir::new(dir);
+    let runs = rd.runs();
     if let Some(n) = shard_count(dir) {
         let states: Vec<ShardState> = (0..n).map(|k| shard_state(dir, k)).collect();
         println!("{}: sharded run of {n} shards", dir.display());
         for (k, st) in states.iter().enumerate() {
-            let log = dir.join("slurm").join("logs").join(format!("shard-{k}.out"));
+            let log = rd.shard_log(k as u64);
             let last = std::fs::read_to_string(&log).ok().and_then(|t| t.lines().last().map(str::to_string)).unwrap_or_default();
             println!("shard {k:<4} {:<9} {}", st.as_str(), if *st == ShardState::Complete { String::new() } else { last });
         }
@@ -449,7 +451,7 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         }
     }
     if !runs.exists() {
-        let parts = dir.join(".parts");
+        let parts = rd.parts();
         if !parts.exists() {
             if let Ok(Some(m)) = gearsweep::store::manifest::Manifest::read(dir) {
                 // a completed shard with no jobs (more shards than jobs)
@@ -567,4 +569,62 @@ fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
         println!("max h*rho(J)      {h:.3}{}", if r.step_warning { "  WARNING: above 2.5, raise steps_per_period" } else { "" });
     }
     println!("wall time         {:.3} s", r.elapsed_s);
+}
+
+/// Progress on stderr: a bar on a terminal, a line every 5 s otherwise, nothing with
+/// `--quiet`; notes always.
+struct CliReport {
+    quiet: bool,
+    bar: std::cell::RefCell<Option<indicatif::ProgressBar>>,
+    total: std::cell::Cell<u64>,
+    last: std::cell::Cell<std::time::Instant>,
+}
+
+impl CliReport {
+    fn new(quiet: bool) -> Self {
+        CliReport {
+            quiet,
+            bar: std::cell::RefCell::new(None),
+            total: std::cell::Cell::new(0),
+            last: std::cell::Cell::new(std::time::Instant::now()),
+        }
+    }
+}
+
+impl gearsweep::sweep::Report for CliReport {
+    fn start(&self, total: u64) {
+        use std::io::IsTerminal;
+        self.total.set(total);
+        if !self.quiet && std::io::stderr().is_terminal() {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}")
+                    .expect("valid template")
+                    .progress_chars("=> "),
+            );
+            *self.bar.borrow_mut() = Some(b);
+        }
+    }
+    fn job_done(&self, ran: u64, non_ok: u64, started: std::time::Instant) {
+        if let Some(b) = self.bar.borrow().as_ref() {
+            b.set_position(ran);
+            b.set_message(format!("non-ok {non_ok}"));
+            return;
+        }
+        if !self.quiet && self.last.get().elapsed() >= std::time::Duration::from_secs(5) {
+            let rate = ran as f64 / started.elapsed().as_secs_f64();
+            let total = self.total.get();
+            let eta = if rate > 0.0 { total.saturating_sub(ran) as f64 / rate } else { f64::NAN };
+            eprintln!("progress: {ran}/{total} jobs, {rate:.2} jobs/s, ETA {eta:.0} s, non-ok {non_ok}");
+            self.last.set(std::time::Instant::now());
+        }
+    }
+    fn finish(&self) {
+        if let Some(b) = self.bar.borrow_mut().take() {
+            b.finish_and_clear();
+        }
+    }
+    fn note(&self, message: &str) {
+        eprintln!("note: {message}");
+    }
 }

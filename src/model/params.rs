@@ -417,6 +417,18 @@ pub fn close_matches<'a>(name: &str, candidates: impl IntoIterator<Item = &'a st
     scored.into_iter().take(3).map(|(_, c)| c).collect()
 }
 
+/// " (did you mean A, B?)" for the close matches of `name`, or "" when none is close: the
+/// one suggestion helper of specs, `--set`, `plot` columns and selections.
+pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
+    let mut close = close_matches(name, candidates);
+    close.dedup();
+    if close.is_empty() {
+        String::new()
+    } else {
+        format!(" (did you mean {}?)", close.join(", "))
+    }
+}
+
 /// A `NAME=VALUE` override that cannot be applied.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OverrideError {
@@ -440,8 +452,7 @@ pub fn apply_override(params: &mut Params, run: &mut RunSettings, spec: &str) ->
     } else if RunSettings::NAMES.contains(&name) {
         run.set(name, v)
     } else {
-        let close = close_matches(name, Params::NAMES.iter().chain(RunSettings::NAMES).copied());
-        let hint = if close.is_empty() { String::new() } else { format!(" (did you mean {}?)", close.join(", ")) };
+        let hint = did_you_mean(name, Params::NAMES.iter().chain(RunSettings::NAMES).copied());
         return Err(OverrideError::Unknown { name: name.into(), hint });
     };
     r.map_err(|e| OverrideError::Value(e.to_string()))

@@ -93,11 +93,12 @@ pub fn err<T>(m: impl Into<String>) -> PResult<T> {
 
 impl Results {
     pub fn open(dir: &Path) -> PResult<Results> {
-        let runs_path = dir.join("runs.parquet");
+        let rd = crate::store::dir::ResultsDir::new(dir);
+        let runs_path = rd.runs();
         if !runs_path.is_file() {
-            let hint = if dir.join("shards").is_dir() {
+            let hint = if rd.shards().is_dir() {
                 " (a Slurm directory: plot it after the merge, or plot one DIR/shards/K)"
-            } else if dir.join(".parts").is_dir() {
+            } else if rd.parts().is_dir() {
                 " (the run is not finished: finish it with `gearsweep run SPEC --resume`)"
             } else {
                 ""
@@ -120,7 +121,7 @@ impl Results {
 
     /// Another table of the directory; an empty frame where the spec did not ask for it.
     pub fn table(&self, name: &str) -> PResult<Frame> {
-        let p = self.dir.join(format!("{name}.parquet"));
+        let p = crate::store::dir::ResultsDir::new(&self.dir).table(name);
         if !p.is_file() {
             return Ok(Frame::default());
         }
@@ -175,16 +176,7 @@ impl Results {
     }
 }
 
-/// " (did you mean a, b?)" for the candidates close to `name`, or nothing.
-pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
-    let mut close = crate::model::params::close_matches(name, candidates);
-    close.dedup();
-    if close.is_empty() {
-        String::new()
-    } else {
-        format!(" (did you mean {}?)", close.join(", "))
-    }
-}
+pub use crate::model::params::did_you_mean;
 
 /// A `--select COLUMN=VALUE` or `COLUMN=LOW..HIGH` filter.
 #[derive(Debug, Clone, PartialEq)]

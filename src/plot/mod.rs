@@ -156,7 +156,7 @@ pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
         Figure::Panels { panels, .. } => panels.iter().flat_map(|p| &p.series).map(|s| s.points.len()).sum(),
         Figure::Heat(h) => h.cells.len(),
     };
-    let out = args.out.clone().unwrap_or_else(|| res.dir.join("plots").join(format!("{}.png", args.kind.name())));
+    let out = args.out.clone().unwrap_or_else(|| crate::store::dir::ResultsDir::new(&res.dir).plots().join(format!("{}.png", args.kind.name())));
     write_figure(&out, size, &title, &fig)?;
     Ok(PlotOutput { path: Some(out), markdown: None, points })
 }

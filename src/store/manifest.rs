@@ -65,10 +65,12 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// Its file name in a results directory.
+    pub const FILE: &'static str = "manifest.json";
     /// Reads `DIR/manifest.json`: `Ok(None)` if there is none, `Err` with a one-line
     /// reason if it cannot be read or is not a gearsweep manifest.
     pub fn read(dir: &Path) -> Result<Option<Manifest>, String> {
-        let p = dir.join("manifest.json");
+        let p = dir.join(Self::FILE);
         let text = match std::fs::read_to_string(&p) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),

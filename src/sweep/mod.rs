@@ -2,9 +2,29 @@
 //! shards and merge.
 
 pub mod execute;
+pub mod merge;
 pub mod plan;
 pub mod slurm;
 pub mod spec;
+
+/// Where a run reports its progress and its notes: the library prints nothing itself
+/// (the binary draws a bar or progress lines; tests and library users may stay silent).
+pub trait Report {
+    /// The run starts with `total` jobs to run.
+    fn start(&self, _total: u64) {}
+    /// A job finished: `ran` so far in this process, `non_ok` of them not `ok`, since `started`.
+    fn job_done(&self, _ran: u64, _non_ok: u64, _started: std::time::Instant) {}
+    /// Every job is written.
+    fn finish(&self) {}
+    /// Something the user should know that is not an error (a stale lock taken over, a
+    /// broken part dropped).
+    fn note(&self, _message: &str) {}
+}
+
+/// A [`Report`] that drops everything.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Silent;
+impl Report for Silent {}
 
 /// Version of the model the engine implements (the MODEL.md it was checked against).
 pub const MODEL_VERSION: &str = "MODEL.md sections 1-12 (shared/golden as of 2026-12)";

@@ -5,6 +5,7 @@
 //! its parts. We write scripts for the user's own Slurm and never schedule anything.
 
 use super::plan::Plan;
+use crate::store::dir::ResultsDir;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -40,16 +41,17 @@ impl ShardState {
     }
 }
 
+/// `out/shards/K`, shard K of a Slurm run.
 pub fn shard_dir(out: &Path, k: u64) -> PathBuf {
-    out.join("shards").join(k.to_string())
+    ResultsDir::new(out).shard(k).path().to_path_buf()
 }
 
 /// Complete (manifest written), partial (parts or files but no manifest) or missing.
 pub fn shard_state(out: &Path, k: u64) -> ShardState {
-    let d = shard_dir(out, k);
-    if d.join("manifest.json").exists() {
+    let d = ResultsDir::new(out).shard(k);
+    if d.is_complete() {
         ShardState::Complete
-    } else if d.exists() {
+    } else if d.path().exists() {
         ShardState::Partial
     } else {
         ShardState::Missing
@@ -58,7 +60,7 @@ pub fn shard_state(out: &Path, k: u64) -> ShardState {
 
 /// The number of shards a Slurm directory was set up for (from `slurm/shards`).
 pub fn shard_count(out: &Path) -> Option<u64> {
-    std::fs::read_to_string(out.join("slurm").join("shards")).ok()?.trim().parse().ok()
+    ResultsDir::new(out).shard_count()
 }
 
 fn check_time(t: &str) -> bool {
@@ -144,8 +146,8 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
             ));
         }
     }
-    let slurm = opts.out.join("slurm");
-    std::fs::create_dir_all(slurm.join("logs")).map_err(|e| format!("{}: cannot create: {e}", slurm.display()))?;
+    let slurm = ResultsDir::new(&opts.out).slurm_logs();
+    std::fs::create_dir_all(&slurm).map_err(|e| format!("{}: cannot create: {e}", slurm.display()))?;
     let out = std::fs::canonicalize(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
     if out.display().to_string().chars().any(|c| c.is_control() || c.is_whitespace()) {
         return Err(format!(
@@ -155,7 +157,8 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
         ));
     }
     // The spec the shards run: a copy, so later edits of the original cannot mix runs.
-    let spec_copy = out.join("slurm").join("spec.toml");
+    let dir = ResultsDir::new(&out);
+    let spec_copy = dir.slurm_spec();
     if spec_copy.exists() {
         let old = std::fs::read_to_string(&spec_copy).unwrap_or_default();
         if super::spec::text_hash(&old) != plan.spec.hash {
@@ -164,7 +167,7 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     } else {
         std::fs::write(&spec_copy, &plan.spec.text).map_err(|e| format!("{}: {e}", spec_copy.display()))?;
     }
-    std::fs::write(out.join("slurm").join("shards"), format!("{n}\n")).map_err(|e| e.to_string())?;
+    std::fs::write(dir.shard_count_file(), format!("{n}\n")).map_err(|e| e.to_string())?;
     let exe = std::env::current_exe().map_err(|e| format!("cannot locate the gearsweep binary: {e}"))?;
     let pending: Vec<u64> = (0..n).filter(|&k| shard_state(&out, k) != ShardState::Complete).collect();
     let mut head = String::from("#!/bin/bash\n");
@@ -183,29 +186,29 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
         "{head}#SBATCH --job-name=gearsweep-{name}\n#SBATCH --array={array_list}\n#SBATCH --cpus-per-task={c}\n#SBATCH --output={logs}/shard-%a.out\n\
          set -euo pipefail\n\
          # Each task runs one shard into its own directory and resumes from its parts.\n\
-         exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --out {out}/shards/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet{force}\n",
+         exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --out {shards}/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet{force}\n",
         name = job_name(&plan.spec.name),
         force = if opts.force { " --force" } else { "" },
         c = opts.cpus_per_task,
-        logs = out.join("slurm").join("logs").display(),
+        logs = dir.slurm_logs().display(),
         exe = sh_quote(&exe),
         spec = sh_quote(&spec_copy),
-        out = sh_quote(&out),
+        shards = sh_quote(&dir.shards()),
     );
-    let shards: Vec<String> = (0..n).map(|k| sh_quote(&out.join("shards").join(k.to_string()))).collect();
+    let shards: Vec<String> = (0..n).map(|k| sh_quote(dir.shard(k).path())).collect();
     let merge = format!(
         "{head}#SBATCH --job-name=gearsweep-{name}-merge\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/merge.out\n\
          set -euo pipefail\n\
          # Runs after every array task succeeded (afterok); the same tables as an unsharded run.\n\
          exec {exe} merge {shards} --out {out}\n",
         name = job_name(&plan.spec.name),
-        logs = out.join("slurm").join("logs").display(),
+        logs = dir.slurm_logs().display(),
         exe = sh_quote(&exe),
         shards = shards.join(" "),
         out = sh_quote(&out),
     );
-    let array_script = out.join("slurm").join("array.sbatch");
-    let merge_script = out.join("slurm").join("merge.sbatch");
+    let array_script = dir.array_script();
+    let merge_script = dir.merge_script();
     std::fs::write(&array_script, array).map_err(|e| format!("{}: {e}", array_script.display()))?;
     std::fs::write(&merge_script, merge).map_err(|e| format!("{}: {e}", merge_script.display()))?;
     let mut s = SlurmSetup { array_script, merge_script, pending_shards: pending, array_job: None, merge_job: None };

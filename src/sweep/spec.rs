@@ -3,7 +3,7 @@
 //! and says what is allowed.
 
 use crate::job::{Outputs, System};
-use crate::model::params::{close_matches, SetError};
+use crate::model::params::{did_you_mean, SetError};
 use crate::model::{Params, RunSettings};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
@@ -71,8 +71,7 @@ impl Ctx<'_> {
         SpecError { file: self.file.to_string(), message: message.into() }
     }
     fn unknown(&self, section: &str, key: &str, allowed: &[&str]) -> SpecError {
-        let close = close_matches(key, allowed.iter().copied());
-        let hint = if close.is_empty() { String::new() } else { format!(" (did you mean {}?)", close.join(", ")) };
+        let hint = did_you_mean(key, allowed.iter().copied());
         self.err(format!("unknown key {section}{key}{hint}; allowed: {}", allowed.join(", ")))
     }
     fn number(&self, key: &str, v: &Value) -> Result<f64, SpecError> {

@@ -1,0 +1,419 @@
+//! Compaction and merging: the committed parts of a run into one Parquet file per table
+//! in run order, and the completed shards of one run into one results directory, both
+//! streaming (one batch per input in memory) through a k-way merge on the run key.
+
+use super::execute::{status_counts, RunError, ShardChains};
+use super::plan::Plan;
+use super::spec::text_hash;
+use crate::signals::Signals;
+use crate::store::dir::{remove_stale_tmp, Found, ResultsDir};
+use crate::store::manifest::Manifest;
+use crate::store::rows::TABLES;
+use crate::store::{job_ids, read_batches, write_text, StoreError, TableWriter};
+use arrow_array::RecordBatch;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Writes the committed parts of every table under `parts` into one file per table in
+/// `out`, in run order: group by group (see [`compaction_groups`]), one batch per part
+/// in memory at a time.
+pub(super) fn compact_dir(
+    dir: &ResultsDir,
+    meta: &[(String, String)],
+    groups: &[Vec<u64>],
+    key: &dyn Fn(u64) -> (u64, u64),
+) -> Result<(), RunError> {
+    for t in TABLES {
+        let mut m = meta.to_vec();
+        m.push(("table".into(), t.into()));
+        let mut w = TableWriter::new(&dir.table(t), &m);
+        for g in groups {
+            let files: Vec<PathBuf> =
+                g.iter().map(|&seq| dir.part(seq, t)).filter(|p| p.exists()).collect();
+            if files.len() == 1 {
+                for b in read_batches(&files[0], 8192)? {
+                    w.append(&b?)?;
+                }
+            } else if !files.is_empty() {
+                merge_sources(&mut w, &files, dir.path(), key, None, &|| None)?;
+            }
+        }
+        w.finish()?;
+    }
+    Ok(())
+}
+
+/// One input of a merge: a table read batch by batch with a row cursor.
+struct MergeSource<I> {
+    batches: I,
+    batch: Option<RecordBatch>,
+    row: usize,
+}
+
+impl<I: Iterator<Item = Result<RecordBatch, StoreError>>> MergeSource<I> {
+    fn advance(&mut self) -> Result<(), StoreError> {
+        while self.batch.as_ref().is_none_or(|b| self.row >= b.num_rows()) {
+            match self.batches.next() {
+                Some(b) => {
+                    self.batch = Some(b?);
+                    self.row = 0;
+                }
+                None => {
+                    self.batch = None;
+                    return Ok(());
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks the runs rows of a merge as they stream by: input `i` may hold only the jobs
+/// of its own shard, and no job may appear twice.
+type Verify<'a> = &'a dyn Fn(usize, u64) -> Result<(), RunError>;
+
+/// Merges tables that are each in run order into one in run order: a k-way merge that
+/// holds one batch per input. With `verify` (the runs table) keys must increase
+/// strictly. Stops with `Interrupted` once `stop` reports a signal.
+fn merge_table(
+    inputs: &[PathBuf],
+    out: &Path,
+    meta: &[(String, String)],
+    key: &dyn Fn(u64) -> (u64, u64),
+    verify: Option<Verify>,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(), RunError> {
+    let mut w = TableWriter::new(out, meta);
+    merge_sources(&mut w, inputs, out, key, verify, stop)?;
+    w.finish()?;
+    Ok(())
+}
+
+/// The k-way merge of [`merge_table`] into an open writer.
+fn merge_sources(
+    w: &mut TableWriter,
+    inputs: &[PathBuf],
+    out: &Path,
+    key: &dyn Fn(u64) -> (u64, u64),
+    verify: Option<Verify>,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(), RunError> {
+    let mut sources = Vec::new();
+    for p in inputs {
+        let mut s = MergeSource { batches: read_batches(p, 8192)?, batch: None, row: 0 };
+        s.advance()?;
+        sources.push(s);
+    }
+    let mut pending: Vec<RecordBatch> = Vec::new();
+    let mut pending_rows = 0;
+    let mut last: Option<(u64, u64)> = None;
+    let flush = |w: &mut TableWriter, pending: &mut Vec<RecordBatch>| -> Result<(), StoreError> {
+        if let Some(first) = pending.first() {
+            let all =
+                arrow_select::concat::concat_batches(&first.schema(), pending.iter()).map_err(|e| StoreError::at(out, e))?;
+            w.append(&all)?;
+        }
+        pending.clear();
+        Ok(())
+    };
+    loop {
+        if let Some(signal) = stop() {
+            return Err(RunError::Interrupted { signal, done: 0, total: 0 });
+        }
+        let mut live: Vec<(usize, (u64, u64))> = Vec::new();
+        for (i, s) in sources.iter().enumerate() {
+            if let Some(b) = &s.batch {
+                live.push((i, key(job_ids(b).map_err(|m| StoreError::at(out, m))?.value(s.row))));
+            }
+        }
+        let Some(&(best, _)) = live.iter().min_by_key(|(_, k)| *k) else { break };
+        let bound = live.iter().filter(|(i, _)| *i != best).map(|(_, k)| *k).min();
+        let s = &mut sources[best];
+        let b = s.batch.clone().expect("live source");
+        let ids = job_ids(&b).map_err(|m| StoreError::at(out, m))?;
+        let mut end = s.row;
+        while end < b.num_rows() && bound.is_none_or(|bd| key(ids.value(end)) < bd) {
+            if let Some(v) = verify {
+                let k = key(ids.value(end));
+                if last.is_some_and(|l| k <= l) {
+                    return Err(RunError::Usage(format!(
+                        "{}: job {} appears twice among the merged directories",
+                        inputs[best].display(),
+                        ids.value(end)
+                    )));
+                }
+                last = Some(k);
+                v(best, ids.value(end))?;
+            }
+            end += 1;
+        }
+        if end == s.row {
+            // equal keys in two inputs: a job twice (only the runs table is verified)
+            end += 1;
+            if verify.is_some() {
+                return Err(RunError::Usage(format!(
+                    "{}: job {} appears twice among the merged directories",
+                    inputs[best].display(),
+                    ids.value(s.row)
+                )));
+            }
+        }
+        pending.push(b.slice(s.row, end - s.row));
+        pending_rows += end - s.row;
+        s.row = end;
+        s.advance()?;
+        if pending_rows >= 8192 {
+            flush(w, &mut pending)?;
+            pending_rows = 0;
+        }
+    }
+    flush(w, &mut pending)?;
+    Ok(())
+}
+
+/// The shard `K/N` of a manifest's `shard` field.
+fn parse_shard_field(s: &str) -> Option<(u64, u64)> {
+    let (k, n) = s.split_once('/')?;
+    let (k, n) = (k.parse().ok()?, n.parse().ok()?);
+    (n > 0 && k < n).then_some((k, n))
+}
+
+/// Merges the completed shard directories of one run (all N of them, or one whole run)
+/// into `out`. `out` must hold nothing (or the Slurm layout, or an earlier merge of the
+/// same spec) unless `force`; it is locked, the tables are written under `out/.merge/`
+/// and moved into place once all are complete, tables from before are removed, and the
+/// manifest comes last.
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<String, u64>, RunError> {
+    let mut manifests: Vec<Manifest> = Vec::new();
+    for d in dirs {
+        if ResultsDir::new(d).parts().exists() {
+            return Err(RunError::Usage(format!(
+                "{}: an unfinished run (parts in .parts/); finish it with gearsweep run SPEC --out {} --resume first",
+                d.display(),
+                d.display()
+            )));
+        }
+        let m = Manifest::read(d)
+            .map_err(RunError::Usage)?
+            .ok_or_else(|| RunError::Usage(format!("{}: no manifest.json; is it a completed results directory?", d.display())))?;
+        if m.spec_hash != text_hash(&m.spec_toml) {
+            return Err(RunError::Usage(format!(
+                "{}: its spec hash does not match its spec under this engine's plan order (written by a gearsweep \
+                 from before 2026-12-13, which took grid axes in alphabetical order?); rerun it",
+                d.display()
+            )));
+        }
+        if let Some(m0) = manifests.first() {
+            if m0.spec_hash != m.spec_hash {
+                return Err(RunError::Usage(format!("{}: results of a different spec than {}", d.display(), dirs[0].display())));
+            }
+        }
+        manifests.push(m);
+    }
+    let m0 = manifests[0].clone();
+    let spec = super::spec::Spec::parse(Path::new("manifest.json spec_toml"), &m0.spec_toml)
+        .map_err(|e| RunError::Usage(format!("{}: {e}", dirs[0].display())))?;
+    let plan = Plan::new(spec, true).map_err(|e| RunError::Usage(e.to_string()))?;
+    let chain_len = plan.chain(0).len() as u64;
+    // Which shard each input is; together they must be the whole run.
+    let mut shards: Vec<Option<(u64, u64)>> = Vec::new();
+    for (d, m) in dirs.iter().zip(&manifests) {
+        let sh = match &m.shard {
+            None => None,
+            Some(s) => Some(
+                parse_shard_field(s)
+                    .ok_or_else(|| RunError::Usage(format!("{}: manifest.json shard {s:?} is not K/N", d.display())))?,
+            ),
+        };
+        let want = ShardChains::new(&plan, sh).slots() * chain_len;
+        if m.jobs_here() != want {
+            return Err(RunError::Usage(format!(
+                "{}: holds {} of the {want} jobs of {}; rerun it with --resume",
+                d.display(),
+                m.jobs_here(),
+                sh.map_or("the run".to_string(), |(k, n)| format!("shard {k}/{n}"))
+            )));
+        }
+        shards.push(sh);
+    }
+    match shards.iter().find_map(|s| *s) {
+        None if dirs.len() > 1 => {
+            return Err(RunError::Usage(format!(
+                "{} and {} are both whole runs of one spec: every job would appear twice; merge the shard directories of one run",
+                dirs[0].display(),
+                dirs[1].display()
+            )))
+        }
+        None => {}
+        Some((_, n)) => {
+            let mut have = vec![None::<&PathBuf>; n as usize];
+            for (d, s) in dirs.iter().zip(&shards) {
+                match s {
+                    Some((k, nn)) if *nn == n => {
+                        if let Some(prev) = have[*k as usize] {
+                            return Err(RunError::Usage(format!(
+                                "{} and {}: both hold shard {k}/{n}; give each shard once",
+                                prev.display(),
+                                d.display()
+                            )));
+                        }
+                        have[*k as usize] = Some(d);
+                    }
+                    Some((k, nn)) => {
+                        return Err(RunError::Usage(format!(
+                            "{}: shard {k}/{nn}, but {} is a shard of {n}; merge the shards of one run",
+                            d.display(),
+                            dirs[0].display()
+                        )))
+                    }
+                    None => {
+                        return Err(RunError::Usage(format!(
+                            "{}: a whole run, not a shard; merge the shard directories of one run",
+                            d.display()
+                        )))
+                    }
+                }
+            }
+            let missing: Vec<String> = (0..n).filter(|&k| have[k as usize].is_none()).map(|k| k.to_string()).collect();
+            if !missing.is_empty() {
+                return Err(RunError::Usage(format!(
+                    "shards {} of {n} are missing ({} of {n} given): merge all {n} shard directories of the run, or run the missing ones with --shard K/{n}",
+                    missing.join(", "),
+                    dirs.len()
+                )));
+            }
+        }
+    }
+    // The target: locked, and nothing there that is not ours to replace.
+    for d in dirs {
+        if same_dir(d, out) {
+            return Err(RunError::Usage(format!("{}: is also an input; merge into another --out", out.display())));
+        }
+    }
+    let target = ResultsDir::new(out);
+    let lock = || target.lock().map_err(RunError::Usage);
+    let early_lock = if out.exists() { Some(lock()?) } else { None };
+    match target.find(true) {
+        Found::Nothing => {}
+        Found::Complete(m) if m.spec_hash == plan.spec.hash && m.shard.is_none() => {}
+        _ if force => {}
+        Found::Complete(m) => {
+            return Err(RunError::Usage(format!(
+                "{}: already holds a run of {}; choose another --out or pass --force to replace it",
+                out.display(),
+                if m.spec_hash == plan.spec.hash {
+                    format!("shard {} of this spec", m.shard.unwrap_or_default())
+                } else {
+                    format!("another spec ({})", m.spec_name)
+                }
+            )))
+        }
+        Found::Parts { .. } => {
+            return Err(RunError::Usage(format!(
+                "{}: already holds an unfinished run; choose another --out or pass --force to replace it",
+                out.display()
+            )))
+        }
+        Found::Foreign => {
+            return Err(RunError::Usage(format!(
+                "{}: exists and is not empty; choose another --out or pass --force",
+                out.display()
+            )))
+        }
+        Found::Broken(why) => return Err(RunError::Usage(format!("{why}; pass --force to replace it or choose another --out"))),
+    }
+    std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
+    let _lock = match early_lock {
+        Some(l) => l,
+        None => lock()?,
+    };
+    let staging = target.merge_staging();
+    let stage = staging.path();
+    if stage.exists() {
+        std::fs::remove_dir_all(&stage).map_err(|e| StoreError::at(&stage, e))?;
+    }
+    remove_stale_tmp(out);
+    std::fs::create_dir_all(&stage).map_err(|e| StoreError::at(&stage, e))?;
+    let signals = Signals::register();
+    let r = merge_into(dirs, &stage, &plan, &shards, &|| signals.raised());
+    let r = r.and_then(|written| {
+        // From here the old results go: manifest first (so a crash leaves no claim of
+        // completeness), then every table from before, then the new ones move in.
+        let m = target.manifest();
+        if m.exists() {
+            std::fs::remove_file(&m).map_err(|e| StoreError::at(&m, e))?;
+        }
+        if let Some(p) = Some(target.parts()).filter(|p| p.exists()) {
+            std::fs::remove_dir_all(&p).map_err(|e| StoreError::at(&p, e))?;
+        }
+        target.remove_tables()?;
+        for t in &written {
+            std::fs::rename(staging.table(t), target.table(t)).map_err(|e| StoreError::at(&target.table(t), e))?;
+        }
+        Ok(())
+    });
+    let _ = std::fs::remove_dir_all(&stage);
+    r?;
+    let mut counts = BTreeMap::new();
+    if target.runs().exists() {
+        status_counts(&target.runs(), &mut counts)?;
+    }
+    let mut m = m0;
+    m.shard = None;
+    m.status_counts = counts.clone();
+    m.panics = manifests.iter().flat_map(|m| m.panics.clone()).collect();
+    m.panics.sort_by_key(|p| p.job_id);
+    m.merged_from = Some(dirs.iter().map(|d| d.display().to_string()).collect());
+    write_text(&target.manifest(), &m.to_json())?;
+    Ok(counts)
+}
+
+/// Whether two paths name one directory (both must exist to be compared).
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Writes the merged tables into `stage`; returns the tables written.
+fn merge_into(
+    dirs: &[PathBuf],
+    stage: &Path,
+    plan: &Plan,
+    shards: &[Option<(u64, u64)>],
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<Vec<&'static str>, RunError> {
+    let meta = super::metadata(&plan.spec);
+    let mut written = Vec::new();
+    for t in TABLES {
+        // the input index of each file, for the runs check
+        let inputs: Vec<(usize, PathBuf)> =
+            dirs.iter().enumerate().map(|(i, d)| (i, ResultsDir::new(d).table(t))).filter(|(_, p)| p.exists()).collect();
+        if inputs.is_empty() {
+            continue;
+        }
+        let paths: Vec<PathBuf> = inputs.iter().map(|(_, p)| p.clone()).collect();
+        let mut m = meta.clone();
+        m.push(("table".into(), t.into()));
+        let in_own_shard = |src: usize, id: u64| -> Result<(), RunError> {
+            let (i, p) = &inputs[src];
+            if id >= plan.count {
+                return Err(RunError::Usage(format!("{}: job {id} is not a job of the spec ({} jobs)", p.display(), plan.count)));
+            }
+            match shards[*i] {
+                Some((k, n)) if plan.run_key(id).0 % n != k => {
+                    Err(RunError::Usage(format!("{}: holds job {id}, which is not in shard {k}/{n}", p.display())))
+                }
+                _ => Ok(()),
+            }
+        };
+        let verify: Option<Verify> = (t == "runs").then_some(&in_own_shard as Verify);
+        let staged = ResultsDir::new(stage).table(t);
+        merge_table(&paths, &staged, &m, &|id| plan.run_key(id), verify, stop)?;
+        if staged.exists() {
+            written.push(t);
+        }
+    }
+    Ok(written)
+}
