@@ -86,7 +86,8 @@ fn main() {
     if before.join("runs.parquet").exists() {
         pairs.push((before.to_path_buf(), after.to_path_buf()));
     } else {
-        let mut names: Vec<_> = std::fs::read_dir(before).unwrap().flatten().filter(|e| e.path().is_dir()).map(|e| e.file_name()).collect();
+        let mut names: Vec<_> =
+            std::fs::read_dir(before).unwrap().flatten().filter(|e| e.path().is_dir()).map(|e| e.file_name()).collect();
         names.sort();
         pairs.extend(names.into_iter().map(|n| (before.join(&n), after.join(&n))));
     }

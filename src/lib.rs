@@ -3,11 +3,19 @@
 //! backlash, tooth friction, flash temperature and wear). `../shared/MODEL.md` is the
 //! specification; every function names the section it implements.
 
+// Every public item of these rooms has a doc comment; `model` and `plot` are not yet
+// (issue 12's closing note lists what is left).
+#[warn(missing_docs)]
 pub mod integrate;
+#[warn(missing_docs)]
 pub mod job;
 pub mod model;
+#[warn(missing_docs)]
 pub mod observe;
 pub mod plot;
+#[warn(missing_docs)]
 pub mod signals;
+#[warn(missing_docs)]
 pub mod store;
+#[warn(missing_docs)]
 pub mod sweep;

@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand};
 use gearsweep::job::{run_job, JobInput, Outputs, System};
 use gearsweep::model::params::apply_override;
-use gearsweep::model::{Params, RunSettings};
+use gearsweep::model::{Params, RunSettings, XH};
 use gearsweep::sweep::execute::{run_sweep, RunError, RunOptions};
 use gearsweep::sweep::merge::merge;
 use gearsweep::sweep::plan::Plan;
@@ -558,7 +558,7 @@ fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
         println!("wear dynamic max  {}", opt(r.wear_dynamic_max_um, "um"));
     }
     if let Some(m) = r.moments {
-        println!("rms / std / mean Xh  {:.6} / {:.6} / {:.6}", m[8].rms, m[8].std, m[8].mean);
+        println!("rms / std / mean Xh  {:.6} / {:.6} / {:.6}", m[XH].rms, m[XH].std, m[XH].mean);
     }
     println!("top Lyapunov      {}", opt(r.top_lyapunov, "per unit tau"));
     if let Some(s) = &r.lyapunov_spectrum {
@@ -598,9 +598,11 @@ impl gearsweep::sweep::Report for CliReport {
         if !self.quiet && std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}")
-                    .expect("valid template")
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
             );
             *self.bar.borrow_mut() = Some(b);
         }

@@ -2,19 +2,15 @@
 //! the file, the key and the value and says what is allowed, and nothing written.
 //! docs/RELIABILITY.md lists these cases with the messages users see.
 
+mod common;
+use common::tmp;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gearsweep-bad-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
+/// Exit code and stderr.
 fn run(args: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_gearsweep")).args(args).output().unwrap();
-    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into())
+    let (c, _, e) = common::run(args);
+    (c, e)
 }
 
 const HEAD: &str = "name = \"bad\"\nsystem = \"II\"\n";

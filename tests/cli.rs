@@ -1,11 +1,7 @@
 //! End-to-end runs of the `gearsweep` binary.
 
-use std::process::Command;
-
-fn gearsweep(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_gearsweep")).args(args).output().expect("binary runs");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
-}
+mod common;
+use common::run;
 
 fn field<'a>(stdout: &'a str, key: &str) -> &'a str {
     stdout.lines().find(|l| l.starts_with(key)).unwrap_or_else(|| panic!("no {key:?} line in\n{stdout}"))[key.len()..].trim()
@@ -13,7 +9,7 @@ fn field<'a>(stdout: &'a str, key: &str) -> &'a str {
 
 #[test]
 fn single_runs_system_i_on_defaults() {
-    let (code, out, err) = gearsweep(&["single", "--set", "sample_period=50"]);
+    let (code, out, err) = run(&["single", "--set", "sample_period=50"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(field(&out, "status"), "ok");
     assert_eq!(field(&out, "system"), "I");
@@ -26,11 +22,11 @@ fn single_runs_system_i_on_defaults() {
 #[test]
 fn single_systems_ii_and_iii() {
     let (code, out, err) =
-        gearsweep(&["single", "--system", "II", "--set", "sample_period=50", "--set", "record=20", "--set", "transient=5"]);
+        run(&["single", "--system", "II", "--set", "sample_period=50", "--set", "record=20", "--set", "transient=5"]);
     assert_eq!(code, 0, "{err}");
     assert!(field(&out, "top Lyapunov").ends_with("per unit tau"));
     let (code, out, err) =
-        gearsweep(&["single", "--system", "III", "--set", "sample_period=50", "--set", "rounds=20", "--set", "discard_rounds=5"]);
+        run(&["single", "--system", "III", "--set", "sample_period=50", "--set", "rounds=20", "--set", "discard_rounds=5"]);
     assert_eq!(code, 0, "{err}");
     assert!(field(&out, "wear dynamic max").ends_with("um"));
     assert!(field(&out, "final tau").contains("(70 periods completed)"));
@@ -38,7 +34,7 @@ fn single_systems_ii_and_iii() {
 
 #[test]
 fn unknown_name_lists_close_matches_and_exits_2() {
-    let (code, out, err) = gearsweep(&["single", "--set", "Omgea=2"]);
+    let (code, out, err) = run(&["single", "--set", "Omgea=2"]);
     assert_eq!(code, 2);
     assert!(out.is_empty());
     assert!(err.contains("Omgea") && err.contains("did you mean Omega"), "{err}");
@@ -58,17 +54,17 @@ fn bad_values_exit_2_with_the_allowed_range() {
         ("N_f=40", "N_f = 40: too high"),
         ("discard_rounds=150", "must be < rounds"),
     ] {
-        let (code, _, err) = gearsweep(&["single", "--set", arg]);
+        let (code, _, err) = run(&["single", "--set", arg]);
         assert_eq!(code, 2, "--set {arg}: {err}");
         assert!(err.contains(expect), "--set {arg}: {err}");
     }
-    let (code, _, err) = gearsweep(&["single", "--lyapunov-spectrum", "19", "--system", "II"]);
+    let (code, _, err) = run(&["single", "--lyapunov-spectrum", "19", "--system", "II"]);
     assert_eq!(code, 2, "{err}");
 }
 
 #[test]
 fn list_shows_every_name() {
-    let (code, out, _) = gearsweep(&["single", "--list"]);
+    let (code, out, _) = run(&["single", "--list"]);
     assert_eq!(code, 0);
     for name in gearsweep::model::Params::NAMES.iter().chain(gearsweep::model::RunSettings::NAMES) {
         assert!(out.lines().any(|l| l.trim_start().starts_with(&format!("{name} "))), "{name} missing");

@@ -9,8 +9,8 @@
 
 use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::model::backlash::half_backlash;
-use gearsweep::model::{Model, Params, RunSettings, State};
 use gearsweep::model::rhs::MeshEval;
+use gearsweep::model::{Model, Params, RunSettings, State};
 use gearsweep::observe::{Observer, StepStart};
 
 /// Counts step starts in separation or back-side contact (Xh ≤ b̄ with no wear table).

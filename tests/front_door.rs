@@ -562,8 +562,11 @@ fn slurm_accepts_the_force_it_suggests() {
 
 use proptest::prelude::*;
 
-fn reference() -> &'static (PathBuf, PathBuf, Vec<(String, arrow_array::RecordBatch)>) {
-    static R: std::sync::OnceLock<(PathBuf, PathBuf, Vec<(String, arrow_array::RecordBatch)>)> = std::sync::OnceLock::new();
+/// The spec, its results directory and their tables.
+type Reference = (PathBuf, PathBuf, Vec<(String, arrow_array::RecordBatch)>);
+
+fn reference() -> &'static Reference {
+    static R: std::sync::OnceLock<Reference> = std::sync::OnceLock::new();
     R.get_or_init(|| {
         let d = tmp("fd-prop");
         let sp = spec(&d, "p.toml", &format!(

@@ -4,15 +4,15 @@ mod common;
 use common::*;
 use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::job::Status;
-use gearsweep::observe::eccentricity::MaxEccentricity;
-use gearsweep::model::backlash::Fractal;
+use gearsweep::model::backlash::{Fractal, FractalInputs};
 use gearsweep::model::bearing::capone;
-use gearsweep::model::rhs::rhs;
+use gearsweep::model::rhs::{rhs, RhsAt};
 use gearsweep::model::tables::PhaseTable;
 use gearsweep::model::thermal::ThermalTables;
 use gearsweep::model::wear::wear_table;
 use gearsweep::model::{Derived, Model, RunSettings};
 use gearsweep::observe::bins::ForceBins;
+use gearsweep::observe::eccentricity::MaxEccentricity;
 
 #[test]
 fn golden_derived() {
@@ -66,7 +66,13 @@ fn golden_fractal() {
     let mut c = Checker::default();
     for (i, case) in g["cases"].as_array().unwrap().iter().enumerate() {
         let f = |k: &str| case[k].as_f64().unwrap();
-        let fr = Fractal::new(f("Omega"), f("D"), f("G"), f("gamma"), case["N_f"].as_u64().unwrap() as u32);
+        let fr = Fractal::new(&FractalInputs {
+            omega: f("Omega"),
+            d: f("D"),
+            g: f("G"),
+            gamma: f("gamma"),
+            n_f: case["N_f"].as_u64().unwrap() as u32,
+        });
         c.num(tol, &format!("case {i} z"), fr.z(f("tau")), f("z"));
     }
     c.finish("fractal.json");
@@ -84,7 +90,8 @@ fn golden_rhs() {
         let comp = PhaseTable::new(vecf(&case["compliance_table"]));
         let s = arr18(&case["state"]);
         let f = |k: &str| case[k].as_f64().unwrap();
-        let (ds, e) = rhs(&m, f("tau"), f("phi"), f("lambda"), &s, &wear, &comp);
+        let at = RhsAt { tau: f("tau"), phi: f("phi"), lambda: f("lambda"), wear: &wear, compliance: &comp };
+        let (ds, e) = rhs(&m, &at, &s);
         c.vec(tol, &format!("case {i} derivative"), &ds, &case["derivative"]);
         c.num(tol, &format!("case {i} mesh_force"), e.mesh_force, f("mesh_force"));
         c.num(tol, &format!("case {i} contact_force"), e.contact_force, f("contact_force"));

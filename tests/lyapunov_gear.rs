@@ -3,13 +3,13 @@
 
 use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::job::{run_job, JobInput, Outputs, System};
-use gearsweep::model::rhs::rhs;
+use gearsweep::model::rhs::MeshEval;
+use gearsweep::model::rhs::{rhs, RhsAt};
 use gearsweep::model::tables::PhaseTable;
 use gearsweep::model::thermal::is_loaded;
 use gearsweep::model::wear::wear_table;
 use gearsweep::model::{Model, Params, RunSettings, State, N_STATE};
 use gearsweep::observe::bins::ForceBins;
-use gearsweep::model::rhs::MeshEval;
 use gearsweep::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};
 use gearsweep::observe::{Observer, StepStart};
 
@@ -33,8 +33,8 @@ impl Observer<GearSystem> for TraceFd<'_> {
             let (mut sp, mut sm) = (*st.state, *st.state);
             sp[i] += eps;
             sm[i] -= eps;
-            let (fp, _) = rhs(self.m, st.tau, phi, lambda, &sp, &none, &none);
-            let (fm, _) = rhs(self.m, st.tau, phi, lambda, &sm, &none, &none);
+            let (fp, _) = rhs(self.m, &RhsAt { tau: st.tau, phi, lambda, wear: &none, compliance: &none }, &sp);
+            let (fm, _) = rhs(self.m, &RhsAt { tau: st.tau, phi, lambda, wear: &none, compliance: &none }, &sm);
             tr += (fp[i] - fm[i]) / (2.0 * eps);
         }
         self.sum += tr;

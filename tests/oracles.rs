@@ -7,7 +7,7 @@
 
 use gearsweep::integrate::tangent::jvp;
 use gearsweep::integrate::{GearSystem, Rk4, StopReason, System};
-use gearsweep::model::rhs::{rhs, PhaseTerms, TimeTerms};
+use gearsweep::model::rhs::{rhs, PhaseTerms, RhsAt, TimeTerms};
 use gearsweep::model::scalar::{atan, Scalar};
 use gearsweep::model::tables::PhaseTable;
 use gearsweep::model::{Model, Params, RunSettings, State, N_STATE};
@@ -55,9 +55,8 @@ fn jvp_matches_central_difference_at_random_states() {
     while checked < 30 {
         tries += 1;
         assert!(tries < 10_000);
-        let mut p = Params::default();
-        p.Omega = 0.5 + 3.5 * g.next();
-        p.D = 1.3 + 0.4 * g.next();
+        let omega = 0.5 + 3.5 * g.next();
+        let p = Params { Omega: omega, D: 1.3 + 0.4 * g.next(), ..Params::default() };
         let m = Model::new(&p);
         let wear = PhaseTable::new((0..64).map(|_| 0.5 * g.next()).collect());
         let comp = PhaseTable::new((0..64).map(|_| 0.3 * g.next()).collect());
@@ -96,8 +95,8 @@ fn jvp_matches_central_difference_at_random_states() {
             sp[j] += eps * v[j];
             sm[j] -= eps * v[j];
         }
-        let (fp, _) = rhs(&m, tau, phi, lambda, &sp, &wear, &comp);
-        let (fm, _) = rhs(&m, tau, phi, lambda, &sm, &wear, &comp);
+        let (fp, _) = rhs(&m, &RhsAt { tau, phi, lambda, wear: &wear, compliance: &comp }, &sp);
+        let (fm, _) = rhs(&m, &RhsAt { tau, phi, lambda, wear: &wear, compliance: &comp }, &sm);
         let fd: Vec<f64> = (0..N_STATE).map(|j| (fp[j] - fm[j]) / (2.0 * eps)).collect();
         let diff: f64 = (0..N_STATE).map(|j| (jv[j] - fd[j]).powi(2)).sum::<f64>().sqrt();
         let size: f64 = jv.iter().map(|x| x * x).sum::<f64>().sqrt();

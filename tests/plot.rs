@@ -2,16 +2,15 @@
 //! them (issue 5): the PNG decodes, has the asked size and is not blank; SVG by extension;
 //! the Markdown table equals the Parquet values; bad plot requests exit 2 and write nothing.
 
+mod common;
+use common::bin;
+
 use arrow_array::Array;
 use gearsweep::store::read_parquet;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gearsweep"))
-}
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -47,6 +47,8 @@ impl<S: System> Rk4<S> {
     /// completed step and at the period end, carrying each vector of `tangents` along. On
     /// a stop, `s` and the tangents hold the state before the failing step; an observer's
     /// stop at the period end leaves them at the end of the period.
+    // `!(|x| <= bound)` is true for NaN too: a NaN state diverged.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn period<O: Observer<S> + ?Sized>(
         &mut self,
         n: u64,

@@ -72,12 +72,16 @@ impl From<StopReason> for Status {
 /// Which pipeline a job runs (section 10).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum System {
+    /// System I only: the sampled period(s)
     I,
+    /// System I, then fixed initial wear (System II)
     II,
+    /// System I, then rounds of wear and heat (System III)
     III,
 }
 
 impl System {
+    /// The spec's spelling: I, II or III.
     pub fn as_str(self) -> &'static str {
         match self {
             System::I => "I",
@@ -85,6 +89,7 @@ impl System {
             System::III => "III",
         }
     }
+    /// The system of that spelling.
     pub fn parse(s: &str) -> Option<System> {
         match s {
             "I" => Some(System::I),
@@ -190,10 +195,15 @@ impl Outputs {
 /// One grid point to run.
 #[derive(Debug, Clone)]
 pub struct JobInput {
+    /// id in the plan (0 … N−1)
     pub job_id: u64,
+    /// which pipeline
     pub system: System,
+    /// the job's parameters
     pub params: Params,
+    /// the job's run settings
     pub run: RunSettings,
+    /// which reductions to compute and keep
     pub outputs: Outputs,
     /// start state instead of section 6's initial state (seed_from_previous)
     pub initial: Option<State>,
@@ -206,7 +216,9 @@ pub struct StageTables {
     pub round: Option<u32>,
     /// binned contact force (N)
     pub mesh_force_n: Vec<f64>,
+    /// flash temperature per bin (K)
     pub flash_k: Vec<f64>,
+    /// thermal compliance c̄_Δ per bin
     pub thermal_compliance: Vec<f64>,
     /// H̄_initial (System I) or cumulative H̄_dynamic (rounds), µm
     pub wear_um: Vec<f64>,
@@ -215,50 +227,81 @@ pub struct StageTables {
 /// One System III round summary.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoundRow {
+    /// round index, from 0
     pub round: u32,
+    /// largest cumulative dynamic wear (µm)
     pub wear_max_um: f64,
+    /// mean cumulative dynamic wear (µm)
     pub wear_mean_um: f64,
+    /// largest flash temperature of the round (K)
     pub flash_max_k: f64,
+    /// RMS of Xh over the round
     pub rms_xh: f64,
+    /// Xh at the round's end
     pub xh_end: f64,
 }
 
 /// Everything a job produces. Values that do not apply are `None`.
 #[derive(Debug, Clone)]
 pub struct JobResult {
+    /// id in the plan
     pub job_id: u64,
+    /// which pipeline ran
     pub system: System,
+    /// why the job ended
     pub status: Status,
+    /// start τ of the failing step, when it stopped
     pub stop_tau: Option<f64>,
+    /// state at the end, or before the failing step
     pub final_state: State,
     /// periods completed from the start of the job
     pub periods_done: u64,
+    /// mean mesh force of System I's sampled period(s) (N)
     pub mean_force_n: Option<f64>,
+    /// largest mesh force there (N)
     pub max_force_n: Option<f64>,
+    /// smallest mesh force there (N)
     pub min_force_n: Option<f64>,
+    /// largest binned flash temperature of System I (K)
     pub flash_max_k: Option<f64>,
+    /// mean binned flash temperature of System I (K)
     pub flash_mean_k: Option<f64>,
+    /// flash temperature at the mean force (K)
     pub flash_at_mean_force_k: Option<f64>,
+    /// largest initial wear depth (µm)
     pub wear_initial_max_um: Option<f64>,
+    /// mean initial wear depth (µm)
     pub wear_initial_mean_um: Option<f64>,
+    /// largest dynamic wear after the last round (µm, System III)
     pub wear_dynamic_max_um: Option<f64>,
+    /// mean dynamic wear after the last round (µm, System III)
     pub wear_dynamic_mean_um: Option<f64>,
+    /// largest journal eccentricity over every step (clearance units)
     pub max_eccentricity: f64,
+    /// top Lyapunov exponent of the recorded window (1/τ)
     pub top_lyapunov: Option<f64>,
+    /// the first k exponents, largest first (1/τ)
     pub lyapunov_spectrum: Option<Vec<f64>>,
     /// moments of the 9 coordinates over the recorded steps
     pub moments: Option<[Moments; 9]>,
+    /// largest h·ρ(J) over the recorded period ends
     pub max_h_rho: Option<f64>,
+    /// max_h_rho above the guard limit
     pub step_warning: bool,
+    /// Poincaré points of the recorded window
     pub poincare: Vec<PoincarePoint>,
+    /// amplitude spectrum lines of Xh
     pub spectrum: Vec<SpectrumLine>,
+    /// per-bin tables of System I and of every round
     pub tables: Vec<StageTables>,
+    /// System III round summaries
     pub rounds: Vec<RoundRow>,
     /// (recorded period index k, τ, state)
     pub trajectory: Vec<(u32, f64, State)>,
     /// why the status is not `ok` where a stop τ does not say it (a panic's message,
     /// the reduction that is not finite)
     pub message: Option<String>,
+    /// wall time of the job (s)
     pub elapsed_s: f64,
 }
 
@@ -354,7 +397,8 @@ impl Recorder {
         let o = &job.outputs;
         let ns = crate::integrate::System::steps_per_period(sys);
         let k = if o.lyapunov_spectrum > 0 { o.lyapunov_spectrum as usize } else { o.lyapunov as usize };
-        let tangents = if k > 0 { random_orthonormal(k, N_STATE, &mut seeded_rng(job.run.lyapunov_seed, job.job_id)) } else { vec![] };
+        let tangents =
+            if k > 0 { random_orthonormal(k, N_STATE, &mut seeded_rng(job.run.lyapunov_seed, job.job_id)) } else { vec![] };
         let lyapunov = (k > 0).then(|| {
             if k == 1 {
                 Lyapunov::new(1, N_STATE, ns, sys.model().d.period)
@@ -577,8 +621,8 @@ fn system_iii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult
     let mut rec = Recorder::new(job, run.rk.system(), (r.rounds - r.discard_rounds) as usize);
     let mut outcome = Ok(());
     for round in 0..r.rounds {
-        for j in 0..nw {
-            wear.values[j] = sys1.wear_initial.values[j] + dynamic[j];
+        for ((w, &initial), &dyn_j) in wear.values.iter_mut().zip(&sys1.wear_initial.values).zip(&dynamic) {
+            *w = initial + dyn_j;
         }
         run.rk.system_mut().set_tables(&wear, &thermal.compliance);
         bins.reset();
@@ -593,8 +637,8 @@ fn system_iii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult
         }
         let table = bins.table();
         let dh = wear_table(p, d, &table.values, r.cycles_per_round);
-        for j in 0..nw {
-            dynamic[j] += dh.values[j];
+        for (d, &dh_j) in dynamic.iter_mut().zip(&dh.values) {
+            *d += dh_j;
         }
         thermal = ThermalTables::from_bins(p, d, &table.values);
         let (wmax, wmean) = max_mean(&dynamic);
@@ -655,4 +699,3 @@ fn first_non_finite(r: &JobResult) -> Option<&'static str> {
     });
     tables.then_some("tables")
 }
-

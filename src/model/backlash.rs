@@ -15,9 +15,32 @@ pub struct Fractal {
     pub period: f64,
 }
 
+/// What the fractal backlash depends on (section 4): Ω, D, Ḡ, γ and N_f.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FractalInputs {
+    /// relative speed Ω
+    pub omega: f64,
+    /// fractal dimension D
+    pub d: f64,
+    /// scale Ḡ
+    pub g: f64,
+    /// frequency density γ
+    pub gamma: f64,
+    /// highest term N_f
+    pub n_f: u32,
+}
+
+impl FractalInputs {
+    /// The inputs of a parameter set.
+    pub fn of(p: &crate::model::Params) -> Self {
+        FractalInputs { omega: p.Omega, d: p.D, g: p.G, gamma: p.gamma, n_f: p.N_f }
+    }
+}
+
 impl Fractal {
     /// Section 4 constants for Ω, D, Ḡ, γ and N_f.
-    pub fn new(omega: f64, d: f64, g: f64, gamma: f64, n_f: u32) -> Self {
+    pub fn new(inputs: &FractalInputs) -> Self {
+        let FractalInputs { omega, d, g, gamma, n_f } = *inputs;
         let period = 2.0 * PI / omega;
         let gamma_n: Vec<f64> = (0..=n_f).map(|n| gamma.powf(n as f64)).collect();
         let weight = (0..=n_f).map(|n| gamma.powf((d - 2.0) * n as f64)).collect();

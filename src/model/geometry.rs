@@ -32,15 +32,3 @@ pub fn friction_lever(d: &Derived, phi: f64) -> f64 {
     let c = ContactPoint::at(d, phi);
     d.m_e * (d.r_bp * c.rho_p / d.I_p + d.r_bg * c.rho_g / d.I_g)
 }
-
-/// Sliding direction of a stand-alone evaluation, λ = sign(φ − ½) with sign(0) = 0 (section 3).
-/// Inside a run the stepper supplies λ from the step index instead (section 10).
-pub fn sliding_sign(phi: f64) -> f64 {
-    if phi > 0.5 {
-        1.0
-    } else if phi < 0.5 {
-        -1.0
-    } else {
-        0.0
-    }
-}

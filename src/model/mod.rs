@@ -82,7 +82,7 @@ impl Model {
     /// [`Params::validate`] first where the values come from a user.
     pub fn new(p: &Params) -> Self {
         let d = Derived::new(p);
-        let fractal = Fractal::new(p.Omega, p.D, p.G, p.gamma, p.N_f);
+        let fractal = Fractal::new(&backlash::FractalInputs::of(p));
         let c = Consts {
             inv_m1: 1.0 / d.m1_bar,
             inv_mp: 1.0 / d.mp_bar,

@@ -7,31 +7,29 @@
 //! name as `f64` (the form a sweep axis or `--set NAME=VALUE` gives).
 
 use serde::{Deserialize, Serialize};
-use std::fmt;
 
 /// Why a value could not be set by name.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SetError {
     /// No field of that name.
+    #[error("unknown name")]
     Unknown,
     /// The field is an integer and the value is not a non-negative whole number in range.
-    NotInteger { name: String, value: f64 },
+    #[error("{name} = {value}: {name} must be a non-negative whole number")]
+    NotInteger {
+        /// the field
+        name: String,
+        /// the value given
+        value: f64,
+    },
     /// NaN or infinite.
-    NotFinite { name: String, value: f64 },
-}
-
-impl fmt::Display for SetError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SetError::Unknown => write!(f, "unknown name"),
-            SetError::NotInteger { name, value } => {
-                write!(f, "{name} = {value}: {name} must be a non-negative whole number")
-            }
-            SetError::NotFinite { name, value } => {
-                write!(f, "{name} = {value}: must be a finite number")
-            }
-        }
-    }
+    #[error("{name} = {value}: must be a finite number")]
+    NotFinite {
+        /// the field
+        name: String,
+        /// the value given
+        value: f64,
+    },
 }
 
 /// Conversion of a by-name `f64` value into a field's own type.
@@ -397,7 +395,10 @@ impl RunSettings {
         check("discard_rounds", r.discard_rounds as f64, r.discard_rounds < r.rounds, "must be < rounds")?;
         // Section 4: the fastest fractal cosine makes γ^N_f cycles per period; give it >= 8 steps.
         let fastest = params.gamma.powf(params.N_f as f64);
-        if !(fastest * 8.0 <= r.steps_per_period as f64) {
+        // written so that a NaN or infinite γ^N_f fails too
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let too_few = !(fastest * 8.0 <= r.steps_per_period as f64);
+        if too_few {
             return Err(InvalidValue {
                 name: "N_f",
                 value: params.N_f as f64,

@@ -130,20 +130,28 @@ pub fn rhs_core<T: Scalar>(
     MeshEval { mesh_force: pr, contact_force: contact_force(pr, xh.re(), b), ecc2 }
 }
 
+/// Where a stand-alone right-hand side is evaluated: τ, the mesh phase φ, the friction
+/// sign λ and the section 9 tables (empty = none).
+#[derive(Debug, Clone, Copy)]
+pub struct RhsAt<'a> {
+    /// dimensionless time τ
+    pub tau: f64,
+    /// mesh phase φ ∈ [0, 1]
+    pub phi: f64,
+    /// friction sign λ = ±1 (section 3)
+    pub lambda: f64,
+    /// wear table H̄
+    pub wear: &'a PhaseTable,
+    /// thermal compliance table c̄_Δ
+    pub compliance: &'a PhaseTable,
+}
+
 /// Stand-alone right-hand side f(τ, φ, λ, s) of section 6, every term computed
-/// directly at τ and φ; `wear` and `compliance` are section 9 tables (empty = none).
-pub fn rhs(
-    m: &Model,
-    tau: f64,
-    phi: f64,
-    lambda: f64,
-    s: &State,
-    wear: &PhaseTable,
-    compliance: &PhaseTable,
-) -> (State, MeshEval) {
-    let tt = TimeTerms::exact(m, tau);
-    let pt = PhaseTerms::at(m, phi, wear, compliance);
+/// directly at τ and φ.
+pub fn rhs(m: &Model, at: &RhsAt, s: &State) -> (State, MeshEval) {
+    let tt = TimeTerms::exact(m, at.tau);
+    let pt = PhaseTerms::at(m, at.phi, at.wear, at.compliance);
     let mut ds = [0.0; N_STATE];
-    let e = rhs_core(m, &tt, &pt, lambda, s, &mut ds);
+    let e = rhs_core(m, &tt, &pt, at.lambda, s, &mut ds);
     (ds, e)
 }

@@ -9,6 +9,8 @@ use std::f64::consts::PI;
 /// The load floor of section 7 [choice]: a bin is loaded when P̄_c > 0 and
 /// P̄_c ≥ 0.01·F_m. Unloaded bins have Δ_f = 0, c̄_Δ = 0 and no wear.
 #[inline]
+// written so that a NaN floor (NaN F_m) leaves the bin loaded, as MODEL.md's ≥ test reads
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn is_loaded(p_contact: f64, f_m: f64) -> bool {
     p_contact > 0.0 && !(p_contact < 0.01 * f_m)
 }

@@ -24,12 +24,16 @@ pub struct ForceBins {
 /// Mean, max and min of P̄ (dimensionless) at the binned step starts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceStats {
+    /// mean P̄
     pub mean: f64,
+    /// largest P̄
     pub max: f64,
+    /// smallest P̄
     pub min: f64,
 }
 
 impl ForceBins {
+    /// Empty bins: `nw` bins of a period of `ns` steps.
     pub fn new(nw: usize, ns: usize) -> Self {
         ForceBins {
             ns,

@@ -10,10 +10,12 @@ use rustfft::{num_complex::Complex, FftPlanner};
 /// Collects Xh at every recorded step end (capacity reserved up front).
 #[derive(Debug, Clone, Default)]
 pub struct XhRecorder {
+    /// Xh at every recorded step end
     pub samples: Vec<f64>,
 }
 
 impl XhRecorder {
+    /// Room for `n` samples reserved.
     pub fn with_capacity(n: usize) -> Self {
         XhRecorder { samples: Vec::with_capacity(n) }
     }
@@ -29,7 +31,9 @@ impl<S: System> Observer<S> for XhRecorder {
 /// One line of the spectrum: frequency f/f_m and amplitude (units of the signal).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpectrumLine {
+    /// frequency in multiples of the mesh frequency
     pub freq_ratio: f64,
+    /// single-sided amplitude (units of the signal)
     pub amplitude: f64,
 }
 

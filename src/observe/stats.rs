@@ -16,12 +16,16 @@ pub struct CoordStats {
 /// RMS, mean and standard deviation of one coordinate (dimensionless).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Moments {
+    /// root mean square
     pub rms: f64,
+    /// mean
     pub mean: f64,
+    /// population standard deviation
     pub std: f64,
 }
 
 impl CoordStats {
+    /// Forgets every state seen (a new round).
     pub fn reset(&mut self) {
         *self = CoordStats::default();
     }
@@ -36,10 +40,10 @@ impl CoordStats {
         }
         let n = self.n as f64;
         let mut out = [Moments::default(); 9];
-        for i in 0..9 {
+        for (i, o) in out.iter_mut().enumerate() {
             let mean = self.sum[i] / n;
             let ms = self.sq[i] / n;
-            out[i] = Moments { rms: ms.sqrt(), mean, std: (ms - mean * mean).max(0.0).sqrt() };
+            *o = Moments { rms: ms.sqrt(), mean, std: (ms - mean * mean).max(0.0).sqrt() };
         }
         Some(out)
     }
@@ -49,9 +53,9 @@ impl<S: System> Observer<S> for CoordStats {
     #[inline]
     fn step(&mut self, _: &StepStart<S::Eval>, end: &State, _: &mut [State]) {
         self.n += 1;
-        for i in 0..9 {
-            self.sum[i] += end[i];
-            self.sq[i] += end[i] * end[i];
+        for (i, &x) in end.iter().take(9).enumerate() {
+            self.sum[i] += x;
+            self.sq[i] += x * x;
         }
     }
 }

@@ -7,6 +7,7 @@ use crate::integrate::System;
 use crate::model::State;
 
 #[derive(Debug, Clone, Default)]
+/// Records `per_period` state samples per period of the recorded window.
 pub struct TrajectoryRecorder {
     ns: usize,
     per_period: usize,
@@ -18,6 +19,7 @@ pub struct TrajectoryRecorder {
 }
 
 impl TrajectoryRecorder {
+    /// A recorder of `per_period` samples (at most `ns`) over `periods` periods, room reserved.
     pub fn new(per_period: usize, ns: usize, periods: usize) -> Self {
         let per_period = per_period.min(ns);
         TrajectoryRecorder {

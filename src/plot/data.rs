@@ -76,14 +76,9 @@ pub struct Results {
 }
 
 /// A failure the user can fix (bad directory, column, value): exit code 2.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
 pub struct PlotError(pub String);
-
-impl std::fmt::Display for PlotError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
 
 pub type PResult<T> = Result<T, PlotError>;
 

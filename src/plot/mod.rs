@@ -10,9 +10,12 @@ use std::path::{Path, PathBuf};
 use data::{axis_label, err, fmt_value, parse_select, Frame, PResult, PlotError, Results, Select};
 use draw::{Figure, Heat, Mark, Panel, Series};
 
-use crate::model::backlash::{half_backlash, Fractal};
+use crate::model::backlash::{half_backlash, Fractal, FractalInputs};
 use crate::model::mesh::{combined_stiffness, mesh_stiffness};
 use crate::model::Params;
+
+/// A series label and the job ids it draws.
+type Group = (String, Vec<u64>);
 
 /// What to draw.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -156,7 +159,10 @@ pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
         Figure::Panels { panels, .. } => panels.iter().flat_map(|p| &p.series).map(|s| s.points.len()).sum(),
         Figure::Heat(h) => h.cells.len(),
     };
-    let out = args.out.clone().unwrap_or_else(|| crate::store::dir::ResultsDir::new(&res.dir).plots().join(format!("{}.png", args.kind.name())));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::store::dir::ResultsDir::new(&res.dir).plots().join(format!("{}.png", args.kind.name())));
     write_figure(&out, size, &title, &fig)?;
     Ok(PlotOutput { path: Some(out), markdown: None, points })
 }
@@ -419,7 +425,7 @@ impl Ctx<'_> {
 
     /// Jobs of the selection, sorted by x, grouped into series.
     /// The x column and the selected runs grouped into series, each sorted by x.
-    fn runs_groups(&self) -> PResult<(String, Vec<(String, Vec<u64>)>)> {
+    fn runs_groups(&self) -> PResult<(String, Vec<Group>)> {
         let (jobs, _) = self.res.apply(self.sel, &self.res.runs, "runs")?;
         let xn = self.x_axis(&jobs)?;
         let mut g = self.groups(&jobs, &xn);
@@ -586,7 +592,7 @@ impl Ctx<'_> {
                     let _ = p.set(n, v);
                 }
             }
-            let fr = Fractal::new(p.Omega, p.D, p.G, p.gamma, p.N_f);
+            let fr = Fractal::new(&FractalInputs::of(&p));
             // the last sampled period, n = sample_period − 1 (the paper's 2716th)
             let n0 = self.res.run_value(*j, "sample_period") - 1.0;
             let per_period = 2000usize;

@@ -8,16 +8,22 @@ use std::path::Path;
 /// A job that panicked: its id and message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PanicRow {
+    /// the job that panicked
     pub job_id: u64,
+    /// its panic message
     pub message: String,
 }
 
 /// The machine a run was made on.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Machine {
+    /// host name
     pub hostname: String,
+    /// logical cores
     pub cpus: usize,
+    /// operating system
     pub os: String,
+    /// CPU architecture
     pub arch: String,
 }
 
@@ -36,28 +42,41 @@ impl Machine {
 /// The manifest of a completed run, shard or merge.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// the gearsweep version
     pub engine_version: String,
+    /// the git commit it was built from
     pub git_commit: String,
+    /// the MODEL.md version implemented
     pub model_version: String,
+    /// the spec's name
     pub spec_name: String,
+    /// SHA-256 of the spec text and plan order
     pub spec_hash: String,
+    /// the spec text
     pub spec_toml: String,
     #[serde(default)]
+    /// the spec's description
     pub description: Option<String>,
+    /// pipeline: I, II or III
     pub system: String,
     /// jobs of the whole plan (a shard holds fewer: see `status_counts`)
     pub jobs: u64,
     /// `K/N` for one shard of a sharded run, `null` for a whole run or a merge
     #[serde(default)]
     pub shard: Option<String>,
+    /// jobs per status
     pub status_counts: BTreeMap<String, u64>,
     #[serde(default)]
+    /// jobs that panicked, with their messages
     pub panics: Vec<PanicRow>,
     #[serde(default)]
+    /// wall time of the run (s)
     pub wall_time_s: f64,
     #[serde(default)]
+    /// worker threads
     pub threads: usize,
     #[serde(default)]
+    /// the machine it ran on
     pub machine: Machine,
     /// the directories a merge read
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -9,12 +9,12 @@ pub mod schema;
 use arrow_array::builder::{Float64Builder, ListBuilder};
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use arrow_schema::Schema;
-use schema::{Kind, TableSchema};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use schema::{Kind, TableSchema};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -23,11 +23,14 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: {message}")]
 pub struct StoreError {
+    /// the file or directory
     pub path: String,
+    /// what went wrong
     pub message: String,
 }
 
 impl StoreError {
+    /// A failure at `path` with the message of `e`.
     pub fn at(path: &Path, e: impl std::fmt::Display) -> Self {
         StoreError { path: path.display().to_string(), message: e.to_string() }
     }
@@ -232,10 +235,12 @@ pub struct TableWriter {
 }
 
 impl TableWriter {
+    /// A writer of `path` with key-value metadata `meta`; nothing is created before the first batch.
     pub fn new(path: &Path, meta: &[(String, String)]) -> Self {
         TableWriter { path: path.to_path_buf(), tmp: tmp_name(path), meta: meta.to_vec(), writer: None }
     }
 
+    /// Appends a batch (the file is created with the first non-empty one).
     pub fn append(&mut self, batch: &RecordBatch) -> Result<(), StoreError> {
         if batch.num_rows() == 0 {
             return Ok(());

@@ -212,7 +212,12 @@ fn build() -> [TableSchema; 6] {
                 col("stage", Kind::Str, "", "system_i or round", ""),
                 col("round", Kind::U32, "", "the round (null for system_i)", "round (mesh periods of System III)"),
                 col("bin", Kind::U32, "", "bin index j of N_w", ""),
-                f("phase", "", "bin centre (j + ½)/N_w as a fraction of the mesh period", "mesh phase φ (fraction of the mesh period)"),
+                f(
+                    "phase",
+                    "",
+                    "bin centre (j + ½)/N_w as a fraction of the mesh period",
+                    "mesh phase φ (fraction of the mesh period)",
+                ),
                 f("mesh_force_N", "N", "binned contact force", "mesh force (N)"),
                 f("flash_K", "K", "flash temperature", "flash (K)"),
                 f("thermal_compliance", "", "thermal compliance c̄_Δ", "thermal compliance c̄_Δ"),

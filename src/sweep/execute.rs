@@ -3,12 +3,12 @@
 //! jobs; a completed run compacts the parts into one Parquet file per table, in job-id
 //! order, so the output never depends on thread count, sharding, interruption or timing.
 
+use super::merge::compact_dir;
 use super::plan::Plan;
+use super::Report;
 use crate::job::Status;
 use crate::job::{run_job_cancellable, JobResult};
 use crate::signals::Signals;
-use super::merge::compact_dir;
-use super::Report;
 use crate::store::dir::{remove_stale_tmp, shard_flag, shard_text, Mode, PartsFile, ResultsDir, Start};
 use crate::store::manifest::{short, Machine, Manifest, PanicRow};
 use crate::store::rows::TableRows;
@@ -33,9 +33,13 @@ pub const INTERRUPT_ENV: &str = "GEARSWEEP_TEST_INTERRUPT_AFTER";
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// the results directory
     pub out: PathBuf,
+    /// worker threads
     pub threads: usize,
+    /// continue an interrupted run
     pub resume: bool,
+    /// replace what the directory holds
     pub force: bool,
     /// (K, N): run the jobs with job_id % N == K (chains with seed_from_previous)
     pub shard: Option<(u64, u64)>,
@@ -52,29 +56,45 @@ pub enum RunError {
     Store(#[from] StoreError),
     /// SIGINT (130) or SIGTERM (143): finished jobs are flushed
     #[error("interrupted by signal {signal} after {done} of {total} jobs; continue with --resume")]
-    Interrupted { signal: i32, done: u64, total: u64 },
+    Interrupted {
+        /// the signal number
+        signal: i32,
+        /// jobs written before it arrived
+        done: u64,
+        /// jobs of the run
+        total: u64,
+    },
 }
 
 /// A completed run.
 #[derive(Debug, Clone)]
 pub struct RunSummary {
+    /// jobs of this run (or shard)
     pub total: u64,
+    /// jobs run by this process
     pub ran: u64,
+    /// jobs already finished before (resumed)
     pub skipped: u64,
+    /// jobs per status
     pub counts: BTreeMap<String, u64>,
+    /// wall time (s)
     pub wall_s: f64,
+    /// jobs whose step guard fired
     pub step_warnings: u64,
 }
 
 /// Flush parts once the rows held reach this many (a few jobs with long recordings).
 pub const FLUSH_ROWS: usize = 1 << 20;
 
+/// A part's number and the first and last run key of its jobs.
+type PartRange = (u64, (u64, u64), (u64, u64));
+
 /// What the committed parts of a run hold.
 struct Scan {
     done: HashSet<u64>,
     next_seq: u64,
     /// (part number, first and last run key of its jobs), in part order
-    ranges: Vec<(u64, (u64, u64), (u64, u64))>,
+    ranges: Vec<PartRange>,
 }
 
 /// Reads the committed parts under `parts`: the ids of their jobs, the next part number
@@ -133,8 +153,7 @@ fn scan_parts(
                     }
                     if let Some(declared) = crate::store::schema::table(t) {
                         let names: Vec<&str> = batch.schema_ref().fields().iter().map(|x| x.name().as_str()).collect();
-                        let missing: Vec<&str> =
-                            declared.columns.iter().map(|c| c.name).filter(|n| !names.contains(n)).collect();
+                        let missing: Vec<&str> = declared.columns.iter().map(|c| c.name).filter(|n| !names.contains(n)).collect();
                         if !missing.is_empty() || names.len() != declared.columns.len() {
                             return Err(RunError::Usage(format!(
                                 "{}: written by another version of gearsweep (its {t} columns differ from this version's{}); \
@@ -155,7 +174,11 @@ fn scan_parts(
             }
         }
         if let Some(e) = bad {
-            report.note(&format!("{}: unreadable part ({}); dropping part {seq:06} and running its jobs again", parts.display(), e));
+            report.note(&format!(
+                "{}: unreadable part ({}); dropping part {seq:06} and running its jobs again",
+                parts.display(),
+                e
+            ));
             remove_all(&files)?;
             continue;
         }
@@ -180,7 +203,7 @@ fn scan_parts(
 /// Parts grouped for compaction in run order: sorted by their first key, parts whose
 /// key ranges overlap (a resume re-ran jobs of a dropped part alongside later ones) form
 /// one group that is k-way merged; every other group is one part, copied as it is.
-fn compaction_groups(mut ranges: Vec<(u64, (u64, u64), (u64, u64))>) -> Vec<Vec<u64>> {
+fn compaction_groups(mut ranges: Vec<PartRange>) -> Vec<Vec<u64>> {
     ranges.sort_by_key(|r| r.1);
     let mut groups: Vec<(Vec<u64>, (u64, u64))> = Vec::new();
     for (seq, lo, hi) in ranges {
@@ -502,4 +525,3 @@ pub(super) fn new_manifest(
         merged_from: None,
     }
 }
-

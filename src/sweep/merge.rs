@@ -28,8 +28,7 @@ pub(super) fn compact_dir(
         m.push(("table".into(), t.into()));
         let mut w = TableWriter::new(&dir.table(t), &m);
         for g in groups {
-            let files: Vec<PathBuf> =
-                g.iter().map(|&seq| dir.part(seq, t)).filter(|p| p.exists()).collect();
+            let files: Vec<PathBuf> = g.iter().map(|&seq| dir.part(seq, t)).filter(|p| p.exists()).collect();
             if files.len() == 1 {
                 for b in read_batches(&files[0], 8192)? {
                     w.append(&b?)?;
@@ -330,12 +329,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
     let staging = target.merge_staging();
     let stage = staging.path();
     if stage.exists() {
-        std::fs::remove_dir_all(&stage).map_err(|e| StoreError::at(&stage, e))?;
+        std::fs::remove_dir_all(stage).map_err(|e| StoreError::at(stage, e))?;
     }
     remove_stale_tmp(out);
-    std::fs::create_dir_all(&stage).map_err(|e| StoreError::at(&stage, e))?;
+    std::fs::create_dir_all(stage).map_err(|e| StoreError::at(stage, e))?;
     let signals = Signals::register();
-    let r = merge_into(dirs, &stage, &plan, &shards, &|| signals.raised());
+    let r = merge_into(dirs, stage, &plan, &shards, &|| signals.raised());
     let r = r.and_then(|written| {
         // From here the old results go: manifest first (so a crash leaves no claim of
         // completeness), then every table from before, then the new ones move in.
@@ -352,7 +351,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         }
         Ok(())
     });
-    let _ = std::fs::remove_dir_all(&stage);
+    let _ = std::fs::remove_dir_all(stage);
     r?;
     let mut counts = BTreeMap::new();
     if target.runs().exists() {

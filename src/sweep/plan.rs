@@ -15,8 +15,10 @@ pub const MAX_JOBS: u64 = 1_000_000_000;
 /// A validated plan of jobs for one spec.
 #[derive(Debug, Clone)]
 pub struct Plan {
+    /// the spec the plan expands
     pub spec: Spec,
     lens: Vec<u64>,
+    /// number of jobs
     pub count: u64,
 }
 

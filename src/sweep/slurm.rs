@@ -12,12 +12,19 @@ use std::process::Command;
 /// Settings of the generated scripts.
 #[derive(Debug, Clone)]
 pub struct SlurmOptions {
+    /// number of array tasks (shards)
     pub shards: u64,
+    /// #SBATCH --partition
     pub partition: Option<String>,
+    /// #SBATCH --time
     pub time: Option<String>,
+    /// #SBATCH --cpus-per-task (the threads of each shard)
     pub cpus_per_task: u32,
+    /// #SBATCH --mem
     pub mem: Option<String>,
+    /// the results directory
     pub out: PathBuf,
+    /// submit with sbatch (else only write the scripts)
     pub submit: bool,
     /// allow more than 10^7 jobs (each task's run gets `--force` too)
     pub force: bool,
@@ -26,12 +33,16 @@ pub struct SlurmOptions {
 /// State of one shard directory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ShardState {
+    /// its manifest is written
     Complete,
+    /// started but not finished
     Partial,
+    /// not started
     Missing,
 }
 
 impl ShardState {
+    /// The word `inspect` prints.
     pub fn as_str(self) -> &'static str {
         match self {
             ShardState::Complete => "complete",
@@ -92,10 +103,15 @@ fn sh_quote(p: &Path) -> String {
 /// What `write_scripts` produced and, with `--submit`, the job ids.
 #[derive(Debug, Clone)]
 pub struct SlurmSetup {
+    /// the job array script
     pub array_script: PathBuf,
+    /// the merge job script
     pub merge_script: PathBuf,
+    /// shards not yet complete (the array covers these)
     pub pending_shards: Vec<u64>,
+    /// the array's Slurm job id, once submitted
     pub array_job: Option<String>,
+    /// the merge job's Slurm job id, once submitted
     pub merge_job: Option<String>,
 }
 

@@ -13,7 +13,9 @@ use toml::{Table, Value};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{file}: {message}")]
 pub struct SpecError {
+    /// the spec file
     pub file: String,
+    /// what is wrong and what is allowed
     pub message: String,
 }
 
@@ -32,9 +34,11 @@ pub struct Axis {
 }
 
 impl Axis {
+    /// Number of values.
     pub fn len(&self) -> usize {
         self.columns[0].1.len()
     }
+    /// Whether it has no value.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -43,15 +47,23 @@ impl Axis {
 /// A validated sweep specification.
 #[derive(Debug, Clone)]
 pub struct Spec {
+    /// the file it was read from
     pub path: PathBuf,
+    /// the spec's name (the default results directory)
     pub name: String,
+    /// the pipeline
     pub system: System,
+    /// one line saying what it is for
     pub description: Option<String>,
     /// defaults with `[params]` applied
     pub params: Params,
+    /// run settings shared by every job
     pub run: RunSettings,
+    /// start each job of a chain from the previous job's final state
     pub seed_from_previous: bool,
+    /// the grid axes, first slowest
     pub axes: Vec<Axis>,
+    /// which reductions to keep
     pub outputs: Outputs,
     /// the spec file's text, verbatim
     pub text: String,
@@ -237,7 +249,7 @@ impl Spec {
             }
         }
         let axes = parse_grid(&ctx, &section("grid")?, &ptab)?;
-        if outputs.trajectory as u32 > run.steps_per_period {
+        if outputs.trajectory > run.steps_per_period {
             return Err(ctx.err(format!(
                 "[outputs] trajectory = {}: at most steps_per_period = {} samples per period",
                 outputs.trajectory, run.steps_per_period
