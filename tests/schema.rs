@@ -56,3 +56,41 @@ fn every_written_table_has_the_declared_columns() {
     // every table's writing order is the schema's
     assert_eq!(gearsweep::store::rows::TABLES.to_vec(), schema::tables().iter().map(|t| t.name).collect::<Vec<_>>());
 }
+
+/// Parts written by a gearsweep whose runs table had other columns (one from before
+/// `wear_dynamic_mean_um`) are refused on `--resume` with a message, never mixed into one
+/// table (which would fail at compaction).
+#[test]
+fn resume_refuses_parts_of_another_schema() {
+    let dir = tmp("schema-old-parts");
+    let spec = dir.join("s.toml");
+    std::fs::write(&spec, "name = \"old\"\nsystem = \"II\"\n[run]\nsample_period = 40\ntransient = 5\nrecord = 5\n[grid]\nOmega = [1.0, 1.5, 2.0, 2.5]\n")
+        .unwrap();
+    let out = dir.join("out");
+    let o = common::bin()
+        .args(["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
+        .env(gearsweep::sweep::execute::INTERRUPT_ENV, "1")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
+    let parts = gearsweep::store::dir::ResultsDir::new(&out).parts();
+    let runs_part = std::fs::read_dir(&parts)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.to_string_lossy().ends_with("-runs.parquet"))
+        .expect("a committed part");
+    let (mut b, meta) = read_parquet(&runs_part).unwrap();
+    b.remove_column(b.schema().index_of("wear_dynamic_mean_um").unwrap());
+    gearsweep::store::write_parquet(&runs_part, &b, &meta).unwrap();
+    let (c, _, err) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--resume"]);
+    assert_eq!(c, 2, "{err}");
+    assert!(
+        err.contains("written by another version of gearsweep")
+            && err.contains("no wear_dynamic_mean_um")
+            && err.contains("--force"),
+        "{err}"
+    );
+    let (c, _, err) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--force"]);
+    assert_eq!(c, 0, "{err}");
+}
