@@ -124,7 +124,9 @@ impl System for Lorenz {
         self.h
     }
     fn prepare(&mut self, _: u64) {}
-    fn eval<T: Scalar>(&self, _: usize, _: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
+    type Stage<'a> = ();
+    fn stage(&self, _: usize, _: usize) {}
+    fn eval_at<T: Scalar>(&self, _: (), s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
         let (x, y, z) = (s[0], s[1], s[2]);
         ds[0] = (y - x) * 10.0;
         ds[1] = x * (-z + 28.0) - y;
@@ -169,9 +171,14 @@ impl System for Forced {
             *c = (self.omega * (t0 + i as f64 * 0.5 * self.h)).cos();
         }
     }
-    fn eval<T: Scalar>(&self, _: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
+    /// cos(ω·t) at the half-step
+    type Stage<'a> = f64;
+    fn stage(&self, _: usize, i: usize) -> f64 {
+        self.cos[i]
+    }
+    fn eval_at<T: Scalar>(&self, cos: f64, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
         ds[0] = s[1];
-        ds[1] = -(s[1] * (2.0 * self.zeta)) - s[0] + self.force * self.cos[i];
+        ds[1] = -(s[1] * (2.0 * self.zeta)) - s[0] + self.force * cos;
     }
     fn stop(&self, _: &()) -> Option<StopReason> {
         None

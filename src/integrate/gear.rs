@@ -48,6 +48,8 @@ impl Phasor {
 pub struct GearSystem {
     model: Model,
     ns: usize,
+    /// N_s/2, the first step with λ = +1 (kept so no step divides)
+    half: usize,
     nw: usize,
     h: f64,
     /// (k̄_h, drive) on the half-step grid of a period, fixed for the job
@@ -101,6 +103,7 @@ impl GearSystem {
         let mut g = GearSystem {
             model: model.clone(),
             ns,
+            half: ns / 2,
             nw,
             h,
             mesh_terms,
@@ -145,7 +148,7 @@ impl GearSystem {
     /// λ of step k: −1 before the pitch point, +1 after (section 3).
     #[inline(always)]
     fn lambda(&self, k: usize) -> f64 {
-        if k < self.ns / 2 {
+        if k < self.half {
             -1.0
         } else {
             1.0
@@ -203,9 +206,16 @@ impl System for GearSystem {
         self.filled = Some(n);
     }
 
+    type Stage<'a> = (&'a TimeTerms, &'a PhaseTerms, f64);
+
     #[inline(always)]
-    fn eval<T: Scalar>(&self, k: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> MeshEval {
-        rhs_core(&self.model, &self.time[i], &self.phase[i], self.lambda(k), s, ds)
+    fn stage(&self, k: usize, i: usize) -> Self::Stage<'_> {
+        (&self.time[i], &self.phase[i], self.lambda(k))
+    }
+
+    #[inline(always)]
+    fn eval_at<T: Scalar>(&self, (tt, pt, lambda): Self::Stage<'_>, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> MeshEval {
+        rhs_core(&self.model, tt, pt, lambda, s, ds)
     }
 
     #[inline(always)]

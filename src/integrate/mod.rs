@@ -55,9 +55,22 @@ pub trait System {
     /// Makes the stage terms of the 2·N_s + 1 half-steps of period n current (cheap when
     /// they already are).
     fn prepare(&mut self, n: u64);
-    /// The right-hand side at half-step i of the prepared period for step k, generic in the
-    /// number type (f64 for the trajectory, dual numbers for the tangent).
-    fn eval<T: Scalar>(&self, k: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval;
+    /// The stage terms at half-step i of the prepared period for step k (the gear: its time
+    /// and phase terms and λ), looked up once per stage point and shared by the trajectory
+    /// and the tangent.
+    type Stage<'a>: Copy
+    where
+        Self: 'a;
+    /// The stage terms of half-step i for step k.
+    fn stage(&self, k: usize, i: usize) -> Self::Stage<'_>;
+    /// The right-hand side with the terms of one stage, generic in the number type (f64
+    /// for the trajectory, dual numbers for the tangent).
+    fn eval_at<T: Scalar>(&self, stage: Self::Stage<'_>, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval;
+    /// The right-hand side at half-step i of the prepared period for step k.
+    #[inline(always)]
+    fn eval<T: Scalar>(&self, k: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval {
+        self.eval_at(self.stage(k, i), s, ds)
+    }
     /// Why a step whose stage evaluated to `e` must stop, if it must.
     fn stop(&self, e: &Self::Eval) -> Option<StopReason>;
     /// Largest |s_j| a finite trajectory may reach before it counts as diverged.

@@ -5,7 +5,7 @@
 //! start and end of every step and the end of every period, and carries the tangent
 //! vectors along with RK4 on the variational equation at the same stages.
 
-use super::tangent::{jvp, rk4_tangent};
+use super::tangent::{jvp_at, rk4_tangent};
 use super::{Stop, StopReason, System};
 use crate::model::{State, N_STATE};
 use crate::observe::{Observer, PeriodEnd, StepStart};
@@ -76,26 +76,27 @@ impl<S: System> Rk4<S> {
             let mut s2 = [0.0; N_STATE];
             let mut s3 = [0.0; N_STATE];
             let mut s4 = [0.0; N_STATE];
-            let e0 = sys.eval(k, i, s, &mut k1);
+            let (st0, st1, st2) = (sys.stage(k, i), sys.stage(k, i + 1), sys.stage(k, i + 2));
+            let e0 = sys.eval_at(st0, s, &mut k1);
             if let Some(r) = sys.stop(&e0) {
                 return fail(r);
             }
             for j in 0..N_STATE {
                 s2[j] = s[j] + hh * k1[j];
             }
-            if let Some(r) = sys.stop(&sys.eval(k, i + 1, &s2, &mut k2)) {
+            if let Some(r) = sys.stop(&sys.eval_at(st1, &s2, &mut k2)) {
                 return fail(r);
             }
             for j in 0..N_STATE {
                 s3[j] = s[j] + hh * k2[j];
             }
-            if let Some(r) = sys.stop(&sys.eval(k, i + 1, &s3, &mut k3)) {
+            if let Some(r) = sys.stop(&sys.eval_at(st1, &s3, &mut k3)) {
                 return fail(r);
             }
             for j in 0..N_STATE {
                 s4[j] = s[j] + h * k3[j];
             }
-            if let Some(r) = sys.stop(&sys.eval(k, i + 2, &s4, &mut k4)) {
+            if let Some(r) = sys.stop(&sys.eval_at(st2, &s4, &mut k4)) {
                 return fail(r);
             }
             let mut next = [0.0; N_STATE];
@@ -107,11 +108,11 @@ impl<S: System> Rk4<S> {
             if bad {
                 return fail(StopReason::Diverged);
             }
-            let stages = [(i, &*s), (i + 1, &s2), (i + 1, &s3), (i + 2, &s4)];
+            let stages = [(st0, &*s), (st1, &s2), (st1, &s3), (st2, &s4)];
             for v in tangents.iter_mut() {
                 rk4_tangent(v, h, |c, w| {
-                    let (ic, sc) = stages[c];
-                    jvp(sys, k, ic, sc, w)
+                    let (sc, xc) = stages[c];
+                    jvp_at(sys, sc, xc, w)
                 });
             }
             let tau_end = ((base + k as u64 + 1) as f64) * h;

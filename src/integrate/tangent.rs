@@ -10,12 +10,18 @@ use crate::model::{State, N_STATE};
 /// J·v at half-step i of the prepared period, for step k.
 #[inline]
 pub fn jvp<S: System>(sys: &S, k: usize, i: usize, s: &State, v: &State) -> State {
+    jvp_at(sys, sys.stage(k, i), s, v)
+}
+
+/// J·v with the terms of one stage.
+#[inline]
+pub fn jvp_at<S: System>(sys: &S, stage: S::Stage<'_>, s: &State, v: &State) -> State {
     let mut sd = [Dual::default(); N_STATE];
     for j in 0..N_STATE {
         sd[j] = Dual::new(s[j], v[j]);
     }
     let mut out = [Dual::default(); N_STATE];
-    sys.eval(k, i, &sd, &mut out);
+    sys.eval_at(stage, &sd, &mut out);
     let mut r = [0.0; N_STATE];
     for j in 0..N_STATE {
         r[j] = out[j].du;

@@ -14,6 +14,18 @@ pub fn journal_ecc2(r: f64, x1: f64, y1: f64, x2: f64, y2: f64) -> f64 {
     e1.max(e2)
 }
 
+/// The same ε² from journal positions already in clearance units (x·r, y·r): the stop
+/// test of `rhs_core`, which has those coordinates and squares them for the bearing
+/// force too, so the compiler shares the products (measured: 16 fewer instructions per
+/// evaluation than [`journal_ecc2`]). The two agree to round-off; `max_eccentricity`
+/// has always used [`journal_ecc2`], and keeping both keeps every table bit-identical.
+#[inline(always)]
+pub fn clearance_ecc2(j1x: f64, j1y: f64, j2x: f64, j2y: f64) -> f64 {
+    let e1 = j1x * j1x + j1y * j1y;
+    let e2 = j2x * j2x + j2y * j2y;
+    e1.max(e2)
+}
+
 /// [`journal_ecc2`] of a state.
 #[inline(always)]
 pub fn eccentricity2(r: f64, s: &State) -> f64 {

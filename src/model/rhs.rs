@@ -5,7 +5,7 @@
 //! between RK4's stages; [`rhs`] computes both exactly for a stand-alone evaluation.
 
 use super::backlash::half_backlash;
-use super::bearing::{capone, capone_mirrored, journal_ecc2};
+use super::bearing::{capone, capone_mirrored, clearance_ecc2};
 use super::geometry::friction_lever;
 use super::mesh::{combined_stiffness, contact_force, mesh_force, mesh_stiffness};
 use super::scalar::Scalar;
@@ -126,7 +126,7 @@ pub fn rhs_core<T: Scalar>(
     *ds = [dx1, dy1, dxp, dyp, dx2, dy2, dxg, dyg, dxh, a1x, a1y, apx, apy, a2x, a2y, agx, agy, ahh];
 
     let pr = pm.re();
-    let ecc2 = journal_ecc2(r, x1.re(), y1.re(), x2.re(), y2.re());
+    let ecc2 = clearance_ecc2(j1x.re(), j1y.re(), j2x.re(), j2y.re());
     MeshEval { mesh_force: pr, contact_force: contact_force(pr, xh.re(), b), ecc2 }
 }
 

@@ -73,6 +73,8 @@ pub fn orthonormalise(vectors: &mut [State], dim: usize, log_sum: Option<&mut [f
 #[derive(Debug, Clone)]
 pub struct Lyapunov {
     every: usize,
+    /// steps since the last renormalisation in this period (a counter, so no step divides)
+    count: usize,
     dt: f64,
     dim: usize,
     log_sum: Vec<f64>,
@@ -84,7 +86,7 @@ impl Lyapunov {
     /// (a divisor of the steps per period) that span `dt` of time.
     pub fn new(k: usize, dim: usize, every: usize, dt: f64) -> Self {
         assert!(every >= 1 && k >= 1 && dim <= N_STATE);
-        Lyapunov { every, dt, dim, log_sum: vec![0.0; k], time: 0.0 }
+        Lyapunov { every, count: 0, dt, dim, log_sum: vec![0.0; k], time: 0.0 }
     }
 
     /// The exponents so far (per unit time), `None` before the first renormalisation.
@@ -96,7 +98,13 @@ impl Lyapunov {
 impl<S: System> Observer<S> for Lyapunov {
     #[inline]
     fn step(&mut self, st: &StepStart<S::Eval>, _: &State, tangents: &mut [State]) {
-        if (st.k + 1) % self.every == 0 {
+        // (k + 1) a multiple of `every`, counted: `every` divides the steps per period
+        if st.k == 0 {
+            self.count = 0;
+        }
+        self.count += 1;
+        if self.count == self.every {
+            self.count = 0;
             orthonormalise(tangents, self.dim, Some(&mut self.log_sum));
             self.time += self.dt;
         }
