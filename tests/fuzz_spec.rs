@@ -197,3 +197,16 @@ proptest! {
         }
     }
 }
+
+/// Found by the property above on CI: `[params]` alone may hold a geometry no job runs
+/// (module = 1 mm with the default r_0 = 20 mm), which the grid's r_0 values repair; the
+/// grid plans. The same `[params]` with no r_0 axis is refused, naming `[params]`.
+#[test]
+fn a_params_geometry_repaired_by_every_grid_value_plans() {
+    let text = "name = \"g\"\nsystem = \"II\"\n[params]\nmodule = 0.001\n[grid]\nmu_m = [0.0, 0.1]\nr_0 = [0.005]\n";
+    let plan = Plan::new(Spec::parse(Path::new("g.toml"), text).unwrap(), false).unwrap();
+    assert_eq!(plan.count, 2);
+    let text = "name = \"g\"\nsystem = \"II\"\n[params]\nmodule = 0.001\n[grid]\nmu_m = [0.0, 0.1]\n";
+    let e = Spec::parse(Path::new("g.toml"), text).and_then(|s| Plan::new(s, false)).unwrap_err();
+    assert!(e.message.starts_with("[params] r_0 = 0.02"), "{e}");
+}

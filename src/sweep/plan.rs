@@ -43,19 +43,6 @@ impl Plan {
         }
         let plan = Plan { spec, lens, count };
         let is_cross = |a: &super::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
-        // Every value of every other axis on its own (their checks read one field), with
-        // the run settings against each job's parameters.
-        for (ai, axis) in plan.spec.axes.iter().enumerate() {
-            if is_cross(axis) {
-                continue;
-            }
-            for i in 0..axis.len() {
-                let mut p = plan.spec.params.clone();
-                plan.apply_axis(&mut p, ai, i);
-                p.validate().map_err(|e| err(format!("[grid] {}: {e}", axis.label)))?;
-                plan.spec.run.validate(&p).map_err(|e| err(format!("[grid] {}: {e}", axis.label)))?;
-            }
-        }
         // Every combination of the axes that set fields checked together (geometry, N_f
         // against γ): the same validation as [params] on each.
         let cross: Vec<usize> = (0..plan.spec.axes.len()).filter(|&a| is_cross(&plan.spec.axes[a])).collect();
@@ -82,6 +69,28 @@ impl Plan {
                     })
                     .collect();
                 return Err(err(format!("[grid] at {}: {e}", at.join(", "))));
+            }
+        }
+        // Every value of every other axis on its own (their checks read one field), with
+        // the run settings against each job's parameters. The cross fields take their
+        // first combination, which passed above: [params] alone may hold a geometry that
+        // no job runs (a module that only fits the r_0 values of the grid).
+        let mut base = plan.spec.params.clone();
+        for &a in &cross {
+            plan.apply_axis(&mut base, a, 0);
+        }
+        if cross.is_empty() {
+            base.validate_geometry().map_err(|e| err(format!("[params] {e}")))?;
+        }
+        for (ai, axis) in plan.spec.axes.iter().enumerate() {
+            if is_cross(axis) {
+                continue;
+            }
+            for i in 0..axis.len() {
+                let mut p = base.clone();
+                plan.apply_axis(&mut p, ai, i);
+                p.validate().map_err(|e| err(format!("[grid] {}: {e}", axis.label)))?;
+                plan.spec.run.validate(&p).map_err(|e| err(format!("[grid] {}: {e}", axis.label)))?;
             }
         }
         if plan.spec.axes.is_empty() {
