@@ -4,38 +4,12 @@
 //! directories of spec results below BEFORE and AFTER (one per spec), every pair of
 //! sub-directories of the same name is compared. Exit 0 when every column of BEFORE is
 //! in AFTER with the same bits (columns only AFTER has are listed), else 1.
-use arrow_array::{Array, RecordBatch};
+use arrow_array::RecordBatch;
+use gearsweep::store::compare::{first_difference, Cell};
 use gearsweep::store::read_parquet;
 use std::path::Path;
 
-const TABLES: [&str; 6] = ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory"];
-
-/// The bits of every value of a column, nulls as None (floats by their bit pattern).
-fn column_bits(a: &dyn Array) -> Vec<Option<String>> {
-    use arrow_array::cast::AsArray;
-    use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
-    use arrow_schema::DataType;
-    (0..a.len())
-        .map(|i| {
-            if a.is_null(i) {
-                return None;
-            }
-            Some(match a.data_type() {
-                DataType::Float64 => format!("{:016x}", a.as_primitive::<Float64Type>().value(i).to_bits()),
-                DataType::UInt64 => a.as_primitive::<UInt64Type>().value(i).to_string(),
-                DataType::UInt32 => a.as_primitive::<UInt32Type>().value(i).to_string(),
-                DataType::Boolean => a.as_boolean().value(i).to_string(),
-                DataType::Utf8 => a.as_string::<i32>().value(i).to_string(),
-                DataType::List(_) => column_bits(a.as_list::<i32>().value(i).as_ref())
-                    .into_iter()
-                    .map(|x| x.unwrap_or_else(|| "null".into()))
-                    .collect::<Vec<_>>()
-                    .join(","),
-                t => format!("unsupported type {t}"),
-            })
-        })
-        .collect()
-}
+use gearsweep::store::rows::TABLES;
 
 fn compare_dir(before: &Path, after: &Path) -> Result<Vec<String>, String> {
     let mut notes = vec![];
@@ -60,9 +34,13 @@ fn compare_dir(before: &Path, after: &Path) -> Result<Vec<String>, String> {
             if ca.data_type() != f.data_type() {
                 return Err(format!("{t}.{name}: type {} before, {} after", f.data_type(), ca.data_type()));
             }
-            let (xb, xa) = (column_bits(b.column_by_name(name).unwrap().as_ref()), column_bits(ca.as_ref()));
-            if let Some(i) = (0..xb.len()).find(|&i| xb[i] != xa[i]) {
-                return Err(format!("{t}.{name} row {i}: {:?} before, {:?} after", xb[i], xa[i]));
+            let cb = b.column_by_name(name).expect("a column of its own schema");
+            if let Some(i) = first_difference(cb.as_ref(), ca.as_ref()) {
+                return Err(format!(
+                    "{t}.{name} row {i}: {} before, {} after",
+                    Cell::at(cb.as_ref(), i),
+                    Cell::at(ca.as_ref(), i)
+                ));
             }
         }
         for f in a.schema().fields() {

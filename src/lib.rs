@@ -19,3 +19,5 @@ pub mod signals;
 pub mod store;
 #[warn(missing_docs)]
 pub mod sweep;
+#[warn(missing_docs)]
+pub mod verify;

@@ -120,6 +120,47 @@ enum Command {
     Columns,
     /// Draw a figure (PNG or SVG) or a Markdown table from a results directory.
     Plot(gearsweep::plot::PlotArgs),
+    /// Check a results directory (or an archive of one): every table file against the
+    /// manifest's SHA-256, then a sample of jobs re-run from the spec stored in it and
+    /// every column compared with the stored rows bit for bit (all but elapsed_s).
+    /// Exit 0 when all match, 1 with the first differences.
+    ///
+    /// The sample is reproducible from --seed: the first and the last job, every job
+    /// whose status is not ok, and jobs drawn at random up to --jobs (default: 3 per
+    /// minute of the recorded wall time, at least 8). With seed_from_previous, a sampled
+    /// job is re-run from the start of its chain, so a job deep in a chain costs its
+    /// chain prefix; the estimate printed before the re-run counts it.
+    Verify {
+        /// a results directory, or a .tar.zst archive made by `gearsweep archive`
+        target: PathBuf,
+        /// re-run about N jobs (the first, the last and the jobs not ok always)
+        #[arg(long, value_name = "N", conflicts_with = "all")]
+        jobs: Option<u64>,
+        /// re-run every job
+        #[arg(long)]
+        all: bool,
+        /// seed of the sample
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// worker threads (default: all cores)
+        #[arg(long)]
+        threads: Option<usize>,
+        /// compare floats within this relative difference, reporting the largest per
+        /// column, instead of bit for bit (for tables of another engine version)
+        #[arg(long, value_name = "REL")]
+        tolerance: Option<f64>,
+    },
+    /// Write one .tar.zst file of a completed results directory: the manifest, every
+    /// table, spec.toml, the figures under plots/ and a generated PROVENANCE.md.
+    Archive {
+        dir: PathBuf,
+        /// the archive to write, e.g. study.tar.zst
+        #[arg(long)]
+        out: PathBuf,
+        /// replace --out if it exists
+        #[arg(long)]
+        force: bool,
+    },
     /// Merge completed results directories (shards) of one spec.
     Merge {
         #[arg(required = true)]
@@ -159,11 +200,7 @@ fn threads(t: Option<usize>) -> Result<usize, UsageError> {
 
 /// A path or argument quoted for a POSIX shell when it needs it.
 fn sh(s: &str) -> String {
-    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@%".contains(c)) {
-        s.to_string()
-    } else {
-        format!("'{}'", s.replace('\'', "'\\''"))
-    }
+    gearsweep::store::manifest::shell_quote(s)
 }
 
 /// The command that continues this run: the same spec, --out, --shard and --threads.
@@ -339,13 +376,74 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Inspect { dir } => inspect(&dir),
+        Command::Inspect { dir } => {
+            let (_unpacked, dir) = open_target(&dir)?;
+            inspect(&dir)
+        }
+        Command::Verify { target, jobs, all, seed, threads: t, tolerance } => {
+            let sample = match (jobs, all) {
+                (_, true) => gearsweep::verify::Sample::All,
+                (Some(0), _) => return Err(UsageError("--jobs 0: re-run at least 1 job (or --all)".into())),
+                (Some(n), _) => gearsweep::verify::Sample::Jobs(n),
+                (None, false) => gearsweep::verify::Sample::Default,
+            };
+            if let Some(r) = tolerance {
+                if !(r.is_finite() && r >= 0.0) {
+                    return Err(UsageError(format!("--tolerance {r}: must be a relative difference ≥ 0, e.g. 1e-12")));
+                }
+            }
+            let opts = gearsweep::verify::VerifyOptions { sample, seed, threads: threads(t)?, tolerance };
+            match gearsweep::verify::verify(&target, &opts, &mut |line| println!("{line}")) {
+                Ok(o) => Ok(if o.verified { ExitCode::SUCCESS } else { ExitCode::from(1) }),
+                Err(gearsweep::verify::VerifyError::Usage(m)) => Err(UsageError(m)),
+                Err(gearsweep::verify::VerifyError::Interrupted(s)) => {
+                    eprintln!("verify interrupted by signal {s}; nothing was written");
+                    Ok(ExitCode::from(128 + s as u8))
+                }
+            }
+        }
+        Command::Archive { dir, out, force } => {
+            use gearsweep::verify::archive::{write_archive, ArchiveError};
+            let signals = gearsweep::signals::Signals::register();
+            let t = std::time::Instant::now();
+            match write_archive(&dir, &out, force, &|| signals.raised()) {
+                Ok(a) => {
+                    println!(
+                        "{}: {} files, {:.1} MB ({:.1} MB compressed) in {:.1} s; check it with: gearsweep verify {}",
+                        out.display(),
+                        a.files,
+                        a.bytes as f64 / 1e6,
+                        a.archive_bytes as f64 / 1e6,
+                        t.elapsed().as_secs_f64(),
+                        sh(&out.display().to_string())
+                    );
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(ArchiveError::Usage(m)) => Err(UsageError(m)),
+                Err(ArchiveError::Failed(m)) => {
+                    eprintln!("error: {m}");
+                    Ok(ExitCode::from(1))
+                }
+                Err(ArchiveError::Interrupted(s)) => {
+                    eprintln!("archive interrupted by signal {s}; {} was not written", out.display());
+                    Ok(ExitCode::from(128 + s as u8))
+                }
+            }
+        }
         Command::Columns => {
             print!("{}", gearsweep::store::schema::markdown());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Plot(args) => {
+        Command::Plot(mut args) => {
             let t = std::time::Instant::now();
+            let (_unpacked, dir) = open_target(&args.dir)?;
+            if _unpacked.is_some() && args.out.is_none() && args.kind != gearsweep::plot::Kind::Table {
+                return Err(UsageError(format!(
+                    "{}: an archive; plot from it with --out FILE.png (the default DIR/plots/ would be inside the archive)",
+                    args.dir.display()
+                )));
+            }
+            args.dir = dir;
             let out = gearsweep::plot::plot(&args).map_err(|e| UsageError(e.to_string()))?;
             match (&out.path, &out.markdown) {
                 (Some(p), Some(_)) => eprintln!("{}: table written", p.display()),
@@ -366,6 +464,23 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             }
             Err(e) => run_error(e),
         },
+    }
+}
+
+/// A results directory, or an archive of one unpacked into a temporary directory
+/// (removed when the guard is dropped).
+fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::archive::Unpacked>, PathBuf), UsageError> {
+    if !path.is_file() {
+        return Ok((None, path.to_path_buf()));
+    }
+    use gearsweep::verify::archive::{unpack, UnpackError};
+    match unpack(path, &|| None) {
+        Ok(u) => {
+            let root = u.root().to_path_buf();
+            Ok((Some(u), root))
+        }
+        Err(UnpackError::Usage(m)) => Err(UsageError(m)),
+        Err(UnpackError::Interrupted(s)) => Err(UsageError(format!("{}: unpacking stopped by signal {s}", path.display()))),
     }
 }
 

@@ -3,7 +3,7 @@
 //! lock, a merge's staging directory, and the `slurm/` and `shards/K/` of a Slurm run.
 //! Nothing else in the code base spells these paths.
 
-use super::manifest::{is_hash, short, Manifest};
+use super::manifest::{is_hash, short, FileSum, Manifest};
 use super::rows::TABLES;
 use super::StoreError;
 use std::path::{Path, PathBuf};
@@ -102,6 +102,11 @@ impl ResultsDir {
     /// `plots/`, where `gearsweep plot` writes a figure without `--out`.
     pub fn plots(&self) -> PathBuf {
         self.root.join("plots")
+    }
+    /// The size and SHA-256 of every table file present, in table order (what the
+    /// manifest records).
+    pub fn table_sums(&self) -> Result<Vec<FileSum>, StoreError> {
+        TABLES.iter().filter(|t| self.table(t).exists()).map(|t| FileSum::of(&self.root, &format!("{t}.parquet"))).collect()
     }
     /// Whether the run is complete (its manifest exists).
     pub fn is_complete(&self) -> bool {

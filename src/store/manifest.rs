@@ -1,6 +1,7 @@
 //! `manifest.json`: what a completed results directory holds, read and written through
 //! one serde struct.
 
+use super::StoreError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -70,10 +71,10 @@ pub struct Manifest {
     /// jobs that panicked, with their messages
     pub panics: Vec<PanicRow>,
     #[serde(default)]
-    /// wall time of the run (s)
+    /// wall time of the run (s); of a merge, the longest of its shards'
     pub wall_time_s: f64,
     #[serde(default)]
-    /// worker threads
+    /// worker threads; of a merge, the sum over its shards
     pub threads: usize,
     #[serde(default)]
     /// the machine it ran on
@@ -81,8 +82,76 @@ pub struct Manifest {
     /// the directories a merge read
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub merged_from: Option<Vec<String>>,
+    /// the command line that wrote this manifest (`gearsweep run …` or `gearsweep merge …`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub command: Option<String>,
+    /// every table file the directory holds, with its size and SHA-256, in table order;
+    /// `None` in a manifest written before checksums existed (2026-12-15)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub files: Option<Vec<FileSum>>,
 }
 
+/// One file of a results directory as the manifest records it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileSum {
+    /// its path relative to the directory (`runs.parquet`)
+    pub path: String,
+    /// its size in bytes
+    pub bytes: u64,
+    /// the SHA-256 of its bytes, in hex
+    pub sha256: String,
+}
+
+impl FileSum {
+    /// The size and SHA-256 of `root/rel`, read in 1 MiB blocks.
+    pub fn of(root: &Path, rel: &str) -> Result<FileSum, StoreError> {
+        let path = root.join(rel);
+        let (bytes, sha256) = sha256_file(&path).map_err(|e| StoreError::at(&path, e))?;
+        Ok(FileSum { path: rel.to_string(), bytes, sha256 })
+    }
+}
+
+/// The size and SHA-256 (hex) of a file, streamed.
+pub fn sha256_file(path: &Path) -> std::io::Result<(u64, String)> {
+    use sha2::{Digest, Sha256};
+    use std::io::Read;
+    let mut f = std::fs::File::open(path)?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut n = 0u64;
+    loop {
+        let k = f.read(&mut buf)?;
+        if k == 0 {
+            break;
+        }
+        h.update(&buf[..k]);
+        n += k as u64;
+    }
+    Ok((n, hex(&h.finalize())))
+}
+
+/// Bytes in lower-case hex.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// An argument quoted for a POSIX shell when it needs it.
+pub fn shell_quote(s: &str) -> String {
+    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@%".contains(c)) {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
+/// The command line of this process, each argument quoted for a POSIX shell when it
+/// needs it, the program as `gearsweep`.
+pub fn command_line() -> String {
+    std::iter::once("gearsweep".to_string())
+        .chain(std::env::args().skip(1).map(|a| shell_quote(&a)))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
 impl Manifest {
     /// Its file name in a results directory.
     pub const FILE: &'static str = "manifest.json";

@@ -235,7 +235,7 @@ fn flush(dir: &ResultsDir, seq: &mut u64, rows: &mut TableRows, meta: &[(String,
     Ok(())
 }
 
-fn run_one(
+pub(crate) fn run_one(
     plan: &Plan,
     id: u64,
     initial: Option<crate::model::State>,
@@ -477,8 +477,9 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
     if dir.runs().exists() {
         status_counts(&dir.runs(), &mut all_counts)?;
     }
-    let manifest =
+    let mut manifest =
         new_manifest(plan, opts.shard.map(|(k, n)| format!("{k}/{n}")), all_counts.clone(), wall, opts.threads, panics);
+    manifest.files = Some(dir.table_sums()?);
     write_text(&dir.manifest(), &manifest.to_json())?;
     std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
     Ok(RunSummary { total: shard_total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings })
@@ -523,5 +524,7 @@ pub(super) fn new_manifest(
         threads,
         machine: Machine::here(),
         merged_from: None,
+        command: Some(crate::store::manifest::command_line()),
+        files: None,
     }
 }

@@ -363,6 +363,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
     m.panics = manifests.iter().flat_map(|m| m.panics.clone()).collect();
     m.panics.sort_by_key(|p| p.job_id);
     m.merged_from = Some(dirs.iter().map(|d| d.display().to_string()).collect());
+    // The shards ran side by side: the run took the longest of them, on all their threads.
+    m.wall_time_s = manifests.iter().map(|m| m.wall_time_s).fold(0.0, f64::max);
+    m.threads = manifests.iter().map(|m| m.threads).sum();
+    m.command = Some(crate::store::manifest::command_line());
+    m.files = Some(target.table_sums()?);
     write_text(&target.manifest(), &m.to_json())?;
     Ok(counts)
 }

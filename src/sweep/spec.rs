@@ -5,6 +5,7 @@
 use crate::job::{Outputs, System};
 use crate::model::params::{did_you_mean, SetError};
 use crate::model::{Params, RunSettings};
+use crate::store::manifest::hex;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
@@ -97,10 +98,6 @@ impl Ctx<'_> {
         }
         Ok(x)
     }
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// How a spec's text maps to job ids. Part of the spec hash, so that `--resume` and
