@@ -109,6 +109,10 @@ fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
     assert_eq!(wait_job(&cluster, &merge), "COMPLETED");
     assert_eq!(wait_job(&cluster, &array), "COMPLETED");
     assert_eq!(result_tables(&out), result_tables(&whole), "merged Slurm tables differ from the single-process run");
+    // and the merged directory verifies beside its slurm/ and shards/ (issue 15)
+    let (c, o, e) = gearsweep(&cluster, &["verify", out.to_str().unwrap()], &[]);
+    assert_eq!(c, 0, "{o}{e}");
+    assert!(o.contains("identical bit for bit"), "{o}");
 
     // The failure path: shard 1 fails, the merge is cancelled, inspect names the shard,
     // a resubmission runs only that shard and completes.

@@ -330,3 +330,51 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
     }
     Ok(Unpacked { _tmp: tmp, root: top })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn archive_with(entries: &[(&str, tar::EntryType)]) -> PathBuf {
+        let p = std::env::temp_dir().join(format!("gearsweep-archive-test-{}-{}.tar.zst", std::process::id(), entries.len()));
+        let f = std::fs::File::create(&p).unwrap();
+        let mut t = tar::Builder::new(zstd::stream::write::Encoder::new(f, 1).unwrap());
+        for (path, kind) in entries {
+            let mut h = header(0, 0o644, *kind);
+            if kind.is_symlink() {
+                t.append_link(&mut h, path, "/etc/passwd").unwrap();
+            } else {
+                t.append_data(&mut h, path, std::io::empty()).unwrap();
+            }
+        }
+        t.into_inner().unwrap().finish().unwrap();
+        p
+    }
+
+    fn refused(p: &Path) -> String {
+        match unpack(p, &|| None) {
+            Err(UnpackError::Usage(m)) => m,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn links_several_folders_and_no_manifest_are_refused() {
+        let p = archive_with(&[("a/manifest.json", tar::EntryType::Regular), ("a/evil", tar::EntryType::Symlink)]);
+        assert!(refused(&p).contains("a/evil: an entry that is not a file or directory"), "{}", refused(&p));
+        let p = archive_with(&[
+            ("a/manifest.json", tar::EntryType::Regular),
+            ("b/x", tar::EntryType::Regular),
+            ("c", tar::EntryType::Directory),
+        ]);
+        assert!(refused(&p).contains("3 folders at the top"), "{}", refused(&p));
+        let p = archive_with(&[
+            ("a/runs.parquet", tar::EntryType::Regular),
+            ("a/x", tar::EntryType::Regular),
+            ("a/y", tar::EntryType::Regular),
+            ("a/z", tar::EntryType::Regular),
+        ]);
+        assert!(refused(&p).contains("holds no manifest.json"), "{}", refused(&p));
+        let _ = std::fs::remove_file(p);
+    }
+}

@@ -202,12 +202,14 @@ fn verify_dir(
         for p in &out.problems {
             say(&format!("DIFFERENT {p}"));
         }
+        let n_problems = out.problems.len() as u64 + out.differences.saturating_sub(MAX_SHOWN as u64);
         if out.differences > MAX_SHOWN as u64 {
             say(&format!("          … and {} more row differences", out.differences - MAX_SHOWN as u64));
         }
         say(&format!(
-            "result    NOT verified ({took:.1} s): {} problems; {} jobs re-run, {} columns, {} values compared",
-            out.problems.len() as u64 + out.differences.saturating_sub(MAX_SHOWN as u64),
+            "result    NOT verified ({took:.1} s): {} problem{}; {} jobs re-run, {} columns, {} values compared",
+            n_problems,
+            if n_problems == 1 { "" } else { "s" },
             out.jobs.0,
             out.columns,
             out.values
@@ -619,7 +621,7 @@ fn compare_table(file: &str, s: &RecordBatch, r: &RecordBatch, tol: Option<f64>,
         values += r.num_rows() as u64;
         let mut worst = 0.0f64;
         let mut worst_at = None;
-        for i in 0..r.num_rows() {
+        for (i, &w) in within.iter().enumerate() {
             let (a, b) = (Cell::at(sc.as_ref(), i), Cell::at(rc.as_ref(), i));
             let rel = tol.and_then(|_| a.rel_diff(&b));
             let differs = match rel {
@@ -633,7 +635,7 @@ fn compare_table(file: &str, s: &RecordBatch, r: &RecordBatch, tol: Option<f64>,
                 None => !a.same_bits(&b),
             };
             if differs {
-                let row = if multi { format!(" (row {} of the job)", within[i]) } else { String::new() };
+                let row = if multi { format!(" (row {w} of the job)") } else { String::new() };
                 problem(out, format!("job {}, {file}, column {name}{row}: stored {a}, recomputed {b}", sid.value(i)));
             }
         }
@@ -700,6 +702,44 @@ mod tests {
 
     fn runs(n: u64, not_ok: &[u64]) -> StoredRuns {
         StoredRuns { ids: (0..n).collect(), not_ok: not_ok.to_vec(), elapsed: HashMap::new() }
+    }
+
+    fn batch(ids: &[u64], xs: &[f64], extra: bool) -> RecordBatch {
+        use arrow_array::UInt64Array;
+        let mut cols: Vec<(&str, arrow_array::ArrayRef)> =
+            vec![("job_id", Arc::new(UInt64Array::from(ids.to_vec()))), ("x", Arc::new(Float64Array::from(xs.to_vec())))];
+        if extra {
+            cols.push(("old", Arc::new(Float64Array::from(xs.to_vec()))));
+        }
+        RecordBatch::try_from_iter(cols).unwrap()
+    }
+
+    #[test]
+    fn row_counts_order_types_and_columns_are_compared_before_cells() {
+        let mut out = Outcome::default();
+        let (c, v) = compare_table(
+            "t.parquet",
+            &batch(&[1, 1, 2], &[0.0, 1.0, 2.0], false),
+            &batch(&[1, 2], &[0.0, 2.0], false),
+            None,
+            &mut out,
+        );
+        assert_eq!((c, v), (0, 0));
+        assert_eq!(out.problems, ["job 1, t.parquet: 2 rows stored, 1 recomputed"]);
+        let mut out = Outcome::default();
+        compare_table("t.parquet", &batch(&[2, 1], &[0.0, 1.0], false), &batch(&[1, 2], &[1.0, 0.0], false), None, &mut out);
+        assert_eq!(out.problems, ["t.parquet: the rows of the re-run jobs are stored in another order than the run order"]);
+        let mut out = Outcome::default();
+        let (c, v) =
+            compare_table("t.parquet", &batch(&[1, 1], &[0.0, 1.0], true), &batch(&[1, 1], &[0.0, -1.0], false), None, &mut out);
+        assert_eq!((c, v), (2, 4));
+        assert_eq!(
+            out.problems,
+            [
+                "job 1, t.parquet, column x (row 1 of the job): stored 1.0, recomputed -1.0",
+                "t.parquet: stored column old is not one this engine writes"
+            ]
+        );
     }
 
     #[test]
