@@ -11,6 +11,7 @@ use crate::observe::bins::ForceBins;
 use crate::observe::eccentricity::MaxEccentricity;
 use crate::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};
 use crate::observe::poincare::Poincare;
+use crate::observe::regime::{classify, Motion, Regime, RegimeSettings};
 use crate::observe::spectrum::{amplitude_spectrum, SpectrumLine, XhRecorder};
 use crate::observe::stats::{CoordStats, Moments};
 use crate::observe::step_guard::{StepGuard, GUARD_LIMIT};
@@ -155,7 +156,8 @@ impl Outputs {
         };
         let row = 400u64;
         let stepper = (2 * ns + 1) * (std::mem::size_of::<crate::model::rhs::TimeTerms>() as u64 + 64);
-        let poincare = if self.poincare { recorded * (std::mem::size_of::<PoincarePoint>() as u64 + row) } else { 0 };
+        // the points are always kept (the motion classifier reads them); rows only if asked
+        let poincare = recorded * std::mem::size_of::<PoincarePoint>() as u64 + if self.poincare { recorded * row } else { 0 };
         // samples, the FFT's complex buffer, and the lines kept
         let spectrum = if self.spectrum {
             recorded * ns * (8 + 16) + (self.spectrum_max.min(1e9) * recorded as f64) as u64 * row
@@ -282,6 +284,8 @@ pub struct JobResult {
     pub top_lyapunov: Option<f64>,
     /// the first k exponents, largest first (1/τ)
     pub lyapunov_spectrum: Option<Vec<f64>>,
+    /// the motion of the recorded window (issue 13)
+    pub motion: Regime,
     /// moments of the 9 coordinates over the recorded steps
     pub moments: Option<[Moments; 9]>,
     /// largest h·ρ(J) over the recorded period ends
@@ -328,6 +332,7 @@ impl JobResult {
             max_eccentricity: 0.0,
             top_lyapunov: None,
             lyapunov_spectrum: None,
+            motion: Regime { motion: Motion::Unresolved, n: 0, spread: None, k: None },
             moments: None,
             max_h_rho: None,
             step_warning: false,
@@ -362,7 +367,7 @@ struct Analyses {
     xh: Option<XhRecorder>,
     traj: Option<TrajectoryRecorder>,
     lyapunov: Option<Lyapunov>,
-    poincare: Option<Poincare>,
+    poincare: Poincare,
     guard: StepGuard,
 }
 
@@ -412,7 +417,8 @@ impl Recorder {
             xh: o.spectrum.then(|| XhRecorder::with_capacity(periods * ns)),
             traj: (o.trajectory > 0).then(|| TrajectoryRecorder::new(o.trajectory as usize, ns, periods)),
             lyapunov,
-            poincare: o.poincare.then(|| Poincare::with_capacity(periods)),
+            // always: the motion classifier reads them; the table keeps them if asked
+            poincare: Poincare::with_capacity(periods),
             guard: StepGuard::default(),
         };
         Recorder { tangents, obs }
@@ -432,9 +438,7 @@ impl Recorder {
                 res.lyapunov_spectrum = Some(ex);
             }
         }
-        if let Some(p) = a.poincare {
-            res.poincare = p.points;
-        }
+        res.poincare = a.poincare.points;
         if let Some(x) = a.xh {
             res.spectrum = amplitude_spectrum(&x.samples, ns, job.outputs.spectrum_max);
         }
@@ -531,6 +535,10 @@ fn run_job_inner(job: &JobInput, cancel: Option<&AtomicBool>) -> JobResult {
             res.status = Status::NonFinite;
             res.message = Some(format!("{what} is not finite"));
         }
+    }
+    res.motion = motion(job, &res);
+    if !job.outputs.poincare {
+        res.poincare = Vec::new();
     }
     res.elapsed_s = started.elapsed().as_secs_f64();
     res
@@ -666,6 +674,17 @@ fn system_iii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult
     res.wear_dynamic_mean_um = Some(wmean * um);
     rec.finish(job, ns, res);
     outcome
+}
+
+/// The motion of the recorded window from its Poincaré points (all 18 coordinates;
+/// the 0-1 test on Xh) and the top exponent, if computed.
+fn motion(job: &JobInput, res: &JobResult) -> Regime {
+    let r = &job.run;
+    let s = RegimeSettings { max_period: r.max_period as usize, motion_tol: r.motion_tol, lyapunov_tol: r.lyapunov_tol };
+    let points: Vec<&[f64]> = res.poincare.iter().map(|p| &p.state[..]).collect();
+    let phi: Vec<f64> = res.poincare.iter().map(|p| p.state[XH]).collect();
+    let lambda = res.top_lyapunov.or_else(|| res.lyapunov_spectrum.as_ref().and_then(|v| v.first().copied()));
+    classify(&points, &phi, lambda, res.stop_tau.is_some(), &s)
 }
 
 /// The first reduction of a result that is infinite or NaN, by column name.

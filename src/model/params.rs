@@ -239,6 +239,12 @@ named_struct! {
         N_w: u32 = 64,
         /// seed of the Lyapunov tangent vector generator (section 11)
         lyapunov_seed: u64 = 1,
+        /// largest period n the motion classifier looks for (issue 13)
+        max_period: u32 = 32,
+        /// largest distance between Poincaré points n periods apart of an nT-periodic response (state units: b_c, c_b, per τ)
+        motion_tol: f64 = MOTION_TOL,
+        /// top Lyapunov exponent above which a response counts as chaotic (1/τ)
+        lyapunov_tol: f64 = LYAPUNOV_TOL,
     }
 }
 
@@ -347,6 +353,11 @@ impl Params {
     pub const CROSS_FIELDS: &'static [&'static str] = &["z_p", "z_g", "alpha_deg", "module", "r_0", "gamma", "N_f"];
 }
 
+/// Default `motion_tol` (see README, "Motion states").
+pub const MOTION_TOL: f64 = 0.05;
+/// Default `lyapunov_tol` (see README, "Motion states").
+pub const LYAPUNOV_TOL: f64 = 0.005;
+
 /// Upper bound of the tooth counts.
 pub const MAX_TEETH: u32 = 10_000;
 /// Upper bound of `steps_per_period` (256 times the default; a period's stage grid and
@@ -391,6 +402,9 @@ impl RunSettings {
             "must lie in [1, sample_period]",
         )?;
         check("cycles_per_round", r.cycles_per_round, r.cycles_per_round >= 0.0, "must be >= 0")?;
+        check("max_period", r.max_period as f64, (1..=1024).contains(&r.max_period), "must lie in [1, 1024]")?;
+        check("motion_tol", r.motion_tol, r.motion_tol >= 0.0, "must be >= 0")?;
+        check("lyapunov_tol", r.lyapunov_tol, r.lyapunov_tol >= 0.0, "must be >= 0")?;
         check("rounds", r.rounds as f64, r.rounds >= 1, "must be >= 1")?;
         check("discard_rounds", r.discard_rounds as f64, r.discard_rounds < r.rounds, "must be < rounds")?;
         // Section 4: the fastest fractal cosine makes γ^N_f cycles per period; give it >= 8 steps.

@@ -11,6 +11,7 @@ pub mod bins;
 pub mod eccentricity;
 pub mod lyapunov;
 pub mod poincare;
+pub mod regime;
 pub mod spectrum;
 pub mod stats;
 pub mod step_guard;

@@ -68,6 +68,10 @@ impl TableRows {
         runs.f64("stop_tau", r.stop_tau)?;
         runs.f64("top_lyapunov", r.top_lyapunov)?;
         runs.list("lyapunov_spectrum", r.lyapunov_spectrum.clone())?;
+        runs.str("motion", Some(r.motion.motion.as_str()))?;
+        runs.u32("motion_n", Some(r.motion.n))?;
+        runs.f64("poincare_spread", r.motion.spread)?;
+        runs.f64("test01_K", r.motion.k)?;
         let m = r.moments;
         runs.f64("rms_xh", m.map(|m| m[XH].rms))?;
         runs.f64("std_xh", m.map(|m| m[XH].std))?;

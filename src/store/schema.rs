@@ -137,12 +137,27 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 33] = [
+const RUNS_RESULTS: [Column; 37] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
     f("top_lyapunov", "1/τ", "top Lyapunov exponent of the recorded window", "top Lyapunov exponent (1/τ)"),
     col("lyapunov_spectrum", Kind::ListF64, "1/τ", "the first lyapunov_spectrum exponents, largest first", ""),
+    col(
+        "motion",
+        Kind::Str,
+        "",
+        "periodic, quasi_periodic, chaotic, stopped or unresolved (from the recorded Poincaré points)",
+        "",
+    ),
+    col("motion_n", Kind::U32, "", "periodic: the period n (nT); quasi_periodic: the groups of points; else 0", "motion n"),
+    f(
+        "poincare_spread",
+        "",
+        "largest distance of Poincaré points motion_n periods apart (periodic), else the smallest over n ≤ max_period",
+        "Poincaré spread",
+    ),
+    f("test01_K", "", "the 0-1 test for chaos on the Poincaré Xh (≈ 0 regular, ≈ 1 chaotic)", "0-1 test K"),
     f("rms_xh", "", "RMS of Xh over the recorded steps", "RMS of Xh"),
     f("std_xh", "", "standard deviation of Xh over the recorded steps", "standard deviation of Xh"),
     f("mean_xh", "", "mean of Xh over the recorded steps", "mean of Xh"),
