@@ -63,6 +63,10 @@ for z in 0.01 0.05 0.1; do
   p fig19_22_damping fig19_21_bifurcation_zeta$z.png --kind bifurcation --select zeta=$z
 done
 p fig19_22_damping fig22_poincare_omega2.5.png --kind poincare --select Omega=2.5
+# Issue 13: state maps (the motion of every grid point)
+p fig19_22_damping fig19_21_motion_map.png --kind map --x Omega --y zeta
+p map_omega_D map_omega_D_motion.png --kind map --x Omega --y D
+p map_omega_D map_omega_D_lyapunov.png --kind map --x Omega --y D --color top_lyapunov
 
 for v in "" _avg100; do
   "$B" plot "$RES/table1_mean_force$v" --kind table --y mean_force_N --transpose --out "$FIG/table1_mean_force$v.md"

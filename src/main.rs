@@ -217,12 +217,16 @@ fn resume_command(spec: &Path, out: &Path, shard: Option<&str>, threads: Option<
 
 /// The `gearsweep plot` command that draws the main figure of a spec's results: the
 /// bifurcation diagram over the first axis when Poincaré points are kept, the section
-/// itself for a single point, else the RMS of Xh (System I: the mean force) over it.
+/// itself for a single point; without them the state map over the first two axes that
+/// vary, else the RMS of Xh (System I: the mean force) over the axis.
 fn main_figure(plan: &Plan, out: &Path) -> String {
     let s = &plan.spec;
     let dir = sh(&out.display().to_string());
     let varying: Vec<&str> = s.axes.iter().filter(|a| a.len() > 1).map(|a| a.label.as_str()).collect();
     let y = if s.system == System::I { "mean_force_N" } else { "rms_xh" };
+    if varying.len() >= 2 && !s.outputs.poincare {
+        return format!("gearsweep plot {dir} --kind map --x {} --y {}", varying[0], varying[1]);
+    }
     match (s.outputs.poincare, varying.is_empty()) {
         (true, false) => format!("gearsweep plot {dir} --kind bifurcation"),
         (true, true) => format!("gearsweep plot {dir} --kind poincare"),

@@ -215,3 +215,57 @@ fn sweep_rows_carry_verdicts_that_the_poincare_table_bears_out() {
     assert!(periods.len() >= 3, "want several periods among {:?}", verdicts[0]);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `plot --kind map`: a motion chart and a λ1 chart over two grid axes render; what a
+/// map cannot draw exits 2 with the reason.
+#[test]
+fn state_maps_render_and_refuse_what_they_cannot_draw() {
+    let d = std::env::temp_dir().join(format!("gearsweep-{}-maps", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let sp = d.join("map.toml");
+    std::fs::write(
+        &sp,
+        "name = \"map\"\nsystem = \"II\"\n[run]\ntransient = 40\nrecord = 60\n[grid]\nOmega = [1.0, 2.5, 3.5]\nD = [1.4, 1.6]\n\
+         zeta = [0.01, 0.02]\n[outputs]\nlyapunov = true\npoincare = false\n",
+    )
+    .unwrap();
+    let bin = env!("CARGO_BIN_EXE_gearsweep");
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(bin).args(args).output().unwrap();
+        (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let out = d.join("out");
+    let (c, e) = run(&["run", sp.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    let o = out.to_str().unwrap();
+    for (color, file) in [("motion", "motion.png"), ("top_lyapunov", "lyapunov.svg"), ("rms_xh", "rms.png")] {
+        let f = d.join(file);
+        let (c, e) = run(&["plot", o, "--kind", "map", "--select", "zeta=0.01", "--color", color, "--out", f.to_str().unwrap()]);
+        assert_eq!(c, 0, "{color}: {e}");
+        assert!(e.contains("6 points"), "{color}: {e}");
+        assert!(std::fs::metadata(&f).unwrap().len() > 1000);
+    }
+    let svg = std::fs::read_to_string(d.join("lyapunov.svg")).unwrap();
+    assert!(svg.contains("top Lyapunov exponent"), "the colour bar is labelled");
+    let png = d.join("motion.png");
+    let (c, e) =
+        run(&["plot", o, "--kind", "map", "--x", "Omega", "--y", "zeta", "--select", "D=1.4", "--out", png.to_str().unwrap()]);
+    assert_eq!(c, 0, "{e}");
+    for (args, want) in [
+        (
+            vec!["--select", "zeta=0.01", "--color", "rms_xx"],
+            "--color rms_xx: not motion nor a numeric runs column (did you mean ",
+        ),
+        (vec![], "a map has one job per cell, but zeta also varies: choose one value with --select zeta=VALUE"),
+        (vec!["--x", "Omega", "--y", "Omega"], "--x and --y are both Omega"),
+        (vec!["--select", "zeta=0.01", "--select", "D=1.4"], "--kind map needs two grid axes that vary"),
+    ] {
+        let mut a = vec!["plot", o, "--kind", "map", "--out", png.to_str().unwrap()];
+        a.extend(args.iter());
+        let (c, e) = run(&a);
+        assert_eq!(c, 2, "{args:?}: {e}");
+        assert!(e.contains(want), "{args:?}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -43,13 +43,40 @@ pub struct Panel {
     pub h_line: Option<f64>,
 }
 
-/// A heat map: cells (x0, x1, y0, y1, value) coloured by value.
+/// A heat map: cells (x0, x1, y0, y1, value) coloured by value on `scale`.
 #[derive(Debug, Clone, Default)]
 pub struct Heat {
     pub x_label: String,
     pub y_label: String,
     pub value_label: String,
     pub cells: Vec<[f64; 5]>,
+    pub scale: Scale,
+}
+
+/// How a heat map colours its values.
+#[derive(Debug, Clone, Default)]
+pub enum Scale {
+    /// viridis over the range of the values, in 32 levels, with a colour bar
+    #[default]
+    Viridis,
+    /// blue – white – red, symmetric about 0 (a Lyapunov exponent), with a colour bar
+    Diverging,
+    /// the value is an index into these (label, colour) pairs, with a legend
+    Categories(Vec<(String, (u8, u8, u8))>),
+}
+
+/// The grey of a cell without a value.
+const NO_VALUE: RGBColor = RGBColor(230, 230, 230);
+
+/// Blue (−1) – white (0) – red (+1).
+fn diverging(t: f64) -> RGBColor {
+    if !t.is_finite() {
+        return NO_VALUE;
+    }
+    let t = t.clamp(-1.0, 1.0);
+    let (a, b) = if t < 0.0 { ((33.0, 102.0, 172.0), -t) } else { ((178.0, 24.0, 43.0), t) };
+    let mix = |u: f64| (255.0 + (u - 255.0) * b).round() as u8;
+    RGBColor(mix(a.0), mix(a.1), mix(a.2))
 }
 
 pub enum Figure {
@@ -299,13 +326,26 @@ where
 {
     let fpx = font_px(w);
     let (aw, _) = area.dim_in_pixel();
-    let (main, bar) = area.split_horizontally(aw - (fpx * 9).min(aw / 4));
+    let bar_w = if matches!(hm.scale, Scale::Categories(_)) { fpx * 13 } else { fpx * 9 };
+    let (main, bar) = area.split_horizontally(aw - bar_w.min(aw / 3));
     let fx = range(hm.cells.iter().flat_map(|c| [c[0], c[1]])).unwrap_or((0.0, 1.0));
     let fy = range(hm.cells.iter().flat_map(|c| [c[2], c[3]])).unwrap_or((0.0, 1.0));
-    let fv = range(hm.cells.iter().map(|c| c[4])).unwrap_or((0.0, 1.0));
+    let mut fv = range(hm.cells.iter().map(|c| c[4])).unwrap_or((0.0, 1.0));
+    if let Scale::Diverging = hm.scale {
+        let m = fv.0.abs().max(fv.1.abs());
+        fv = (-m, m);
+    }
     // 32 colour levels: a discrete scale reads as well and compresses far better.
     const LEVELS: f64 = 32.0;
     let t = |v: f64| (((v - fv.0) / (fv.1 - fv.0) * LEVELS).floor().min(LEVELS - 1.0) + 0.5) / LEVELS;
+    let paint = |v: f64| -> RGBColor {
+        match &hm.scale {
+            _ if !v.is_finite() => NO_VALUE,
+            Scale::Viridis => viridis(t(v)),
+            Scale::Diverging => diverging(2.0 * t(v) - 1.0),
+            Scale::Categories(c) => c.get(v as usize).map(|(_, (r, g, b))| RGBColor(*r, *g, *b)).unwrap_or(NO_VALUE),
+        }
+    };
     let mut chart = xy_chart(&main, fx, fy, fpx)?;
     chart
         .configure_mesh()
@@ -316,9 +356,21 @@ where
         .axis_desc_style(("sans-serif", fpx + 2))
         .draw()
         .map_err(e)?;
-    chart
-        .draw_series(hm.cells.iter().map(|c| Rectangle::new([(c[0], c[2]), (c[1], c[3])], viridis(t(c[4])).filled())))
-        .map_err(e)?;
+    chart.draw_series(hm.cells.iter().map(|c| Rectangle::new([(c[0], c[2]), (c[1], c[3])], paint(c[4]).filled()))).map_err(e)?;
+    if let Scale::Categories(cats) = &hm.scale {
+        // a legend of the categories present, top to bottom
+        let present: Vec<usize> = (0..cats.len()).filter(|&i| hm.cells.iter().any(|c| c[4] as usize == i)).collect();
+        let (_, bh) = bar.dim_in_pixel();
+        let row = (fpx as i32 * 3 / 2).max(1);
+        let top = (bh as i32 - row * present.len() as i32).max(0) / 2;
+        for (k, &i) in present.iter().enumerate() {
+            let y = top + k as i32 * row;
+            let (r, g, b) = cats[i].1;
+            bar.draw(&Rectangle::new([(8, y), (8 + fpx as i32, y + fpx as i32)], RGBColor(r, g, b).filled())).map_err(e)?;
+            bar.draw(&Text::new(cats[i].0.clone(), (14 + fpx as i32, y), ("sans-serif", fpx).into_font())).map_err(e)?;
+        }
+        return Ok(());
+    }
     let mut cb = ChartBuilder::on(&bar)
         .margin(12)
         .margin_left(4)
@@ -338,7 +390,7 @@ where
     cb.draw_series((0..n).map(|i| {
         let v0 = fv.0 + (fv.1 - fv.0) * i as f64 / n as f64;
         let v1 = fv.0 + (fv.1 - fv.0) * (i + 1) as f64 / n as f64;
-        Rectangle::new([(0.0, v0), (1.0, v1)], viridis(t(0.5 * (v0 + v1))).filled())
+        Rectangle::new([(0.0, v0), (1.0, v1)], paint(0.5 * (v0 + v1)).filled())
     }))
     .map_err(e)?;
     Ok(())

@@ -40,6 +40,8 @@ pub enum Kind {
     Backlash,
     /// Markdown table of a runs column (--y) over a swept axis (--x)
     Table,
+    /// a state map over two grid axes (--x, --y), cells coloured by --color (motion, or a runs column)
+    Map,
 }
 
 impl Kind {
@@ -55,6 +57,7 @@ impl Kind {
             Kind::Mesh => "mesh",
             Kind::Backlash => "backlash",
             Kind::Table => "table",
+            Kind::Map => "map",
         }
     }
 }
@@ -92,6 +95,10 @@ pub struct PlotArgs {
     /// title [default: spec name, kind and selection]
     #[arg(long)]
     pub title: Option<String>,
+    /// map: what colours the cells, `motion` (the motion states) or a numeric runs column
+    /// (top_lyapunov on a diverging scale centred at 0) [default: motion]
+    #[arg(long)]
+    pub color: Option<String>,
 }
 
 /// What a plot command produced.
@@ -153,6 +160,7 @@ pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
         }
         Kind::Mesh => ctx.over_phase("mesh_force_N")?,
         Kind::Backlash => ctx.backlash()?,
+        Kind::Map => ctx.map()?,
         Kind::Table => unreachable!("handled above"),
     };
     let points = match &fig {
@@ -377,19 +385,8 @@ impl Ctx<'_> {
         let peak = per.values().flatten().map(|&r| amp[r]).filter(|a| a.is_finite()).fold(0.0f64, f64::max);
         let floor = if peak > 0.0 { peak.log10() - 5.0 } else { -5.0 };
         let mut cells = Vec::new();
-        for (i, (x, job)) in xv.iter().enumerate() {
-            let left = if i > 0 { 0.5 * (x - xv[i - 1].0) } else { f64::NAN };
-            let right = if i + 1 < xv.len() { 0.5 * (xv[i + 1].0 - x) } else { f64::NAN };
-            let half = |a: f64, b: f64| {
-                if a.is_finite() {
-                    a
-                } else if b.is_finite() {
-                    b
-                } else {
-                    0.5
-                }
-            };
-            let (x0, x1) = (x - half(left, right), x + half(right, left));
+        let edges = cell_edges(&xv.iter().map(|(x, _)| *x).collect::<Vec<_>>());
+        for ((_, job), &(x0, x1)) in xv.iter().zip(&edges) {
             let rows = &per[job];
             for (k, &r) in rows.iter().enumerate() {
                 let f0 = fr[r];
@@ -409,7 +406,81 @@ impl Ctx<'_> {
             y_label: axis_label("freq_ratio"),
             value_label: "log10 amplitude of Xh".into(),
             cells,
+            scale: draw::Scale::Viridis,
         }))
+    }
+
+    /// A state map: one cell per (x, y) grid point of the selected runs.
+    fn map(&self) -> PResult<Figure> {
+        let (jobs, _) = self.res.apply(self.sel, &self.res.runs, "runs")?;
+        let varying = self.res.varying_axes(&jobs, &[]);
+        let pick = |arg: &Option<String>, flag: &str, default: Option<&String>| -> PResult<String> {
+            match arg {
+                Some(a) => self.res.resolve(a).ok_or_else(|| {
+                    PlotError(format!("{flag} {a}: not a runs column or grid axis; grid axes: {}", self.axis_labels()))
+                }),
+                None => default.cloned().ok_or_else(|| {
+                    PlotError(format!(
+                        "--kind map needs two grid axes that vary ({} here: {}); give --x and --y",
+                        varying.len(),
+                        self.axis_labels()
+                    ))
+                }),
+            }
+        };
+        let xn = pick(&self.args.x, "--x", varying.first())?;
+        let yn = pick(&self.args.y, "--y", varying.iter().find(|a| **a != xn))?;
+        if xn == yn {
+            return err(format!("--x and --y are both {xn}: a map needs two different axes"));
+        }
+        let label = |c: &String| self.res.spec.axes.iter().find(|a| a.columns[0].0 == *c).map_or(c.clone(), |a| a.label.clone());
+        let others: Vec<String> = self.res.varying_axes(&jobs, &[&xn, &yn]).iter().map(label).collect();
+        if !others.is_empty() {
+            return err(format!(
+                "a map has one job per cell, but {} also varies: choose one value with --select {}=VALUE",
+                others.join(", "),
+                others[0]
+            ));
+        }
+        let color = self.args.color.clone().unwrap_or_else(|| "motion".into());
+        let value: Vec<f64> = if color == "motion" {
+            let (Some(m), Some(n)) = (self.res.runs.text.get("motion"), self.res.runs.col("motion_n")) else {
+                return err(format!(
+                    "{}: runs has no motion column (written by a gearsweep from before 2026-12-15); run the spec again, or --color a runs column",
+                    self.res.dir.display()
+                ));
+            };
+            jobs.iter().map(|j| motion_category(m[self.res.row_of[j]].as_deref(), n[self.res.row_of[j]]) as f64).collect()
+        } else {
+            let Some(c) = self.res.runs.col(&color) else {
+                let hint = data::did_you_mean(&color, self.res.runs.num.keys().map(|s| s.as_str()).chain(["motion"]));
+                return err(format!("--color {color}: not motion nor a numeric runs column{hint}"));
+            };
+            jobs.iter().map(|j| c[self.res.row_of[j]]).collect()
+        };
+        let sorted = |col: &str| {
+            let mut v: Vec<f64> = jobs.iter().map(|j| self.res.run_value(*j, col)).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        };
+        let (xs, ys) = (sorted(&xn), sorted(&yn));
+        let (xe, ye) = (cell_edges(&xs), cell_edges(&ys));
+        let at = |v: &[f64], x: f64| v.partition_point(|&a| a < x);
+        let mut cells = Vec::with_capacity(jobs.len());
+        for (j, &v) in jobs.iter().zip(&value) {
+            let (i, k) = (at(&xs, self.res.run_value(*j, &xn)), at(&ys, self.res.run_value(*j, &yn)));
+            cells.push([xe[i].0, xe[i].1, ye[k].0, ye[k].1, v]);
+        }
+        let scale = if color == "motion" {
+            draw::Scale::Categories(MOTION_CATEGORIES.iter().map(|(l, c)| (l.to_string(), *c)).collect())
+        } else if color.contains("lyapunov") {
+            draw::Scale::Diverging
+        } else {
+            draw::Scale::Viridis
+        };
+        let value_label = if color == "motion" { "motion".to_string() } else { axis_label(&color) };
+        Ok(Figure::Heat(Heat { x_label: axis_label(&xn), y_label: axis_label(&yn), value_label, cells, scale }))
     }
 
     fn y_required(&self, example: &str) -> PResult<String> {
@@ -607,4 +678,51 @@ impl Ctx<'_> {
         let panel = Panel { x_label: axis_label("tau"), y_label: axis_label("backlash"), series, h_line: None };
         Ok(Figure::Panels { panels: vec![panel], first_share: 1.0 })
     }
+}
+
+/// The motion states of a map, in legend order, with their colours.
+const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
+    ("periodic 1T", (31, 119, 180)),
+    ("periodic 2T", (44, 160, 44)),
+    ("periodic 3T", (188, 189, 34)),
+    ("periodic 4T+", (148, 103, 189)),
+    ("quasi-periodic", (23, 190, 207)),
+    ("chaotic", (214, 39, 40)),
+    ("stopped", (40, 40, 40)),
+    ("unresolved", (200, 200, 200)),
+];
+
+/// The index in [`MOTION_CATEGORIES`] of a row's motion and motion_n.
+fn motion_category(motion: Option<&str>, n: f64) -> usize {
+    match motion {
+        Some("periodic") if n <= 1.0 => 0,
+        Some("periodic") if n <= 2.0 => 1,
+        Some("periodic") if n <= 3.0 => 2,
+        Some("periodic") => 3,
+        Some("quasi_periodic") => 4,
+        Some("chaotic") => 5,
+        Some("stopped") => 6,
+        _ => 7,
+    }
+}
+
+/// The cell of each of the sorted values `v`: halfway to its neighbours, and as wide on
+/// the outer side as on the inner (a single value gets ±0.5).
+fn cell_edges(v: &[f64]) -> Vec<(f64, f64)> {
+    (0..v.len())
+        .map(|i| {
+            let left = if i > 0 { 0.5 * (v[i] - v[i - 1]) } else { f64::NAN };
+            let right = if i + 1 < v.len() { 0.5 * (v[i + 1] - v[i]) } else { f64::NAN };
+            let half = |a: f64, b: f64| {
+                if a.is_finite() {
+                    a
+                } else if b.is_finite() {
+                    b
+                } else {
+                    0.5
+                }
+            };
+            (v[i] - half(left, right), v[i] + half(right, left))
+        })
+        .collect()
 }
