@@ -140,7 +140,13 @@ fn bench_plot(c: &mut Criterion) {
             [x, x + 0.01, y, y + 0.005, -5.0 * next()]
         })
         .collect();
-    let heat = Figure::Heat(Heat { x_label: "Ω".into(), y_label: "f/f_m".into(), value_label: "log10 a".into(), cells });
+    let heat = Figure::Heat(Heat {
+        x_label: "Ω".into(),
+        y_label: "f/f_m".into(),
+        value_label: "log10 a".into(),
+        cells,
+        scale: Default::default(),
+    });
     g.bench_function("spectrum3d_175k_cells_png", |b| b.iter(|| render(&png, (1200, 800), "bench", &heat).unwrap()));
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);

@@ -5,6 +5,8 @@
 //! production driver (`Rk4<S: System>`), the production Lyapunov observer and the
 //! production Poincaré observer, as ChaosTools' tests do.
 
+mod common;
+use common::oscillator::Oscillator;
 use gearsweep::integrate::tangent::jvp;
 use gearsweep::integrate::{GearSystem, Rk4, StopReason, System};
 use gearsweep::model::rhs::{rhs, PhaseTerms, RhsAt, TimeTerms};
@@ -137,54 +139,6 @@ impl System for Lorenz {
     }
 }
 
-/// x'' + 2ζx' + x = F·cos(ω·t) on a grid of `steps` steps per forcing period 2π/ω
-/// (F = 0: the free damped oscillator). Stage time of half-step i of period n is
-/// t = (n·steps + i/2)·h, the same grid the gear's time terms live on.
-struct Forced {
-    zeta: f64,
-    force: f64,
-    omega: f64,
-    steps: usize,
-    h: f64,
-    /// cos(ω·t) on the half-steps of the prepared period
-    cos: Vec<f64>,
-}
-impl Forced {
-    fn new(zeta: f64, force: f64, omega: f64, steps: usize, h: f64) -> Self {
-        Forced { zeta, force, omega, steps, h, cos: vec![0.0; 2 * steps + 1] }
-    }
-}
-impl System for Forced {
-    type Eval = ();
-    fn dim(&self) -> usize {
-        2
-    }
-    fn steps_per_period(&self) -> usize {
-        self.steps
-    }
-    fn h(&self) -> f64 {
-        self.h
-    }
-    fn prepare(&mut self, n: u64) {
-        let t0 = self.period_start(n);
-        for (i, c) in self.cos.iter_mut().enumerate() {
-            *c = (self.omega * (t0 + i as f64 * 0.5 * self.h)).cos();
-        }
-    }
-    /// cos(ω·t) at the half-step
-    type Stage<'a> = f64;
-    fn stage(&self, _: usize, i: usize) -> f64 {
-        self.cos[i]
-    }
-    fn eval_at<T: Scalar>(&self, cos: f64, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
-        ds[0] = s[1];
-        ds[1] = -(s[1] * (2.0 * self.zeta)) - s[0] + self.force * cos;
-    }
-    fn stop(&self, _: &()) -> Option<StopReason> {
-        None
-    }
-}
-
 /// Exponents of `sys` from `k` tangent vectors renormalised at every period end over
 /// `periods` periods after `transient` periods, through the production driver and the
 /// production Lyapunov observer.
@@ -223,7 +177,7 @@ fn lorenz_top_exponent_and_spectrum_sum() {
 fn damped_oscillator_exponent() {
     let mut s0 = [0.0; N_STATE];
     s0[0] = 1.0;
-    let free = || Forced::new(0.05, 0.0, 1.0, 628, 0.01);
+    let free = || Oscillator::linear(0.05, 0.0, 1.0, 628, 0.01);
     let top = exponents(free(), s0, 1, 0, 400)[0];
     assert!((top + 0.05).abs() <= 1e-3, "damped oscillator exponent {top}");
     let both = exponents(free(), s0, 2, 0, 400);
@@ -243,7 +197,7 @@ fn forced_oscillator_poincare_points_hit_the_exact_steady_state() {
     let period = 2.0 * std::f64::consts::PI / omega;
     let mut errs = vec![];
     for steps in [32usize, 64, 128] {
-        let mut rk = Rk4::new(Forced::new(zeta, force, omega, steps, period / steps as f64));
+        let mut rk = Rk4::new(Oscillator::linear(zeta, force, omega, steps, period / steps as f64));
         let mut s = [0.0; N_STATE];
         // e^(−ζ·t) over 400 periods is 1e-84: only the steady state is left.
         for n in 0..400 {
@@ -266,7 +220,7 @@ fn forced_oscillator_poincare_points_hit_the_exact_steady_state() {
     for o in &orders {
         assert!((o - 4.0).abs() <= 0.3, "observed order {o} (errors {errs:?})");
     }
-    let both = exponents(Forced::new(zeta, force, omega, 128, period / 128.0), [0.0; N_STATE], 2, 0, 200);
+    let both = exponents(Oscillator::linear(zeta, force, omega, 128, period / 128.0), [0.0; N_STATE], 2, 0, 200);
     assert!(both.iter().all(|l| (l + zeta).abs() < 1e-3), "exponents {both:?}, expected −ζ twice");
 }
 

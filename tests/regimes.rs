@@ -12,67 +12,13 @@
 //!   closed curve, λ1 = −ζω0;
 //! - the damped free oscillator: a fixed point of the map (period 1), λ1 = −ζ.
 
-use gearsweep::integrate::{Rk4, StopReason, System};
-use gearsweep::model::scalar::Scalar;
+mod common;
+use common::oscillator::Oscillator;
+use gearsweep::integrate::Rk4;
 use gearsweep::model::{State, N_STATE};
 use gearsweep::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};
 use gearsweep::observe::poincare::Poincare;
 use gearsweep::observe::regime::{classify, Motion, Regime, RegimeSettings};
-
-/// x'' + c·x' + a·x + b·x³ = F1·cos(ω1·t) + F2·cos(ω2·t) on `steps` steps per Poincaré
-/// period 2π/ω1.
-#[derive(Clone)]
-struct Oscillator {
-    c: f64,
-    a: f64,
-    b: f64,
-    forces: [(f64, f64); 2],
-    steps: usize,
-    h: f64,
-    /// the forcing on the half-steps of the prepared period
-    f: Vec<f64>,
-}
-
-impl Oscillator {
-    fn new(c: f64, a: f64, b: f64, forces: [(f64, f64); 2], steps: usize) -> Self {
-        let h = 2.0 * std::f64::consts::PI / forces[0].1 / steps as f64;
-        Oscillator { c, a, b, forces, steps, h, f: vec![0.0; 2 * steps + 1] }
-    }
-    fn duffing(gamma: f64) -> Self {
-        Oscillator::new(0.3, -1.0, 1.0, [(gamma, 1.2), (0.0, 1.0)], 200)
-    }
-}
-
-impl System for Oscillator {
-    type Eval = ();
-    type Stage<'a> = f64;
-    fn dim(&self) -> usize {
-        2
-    }
-    fn steps_per_period(&self) -> usize {
-        self.steps
-    }
-    fn h(&self) -> f64 {
-        self.h
-    }
-    fn prepare(&mut self, n: u64) {
-        let t0 = self.period_start(n);
-        for (i, f) in self.f.iter_mut().enumerate() {
-            let t = t0 + i as f64 * 0.5 * self.h;
-            *f = self.forces.iter().map(|&(a, w)| a * (w * t).cos()).sum();
-        }
-    }
-    fn stage(&self, _: usize, i: usize) -> f64 {
-        self.f[i]
-    }
-    fn eval_at<T: Scalar>(&self, f: f64, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
-        ds[0] = s[1];
-        ds[1] = -(s[1] * self.c) - s[0] * self.a - s[0] * s[0] * s[0] * self.b + f;
-    }
-    fn stop(&self, _: &()) -> Option<StopReason> {
-        None
-    }
-}
 
 /// `transient` periods, then `record` periods through the Poincaré and Lyapunov
 /// observers; the verdict with the tolerances given.

@@ -1,6 +1,8 @@
 //! Shared test helpers: the golden directory and tolerance checks.
 #![allow(dead_code)]
 
+pub mod oscillator;
+
 use gearsweep::model::Params;
 use serde_json::Value;
 use std::path::PathBuf;
