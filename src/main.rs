@@ -523,18 +523,8 @@ fn print_plan(plan: &Plan, threads: usize) {
     println!(
         "estimate  {:.1} s per job, {} on {threads} threads (from a {cal}-period calibration)",
         per_period * periods,
-        human(total)
+        gearsweep::sweep::human_duration(total)
     );
-}
-
-fn human(s: f64) -> String {
-    if s < 120.0 {
-        format!("{s:.0} s")
-    } else if s < 7200.0 {
-        format!("{:.1} min", s / 60.0)
-    } else {
-        format!("{:.1} h", s / 3600.0)
-    }
 }
 
 fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {

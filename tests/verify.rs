@@ -68,6 +68,13 @@ fn manifest(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
 }
 
+/// Rewrites `dir/manifest.json` with `edit` applied.
+fn edit_manifest(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let mut m = manifest(dir);
+    edit(&mut m);
+    std::fs::write(dir.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+}
+
 #[test]
 fn a_run_verifies_clean_with_every_column_compared() {
     let d = reference();
@@ -158,15 +165,15 @@ fn rewrite_value(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(f64
     let b = RecordBatch::try_new(b.schema(), cols).unwrap();
     gearsweep::store::write_parquet(&p, &b, &meta).unwrap();
     if fix_sum {
-        let mut m = manifest(dir);
         let (bytes, sha) = gearsweep::store::manifest::sha256_file(&p).unwrap();
-        for f in m["files"].as_array_mut().unwrap() {
-            if f["path"] == format!("{table}.parquet") {
-                f["bytes"] = bytes.into();
-                f["sha256"] = sha.clone().into();
+        edit_manifest(dir, |m| {
+            for f in m["files"].as_array_mut().unwrap() {
+                if f["path"] == format!("{table}.parquet") {
+                    f["bytes"] = bytes.into();
+                    f["sha256"] = sha.clone().into();
+                }
             }
-        }
-        std::fs::write(dir.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+        });
     }
 }
 
@@ -202,18 +209,14 @@ fn one_rewritten_value_fails_naming_the_job_and_column() {
 #[test]
 fn another_engine_is_named_first_and_still_compared() {
     let d = copy_of("verify-engine");
-    let mut m = manifest(&d);
-    m["git_commit"] = "0123456789abcdef0123456789abcdef01234567".into();
-    std::fs::write(d.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    edit_manifest(&d, |m| m["git_commit"] = "0123456789abcdef0123456789abcdef01234567".into());
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 0, "{o}");
     let first = o.lines().nth(1).unwrap();
     assert!(first.starts_with("engine    DIFFERENT git commit: stored 0123456789abcdef"), "{o}");
     assert!(o.contains("--tolerance REL"), "{o}");
     // an edited spec no longer hashes to its hash: refused as evidence
-    let mut m = manifest(&d);
-    m["spec_toml"] = m["spec_toml"].as_str().unwrap().replace("record = 10", "record = 11").into();
-    std::fs::write(d.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    edit_manifest(&d, |m| m["spec_toml"] = m["spec_toml"].as_str().unwrap().replace("record = 10", "record = 11").into());
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 1, "{o}");
     assert!(o.contains("spec_toml does not hash to its spec_hash"), "{o}");
@@ -222,10 +225,10 @@ fn another_engine_is_named_first_and_still_compared() {
 #[test]
 fn a_manifest_from_before_checksums_says_so_and_is_still_rederived() {
     let d = copy_of("verify-old");
-    let mut m = manifest(&d);
-    m.as_object_mut().unwrap().remove("files");
-    m.as_object_mut().unwrap().remove("command");
-    std::fs::write(d.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    edit_manifest(&d, |m| {
+        m.as_object_mut().unwrap().remove("files");
+        m.as_object_mut().unwrap().remove("command");
+    });
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 0, "{o}");
     assert!(o.contains("files     NOT CHECKED: manifest.json records no checksums"), "{o}");

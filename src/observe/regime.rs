@@ -204,8 +204,9 @@ pub fn groups(points: &[&[f64]]) -> u32 {
 /// Lyapunov exponent if computed, and `stopped` when the job ended early.
 pub fn classify(points: &[&[f64]], phi: &[f64], lambda: Option<f64>, stopped: bool, s: &RegimeSettings) -> Regime {
     let k = test01(phi);
-    let best = (1..=s.max_period).filter_map(|n| spread(points, n).map(|d| (n, d))).min_by(|a, b| a.1.total_cmp(&b.1));
-    let spread_min = best.map(|(_, d)| d);
+    // spread(n) for n = 1 ..= max_period, once (None where the record has no pair n apart)
+    let spreads: Vec<Option<f64>> = (1..=s.max_period).map(|n| spread(points, n)).collect();
+    let spread_min = spreads.iter().flatten().copied().min_by(f64::total_cmp);
     if stopped {
         return Regime { motion: Motion::Stopped, n: 0, spread: spread_min, k };
     }
@@ -214,7 +215,7 @@ pub fn classify(points: &[&[f64]], phi: &[f64], lambda: Option<f64>, stopped: bo
     }
     // the smallest n with enough repeats whose spread is within the tolerance
     let periodic = (1..=s.max_period.min(points.len() / REPEATS))
-        .find_map(|n| spread(points, n).filter(|&d| d <= s.motion_tol).map(|d| (n, d)));
+        .find_map(|n| spreads[n - 1].filter(|&d| d <= s.motion_tol).map(|d| (n, d)));
     if let Some((n, d)) = periodic {
         return Regime { motion: Motion::Periodic, n: n as u32, spread: Some(d), k };
     }

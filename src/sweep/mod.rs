@@ -40,3 +40,14 @@ pub fn metadata(spec: &spec::Spec) -> Vec<(String, String)> {
         ("spec_toml".into(), spec.text.clone()),
     ]
 }
+
+/// A duration for an estimate: seconds under 2 min, minutes under 2 h, else hours.
+pub fn human_duration(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}

@@ -260,9 +260,8 @@ fn check_files(dir: &Path, m: &Manifest, out: &mut Outcome, say: &mut dyn FnMut(
     let mut ok = 0usize;
     for f in files {
         match FileSum::of(dir, &f.path) {
-            Err(e) if !dir.join(&f.path).exists() => {
-                let _ = e;
-                out.problems.push(format!("{}: missing (manifest.json records {} bytes)", f.path, f.bytes));
+            Err(_) if !dir.join(&f.path).exists() => {
+                out.problems.push(format!("{}: missing (manifest.json records {} bytes)", f.path, f.bytes))
             }
             Err(e) => out.problems.push(format!("{}: cannot read: {}", f.path, e.message)),
             Ok(now) if now.bytes != f.bytes => {
@@ -425,7 +424,7 @@ fn rerun_and_compare(
         } else {
             String::new()
         },
-        human(est),
+        if est < 1.0 { "1 s".to_string() } else { crate::sweep::human_duration(est) },
         opts.threads
     ));
     let t = Instant::now();
@@ -657,18 +656,6 @@ fn compare_table(file: &str, s: &RecordBatch, r: &RecordBatch, tol: Option<f64>,
         }
     }
     (columns, values)
-}
-
-fn human(s: f64) -> String {
-    if s < 1.0 {
-        "1 s".into()
-    } else if s < 120.0 {
-        format!("{s:.0} s")
-    } else if s < 7200.0 {
-        format!("{:.1} min", s / 60.0)
-    } else {
-        format!("{:.1} h", s / 3600.0)
-    }
 }
 
 /// A directory under the system's temporary directory, removed with everything in it
