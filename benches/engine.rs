@@ -88,6 +88,7 @@ fn bench_jobs(c: &mut Criterion) {
         run: RunSettings::default(),
         outputs: Outputs { lyapunov, ..Outputs::default() },
         initial: None,
+        direction: None,
     };
     let mut g = c.benchmark_group("job");
     g.sample_size(10);

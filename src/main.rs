@@ -290,7 +290,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let system = System::parse(&system).expect("clap checked the value");
             let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
             outputs.check_size(system, &run).map_err(UsageError)?;
-            let job = JobInput { job_id: 0, system, params, run, outputs, initial: None };
+            let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, direction: None };
             let r = run_job(&job);
             print_summary(&job, &r);
             Ok(ExitCode::SUCCESS)

@@ -201,7 +201,7 @@ fn state_maps_render_and_refuse_what_they_cannot_draw() {
     for (args, want) in [
         (
             vec!["--select", "zeta=0.01", "--color", "rms_xx"],
-            "--color rms_xx: not motion nor a numeric runs column (did you mean ",
+            "--color rms_xx: not motion, attractor nor a numeric runs column (did you mean ",
         ),
         (vec![], "a map has one job per cell, but zeta also varies: choose one value with --select zeta=VALUE"),
         (vec!["--x", "Omega", "--y", "Omega"], "--x and --y are both Omega"),

@@ -207,8 +207,30 @@ pub struct JobInput {
     pub run: RunSettings,
     /// which reductions to compute and keep
     pub outputs: Outputs,
-    /// start state instead of section 6's initial state (seed_from_previous)
+    /// start state instead of section 6's initial state (x0_* axes, seed_from_previous)
     pub initial: Option<State>,
+    /// the way its seed_from_previous chain walks the first axis (`None` outside chains)
+    pub direction: Option<Direction>,
+}
+
+/// The way a `seed_from_previous` chain walks its first axis (hysteresis studies run
+/// both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// towards larger values
+    Up,
+    /// towards smaller values
+    Down,
+}
+
+impl Direction {
+    /// The name in the `direction` column.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Direction::Up => "up",
+            Direction::Down => "down",
+        }
+    }
 }
 
 /// Per-bin tables of one stage (System I's sampled period or one System III round).
@@ -256,6 +278,10 @@ pub struct JobResult {
     pub stop_tau: Option<f64>,
     /// state at the end, or before the failing step
     pub final_state: State,
+    /// state the job started from
+    pub initial_state: State,
+    /// the way its chain walks the first axis (copied from the input)
+    pub direction: Option<Direction>,
     /// periods completed from the start of the job
     pub periods_done: u64,
     /// mean mesh force of System I's sampled period(s) (N)
@@ -318,6 +344,8 @@ impl JobResult {
             status: Status::Ok,
             stop_tau: None,
             final_state: s,
+            initial_state: s,
+            direction: None,
             periods_done: 0,
             mean_force_n: None,
             max_force_n: None,
@@ -518,6 +546,7 @@ fn run_job_inner(job: &JobInput, cancel: Option<&AtomicBool>) -> JobResult {
     let s = job.initial.unwrap_or_else(|| model.initial_state());
     let mut run = Run { rk: Rk4::new(sys), s, n: 0, ecc: MaxEccentricity::new(&model), cancel };
     let mut res = JobResult::empty(job.job_id, job.system, s);
+    res.direction = job.direction;
     let outcome = system_i(job, &mut run, &mut res).and_then(|sys1| match job.system {
         System::I => Ok(()),
         System::II => system_ii(job, &mut run, &sys1, &mut res),

@@ -25,6 +25,10 @@ pub const N_STATE: usize = 18;
 pub type State = [f64; N_STATE];
 /// Names of the 9 coordinates in state order (section 1).
 pub const COORDS: [&str; 9] = ["x1", "y1", "xp", "yp", "x2", "y2", "xg", "yg", "xh"];
+/// Names of the 18 state entries in state order: the coordinates, then their velocities
+/// `d<coordinate>` (the state columns of the poincare and trajectory tables).
+pub const STATE_NAMES: [&str; N_STATE] =
+    ["x1", "y1", "xp", "yp", "x2", "y2", "xg", "yg", "xh", "dx1", "dy1", "dxp", "dyp", "dx2", "dy2", "dxg", "dyg", "dxh"];
 /// Number of coordinates (positions); velocity of coordinate i is state entry `N_COORDS + i`.
 pub const N_COORDS: usize = 9;
 /// State index of the pinion journal's x (section 1).
@@ -37,6 +41,14 @@ pub const X2: usize = 4;
 pub const Y2: usize = 5;
 /// State index of the dynamic transmission error Xh (section 1).
 pub const XH: usize = 8;
+
+/// Initial state of section 6 [choice] for parameters `p`: Xh = b̄0 + F_m, everything
+/// else 0.
+pub fn initial_state(p: &Params) -> State {
+    let mut s = [0.0; N_STATE];
+    s[XH] = p.b0 + p.F_m;
+    s
+}
 
 /// Everything the right-hand side needs for one parameter set: the parameters, their
 /// derived scales and the per-job constants, so that no call recomputes them.
@@ -109,9 +121,7 @@ impl Model {
 
     /// Initial state of section 6 [choice]: Xh = b̄0 + F_m, everything else 0.
     pub fn initial_state(&self) -> State {
-        let mut s = [0.0; N_STATE];
-        s[XH] = self.p.b0 + self.p.F_m;
-        s
+        initial_state(&self.p)
     }
 
     /// Largest journal eccentricity² (clearance units) of a state (section 10).

@@ -199,6 +199,50 @@ pub fn groups(points: &[&[f64]]) -> u32 {
     }
 }
 
+/// The quantile `q` (0 … 1) of `v` (sorted in place), by the nearest rank.
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The share of points a set comparison may leave unmatched (transient stragglers, the
+/// sparse tail of a chaotic sample): the comparisons read the 90th percentile.
+pub const SET_QUANTILE: f64 = 0.9;
+
+/// How finely a recorded set samples its attractor: the [`SET_QUANTILE`] of the
+/// distance from each point to its nearest other point (0 for a periodic orbit, whose
+/// points repeat; about the spacing along a torus's closed curve or a chaotic cloud).
+pub fn resolution(points: &[&[f64]]) -> f64 {
+    if points.len() < 2 {
+        return 0.0;
+    }
+    let mut nearest: Vec<f64> = (0..points.len())
+        .map(|i| (0..points.len()).filter(|&j| j != i).map(|j| dist(points[i], points[j])).fold(f64::INFINITY, f64::min))
+        .collect();
+    quantile(&mut nearest, SET_QUANTILE)
+}
+
+/// How many times its own [`resolution`] a point may lie from a recorded set and still
+/// be on its attractor (the quantile of a finite sample is itself noisy).
+pub const SET_SLACK: f64 = 1.5;
+
+/// Whether two recorded Poincaré sets lie on one attractor (basin maps): each way, the
+/// [`SET_QUANTILE`] of the distances from the points of one set to the nearest point of
+/// the other is within `tol` + [`SET_SLACK`] × the other's [`resolution`] (a point of
+/// the attractor a sample covers lies about one sample spacing from it). Sets, not
+/// sequences: two runs on one n-cycle that entered it at different points of the cycle
+/// coincide. Empty sets coincide with nothing.
+pub fn same_attractor(a: &[&[f64]], b: &[&[f64]], tol: f64) -> bool {
+    if a.is_empty() || b.is_empty() {
+        return false;
+    }
+    let within = |from: &[&[f64]], to: &[&[f64]]| {
+        let mut d: Vec<f64> = from.iter().map(|p| to.iter().map(|q| dist(p, q)).fold(f64::INFINITY, f64::min)).collect();
+        quantile(&mut d, SET_QUANTILE) <= tol + SET_SLACK * resolution(to)
+    };
+    within(a, b) && within(b, a)
+}
+
 /// The verdict on a recorded Poincaré sequence `points` (state vectors), with `phi` the
 /// observable of the 0-1 test (one coordinate of the same points), `lambda` the top
 /// Lyapunov exponent if computed, and `stopped` when the job ended early.
@@ -299,5 +343,37 @@ mod tests {
             assert_eq!((g.motion, g.n), (Motion::QuasiPeriodic, loops), "{g:?}");
             assert!(g.k.unwrap().abs() < 0.2, "{g:?}");
         }
+    }
+
+    #[test]
+    fn attractor_sets_coincide_as_sets_within_their_sampling() {
+        let refs = |v: &[[f64; 2]]| -> Vec<Vec<f64>> { v.iter().map(|p| p.to_vec()).collect() };
+        let view = |v: &[Vec<f64>]| -> Vec<Vec<f64>> { v.to_vec() };
+        let cmp = |a: &[Vec<f64>], b: &[Vec<f64>], tol: f64| {
+            let (a, b): (Vec<&[f64]>, Vec<&[f64]>) =
+                (a.iter().map(|p| p.as_slice()).collect(), b.iter().map(|p| p.as_slice()).collect());
+            same_attractor(&a, &b, tol)
+        };
+        // one 2-cycle entered at either point; another 2-cycle
+        let c1 = refs(&[[0.0, 1.0], [1.0, 0.0]].repeat(10));
+        let c1_shifted = refs(&[[1.0, 0.0], [0.0, 1.0]].repeat(10));
+        let c2 = refs(&[[0.0, 1.0], [2.0, 0.0]].repeat(10));
+        assert!(cmp(&c1, &c1_shifted, 1e-6));
+        assert!(!cmp(&c1, &c2, 1e-6));
+        // a circle sampled at other angles coincides; a circle of another radius does not
+        let circle = |r: f64, phase: f64| -> Vec<Vec<f64>> {
+            (0..200)
+                .map(|i| {
+                    let t = (i as f64 * 0.7548776662 + phase).fract() * std::f64::consts::TAU;
+                    vec![r * t.cos(), r * t.sin()]
+                })
+                .collect()
+        };
+        assert!(cmp(&circle(1.0, 0.0), &circle(1.0, 0.31), 1e-3));
+        assert!(!cmp(&circle(1.0, 0.0), &circle(1.3, 0.31), 1e-3));
+        // a point set inside another's cloud but not covering it does not coincide
+        let half: Vec<Vec<f64>> = view(&circle(1.0, 0.0)).into_iter().filter(|p| p[0] > 0.0).collect();
+        assert!(!cmp(&circle(1.0, 0.0), &half, 1e-3));
+        assert!(!cmp(&c1, &[], 1.0));
     }
 }

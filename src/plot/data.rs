@@ -108,7 +108,8 @@ impl Results {
         let name = meta.iter().find(|(k, _)| k == "spec_name").map(|(_, v)| v.as_str()).unwrap_or("spec");
         let spec = Spec::parse(Path::new(&format!("{name}.toml")), &toml)
             .map_err(|e| PlotError(format!("{}: its spec no longer parses: {e}", runs_path.display())))?;
-        let runs = Frame::from_batch(&batch);
+        let mut runs = Frame::from_batch(&batch);
+        add_initial_columns(&mut runs, &batch);
         let ids = runs.col("job_id").unwrap_or(&[]);
         let row_of = ids.iter().enumerate().map(|(i, id)| (*id as u64, i)).collect();
         Ok(Results { dir: dir.to_path_buf(), spec, runs, row_of })
@@ -168,6 +169,31 @@ impl Results {
     /// "D = 1.43, mu_m = 0.02" for a job over the given columns.
     pub fn label(&self, job: u64, cols: &[String]) -> String {
         cols.iter().map(|c| format!("{} = {}", symbol(c), fmt_value(self.run_value(job, c)))).collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// The entries of the `initial_state` list column as numeric columns `x0_xh`, … (the
+/// names of the initial-condition axes), so that a basin map's axes read like any other.
+fn add_initial_columns(f: &mut Frame, b: &RecordBatch) {
+    use crate::model::STATE_NAMES;
+    use crate::sweep::spec::INITIAL_PREFIX;
+    let Some(list) = b.column_by_name("initial_state").and_then(|c| c.as_list_opt::<i32>()) else { return };
+    for (k, name) in STATE_NAMES.iter().enumerate() {
+        let v = (0..list.len())
+            .map(|i| {
+                if list.is_null(i) {
+                    return f64::NAN;
+                }
+                let row = list.value(i);
+                let row = row.as_primitive::<Float64Type>();
+                if k < row.len() {
+                    row.value(k)
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        f.num.insert(format!("{INITIAL_PREFIX}{name}"), v);
     }
 }
 
@@ -336,6 +362,10 @@ pub fn axis_label(col: &str) -> String {
         "zeta_h" => "damping ratio ζ".into(),
         "stiffness" => "mesh stiffness k̄ = k̄_h/(1 + k̄_h·c̄_Δ)".into(),
         "backlash" => "half backlash b̄0 + z̄(τ) (/ b_c)".into(),
+        c if crate::sweep::spec::initial_index(c).is_some() => {
+            let k = crate::sweep::spec::initial_index(c).expect("an initial-condition column");
+            format!("initial {}", axis_label(crate::model::STATE_NAMES[k]))
+        }
         c => match crate::store::schema::find_column(c) {
             Some(column) if !crate::model::Params::NAMES.contains(&c) && !crate::model::RunSettings::NAMES.contains(&c) => {
                 column.axis_label()

@@ -103,8 +103,13 @@ const PALETTE: [(u8, u8, u8); 10] = [
 ];
 
 pub fn color(i: usize) -> RGBColor {
-    let (r, g, b) = PALETTE[i % PALETTE.len()];
+    let (r, g, b) = palette(i);
     RGBColor(r, g, b)
+}
+
+/// The i-th colour of the categorical palette (Tableau-10, repeating).
+pub fn palette(i: usize) -> (u8, u8, u8) {
+    PALETTE[i % PALETTE.len()]
 }
 
 /// The red of Poincaré points over a phase portrait.

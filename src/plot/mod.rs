@@ -337,7 +337,12 @@ impl Ctx<'_> {
         let mut low = Vec::new();
         for (label, members) in &groups {
             let pts: Vec<(f64, f64)> = members.iter().filter_map(|j| per.get(j)).flatten().map(|&r| (xs[r], ys[r])).collect();
-            top.push(Series::new(label.clone(), pts, Mark::Points));
+            let mut s = Series::new(label.clone(), pts, Mark::Points);
+            if label.ends_with("up sweep") {
+                // under the down-sweep's smaller dots, so that both show where they agree
+                s.radius = 2;
+            }
+            top.push(s);
             let mut lya: Vec<(f64, f64)> =
                 members.iter().map(|j| (self.res.run_value(*j, &xn), self.res.run_value(*j, "top_lyapunov"))).collect();
             lya.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -361,9 +366,18 @@ impl Ctx<'_> {
             Some(s) => vec![self.res.resolve(s).unwrap_or_else(|| s.clone())],
             None => self.res.varying_axes(jobs, &[x]),
         };
+        // the up- and down-sweeps of a hysteresis study are series of their own
+        let direction = self.res.runs.text.get("direction");
+        let dir_of = |j: &u64| direction.and_then(|d| d[self.res.row_of[j]].clone());
+        let both =
+            jobs.iter().any(|j| dir_of(j).as_deref() == Some("up")) && jobs.iter().any(|j| dir_of(j).as_deref() == Some("down"));
         let mut out: Vec<(String, Vec<u64>)> = Vec::new();
         for j in jobs {
-            let key = self.res.label(*j, &cols);
+            let mut key = self.res.label(*j, &cols);
+            if both {
+                let d = format!("{} sweep", dir_of(j).unwrap_or_default());
+                key = if key.is_empty() { d } else { format!("{key}, {d}") };
+            }
             match out.iter_mut().find(|(k, _)| *k == key) {
                 Some((_, v)) => v.push(*j),
                 None => out.push((key, vec![*j])),
@@ -443,6 +457,8 @@ impl Ctx<'_> {
             ));
         }
         let color = self.args.color.clone().unwrap_or_else(|| "motion".into());
+        let row = |j: &u64| self.res.row_of[j];
+        let mut categories: Option<Vec<(String, (u8, u8, u8))>> = None;
         let value: Vec<f64> = if color == "motion" {
             let (Some(m), Some(n)) = (self.res.runs.text.get("motion"), self.res.runs.col("motion_n")) else {
                 return err(format!(
@@ -450,13 +466,51 @@ impl Ctx<'_> {
                     self.res.dir.display()
                 ));
             };
-            jobs.iter().map(|j| motion_category(m[self.res.row_of[j]].as_deref(), n[self.res.row_of[j]]) as f64).collect()
+            categories = Some(MOTION_CATEGORIES.iter().map(|(l, c)| (l.to_string(), *c)).collect());
+            jobs.iter().map(|j| motion_category(m[row(j)].as_deref(), n[row(j)]) as f64).collect()
+        } else if color == "attractor" {
+            let a: Vec<f64> =
+                self.res.runs.col("attractor").map(|c| jobs.iter().map(|j| c[row(j)]).collect()).unwrap_or_default();
+            if a.iter().all(|x| !x.is_finite()) {
+                return err(format!(
+                    "{}: no attractor numbers in runs: they are computed for grids over initial conditions (x0_* axes, e.g. x0_xh and x0_dxh) with [outputs] poincare = true",
+                    self.res.dir.display()
+                ));
+            }
+            // one category per attractor, named by the motion of its first job; the
+            // jobs without a record last
+            let count = a.iter().filter(|x| x.is_finite()).fold(0.0f64, |m, &x| m.max(x)) as usize + 1;
+            // ten colours tell attractors apart; beyond them one category holds the rest
+            let shown = if count > ATTRACTORS_SHOWN { ATTRACTORS_SHOWN - 1 } else { count };
+            let motion = self.res.runs.text.get("motion");
+            let n = self.res.runs.col("motion_n");
+            let mut cats: Vec<(String, (u8, u8, u8))> = (0..shown)
+                .map(|i| {
+                    let first = jobs.iter().zip(&a).find(|(_, &x)| x == i as f64).map(|(j, _)| row(j));
+                    let what = match (first, motion, n) {
+                        (Some(r), Some(m), Some(n)) => match m[r].as_deref() {
+                            Some("periodic") => format!(": periodic {}T", n[r]),
+                            Some(other) => format!(": {}", other.replace('_', "-")),
+                            None => String::new(),
+                        },
+                        _ => String::new(),
+                    };
+                    (format!("attractor {i}{what}"), draw::palette(i))
+                })
+                .collect();
+            if shown < count {
+                cats.push((format!("attractors {shown} to {}", count - 1), (200, 200, 200)));
+            }
+            let none = cats.len() as f64;
+            cats.push(("no record (not ok)".into(), (40, 40, 40)));
+            categories = Some(cats);
+            a.iter().map(|&x| if x.is_finite() { x.min(shown as f64) } else { none }).collect()
         } else {
             let Some(c) = self.res.runs.col(&color) else {
                 let hint = data::did_you_mean(&color, self.res.runs.num.keys().map(|s| s.as_str()).chain(["motion"]));
-                return err(format!("--color {color}: not motion nor a numeric runs column{hint}"));
+                return err(format!("--color {color}: not motion, attractor nor a numeric runs column{hint}"));
             };
-            jobs.iter().map(|j| c[self.res.row_of[j]]).collect()
+            jobs.iter().map(|j| c[row(j)]).collect()
         };
         let sorted = |col: &str| {
             let mut v: Vec<f64> = jobs.iter().map(|j| self.res.run_value(*j, col)).collect();
@@ -472,14 +526,14 @@ impl Ctx<'_> {
             let (i, k) = (at(&xs, self.res.run_value(*j, &xn)), at(&ys, self.res.run_value(*j, &yn)));
             cells.push([xe[i].0, xe[i].1, ye[k].0, ye[k].1, v]);
         }
-        let scale = if color == "motion" {
-            draw::Scale::Categories(MOTION_CATEGORIES.iter().map(|(l, c)| (l.to_string(), *c)).collect())
+        let scale = if let Some(c) = categories {
+            draw::Scale::Categories(c)
         } else if color.contains("lyapunov") {
             draw::Scale::Diverging
         } else {
             draw::Scale::Viridis
         };
-        let value_label = if color == "motion" { "motion".to_string() } else { axis_label(&color) };
+        let value_label = if color == "motion" || color == "attractor" { color.clone() } else { axis_label(&color) };
         Ok(Figure::Heat(Heat { x_label: axis_label(&xn), y_label: axis_label(&yn), value_label, cells, scale }))
     }
 
@@ -679,6 +733,9 @@ impl Ctx<'_> {
         Ok(Figure::Panels { panels: vec![panel], first_share: 1.0 })
     }
 }
+
+/// Attractors a basin map colours one by one (the palette's size).
+const ATTRACTORS_SHOWN: usize = 10;
 
 /// The motion states of a map, in legend order, with their colours.
 const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [

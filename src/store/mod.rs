@@ -329,6 +329,19 @@ pub fn read_parquet(path: &Path) -> Result<(RecordBatch, Vec<(String, String)>),
     Ok((batch, meta))
 }
 
+/// The key-value metadata of a Parquet file, without reading its rows.
+pub fn read_meta(path: &Path) -> Result<Vec<(String, String)>, StoreError> {
+    let f = File::open(path).map_err(|e| StoreError::at(path, e))?;
+    let b = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| StoreError::at(path, e))?;
+    Ok(b.metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|kv| {
+            kv.iter().filter(|k| k.key != "ARROW:schema").map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect()
+        })
+        .unwrap_or_default())
+}
+
 /// The `job_id` column of a batch.
 pub fn job_ids(batch: &RecordBatch) -> Result<&UInt64Array, String> {
     batch

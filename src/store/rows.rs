@@ -72,6 +72,10 @@ impl TableRows {
         runs.u32("motion_n", Some(r.motion.n))?;
         runs.f64("poincare_spread", r.motion.spread)?;
         runs.f64("test01_K", r.motion.k)?;
+        // the basin label is computed over the whole sweep when it is compacted
+        runs.u32("attractor", None)?;
+        runs.str("direction", r.direction.map(|d| d.as_str()))?;
+        runs.list("initial_state", Some(r.initial_state.to_vec()))?;
         let m = r.moments;
         runs.f64("rms_xh", m.map(|m| m[XH].rms))?;
         runs.f64("std_xh", m.map(|m| m[XH].std))?;
@@ -162,7 +166,8 @@ mod tests {
     fn a_full_job_fills_every_declared_column() {
         let run = RunSettings { sample_period: 40, rounds: 4, discard_rounds: 1, ..RunSettings::default() };
         let outputs = Outputs { lyapunov_spectrum: 3, spectrum: true, trajectory: 4, ..Outputs::default() };
-        let job = JobInput { job_id: 7, system: System::III, params: Params::default(), run, outputs, initial: None };
+        let job =
+            JobInput { job_id: 7, system: System::III, params: Params::default(), run, outputs, initial: None, direction: None };
         let r = run_job(&job);
         let mut rows = TableRows::new();
         rows.push(&r, &job.params, &job.run).unwrap();

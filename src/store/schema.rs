@@ -137,7 +137,7 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 37] = [
+const RUNS_RESULTS: [Column; 40] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
@@ -158,6 +158,21 @@ const RUNS_RESULTS: [Column; 37] = [
         "Poincaré spread",
     ),
     f("test01_K", "", "the 0-1 test for chaos on the Poincaré Xh (≈ 0 regular, ≈ 1 chaotic)", "0-1 test K"),
+    col(
+        "attractor",
+        Kind::U32,
+        "",
+        "basin maps (x0_* axes): jobs of the same parameters share a number when their Poincaré sets coincide; else null",
+        "attractor",
+    ),
+    col("direction", Kind::Str, "", "with seed_from_previous: up or down, the way the chain walks the first axis; else null", ""),
+    col(
+        "initial_state",
+        Kind::ListF64,
+        "",
+        "the 18 state entries the job started from (section 6, x0_* axes, or the previous job's final state)",
+        "",
+    ),
     f("rms_xh", "", "RMS of Xh over the recorded steps", "RMS of Xh"),
     f("std_xh", "", "standard deviation of Xh over the recorded steps", "standard deviation of Xh"),
     f("mean_xh", "", "mean of Xh over the recorded steps", "mean of Xh"),

@@ -243,7 +243,11 @@ pub(crate) fn run_one(
     stop: &AtomicBool,
 ) -> Option<JobResult> {
     let mut job = plan.job(id);
-    job.initial = initial;
+    // a chain's seed replaces the start state; the chain's first job keeps the plan's
+    // (section 6's, or the x0_* axes')
+    if initial.is_some() {
+        job.initial = initial;
+    }
     let r = std::panic::catch_unwind(|| {
         if panic_id == Some(id) {
             panic!("test panic requested by {PANIC_ENV} for job {id}");
@@ -471,6 +475,9 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
         return Err(RunError::Store(StoreError::at(&parts, format!("{} of {shard_total} jobs finished", scan.done.len()))));
     }
     compact_dir(&dir, &meta, &compaction_groups(scan.ranges), &key)?;
+    if opts.shard.is_none() {
+        super::basin::label_runs(plan, &dir)?;
+    }
     let wall = started.elapsed().as_secs_f64();
     let mut all_counts: BTreeMap<String, u64> = BTreeMap::new();
     // an empty shard (more shards than jobs) writes no tables, only its manifest

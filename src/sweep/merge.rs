@@ -419,5 +419,7 @@ fn merge_into(
             written.push(t);
         }
     }
+    // the basin labels compare the jobs of every shard
+    super::basin::label_runs(plan, &ResultsDir::new(stage))?;
     Ok(written)
 }

@@ -1,6 +1,7 @@
 //! Sweeps: specs (TOML), plans (grid → jobs), the rayon executor with resumable parts,
 //! shards and merge.
 
+pub mod basin;
 pub mod execute;
 pub mod merge;
 pub mod plan;

@@ -2,9 +2,9 @@
 //! in that order. Jobs are generated on demand from their id, so a plan of any size
 //! costs nothing to hold.
 
-use super::spec::{Spec, SpecError};
-use crate::job::JobInput;
-use crate::model::Params;
+use super::spec::{initial_index, Spec, SpecError};
+use crate::job::{Direction, JobInput};
+use crate::model::{initial_state, Params, State};
 
 /// Plans above this many jobs need `--force`.
 pub const MAX_JOBS_WITHOUT_FORCE: u64 = 10_000_000;
@@ -18,7 +18,10 @@ pub struct Plan {
     /// the spec the plan expands
     pub spec: Spec,
     lens: Vec<u64>,
-    /// number of jobs
+    /// jobs of one direction: the product of the axis lengths
+    grid: u64,
+    /// number of jobs (twice `grid` with `direction = "both"`: the reversed chains' jobs
+    /// are `grid` … `2·grid − 1`)
     pub count: u64,
 }
 
@@ -26,7 +29,8 @@ impl Plan {
     /// Expands and validates every job of the spec (all values and their combinations).
     pub fn new(spec: Spec, force: bool) -> Result<Plan, SpecError> {
         let lens: Vec<u64> = spec.axes.iter().map(|a| a.len() as u64).collect();
-        let count = lens.iter().try_fold(1u64, |acc, &l| acc.checked_mul(l));
+        let sweeps: u64 = if spec.both_directions { 2 } else { 1 };
+        let count = lens.iter().try_fold(sweeps, |acc, &l| acc.checked_mul(l));
         let file = spec.path.display().to_string();
         let err = |message: String| SpecError { file: file.clone(), message };
         let count = match count {
@@ -41,7 +45,7 @@ impl Plan {
         if count > MAX_JOBS_WITHOUT_FORCE && !force {
             return Err(err(format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway")));
         }
-        let plan = Plan { spec, lens, count };
+        let plan = Plan { spec, lens, grid: count / sweeps, count };
         let is_cross = |a: &super::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
         // Every combination of the axes that set fields checked together (geometry, N_f
         // against γ): the same validation as [params] on each.
@@ -104,13 +108,16 @@ impl Plan {
 
     fn apply_axis(&self, p: &mut Params, axis: usize, i: usize) {
         for (name, vals) in &self.spec.axes[axis].columns {
-            p.set(name, vals[i]).expect("axis values were validated");
+            if initial_index(name).is_none() {
+                p.set(name, vals[i]).expect("axis values were validated");
+            }
         }
     }
 
-    /// The axis indices of job `id` (first axis slowest).
+    /// The axis indices of job `id` (first axis slowest; the reversed chains of
+    /// `direction = "both"` have the indices of job `id − grid`).
     pub fn indices(&self, id: u64) -> Vec<usize> {
-        let mut rem = id;
+        let mut rem = id % self.grid;
         let mut idx = vec![0; self.lens.len()];
         for a in (0..self.lens.len()).rev() {
             idx[a] = (rem % self.lens[a]) as usize;
@@ -128,15 +135,46 @@ impl Plan {
         p
     }
 
+    /// The start state the initial-condition axes (`x0_*`) give job `id`: section 6's
+    /// initial state with the swept entries replaced; `None` without such axes.
+    pub fn initial(&self, id: u64, params: &Params) -> Option<State> {
+        let mut s: Option<State> = None;
+        for (a, i) in self.indices(id).into_iter().enumerate() {
+            for (name, vals) in &self.spec.axes[a].columns {
+                if let Some(k) = initial_index(name) {
+                    s.get_or_insert_with(|| initial_state(params))[k] = vals[i];
+                }
+            }
+        }
+        s
+    }
+
+    /// Whether the grid sweeps an initial condition (a basin map).
+    pub fn has_initial_axes(&self) -> bool {
+        self.spec.axes.iter().any(|a| a.columns.iter().any(|(n, _)| initial_index(n).is_some()))
+    }
+
+    /// The way job `id`'s chain walks the first axis (`None` without
+    /// `seed_from_previous`): up when its values grow along the chain.
+    pub fn direction(&self, id: u64) -> Option<Direction> {
+        let first = self.spec.axes.first().filter(|_| self.spec.seed_from_previous)?;
+        let v = &first.columns[0].1;
+        let listed_up = v[v.len() - 1] >= v[0];
+        let reversed = id >= self.grid;
+        Some(if listed_up != reversed { Direction::Up } else { Direction::Down })
+    }
+
     /// Job `id` as a pipeline input.
     pub fn job(&self, id: u64) -> JobInput {
+        let params = self.params(id);
         JobInput {
             job_id: id,
             system: self.spec.system,
-            params: self.params(id),
+            initial: self.initial(id, &params),
+            params,
             run: self.spec.run.clone(),
             outputs: self.spec.outputs.clone(),
-            initial: None,
+            direction: self.direction(id),
         }
     }
 
@@ -144,19 +182,32 @@ impl Plan {
     /// the first axis starts from the previous point's final state, so a chain is one
     /// combination of the other axes walking the first; otherwise every job is its own
     /// chain. Chains are numbered by their first job's position.
+    /// With `direction = "both"` the chains `C … 2C − 1` walk the first axis reversed,
+    /// each from the initial state (not from the end of the up-sweep), so the two
+    /// directions run in parallel.
     pub fn chain_count(&self) -> u64 {
-        if self.spec.seed_from_previous && !self.lens.is_empty() {
+        if self.chained() {
             self.count / self.lens[0]
         } else {
             self.count
         }
     }
 
+    fn chained(&self) -> bool {
+        self.spec.seed_from_previous && !self.lens.is_empty()
+    }
+
     /// The job ids of chain `c`, in run order.
     pub fn chain(&self, c: u64) -> Vec<u64> {
-        if self.spec.seed_from_previous && !self.lens.is_empty() {
-            let stride = self.count / self.lens[0];
-            (0..self.lens[0]).map(|i| i * stride + c).collect()
+        if self.chained() {
+            let stride = self.grid / self.lens[0];
+            let (base, c) = (c / stride * self.grid, c % stride);
+            let ids = (0..self.lens[0]).map(move |i| base + i * stride + c);
+            if base > 0 {
+                ids.rev().collect()
+            } else {
+                ids.collect()
+            }
         } else {
             vec![c]
         }
@@ -166,7 +217,12 @@ impl Plan {
     /// written in this order (job-id order without `seed_from_previous`), so they do not
     /// depend on threads, shards or interruption.
     pub fn run_key(&self, id: u64) -> (u64, u64) {
-        let chains = self.chain_count();
-        (id % chains, id / chains)
+        if !self.chained() {
+            return (id, 0);
+        }
+        let stride = self.grid / self.lens[0];
+        let (half, local) = (id / self.grid, id % self.grid);
+        let (chain, i) = (half * stride + local % stride, local / stride);
+        (chain, if half > 0 { self.lens[0] - 1 - i } else { i })
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::job::{Outputs, System};
 use crate::model::params::{did_you_mean, SetError};
-use crate::model::{Params, RunSettings};
+use crate::model::{Params, RunSettings, STATE_NAMES};
 use crate::store::manifest::hex;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
@@ -62,6 +62,9 @@ pub struct Spec {
     pub run: RunSettings,
     /// start each job of a chain from the previous job's final state
     pub seed_from_previous: bool,
+    /// `[run] direction = "both"`: each chain runs the first axis as listed and again
+    /// reversed (an up- and a down-sweep, for hysteresis)
+    pub both_directions: bool,
     /// the grid axes, first slowest
     pub axes: Vec<Axis>,
     /// which reductions to keep
@@ -203,13 +206,28 @@ impl Spec {
             set_param(&ctx, &mut params, &mut run, "[params] ", k, x)?;
         }
         let mut seed_from_previous = false;
+        let mut both_directions = false;
         let rtab = section("run")?;
         let mut run_keys: Vec<&str> = RunSettings::NAMES.to_vec();
-        run_keys.push("seed_from_previous");
+        run_keys.extend(["seed_from_previous", "direction"]);
         for (k, v) in &rtab {
             if k == "seed_from_previous" {
                 seed_from_previous =
                     v.as_bool().ok_or_else(|| ctx.err(format!("[run] seed_from_previous = {v}: must be true or false")))?;
+                continue;
+            }
+            if k == "direction" {
+                both_directions = match v.as_str() {
+                    Some("listed") => false,
+                    Some("both") => true,
+                    _ => {
+                        return Err(ctx.err(format!(
+                            "[run] direction = {v}: allowed: \"listed\" (the first axis in its order) or \"both\" \
+                             (as listed, then reversed); for a down-sweep alone write a descending axis \
+                             {{ from = 4.0, to = 0.5, step = -0.01 }}"
+                        )))
+                    }
+                };
                 continue;
             }
             if !RunSettings::NAMES.contains(&k.as_str()) {
@@ -246,6 +264,28 @@ impl Spec {
             }
         }
         let axes = parse_grid(&ctx, &section("grid")?, &ptab)?;
+        if both_directions && !seed_from_previous {
+            return Err(ctx.err(
+                "[run] direction = \"both\" runs a seed_from_previous chain up and down the first axis: set [run] seed_from_previous = true (without it both directions are the same jobs)",
+            ));
+        }
+        if both_directions && axes.is_empty() {
+            return Err(ctx.err("[run] direction = \"both\" needs a [grid] axis to walk up and down"));
+        }
+        if let Some(a) = axes.first().filter(|a| seed_from_previous && a.columns.iter().any(|(n, _)| is_initial(n))) {
+            return Err(ctx.err(format!(
+                "[grid] {}: an initial-condition axis cannot be the seed_from_previous chain's (first) axis, whose jobs start from the previous job's final state; put a parameter axis first",
+                a.label
+            )));
+        }
+        if let Some(a) = axes.iter().find(|a| a.columns.iter().any(|(n, _)| is_initial(n))) {
+            if !outputs.poincare {
+                return Err(ctx.err(format!(
+                    "[grid] {}: an initial-condition axis makes a basin map, whose attractor column compares the recorded Poincaré sets: set [outputs] poincare = true",
+                    a.label
+                )));
+            }
+        }
         if outputs.trajectory > run.steps_per_period {
             return Err(ctx.err(format!(
                 "[outputs] trajectory = {}: at most steps_per_period = {} samples per period",
@@ -260,6 +300,7 @@ impl Spec {
             params,
             run,
             seed_from_previous,
+            both_directions,
             axes,
             outputs,
             text: text.to_string(),
@@ -347,15 +388,31 @@ fn tidy(x: f64) -> f64 {
     format!("{x:.11e}").parse().unwrap_or(x)
 }
 
+/// The prefix of the initial-condition axes: `x0_xh` sets the start value of state entry
+/// `xh` (any of [`STATE_NAMES`]; the others keep section 6's initial state).
+pub const INITIAL_PREFIX: &str = "x0_";
+
+/// The state index an initial-condition axis name (`x0_xh`) sets, if it is one.
+pub fn initial_index(name: &str) -> Option<usize> {
+    let coord = name.strip_prefix(INITIAL_PREFIX)?;
+    STATE_NAMES.iter().position(|&s| s == coord)
+}
+
+fn is_initial(name: &str) -> bool {
+    initial_index(name).is_some()
+}
+
 fn axis_names(ctx: &Ctx, key: &str, section: &str) -> Result<Vec<String>, SpecError> {
     if key == ZETA_AXIS {
         return Ok(ZETA_NAMES.iter().map(|s| s.to_string()).collect());
     }
-    if Params::NAMES.contains(&key) {
+    if Params::NAMES.contains(&key) || is_initial(key) {
         return Ok(vec![key.to_string()]);
     }
+    let initial: Vec<String> = STATE_NAMES.iter().map(|s| format!("{INITIAL_PREFIX}{s}")).collect();
     let mut allowed: Vec<&str> = Params::NAMES.to_vec();
     allowed.push(ZETA_AXIS);
+    allowed.extend(initial.iter().map(|s| s.as_str()));
     Err(ctx.unknown(section, key, &allowed))
 }
 
@@ -363,7 +420,7 @@ fn axis_names(ctx: &Ctx, key: &str, section: &str) -> Result<Vec<String>, SpecEr
 /// that expanding a job can never fail.
 fn check_settable(ctx: &Ctx, section: &str, names: &[String], vals: &[f64]) -> Result<(), SpecError> {
     let mut p = Params::default();
-    for n in names {
+    for n in names.iter().filter(|n| !is_initial(n)) {
         for &v in vals {
             p.set(n, v).map_err(|e| ctx.err(format!("{section}{e}")))?;
         }

@@ -182,6 +182,9 @@ fn verify_dir(
                 Err(e) => out.problems.push(format!("runs.parquet: cannot read the jobs to re-run: {e}")),
                 Ok(runs) => rerun_and_compare(dir, &plan, &runs, &m, opts, signals, &mut out, say)?,
             }
+            if plan.has_initial_axes() && m.shard.is_none() {
+                check_attractors(&rd, &plan, &mut out, say);
+            }
         }
     }
     out.verified = out.problems.is_empty();
@@ -216,6 +219,43 @@ fn verify_dir(
         ));
     }
     Ok(out)
+}
+
+/// A basin map's `attractor` column against the numbers recomputed from the stored
+/// runs and poincare tables (the rows those come from are re-run above).
+fn check_attractors(rd: &ResultsDir, plan: &Plan, out: &mut Outcome, say: &mut dyn FnMut(&str)) {
+    let stored = (|| -> Result<Vec<(u64, Option<u32>)>, StoreError> {
+        let mut v = Vec::new();
+        for b in read_batches(&rd.runs(), 8192)? {
+            let b = b?;
+            let ids = job_ids(&b).map_err(|m| StoreError::at(&rd.runs(), m))?;
+            let a = b
+                .column_by_name("attractor")
+                .and_then(|c| c.as_any().downcast_ref::<arrow_array::UInt32Array>())
+                .ok_or_else(|| StoreError::at(&rd.runs(), "no u32 column attractor"))?;
+            v.extend((0..b.num_rows()).map(|i| (ids.value(i), a.is_valid(i).then(|| a.value(i)))));
+        }
+        Ok(v)
+    })();
+    let again = crate::sweep::basin::attractors(plan, &rd.runs(), &rd.table("poincare"));
+    match (stored, again) {
+        (Ok(stored), Ok(again)) => {
+            let wrong: Vec<u64> = stored.iter().filter(|(id, a)| again.get(id) != Some(a)).map(|(id, _)| *id).collect();
+            if wrong.is_empty() {
+                say(&format!(
+                    "basins    the attractor numbers of all {} jobs follow from the stored Poincaré sets",
+                    stored.len()
+                ));
+            } else {
+                out.problems.push(format!(
+                    "runs.parquet: the attractor numbers of {} jobs (first: job {}) differ from those the stored Poincaré sets give",
+                    wrong.len(),
+                    wrong[0]
+                ));
+            }
+        }
+        (Err(e), _) | (_, Err(e)) => out.problems.push(format!("the attractor column cannot be checked: {e}")),
+    }
 }
 
 /// The plan of the spec stored in the manifest, checked against its hash.
@@ -604,7 +644,8 @@ fn compare_table(file: &str, s: &RecordBatch, r: &RecordBatch, tol: Option<f64>,
     let mut values = 0u64;
     for f in r.schema().fields() {
         let name = f.name();
-        if name == "elapsed_s" {
+        // the basin label is a function of the whole sweep, checked on its own (below)
+        if name == "elapsed_s" || name == "attractor" {
             continue;
         }
         let Some(sc) = s.column_by_name(name) else {

@@ -38,7 +38,16 @@ impl Oscillator {
     pub fn duffing(gamma: f64) -> Self {
         Oscillator::new(0.3, -1.0, 1.0, [(gamma, 1.2), (0.0, 1.0)], 200)
     }
+    /// The hardening Duffing oscillator x'' + 0.1x' + x + 0.3x³ = 0.5·cos(ω·t), 200 steps
+    /// per period: one resonance bent to the right, with a band of two stable periodic
+    /// responses (jumps, hysteresis).
+    pub fn hardening(omega: f64) -> Self {
+        Oscillator::new(HARDENING.0, 1.0, HARDENING.1, [(HARDENING.2, omega), (0.0, 1.0)], 200)
+    }
 }
+
+/// (c, b, F) of [`Oscillator::hardening`].
+pub const HARDENING: (f64, f64, f64) = (0.1, 0.3, 0.5);
 
 impl System for Oscillator {
     type Eval = ();
