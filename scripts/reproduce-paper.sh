@@ -74,4 +74,9 @@ for v in "" _avg100; do
   "$B" plot "$RES/system_i_D$v" --kind table --y mean_force_N --out "$FIG/fig03_05_mean_force$v.md"
 done
 "$B" plot "$RES/fig18_rms_mu_m" --kind table --y rms_xh --out "$FIG/fig18_rms_mu_m.md"
+# Issue 13: up- and down-sweeps (hysteresis) and a basin map
+p hysteresis_omega hysteresis_omega_bifurcation.png --kind bifurcation
+p hysteresis_omega hysteresis_omega_rms.png --kind lines --y rms_xh
+p basin_xh_dxh basin_xh_dxh_attractor.png --kind map --x x0_xh --y x0_dxh --color attractor
+p basin_xh_dxh basin_xh_dxh_motion.png --kind map --x x0_xh --y x0_dxh
 echo "figures in $FIG"

@@ -224,6 +224,28 @@ fn main_figure(plan: &Plan, out: &Path) -> String {
     let dir = sh(&out.display().to_string());
     let varying: Vec<&str> = s.axes.iter().filter(|a| a.len() > 1).map(|a| a.label.as_str()).collect();
     let y = if s.system == System::I { "mean_force_N" } else { "rms_xh" };
+    let initial: Vec<&str> = s
+        .axes
+        .iter()
+        .filter(|a| a.len() > 1 && a.columns.iter().any(|(n, _)| gearsweep::sweep::spec::initial_index(n).is_some()))
+        .map(|a| a.label.as_str())
+        .collect();
+    if initial.len() >= 2 {
+        let others: Vec<String> = varying
+            .iter()
+            .filter(|v| !initial.contains(v))
+            .map(|v| {
+                let a = s.axes.iter().find(|a| a.label == **v).expect("a varying axis");
+                format!(" --select {v}={}", a.columns[0].1[0])
+            })
+            .collect();
+        return format!(
+            "gearsweep plot {dir} --kind map --x {} --y {} --color attractor{}",
+            initial[0],
+            initial[1],
+            others.concat()
+        );
+    }
     if varying.len() >= 2 && !s.outputs.poincare {
         return format!("gearsweep plot {dir} --kind map --x {} --y {}", varying[0], varying[1]);
     }
@@ -492,6 +514,10 @@ fn print_plan(plan: &Plan, threads: usize) {
     let s = &plan.spec;
     println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), gearsweep::store::manifest::short(&s.hash));
     println!("jobs      {}", plan.count);
+    if s.seed_from_previous {
+        let both = if s.both_directions { ", each way (direction = \"both\")" } else { "" };
+        println!("chains    {} along the first axis{both}", plan.chain_count());
+    }
     for a in &s.axes {
         let v = &a.columns[0].1;
         println!("axis      {:<12} {} values, {} … {}", a.label, v.len(), v[0], v[v.len() - 1]);

@@ -199,15 +199,18 @@ pub fn groups(points: &[&[f64]]) -> u32 {
     }
 }
 
-/// The quantile `q` (0 … 1) of `v` (sorted in place), by the nearest rank.
-fn quantile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
+/// The nearest-rank index of the quantile `q` (0 … 1) in `n` sorted values.
+fn rank(n: usize, q: f64) -> usize {
+    ((n - 1) as f64 * q).round() as usize
 }
 
 /// The share of points a set comparison may leave unmatched (transient stragglers, the
 /// sparse tail of a chaotic sample): the comparisons read the 90th percentile.
 pub const SET_QUANTILE: f64 = 0.9;
+
+/// How many times its own [`resolution`] a point may lie from a recorded set and still
+/// be on its attractor (the quantile of a finite sample is itself noisy).
+pub const SET_SLACK: f64 = 1.5;
 
 /// How finely a recorded set samples its attractor: the [`SET_QUANTILE`] of the
 /// distance from each point to its nearest other point (0 for a periodic orbit, whose
@@ -219,12 +222,26 @@ pub fn resolution(points: &[&[f64]]) -> f64 {
     let mut nearest: Vec<f64> = (0..points.len())
         .map(|i| (0..points.len()).filter(|&j| j != i).map(|j| dist(points[i], points[j])).fold(f64::INFINITY, f64::min))
         .collect();
-    quantile(&mut nearest, SET_QUANTILE)
+    nearest.sort_by(f64::total_cmp);
+    nearest[rank(nearest.len(), SET_QUANTILE)]
 }
 
-/// How many times its own [`resolution`] a point may lie from a recorded set and still
-/// be on its attractor (the quantile of a finite sample is itself noisy).
-pub const SET_SLACK: f64 = 1.5;
+/// Whether the [`SET_QUANTILE`] of the distances from the points of `from` to their
+/// nearest point of `to` is within `allowed`: at most the points above that rank may
+/// have no point of `to` within `allowed` (counted with an early exit both ways).
+fn covered(from: &[&[f64]], to: &[&[f64]], allowed: f64) -> bool {
+    let may_miss = from.len() - 1 - rank(from.len(), SET_QUANTILE);
+    let mut missed = 0;
+    for p in from {
+        if !to.iter().any(|q| dist(p, q) <= allowed) {
+            missed += 1;
+            if missed > may_miss {
+                return false;
+            }
+        }
+    }
+    true
+}
 
 /// Whether two recorded Poincaré sets lie on one attractor (basin maps): each way, the
 /// [`SET_QUANTILE`] of the distances from the points of one set to the nearest point of
@@ -233,14 +250,16 @@ pub const SET_SLACK: f64 = 1.5;
 /// sequences: two runs on one n-cycle that entered it at different points of the cycle
 /// coincide. Empty sets coincide with nothing.
 pub fn same_attractor(a: &[&[f64]], b: &[&[f64]], tol: f64) -> bool {
+    same_attractor_at(a, resolution(a), b, resolution(b), tol)
+}
+
+/// [`same_attractor`] with the two sets' [`resolution`]s computed beforehand (a basin
+/// map compares each set with several).
+pub fn same_attractor_at(a: &[&[f64]], res_a: f64, b: &[&[f64]], res_b: f64, tol: f64) -> bool {
     if a.is_empty() || b.is_empty() {
         return false;
     }
-    let within = |from: &[&[f64]], to: &[&[f64]]| {
-        let mut d: Vec<f64> = from.iter().map(|p| to.iter().map(|q| dist(p, q)).fold(f64::INFINITY, f64::min)).collect();
-        quantile(&mut d, SET_QUANTILE) <= tol + SET_SLACK * resolution(to)
-    };
-    within(a, b) && within(b, a)
+    covered(a, b, tol + SET_SLACK * res_b) && covered(b, a, tol + SET_SLACK * res_a)
 }
 
 /// The verdict on a recorded Poincaré sequence `points` (state vectors), with `phi` the

@@ -3,7 +3,7 @@
 //! Jobs of the same parameters (every axis but the `x0_*` ones, and the same sweep
 //! direction) are compared in job-id order: a job takes the number of the first earlier
 //! attractor whose first job's recorded Poincaré set coincides with its own
-//! ([`same_attractor`] at `motion_tol`, all 18 coordinates; two periodic jobs of other
+//! ([`crate::observe::regime::same_attractor`] at `motion_tol`, all 18 coordinates; two periodic jobs of other
 //! periods never do); otherwise it opens the next number, from 0. Jobs that did not finish
 //! `ok`, or recorded no point, get null. The numbering depends on job ids only, so it
 //! does not depend on threads, shards or interruption. It needs every job of a group at
@@ -11,7 +11,7 @@
 //! shard's own rows carry null), and `verify` recomputes it from the stored tables.
 
 use crate::model::STATE_NAMES;
-use crate::observe::regime::same_attractor;
+use crate::observe::regime::{resolution, same_attractor_at};
 use crate::store::dir::ResultsDir;
 use crate::store::{job_ids, read_batches, StoreError, TableWriter};
 use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array};
@@ -92,21 +92,23 @@ pub type Recorded<'a> = Option<(Option<u32>, Vec<&'a [f64]>)>;
 
 /// The attractor numbers of one group of jobs of equal parameters, in the order given
 /// (job-id order): the first earlier attractor whose first job coincides
-/// ([`same_attractor`] at `tol`; two periodic jobs of other periods never do), else the
+/// ([`crate::observe::regime::same_attractor`] at `tol`; two periodic jobs of other periods never do), else the
 /// next number from 0; `None` for a job without a record.
 pub fn number_attractors(jobs: &[Recorded], tol: f64) -> Vec<Option<u32>> {
-    let mut firsts: Vec<usize> = Vec::new();
+    // the first job of each attractor found so far, with its set's resolution
+    let mut firsts: Vec<(usize, f64)> = Vec::new();
     jobs.iter()
         .enumerate()
         .map(|(i, job)| {
             let (period, points) = job.as_ref()?;
-            let same = firsts.iter().position(|&f| {
+            let res = resolution(points);
+            let same = firsts.iter().position(|&(f, fres)| {
                 let (fp, fpoints) = jobs[f].as_ref().expect("a first job has a record");
                 let other_period = matches!((fp, period), (Some(a), Some(b)) if a != b);
-                !other_period && same_attractor(fpoints, points, tol)
+                !other_period && same_attractor_at(fpoints, fres, points, res, tol)
             });
             Some(same.unwrap_or_else(|| {
-                firsts.push(i);
+                firsts.push((i, res));
                 firsts.len() - 1
             }) as u32)
         })
