@@ -62,7 +62,7 @@ pub enum Scale {
     /// blue – white – red, symmetric about 0 (a Lyapunov exponent), with a colour bar
     Diverging,
     /// the value is an index into these (label, colour) pairs, with a legend
-    Categories(Vec<(String, (u8, u8, u8))>),
+    Categories(Vec<Category>),
 }
 
 /// The grey of a cell without a value.
@@ -87,6 +87,9 @@ pub enum Figure {
     },
     Heat(Heat),
 }
+
+/// A legend entry of a categorical scale: its label and colour.
+pub type Category = (String, (u8, u8, u8));
 
 /// Tableau-10 colours.
 const PALETTE: [(u8, u8, u8); 10] = [

@@ -458,7 +458,7 @@ impl Ctx<'_> {
         }
         let color = self.args.color.clone().unwrap_or_else(|| "motion".into());
         let row = |j: &u64| self.res.row_of[j];
-        let mut categories: Option<Vec<(String, (u8, u8, u8))>> = None;
+        let mut categories: Option<Vec<draw::Category>> = None;
         let value: Vec<f64> = if color == "motion" {
             let (Some(m), Some(n)) = (self.res.runs.text.get("motion"), self.res.runs.col("motion_n")) else {
                 return err(format!(
@@ -484,7 +484,7 @@ impl Ctx<'_> {
             let shown = if count > ATTRACTORS_SHOWN { ATTRACTORS_SHOWN - 1 } else { count };
             let motion = self.res.runs.text.get("motion");
             let n = self.res.runs.col("motion_n");
-            let mut cats: Vec<(String, (u8, u8, u8))> = (0..shown)
+            let mut cats: Vec<draw::Category> = (0..shown)
                 .map(|i| {
                     let first = jobs.iter().zip(&a).find(|(_, &x)| x == i as f64).map(|(j, _)| row(j));
                     let what = match (first, motion, n) {

@@ -503,7 +503,17 @@ fn rerun_and_compare(
                 out.problems.push(format!("{file}: missing, but the re-run jobs write {} rows to it", want.num_rows()));
                 continue;
             }
-            Some(s) => {
+            Some(mut s) => {
+                // a basin map's attractor numbers compare every job of a group: they
+                // are checked on their own, against the stored Poincaré sets
+                let mut want = want;
+                if t == "runs" && plan.has_initial_axes() {
+                    for b in [&mut s, &mut want] {
+                        if let Ok(i) = b.schema().index_of("attractor") {
+                            b.remove_column(i);
+                        }
+                    }
+                }
                 let (c, v) = compare_table(&file, &s, &want, opts.tolerance, out);
                 out.columns += c;
                 out.values += v;
@@ -644,8 +654,7 @@ fn compare_table(file: &str, s: &RecordBatch, r: &RecordBatch, tol: Option<f64>,
     let mut values = 0u64;
     for f in r.schema().fields() {
         let name = f.name();
-        // the basin label is a function of the whole sweep, checked on its own (below)
-        if name == "elapsed_s" || name == "attractor" {
+        if name == "elapsed_s" {
             continue;
         }
         let Some(sc) = s.column_by_name(name) else {
