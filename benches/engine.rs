@@ -153,4 +153,52 @@ fn bench_plot(c: &mut Criterion) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 criterion_group!(plot, bench_plot);
-criterion_main!(benches, fill, jobs, plot);
+/// Basin-map numbering (`sweep::basin::number_attractors`, run once per compaction of an
+/// `x0_*` grid): 625 jobs of 200 Poincaré points in 18 coordinates, (a) on two period-2
+/// orbits drawn as thin bands (the 25 × 25 map of sweeps/paper/basin_xh_dxh.toml finds
+/// that), (b) all samples of one chaotic cloud (each job is compared with attractor 0).
+fn bench_basin(c: &mut Criterion) {
+    use gearsweep::sweep::basin::{number_attractors, Recorded};
+    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (jobs, points) = (625, 200);
+    let mut periodic: Vec<Vec<[f64; 18]>> = Vec::with_capacity(jobs);
+    let mut chaotic: Vec<Vec<[f64; 18]>> = Vec::with_capacity(jobs);
+    for j in 0..jobs {
+        let orbit = if j % 3 == 0 { 1.0 } else { 0.0 };
+        periodic.push(
+            (0..points)
+                .map(|k| {
+                    let mut p = [0.0; 18];
+                    for (i, x) in p.iter_mut().enumerate() {
+                        let centre = if (k + j) % 2 == 0 { 1.0 } else { -1.0 } * (1.0 + orbit) * (i as f64 + 1.0) / 18.0;
+                        *x = centre + 1e-3 * (next() - 0.5);
+                    }
+                    p
+                })
+                .collect(),
+        );
+        chaotic.push((0..points).map(|_| std::array::from_fn(|_| next())).collect());
+    }
+    fn as_jobs(sets: &[Vec<[f64; 18]>]) -> Vec<Vec<&[f64]>> {
+        sets.iter().map(|s| s.iter().map(|p| p.as_slice()).collect()).collect()
+    }
+    let (pv, cv) = (as_jobs(&periodic), as_jobs(&chaotic));
+    let pj: Vec<Recorded> = pv.iter().map(|v| Some((Some(2), v.clone()))).collect();
+    let cj: Vec<Recorded> = cv.iter().map(|v| Some((None, v.clone()))).collect();
+    assert_eq!(number_attractors(&pj, 0.05).iter().flatten().max(), Some(&1));
+    // samples of one cloud are one attractor
+    assert_eq!(number_attractors(&cj, 0.05).iter().flatten().max(), Some(&0));
+    let mut g = c.benchmark_group("basin");
+    g.sample_size(10);
+    g.bench_function("number_attractors_625_jobs_two_period_2", |b| b.iter(|| black_box(number_attractors(&pj, 0.05))));
+    g.bench_function("number_attractors_625_jobs_one_cloud", |b| b.iter(|| black_box(number_attractors(&cj, 0.05))));
+    g.finish();
+}
+criterion_group!(basin, bench_basin);
+criterion_main!(benches, fill, jobs, plot, basin);
