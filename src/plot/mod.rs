@@ -126,7 +126,7 @@ pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
     let sel: Vec<Select> = args.select.iter().map(|s| parse_select(s)).collect::<PResult<_>>()?;
     if let Some(out) = &args.out {
         let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-        let ok: &[&str] = if args.kind == Kind::Table { &["md", "markdown", "txt"] } else { &["png", "svg"] };
+        let ok: &[&str] = if args.kind == Kind::Table { &["md", "markdown", "txt"] } else { &["png", "svg", "csv"] };
         if !ok.contains(&ext.as_str()) {
             return err(format!("--out {}: the file must end in .{}", out.display(), ok.join(" or .")));
         }
@@ -171,8 +171,41 @@ pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
         .out
         .clone()
         .unwrap_or_else(|| crate::store::dir::ResultsDir::new(&res.dir).plots().join(format!("{}.png", args.kind.name())));
-    write_figure(&out, size, &title, &fig)?;
+    if out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+        crate::store::write_text(&out, &figure_csv(&fig)).map_err(|e| PlotError(e.to_string()))?;
+    } else {
+        write_figure(&out, size, &title, &fig)?;
+    }
     Ok(PlotOutput { path: Some(out), markdown: None, points })
+}
+
+/// The data behind a figure as CSV (`--out FILE.csv`): one row per plotted point,
+/// `panel,x_label,y_label,series,x,y`, or one row per heat-map cell,
+/// `x_low,x_high,y_low,y_high,value`. Values print in full precision.
+fn figure_csv(fig: &Figure) -> String {
+    let quote = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+    let mut out = String::new();
+    match fig {
+        Figure::Panels { panels, .. } => {
+            out.push_str("panel,x_label,y_label,series,x,y\n");
+            for (k, p) in panels.iter().enumerate() {
+                let head = format!("{k},{},{}", quote(&p.x_label), quote(&p.y_label));
+                for s in &p.series {
+                    let label = quote(&s.label);
+                    for (x, y) in &s.points {
+                        out.push_str(&format!("{head},{label},{x:e},{y:e}\n"));
+                    }
+                }
+            }
+        }
+        Figure::Heat(h) => {
+            out.push_str("x_low,x_high,y_low,y_high,value\n");
+            for c in &h.cells {
+                out.push_str(&format!("{:e},{:e},{:e},{:e},{:e}\n", c[0], c[1], c[2], c[3], c[4]));
+            }
+        }
+    }
+    out
 }
 
 /// Renders into a temporary file beside `out` and renames it: no half-written figure.
