@@ -243,3 +243,37 @@ fn bad_plot_requests_exit_2_and_write_nothing() {
     std::fs::create_dir_all(&empty).unwrap();
     refused(&empty, &["--kind", "poincare"], &["not a results directory"]);
 }
+
+/// `--out FILE.csv` writes the data behind the figure: every plotted point once, in
+/// full precision (the runs values come back bit for bit), and one row per map cell.
+#[test]
+fn csv_output_is_the_plotted_data() {
+    let d = dir("fig18_rms_mu_m");
+    let out = d.join("rms.csv");
+    let r = plot(d, &["--kind", "lines", "--x", "mu_m", "--y", "rms_xh", "--out", out.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("panel,x_label,y_label,series,x,y"));
+    // the last two fields of a row are x and y (labels are quoted and may hold commas)
+    let mut got: Vec<(u64, u64)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.rsplitn(3, ',').collect();
+            (f[1].parse::<f64>().unwrap().to_bits(), f[0].parse::<f64>().unwrap().to_bits())
+        })
+        .collect();
+    let (runs, _) = read_parquet(&d.join("runs.parquet")).unwrap();
+    let col = |n: &str| runs.column_by_name(n).unwrap().as_any().downcast_ref::<arrow_array::Float64Array>().unwrap().clone();
+    let (mu, rms) = (col("mu_m"), col("rms_xh"));
+    let mut want: Vec<(u64, u64)> = (0..runs.num_rows()).map(|i| (mu.value(i).to_bits(), rms.value(i).to_bits())).collect();
+    got.sort_unstable();
+    want.sort_unstable();
+    assert_eq!(got, want, "every job's (μm, rms) once, bit for bit");
+    // a map: one row per job
+    let map = d.join("map.csv");
+    let r = plot(d, &["--kind", "map", "--x", "mu_m", "--y", "D", "--color", "rms_xh", "--out", map.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = std::fs::read_to_string(&map).unwrap();
+    assert!(text.starts_with("x_low,x_high,y_low,y_high,value\n"));
+    assert_eq!(text.lines().count(), runs.num_rows() + 1);
+}
