@@ -104,19 +104,23 @@ fn bench_jobs(c: &mut Criterion) {
 }
 criterion_group!(jobs, bench_jobs);
 
+/// A xorshift stream of uniform numbers in [0, 1) from `seed` (bench data only).
+fn uniform(mut rng: u64) -> impl FnMut() -> f64 {
+    move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// `gearsweep plot` rendering: 10⁵ Poincaré-like points in a bifurcation diagram with its
 /// exponent panel, and a 350 × 500-cell spectrum heat map, PNG 1200×800.
 fn bench_plot(c: &mut Criterion) {
     use gearsweep::plot::draw::{render, Figure, Heat, Mark, Panel, Series};
     let dir = std::env::temp_dir().join(format!("gearsweep-bench-plot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let mut rng = 0x2545_f491_4f6c_dd1du64;
-    let mut next = move || {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        (rng >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = uniform(0x2545_f491_4f6c_dd1d);
     let pts: Vec<(f64, f64)> = (0..100_000).map(|i| (0.5 + 3.5 * (i / 200) as f64 / 500.0, next() * 2.0 - 1.0)).collect();
     let lya: Vec<(f64, f64)> = (0..500).map(|i| (0.5 + 3.5 * i as f64 / 500.0, next() * 0.1 - 0.05)).collect();
     let fig = Figure::Panels {
@@ -159,13 +163,7 @@ criterion_group!(plot, bench_plot);
 /// that), (b) all samples of one chaotic cloud (each job is compared with attractor 0).
 fn bench_basin(c: &mut Criterion) {
     use gearsweep::sweep::basin::{number_attractors, Recorded};
-    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
-    let mut next = move || {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        (rng >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = uniform(0x9e37_79b9_7f4a_7c15);
     let (jobs, points) = (625, 200);
     let mut periodic: Vec<Vec<[f64; 18]>> = Vec::with_capacity(jobs);
     let mut chaotic: Vec<Vec<[f64; 18]>> = Vec::with_capacity(jobs);

@@ -32,6 +32,9 @@ import polars as pl
 # The paper's Table 1: mean mesh force (N) of System I at D = 1.43.
 TABLE1_OMEGA = [0.5, 0.8, 1.1, 1.4, 1.7, 2.0, 2.3, 2.6, 2.9, 3.2, 3.5, 3.8]
 TABLE1_MEAN = [2523, 2532, 2367, 2778, 2739, 2589, 2544, 2801, 2575, 2481, 2475, 2473]
+# Where the paper reads one period, each claim is scored from the single 2716th period
+# and from the 100-period average: (spec suffix, id suffix, what the value covers).
+SAMPLES = [("", "", "2716th period"), ("_avg100", " avg", "periods 2617-2716")]
 HARMONICS = [(1 / 3, "1/3"), (1 / 2, "1/2"), (2 / 3, "2/3"), (1.0, "1"), (2.0, "2")]
 
 
@@ -155,11 +158,10 @@ def system_i(card):
     else:
         card.add("F3a", claim, spec, "peak-to-peak " + ", ".join(f"{fmt(p)} (D {d:g})" for d, p in v), rule_fall,
                  len(v) >= 2 and strictly_falling([p for _, p in v]))
-    for suffix, how in [("", "2716th period"), ("_avg100", "periods 2617-2716")]:
+    for suffix, tag, how in SAMPLES:
         s = spec + suffix
         runs = card.table(s)
         tables = card.table(s, "tables")
-        tag = "" if not suffix else " avg"
         # Poincaré shapes of System I
         for cid, d, want, words in [
             ("F3b", 1.43, ("quasi_periodic", 3), "Figs. 3-5: at D = 1.43 the Poincaré section is quasi-3-periodic"),
@@ -258,9 +260,8 @@ def wear_rounds(card):
 def table1(card):
     paper_mean = sum(TABLE1_MEAN) / len(TABLE1_MEAN)
     paper_cv = (sum((x - paper_mean) ** 2 for x in TABLE1_MEAN) / (len(TABLE1_MEAN) - 1)) ** 0.5 / paper_mean
-    for suffix, how in [("", "2716th period"), ("_avg100", "periods 2617-2716")]:
+    for suffix, tag, how in SAMPLES:
         spec = "table1_mean_force" + suffix
-        tag = "" if not suffix else " avg"
         runs = card.table(spec)
         claim_a = f"Table 1: the mean mesh force of System I at D = 1.43 lies at {paper_mean:.0f} N on average over Ω 0.5-3.8 ({how})"
         rule_a = "mean over the speeds within ±10 % of the paper's"
@@ -279,9 +280,8 @@ def table1(card):
 
 
 def fig16(card):
-    for suffix, how in [("", "2716th period"), ("_avg100", "periods 2617-2716")]:
+    for suffix, tag, how in SAMPLES:
         spec = "fig16_flash_speed" + suffix
-        tag = "" if not suffix else " avg"
         runs = card.table(spec)
         claim_a = f"Fig. 16: the flash temperature rises with the friction coefficient μm ({how})"
         rule_a = "flash_at_mean_force_K strictly rising in μm at ≥ 95 % of the speeds"
