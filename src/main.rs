@@ -59,6 +59,10 @@ enum Command {
         /// List every name --set accepts, with its default, and exit.
         #[arg(long)]
         list: bool,
+        /// Start from the parameter profile NAME (profiles/NAME.toml or
+        /// sweeps/profiles/NAME.toml, found from the current directory upward); --set overrides it.
+        #[arg(long, value_name = "NAME")]
+        profile: Option<String>,
     },
     /// Run (or resume) a sweep spec into results/<name>/ or --out.
     Run {
@@ -80,6 +84,10 @@ enum Command {
         /// Allow more than 10^7 jobs; replace another run in --out.
         #[arg(long)]
         force: bool,
+        /// Run under the parameter profile NAME (profiles/NAME.toml, found from the spec's
+        /// directory upward; e.g. --profile paper for sweeps/profiles/paper.toml).
+        #[arg(long, value_name = "NAME")]
+        profile: Option<String>,
     },
     /// Show a spec's job count, axes and an estimated run time.
     Plan {
@@ -88,6 +96,10 @@ enum Command {
         threads: Option<usize>,
         #[arg(long)]
         force: bool,
+        /// Run under the parameter profile NAME (profiles/NAME.toml, found from the spec's
+        /// directory upward; e.g. --profile paper for sweeps/profiles/paper.toml).
+        #[arg(long, value_name = "NAME")]
+        profile: Option<String>,
     },
     /// Write (and with --submit, submit) a Slurm job array of N shards plus a merge job.
     Slurm {
@@ -113,6 +125,10 @@ enum Command {
         /// Allow more than 10^7 jobs (passed on to each task's run).
         #[arg(long)]
         force: bool,
+        /// Run under the parameter profile NAME (profiles/NAME.toml, found from the spec's
+        /// directory upward; e.g. --profile paper for sweeps/profiles/paper.toml).
+        #[arg(long, value_name = "NAME")]
+        profile: Option<String>,
     },
     /// Status counts and ranges of the main columns of a results directory.
     Inspect { dir: PathBuf },
@@ -198,14 +214,22 @@ fn threads(t: Option<usize>) -> Result<usize, UsageError> {
     }
 }
 
+/// A TOML basic string holding `s`.
+fn toml_string(s: &str) -> String {
+    toml::Value::String(s.to_string()).to_string()
+}
+
 /// A path or argument quoted for a POSIX shell when it needs it.
 fn sh(s: &str) -> String {
     gearsweep::store::manifest::shell_quote(s)
 }
 
 /// The command that continues this run: the same spec, --out, --shard and --threads.
-fn resume_command(spec: &Path, out: &Path, shard: Option<&str>, threads: Option<usize>) -> String {
+fn resume_command(spec: &Path, out: &Path, shard: Option<&str>, threads: Option<usize>, profile: Option<&str>) -> String {
     let mut c = format!("gearsweep run {} --out {}", sh(&spec.display().to_string()), sh(&out.display().to_string()));
+    if let Some(p) = profile {
+        c += &format!(" --profile {}", sh(p));
+    }
     if let Some(s) = shard {
         c += &format!(" --shard {s}");
     }
@@ -257,8 +281,8 @@ fn main_figure(plan: &Plan, out: &Path) -> String {
     }
 }
 
-fn load_plan(spec: &std::path::Path, force: bool) -> Result<Plan, UsageError> {
-    let spec = Spec::load(spec).map_err(|e| UsageError(e.to_string()))?;
+fn load_plan(spec: &std::path::Path, force: bool, profile: Option<&str>) -> Result<Plan, UsageError> {
+    let spec = Spec::load_with_profile(spec, profile).map_err(|e| UsageError(e.to_string()))?;
     Plan::new(spec, force).map_err(|e| UsageError(e.to_string()))
 }
 
@@ -292,13 +316,19 @@ fn run_error(e: RunError) -> Result<ExitCode, UsageError> {
 
 fn run(cli: Cli) -> Result<ExitCode, UsageError> {
     match cli.command {
-        Command::Single { system, set, no_lyapunov, lyapunov_spectrum, list } => {
+        Command::Single { system, set, no_lyapunov, lyapunov_spectrum, list, profile } => {
             if list {
                 print_names();
                 return Ok(ExitCode::SUCCESS);
             }
             let mut params = Params::default();
             let mut run = RunSettings::default();
+            if let Some(name) = &profile {
+                // the profile's values, through the spec loader's own reading of them
+                let text = format!("name = \"single\"\nsystem = \"I\"\nprofile = {}\n", toml_string(name));
+                let spec = Spec::parse(Path::new("--profile"), &text).map_err(|e| UsageError(e.to_string()))?;
+                params = spec.params;
+            }
             for s in &set {
                 apply_override(&mut params, &mut run, s).map_err(|e| UsageError(e.to_string()))?;
             }
@@ -317,7 +347,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             print_summary(&job, &r);
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { spec, out, threads: t, resume, shard, quiet, force } => {
+        Command::Run { spec, out, threads: t, resume, shard, quiet, force, profile } => {
             let shard_pair = shard.as_deref().map(parse_shard).transpose()?;
             let shard_text = shard_pair.map(|(k, n)| format!("{k}/{n}"));
             // Test hook for the Slurm failure path: this shard fails at once.
@@ -328,10 +358,10 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                 }
             }
             let threads = threads(t)?;
-            let plan = load_plan(&spec, force)?;
+            let plan = load_plan(&spec, force, profile.as_deref())?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
             let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair };
-            let hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads));
+            let hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads), profile.as_deref());
             match run_sweep(&plan, &opts, &CliReport::new(quiet)) {
                 Ok(s) => {
                     let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
@@ -373,14 +403,14 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                 Err(e) => run_error(e),
             }
         }
-        Command::Plan { spec, threads: t, force } => {
+        Command::Plan { spec, threads: t, force, profile } => {
             let threads = threads(t)?;
-            let plan = load_plan(&spec, force)?;
+            let plan = load_plan(&spec, force, profile.as_deref())?;
             print_plan(&plan, threads);
             Ok(ExitCode::SUCCESS)
         }
-        Command::Slurm { spec, shards, partition, time, cpus_per_task, mem, out, submit, force } => {
-            let plan = load_plan(&spec, force)?;
+        Command::Slurm { spec, shards, partition, time, cpus_per_task, mem, out, submit, force, profile } => {
+            let plan = load_plan(&spec, force, profile.as_deref())?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
             let opts = gearsweep::sweep::slurm::SlurmOptions { shards, partition, time, cpus_per_task, mem, out, submit, force };
             let s = gearsweep::sweep::slurm::setup(&plan, &opts).map_err(UsageError)?;
@@ -513,6 +543,10 @@ fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::archive::Unpack
 fn print_plan(plan: &Plan, threads: usize) {
     let s = &plan.spec;
     println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), gearsweep::store::manifest::short(&s.hash));
+    if let Some(p) = &s.profile {
+        let v: Vec<String> = p.values.iter().map(|(k, x)| format!("{k} = {x}")).collect();
+        println!("profile   {} ({}; [params] and [grid] override it)", p.name, v.join(", "));
+    }
     println!("jobs      {}", plan.count);
     if s.seed_from_previous {
         let both = if s.both_directions { ", each way (direction = \"both\")" } else { "" };

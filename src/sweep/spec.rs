@@ -73,9 +73,29 @@ pub struct Spec {
     pub text: String,
     /// [`text_hash`] of the text: SHA-256 of the plan order and the text, hex
     pub hash: String,
+    /// the parameter profile the spec names (`profile = "paper"`), with its values
+    pub profile: Option<ProfileUse>,
 }
 
-const TOP_KEYS: [&str; 7] = ["name", "system", "description", "params", "run", "grid", "outputs"];
+/// The profile a spec ran under: its name and the values it set (before `[params]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProfileUse {
+    /// the name written in the spec (`profiles/<name>.toml`)
+    pub name: String,
+    /// (parameter, value) in the profile file's order
+    pub values: Vec<(String, f64)>,
+}
+
+const TOP_KEYS: [&str; 9] = ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs"];
+
+/// The top-level key naming a parameter profile: `profile = "paper"` reads
+/// `profiles/paper.toml` (see [`find_profile`]).
+pub const PROFILE_KEY: &str = "profile";
+/// The table gearsweep appends to a spec's text when it resolves its profile: the
+/// profile's values, so that the stored spec (manifest, Parquet metadata, Slurm copy)
+/// holds them, its hash changes with them, and `verify` needs no profile file.
+pub const PROFILE_VALUES: &str = "profile_values";
+const PROFILE_FILE_KEYS: [&str; 2] = ["description", "params"];
 const OUTPUT_KEYS: [&str; 7] = ["lyapunov", "lyapunov_spectrum", "poincare", "spectrum", "spectrum_max", "tables", "trajectory"];
 
 struct Ctx<'a> {
@@ -131,29 +151,68 @@ fn set_param(ctx: &Ctx, params: &mut Params, run: &mut RunSettings, section: &st
 impl Spec {
     /// Reads and validates a spec file.
     pub fn load(path: &Path) -> Result<Spec, SpecError> {
+        Spec::load_with_profile(path, None)
+    }
+
+    /// Reads and validates a spec file, run under the parameter profile `profile` when
+    /// given (as if the spec began with `profile = "<name>"`; a spec that names its own
+    /// profile is refused, so that one run never mixes two).
+    pub fn load_with_profile(path: &Path, profile: Option<&str>) -> Result<Spec, SpecError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|e| SpecError { file: file.clone(), message: format!("cannot read the spec file: {e}") })?;
-        Spec::parse(path, &text)
+        let Some(name) = profile else { return Spec::parse(path, &text) };
+        let ctx = Ctx { file: &file };
+        let doc = parse_toml(&ctx, &text)?;
+        if let Some(v) = doc.get(PROFILE_KEY) {
+            return Err(ctx.err(format!(
+                "--profile {name}: the spec names its own profile = {v}; remove one of the two (a run uses one profile)"
+            )));
+        }
+        if doc.contains_key(PROFILE_VALUES) {
+            return Err(ctx.err(format!("--profile {name}: the spec already holds [{PROFILE_VALUES}] (a resolved profile)")));
+        }
+        check_profile_name(&ctx, name)?;
+        Spec::parse(path, &format!("{PROFILE_KEY} = {}\n{text}", Value::String(name.to_string())))
     }
 
-    /// Validates a spec from its text (`path` names it in messages).
+    /// Validates a spec from its text (`path` names it in messages). A spec naming a
+    /// profile without its `[profile_values]` has the profile file found from `path`'s
+    /// directory ([`find_profile`]) and its values appended to the text first.
     pub fn parse(path: &Path, text: &str) -> Result<Spec, SpecError> {
         let file = path.display().to_string();
         let ctx = Ctx { file: &file };
-        let doc: Table = toml::from_str(text).map_err(|e| {
-            // One line: the parser's message and where, without its source excerpt.
-            let where_ = e.span().map(|s| {
-                let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
-                format!(" at line {line}")
-            });
-            ctx.err(format!("malformed TOML{}: {}", where_.unwrap_or_default(), e.message().trim()))
-        })?;
+        let doc = parse_toml(&ctx, text)?;
         for k in doc.keys() {
             if !TOP_KEYS.contains(&k.as_str()) {
                 return Err(ctx.unknown("", k, &TOP_KEYS));
             }
         }
+        let profile_name = match doc.get(PROFILE_KEY) {
+            None => None,
+            Some(Value::String(s)) => {
+                check_profile_name(&ctx, s)?;
+                Some(s.clone())
+            }
+            Some(v) => return Err(ctx.err(format!("{PROFILE_KEY} = {v}: must be a profile name (a string, e.g. \"paper\")"))),
+        };
+        let profile_tab = match (doc.get(PROFILE_VALUES), &profile_name) {
+            (None, None) => None,
+            (None, Some(name)) => {
+                let start = path.parent().map(Path::to_path_buf).unwrap_or_default();
+                let found = find_profile(name, &start).map_err(|m| ctx.err(m))?;
+                let block = read_profile(name, &found)?;
+                let sep = if text.ends_with('\n') || text.is_empty() { "" } else { "\n" };
+                return Spec::parse(path, &format!("{text}{sep}{block}"));
+            }
+            (Some(Value::Table(t)), Some(_)) => Some(t.clone()),
+            (Some(_), Some(_)) => return Err(ctx.err(format!("{PROFILE_VALUES} must be a table [{PROFILE_VALUES}]"))),
+            (Some(_), None) => {
+                return Err(ctx.err(format!(
+                    "[{PROFILE_VALUES}] without {PROFILE_KEY} = \"<name>\": gearsweep writes that table when it resolves a profile; name the profile instead"
+                )))
+            }
+        };
         let name = match doc.get("name") {
             Some(Value::String(s))
                 if !s.is_empty()
@@ -197,6 +256,19 @@ impl Spec {
         };
         let mut params = Params::default();
         let mut run = RunSettings::default();
+        let mut profile = None;
+        if let (Some(t), Some(name)) = (&profile_tab, profile_name) {
+            let mut values = Vec::new();
+            for (k, v) in t {
+                if !Params::NAMES.contains(&k.as_str()) {
+                    return Err(ctx.unknown(&format!("[{PROFILE_VALUES}] "), k, Params::NAMES));
+                }
+                let x = ctx.number(&format!("[{PROFILE_VALUES}] {k}"), v)?;
+                set_param(&ctx, &mut params, &mut run, &format!("[{PROFILE_VALUES}] "), k, x)?;
+                values.push((k.clone(), x));
+            }
+            profile = Some(ProfileUse { name, values });
+        }
         let ptab = section("params")?;
         for (k, v) in &ptab {
             if !Params::NAMES.contains(&k.as_str()) {
@@ -305,6 +377,7 @@ impl Spec {
             outputs,
             text: text.to_string(),
             hash: text_hash(text),
+            profile,
         };
         // The fixed part must be valid on its own (an axis may still fix a bad default).
         spec.check_fixed(&ctx)?;
@@ -328,6 +401,107 @@ impl Spec {
     pub fn job_count(&self) -> u64 {
         self.axes.iter().map(|a| a.len() as u64).product()
     }
+}
+
+fn parse_toml(ctx: &Ctx, text: &str) -> Result<Table, SpecError> {
+    toml::from_str(text).map_err(|e| {
+        // One line: the parser's message and where, without its source excerpt.
+        let where_ = e.span().map(|s| {
+            let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+            format!(" at line {line}")
+        });
+        ctx.err(format!("malformed TOML{}: {}", where_.unwrap_or_default(), e.message().trim()))
+    })
+}
+
+fn check_profile_name(ctx: &Ctx, name: &str) -> Result<(), SpecError> {
+    let ok = !name.is_empty() && name.len() <= 100 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if ok {
+        Ok(())
+    } else {
+        Err(ctx.err(format!(
+            "profile {name:?}: a profile is named by letters, digits, '_' and '-' (profiles/<name>.toml), not a path"
+        )))
+    }
+}
+
+/// Where a profile name is looked up: `profiles/<name>.toml` and `sweeps/profiles/<name>.toml`
+/// in `start` and each directory above it, nearest first. The first file found is the
+/// profile; the error lists the directories searched and the profiles they hold.
+pub fn find_profile(name: &str, start: &Path) -> Result<PathBuf, String> {
+    let start = if start.as_os_str().is_empty() { Path::new(".") } else { start };
+    let abs = std::path::absolute(start).unwrap_or_else(|_| start.to_path_buf());
+    let mut searched = Vec::new();
+    let mut available = Vec::new();
+    for dir in abs.ancestors() {
+        for sub in ["profiles", "sweeps/profiles"] {
+            let d = dir.join(sub);
+            let f = d.join(format!("{name}.toml"));
+            if f.is_file() {
+                return Ok(f);
+            }
+            if let Ok(rd) = std::fs::read_dir(&d) {
+                searched.push(d.display().to_string());
+                for e in rd.flatten() {
+                    let p = e.path();
+                    if p.extension().is_some_and(|x| x == "toml") {
+                        if let Some(s) = p.file_stem().and_then(|s| s.to_str()) {
+                            available.push(s.to_string());
+                        }
+                    }
+                }
+            }
+        }
+    }
+    available.sort();
+    available.dedup();
+    searched.sort();
+    searched.dedup();
+    Err(format!(
+        "profile {name:?}: no profiles/{name}.toml in {} or any directory above it{}{}",
+        abs.display(),
+        if searched.is_empty() { String::new() } else { format!(" (profile directories found: {})", searched.join(", ")) },
+        if available.is_empty() { String::new() } else { format!("; profiles there: {}", available.join(", ")) }
+    ))
+}
+
+/// Reads a profile file (`description` and a `[params]` table of MODEL.md section 12
+/// parameters) and returns the `[profile_values]` block appended to a spec's text. The
+/// block names the profile and the SHA-256 of the file, not its path, so that the spec
+/// hash does not depend on where the run was started.
+pub fn read_profile(name: &str, path: &Path) -> Result<String, SpecError> {
+    let file = path.display().to_string();
+    let ctx = Ctx { file: &file };
+    let text = std::fs::read_to_string(path).map_err(|e| ctx.err(format!("cannot read the profile file: {e}")))?;
+    let doc = parse_toml(&ctx, &text)?;
+    for k in doc.keys() {
+        if !PROFILE_FILE_KEYS.contains(&k.as_str()) {
+            return Err(ctx.unknown("", k, &PROFILE_FILE_KEYS));
+        }
+    }
+    let params = match doc.get("params") {
+        Some(Value::Table(t)) => t.clone(),
+        Some(v) => return Err(ctx.err(format!("params = {v}: must be a table [params]"))),
+        None => return Err(ctx.err("missing [params]: a profile sets MODEL.md section 12 parameters")),
+    };
+    let mut p = Params::default();
+    let mut h = Sha256::new();
+    h.update(text.as_bytes());
+    let mut block = format!(
+        "\n# Written by gearsweep: the values of profile \"{name}\" (profiles/{name}.toml, sha256 {}),\n\
+         # applied after MODEL.md's defaults and before [params] and [grid], which override them.\n[{PROFILE_VALUES}]\n",
+        hex(&h.finalize())
+    );
+    for (k, v) in &params {
+        if !Params::NAMES.contains(&k.as_str()) {
+            return Err(ctx.unknown("[params] ", k, Params::NAMES));
+        }
+        let x = ctx.number(&format!("[params] {k}"), v)?;
+        p.set(k, x).map_err(|e| ctx.err(format!("[params] {e}")))?;
+        block.push_str(&format!("{k} = {v}\n"));
+    }
+    p.validate().map_err(|e| ctx.err(format!("[params] {e}")))?;
+    Ok(block)
 }
 
 fn axis_values(ctx: &Ctx, key: &str, v: &Value) -> Result<Vec<f64>, SpecError> {
