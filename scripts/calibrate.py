@@ -4,6 +4,7 @@
     scripts/calibrate.py specs  [--n 200] [--seed 16]   # writes sweeps/calibration/screen_*.toml
     scripts/calibrate.py run    ROOT                    # runs them into ROOT/<name> (resumable)
     scripts/calibrate.py score  ROOT [--out docs/scores/screen]   # one score per candidate
+    scripts/calibrate.py profile K NAME [--from docs/scores/screen.csv]  # candidate K -> sweeps/profiles/NAME.toml
     scripts/calibrate.py robust PROFILE [--out sweeps/calibration]  # ±10 % specs around a profile
 
 Stage 1 (the screen): a Latin hypercube of `--n` candidates over the parameters the paper
@@ -176,23 +177,27 @@ def candidates(n, seed):
     return rows
 
 
-def zip_specs(cands, prefix, header, out_dir):
-    """Writes one copy of each SCREEN paper spec with the candidates as a [grid.zip] group."""
+def zip_specs(cands, prefix, header, out_dir, paper_dir=PAPER, run=None, keys=ENGINE):
+    """Writes one copy of each SCREEN paper spec with the candidates as a [grid.zip] group
+    (and `run` merged into its [run] table)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     names = []
     for paper, grid in SCREEN:
-        doc = tomllib.loads((PAPER / f"{paper}.toml").read_text())
+        doc = tomllib.loads((paper_dir / f"{paper}.toml").read_text())
+        if run:
+            doc["run"] = {**doc.get("run", {}), **run}
         doc["name"] = f"{prefix}{paper}"
         doc["description"] = f"{header[0]} {paper}"
         g = dict(grid if grid is not None else doc.get("grid", {}))
-        g["zip"] = {k: [c[k] for c in cands] for k in ENGINE}
+        g["zip"] = {k: [c[k] for c in cands] for k in keys}
         doc["grid"] = g
         params = doc.get("params", {})
         clash = [k for k in ENGINE if k in params]
         if clash:
             sys.exit(f"error: {paper}.toml fixes {clash}, which the search sets")
         doc.setdefault("outputs", {}).pop("trajectory", None)  # no claim reads it
-        text = toml_text(doc, header + [f"From sweeps/paper/{paper}.toml: its [params], [run] and [outputs]; "
+        src = paper_dir.resolve().relative_to(REPO) if paper_dir.resolve().is_relative_to(REPO) else paper_dir
+        text = toml_text(doc, header + [f"From {src}/{paper}.toml: its [params], [run] and [outputs]; "
                                         f"{len(cands)} candidates as one [grid.zip] group (fastest axis)."])
         (out_dir / f"{prefix}{paper}.toml").write_text(text)
         names.append(f"{prefix}{paper}")
@@ -205,12 +210,50 @@ def cmd_specs(a):
         f"Calibration screen of issue 16 (scripts/calibrate.py specs --n {a.n} --seed {a.seed}; do not edit).",
         "Latin hypercube over the parameters the paper does not give; ranges and sources in scripts/calibrate.py.",
     ]
-    names = zip_specs(cands, "screen_", header, CAL)
-    with open(CAL / "screen_candidates.csv", "w") as f:
+    out = Path(a.out)
+    names = zip_specs(cands, "screen_", header, out, Path(a.paper))
+    with open(out / "screen_candidates.csv", "w") as f:
         f.write("candidate," + ",".join(ENGINE) + "\n")
         for i, c in enumerate(cands):
             f.write(f"{i}," + ",".join(str(c[k]) for k in ENGINE) + "\n")
-    print(f"{len(cands)} candidates → {', '.join(names)} in {CAL.relative_to(REPO)}")
+    print(f"{len(cands)} candidates → {', '.join(names)} in {out}")
+
+
+def cmd_profile(a):
+    """Writes candidate K of a scored screen as a profile, one comment per value."""
+    df = pl.read_csv(a.source)
+    row = df.filter(pl.col("candidate") == a.candidate)
+    if row.height != 1:
+        sys.exit(f"error: {a.source}: no candidate {a.candidate}")
+    r = row.row(0, named=True)
+    src = {name: (lo, hi, log, why) for name, lo, hi, log, why in RANGES}
+    lines = [f"# Parameter profile \"{a.name}\" (issue 16), written by scripts/calibrate.py profile {a.candidate} {a.name}",
+             f"# from {Path(a.source).name}: candidate {a.candidate} of the Latin-hypercube screen",
+             f"# (sweeps/calibration/screen_*.toml), which passed {r['passed']} of {len(SCREEN_CLAIMS)} screened claims.",
+             "# Every value the paper gives (mu, k_i, the zetas, e_p, e_g, e, F_m, F_a, D, gamma) keeps",
+             "# MODEL.md's default; so do the gear geometry, k_hm, b_c and the material values, which",
+             "# MODEL.md chose to give Table 1's force level. Run a spec under it with --profile "
+             f"{a.name} or profile = \"{a.name}\".",
+             "", f"description = {json.dumps(a.description or f'screen candidate {a.candidate}', ensure_ascii=False)}", "", "[params]"]
+    def ranged(name, value, unit=""):
+        lo, hi, log, why = src[name]
+        scale = "log-uniform" if log else "uniform"
+        return f"{value:.4g}{unit} searched {lo:g}-{hi:g} ({scale}): {why}"
+    for k in ENGINE:
+        v = r[k]
+        d = DEFAULTS[k]
+        if k == "c_b":
+            note = f"c_b/R = {v / r['R']:.3g}: clearance ratio " + ranged("psi_b", v / r["R"])
+        elif k == "L":
+            note = f"L/(2R) = {v / (2 * r['R']):.3g}: " + ranged("slender", v / (2 * r["R"]))
+        else:
+            note = ranged(k, v)
+        lines.append(f"# {k}: MODEL.md default {d:g}; {note}")
+        lines.append(f"{k} = {v if k == 'N_f' else float(v)!r}")
+    out = Path(a.out) / f"{a.name}.toml"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
 
 
 def cmd_run(a):
@@ -275,16 +318,29 @@ def score_candidates(root, prefix, cands):
                 sys.exit(f"error: {s}: candidate {i}'s jobs do not carry its kappa")
         card = CandidateCard(sp, tables, prefix, mine)
         for part in (sp.system_i, sp.system_iii_d, sp.wear_rounds, sp.table1, sp.fig17, sp.damping):
-            part(card)
+            try:
+                part(card)
+            except (ValueError, TypeError, ZeroDivisionError, IndexError, KeyError):
+                pass  # a part with no ok job to read (e.g. all bearing_contact): its claims fail below
         res = {r["id"]: r["result"] for r in card.card.rows if r["id"] in SCREEN_CLAIMS}
+        res = {cid: res.get(cid, "FAIL") for cid in SCREEN_CLAIMS}
+        # A candidate is feasible when every one of its jobs ran to the end (no bearing
+        # contact, no divergence) within the step-size guard (max h·ρ(J) ≤ 2.5).
+        status, stiff, jobs = set(), 0, 0
+        for s in mine:
+            r = tables[(s, "runs")].filter(pl.col("job_id").is_in(mine[s]))
+            status |= set(r["status"])
+            stiff += int(r["step_warning"].fill_null(False).sum())
+            jobs += r.height
+        bad = sorted(status - {"ok"})
         out.append({"candidate": i, **c, **res, "passed": sum(v == "pass" for v in res.values()),
-                    "scored": sum(v != "n/a" for v in res.values())})
+                    "feasible": not bad and stiff == 0, "not_ok": ",".join(bad), "stiff_jobs": stiff, "jobs": jobs})
     return out
 
 
 def read_candidates(path):
     rows = pl.read_csv(path).to_dicts()
-    return [{k: r[k] for k in ENGINE} for r in rows]
+    return [{k: v for k, v in r.items() if k != "candidate"} for r in rows]
 
 
 def cmd_score(a):
@@ -296,23 +352,48 @@ def cmd_score(a):
     out.parent.mkdir(parents=True, exist_ok=True)
     df.write_csv(str(out) + ".csv")
     n = len(rows)
-    hist = df.group_by("passed").len().sort("passed")
+    feas = df.filter(pl.col("feasible"))
+    nf = feas.height
+    contact = df.filter(pl.col("not_ok") != "").height
+    stiff = df.filter((pl.col("not_ok") == "") & (pl.col("stiff_jobs") > 0)).height
     lines = [f"# Calibration screen: {n} candidates, {len(SCREEN_CLAIMS)} screened claims\n",
              f"Results {root}; candidates {a.candidates}; command `scripts/calibrate.py score {root}`.\n",
-             "## Distribution of the number of screened claims passed\n", "| passed | candidates | share |", "|---|---|---|"]
-    for p, k in zip(hist["passed"], hist["len"]):
-        lines.append(f"| {p} | {k} | {k / n:.1%} |")
-    lines += ["", "## How often each claim holds over the candidates\n", "| claim | pass | share |", "|---|---|---|"]
+             f"Feasible candidates: **{nf} of {n}**. {contact} have a job that did not run to the end "
+             f"({', '.join(sorted(set(','.join(df['not_ok']).split(',')) - {''}))}); {stiff} more ran past the "
+             "step-size guard (max h·ρ(J) > 2.5 at 256 steps per period). Only feasible candidates are ranked.\n",
+             "## Distribution of the number of screened claims passed\n",
+             "| passed | feasible candidates | share | all candidates |", "|---|---|---|---|"]
+    for p in range(len(SCREEN_CLAIMS), -1, -1):
+        k = feas.filter(pl.col("passed") == p).height
+        kall = df.filter(pl.col("passed") == p).height
+        if k or kall:
+            lines.append(f"| {p} | {k} | {k / max(nf, 1):.1%} | {kall} |")
+    lines += ["", "## How often each claim holds over the feasible candidates\n", "| claim | pass | share |", "|---|---|---|"]
     for cid in SCREEN_CLAIMS:
-        k = int((df[cid] == "pass").sum())
-        lines.append(f"| {cid} | {k} | {k / n:.1%} |")
-    lines += ["", f"## The best {a.top} candidates\n",
+        k = int((feas[cid] == "pass").sum())
+        lines.append(f"| {cid} | {k} | {k / max(nf, 1):.1%} |")
+    lines += ["", f"## The best {a.top} feasible candidates\n",
               "| candidate | passed | " + " | ".join(ENGINE) + " | failing |", "|---" * (len(ENGINE) + 3) + "|"]
-    best = df.sort(["passed", "candidate"], descending=[True, False]).head(a.top)
+    best = feas.sort(["passed", "candidate"], descending=[True, False]).head(a.top)
     for r in best.iter_rows(named=True):
         failing = ", ".join(c for c in SCREEN_CLAIMS if r[c] != "pass")
         lines.append(f"| {r['candidate']} | {r['passed']} | " + " | ".join(f"{r[k]:.4g}" if k != "N_f" else str(r[k]) for k in ENGINE)
                      + f" | {failing} |")
+    if "label" in df.columns:
+        # a robustness run: candidate 0 is the profile; which claims flip under each change?
+        base = df.row(0, named=True)
+        lines += ["", "## Claims that flip against the profile (candidate 0)\n",
+                  "| variant | feasible | passed | claims that flip |", "|---|---|---|---|"]
+        fragile = {}
+        for r in df.iter_rows(named=True):
+            flips = [f"{c} ({base[c]} → {r[c]})" for c in SCREEN_CLAIMS if r[c] != base[c]]
+            for c in SCREEN_CLAIMS:
+                if r[c] != base[c] and r["candidate"] != 0:
+                    fragile.setdefault(c, []).append(r["label"])
+            lines.append(f"| {r['label']} | {'yes' if r['feasible'] else 'no: ' + (r['not_ok'] or 'step guard')} | {r['passed']} | "
+                         + (", ".join(flips) or "none") + " |")
+        lines += ["", "Fragile claims (flip under at least one change): "
+                  + ("; ".join(f"{c}: {', '.join(v)}" for c, v in fragile.items()) or "none") + "."]
     d = {k: v for k, v in DEFAULTS.items()}
     lines += ["", f"MODEL.md's defaults for comparison: " + ", ".join(f"{k} = {v:g}" for k, v in d.items()) + "."]
     Path(str(out) + ".md").write_text("\n".join(lines) + "\n")
@@ -323,26 +404,72 @@ def cmd_score(a):
 
 
 def cmd_robust(a):
+    """Specs around a profile: each calibrated value moved by ±10 % (N_f by ±1) one at a
+    time, a perturbed initial state (x0_dxh = 0.05 instead of 0), and, in a second set of
+    specs, the profile at twice the steps per period."""
     prof = tomllib.loads(Path(a.profile).read_text())["params"]
     base = {k: prof.get(k, DEFAULTS[k]) for k in ENGINE}
+    base["x0_dxh"] = 0.0
     variants, labels = [dict(base)], ["profile"]
     for k in ENGINE:
         for f in (0.9, 1.1):
             v = dict(base)
             if k == "N_f":
                 v[k] = int(base[k] + (-1 if f < 1 else 1))  # an integer: one term fewer or more
+                if v[k] > 8:
+                    continue  # above 8 the engine needs more than 256 steps per period (RANGES)
             else:
                 v[k] = float(f"{base[k] * f:.6g}")
             variants.append(v)
             labels.append(f"{k} {'-' if f < 1 else '+'}{'1' if k == 'N_f' else '10 %'}")
+    v = dict(base)
+    v["x0_dxh"] = 0.05
+    variants.append(v)
+    labels.append("initial x0_dxh = 0.05")
     header = [f"Robustness check of issue 16 (scripts/calibrate.py robust {a.profile}; do not edit).",
-              "The profile's values and each one moved by ±10 % (N_f by ±1), one at a time."]
-    names = zip_specs(variants, "robust_", header, Path(a.out))
-    with open(Path(a.out) / "robust_candidates.csv", "w") as f:
-        f.write("candidate,label," + ",".join(ENGINE) + "\n")
+              "The profile's values and each one moved by ±10 % (N_f by ±1), one at a time; a perturbed start."]
+    out = Path(a.out)
+    names = zip_specs(variants, "robust_", header, out, keys=ENGINE + ["x0_dxh"])
+    names += zip_specs([base], "robust2x_", [header[0], "The profile at twice the steps per period."], out,
+                       run={"steps_per_period": 512}, keys=ENGINE)
+    with open(out / "robust_candidates.csv", "w") as f:
+        f.write("candidate,label," + ",".join(ENGINE + ["x0_dxh"]) + "\n")
         for i, (v, lab) in enumerate(zip(variants, labels)):
-            f.write(f"{i},{lab}," + ",".join(str(v[k]) for k in ENGINE) + "\n")
+            f.write(f"{i},{lab}," + ",".join(str(v[k]) for k in ENGINE + ["x0_dxh"]) + "\n")
+    with open(out / "robust2x_candidates.csv", "w") as f:
+        f.write("candidate,label," + ",".join(ENGINE) + "\n")
+        f.write("0,steps_per_period 512," + ",".join(str(base[k]) for k in ENGINE) + "\n")
     print(f"{len(variants)} variants → {', '.join(names)}")
+
+
+def cmd_compare(a):
+    """Claims × scorecards: `NAME=score.json ...` -> one Markdown table (measured, result)."""
+    cards = []
+    for arg in a.cards:
+        name, _, path = arg.partition("=")
+        cards.append((name, {r["id"]: r for r in json.load(open(path))["rows"]}, json.load(open(path))))
+    ids = list(cards[0][1])
+    if a.brief:
+        lines = ["| id | " + " | ".join(n for n, _, _ in cards) + " |", "|---|" + "---|" * len(cards)]
+        for cid in ids:
+            lines.append(f"| {cid} | " + " | ".join(rows[cid]["result"] if cid in rows else "n/a" for _, rows, _ in cards) + " |")
+        ids = []
+    else:
+        head = "| id | claim | " + " | ".join(f"{n}: measured | {n}" for n, _, _ in cards) + " |"
+        lines = [head, "|---|---|" + "---|---|" * len(cards)]
+    for cid in ids:
+        claim = cards[0][1][cid]["claim"]
+        cells = []
+        for _, rows, _ in cards:
+            r = rows.get(cid)
+            cells += [r["measured"].replace("|", "\\|") if r else "–", (r["result"] if r else "n/a")]
+        lines.append(f"| {cid} | {claim} | " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append("Passed: " + ", ".join(f"{n} **{j['passed']} of {j['scored']}**" for n, _, j in cards) + ".")
+    text = "\n".join(lines) + "\n"
+    if a.out:
+        Path(a.out).write_text(text)
+    print(text)
 
 
 def main():
@@ -351,6 +478,14 @@ def main():
     s = sub.add_parser("specs")
     s.add_argument("--n", type=int, default=200)
     s.add_argument("--seed", type=int, default=16)
+    s.add_argument("--paper", default=str(PAPER), help="the paper specs to copy (sweeps/paper)")
+    s.add_argument("--out", default=str(CAL))
+    f = sub.add_parser("profile")
+    f.add_argument("candidate", type=int)
+    f.add_argument("name")
+    f.add_argument("--from", dest="source", default=str(REPO / "docs/scores/screen.csv"))
+    f.add_argument("--description")
+    f.add_argument("--out", default=str(REPO / "sweeps/profiles"))
     r = sub.add_parser("run")
     r.add_argument("root")
     r.add_argument("--specs", default=str(CAL))
@@ -365,8 +500,13 @@ def main():
     b = sub.add_parser("robust")
     b.add_argument("profile")
     b.add_argument("--out", default=str(CAL))
+    m = sub.add_parser("compare")
+    m.add_argument("cards", nargs="+", help="NAME=score.json")
+    m.add_argument("--out")
+    m.add_argument("--brief", action="store_true", help="results only, no measured values")
     a = ap.parse_args()
-    return {"specs": cmd_specs, "run": cmd_run, "score": cmd_score, "robust": cmd_robust}[a.cmd](a) or 0
+    cmds = {"compare": cmd_compare, "specs": cmd_specs, "run": cmd_run, "score": cmd_score, "profile": cmd_profile, "robust": cmd_robust}
+    return cmds[a.cmd](a) or 0
 
 
 if __name__ == "__main__":

@@ -3,6 +3,13 @@
 #
 #   scripts/reproduce-paper.sh            full specs -> results/paper/NAME, figures -> docs/figures/
 #   scripts/reproduce-paper.sh --quick    sweeps/paper/quick -> results/paper-quick/, figures there
+#   scripts/reproduce-paper.sh [--quick] --profile paper
+#                                         the same specs under sweeps/profiles/paper.toml ->
+#                                         results/paper-paper/ (figures -> docs/figures/paper/)
+#                                         or results/paper-quick-paper/
+#
+# Then it scores the paper's claims (scripts/score-paper.py, when polars is installed) into
+# RESULTS/score.md and .json, and for the full specs into docs/scores/(defaults|PROFILE).md.
 #
 # An existing study directory is resumed: finished jobs are skipped, an interrupted run
 # continues, and a spec edited since the run is refused (delete its directory). Needs `cargo build --release` first.
@@ -11,11 +18,28 @@ cd "$(dirname "$0")/.."
 B=${GEARSWEEP:-target/release/gearsweep}
 [ -x "$B" ] || { echo "error: $B not found: run cargo build --release first" >&2; exit 2; }
 
-if [ "${1:-}" = "--quick" ]; then
-  SPECS=sweeps/paper/quick; RES=results/paper-quick; FIG=results/paper-quick/figures; SUF=_quick
-else
-  SPECS=sweeps/paper; RES=results/paper; FIG=docs/figures; SUF=
+QUICK=; PROFILE=
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --quick) QUICK=1 ;;
+    --profile)
+      [ $# -ge 2 ] || { echo "error: --profile needs a name (sweeps/profiles/NAME.toml)" >&2; exit 2; }
+      PROFILE=$2; shift ;;
+    *) echo "error: unknown argument $1; allowed: --quick, --profile NAME" >&2; exit 2 ;;
+  esac
+  shift
+done
+if [ -n "$PROFILE" ] && [ ! -f "sweeps/profiles/$PROFILE.toml" ]; then
+  echo "error: --profile $PROFILE: no sweeps/profiles/$PROFILE.toml; profiles: $(ls sweeps/profiles 2>/dev/null | sed 's/\.toml$//' | tr '\n' ' ')" >&2
+  exit 2
 fi
+if [ -n "$QUICK" ]; then
+  SPECS=sweeps/paper/quick; RES=results/paper-quick${PROFILE:+-$PROFILE}; FIG=$RES/figures
+else
+  SPECS=sweeps/paper; RES=results/paper${PROFILE:+-$PROFILE}; FIG=docs/figures${PROFILE:+/$PROFILE}
+fi
+PROF_ARGS=()
+[ -n "$PROFILE" ] && PROF_ARGS=(--profile "$PROFILE")
 SIZE=${SIZE:-800x540}
 mkdir -p "$FIG"
 
@@ -23,9 +47,9 @@ for spec in "$SPECS"/*.toml; do
   n=$(basename "$spec" .toml)
   if [ -d "$RES/$n" ]; then
     # skips finished jobs; refuses (exit 2) if the spec changed since: delete the directory
-    "$B" run "$spec" --out "$RES/$n" --resume --quiet
+    "$B" run "$spec" --out "$RES/$n" --resume --quiet "${PROF_ARGS[@]}"
   else
-    "$B" run "$spec" --out "$RES/$n" --quiet
+    "$B" run "$spec" --out "$RES/$n" --quiet "${PROF_ARGS[@]}"
   fi
 done
 
@@ -80,3 +104,16 @@ p hysteresis_omega hysteresis_omega_rms.png --kind lines --y rms_xh
 p basin_xh_dxh basin_xh_dxh_attractor.png --kind map --x x0_xh --y x0_dxh --color attractor
 p basin_xh_dxh basin_xh_dxh_motion.png --kind map --x x0_xh --y x0_dxh
 echo "figures in $FIG"
+
+# The paper's claims, scored from these results (docs/scores/ for the full specs).
+PY=${PYTHON:-python3}
+if "$PY" -c "import polars" 2>/dev/null; then
+  GEARSWEEP=$B "$PY" scripts/score-paper.py "$RES" --json "$RES/score.json" > "$RES/score.md"
+  if [ -z "$QUICK" ]; then
+    cp "$RES/score.md" "docs/scores/${PROFILE:-defaults}.md"
+    cp "$RES/score.json" "docs/scores/${PROFILE:-defaults}.json"
+  fi
+  tail -1 "$RES/score.md"
+else
+  echo "scorecard skipped: $PY has no polars (pip install polars; or set PYTHON)"
+fi
