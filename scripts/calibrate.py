@@ -243,9 +243,9 @@ def cmd_profile(a):
         v = r[k]
         d = DEFAULTS[k]
         if k == "c_b":
-            note = f"c_b/R = {v / r['R']:.3g}: clearance ratio " + ranged("psi_b", v / r["R"])
+            note = "c_b/R = " + ranged("psi_b", v / r["R"])
         elif k == "L":
-            note = f"L/(2R) = {v / (2 * r['R']):.3g}: " + ranged("slender", v / (2 * r["R"]))
+            note = "L/(2R) = " + ranged("slender", v / (2 * r["R"]))
         else:
             note = ranged(k, v)
         lines.append(f"# {k}: MODEL.md default {d:g}; {note}")
