@@ -382,13 +382,18 @@ def cmd_score(a):
     if "label" in df.columns:
         # a robustness run: candidate 0 is the profile; which claims flip under each change?
         base = df.row(0, named=True)
-        lines += ["", "## Claims that flip against the profile (candidate 0)\n",
+        against = "the profile (candidate 0)"
+        if a.base:
+            rows0 = {r["id"]: r["result"] for r in json.load(open(a.base))["rows"]}
+            base = {c: ("FAIL" if rows0.get(c) == "n/a" else rows0.get(c)) for c in SCREEN_CLAIMS}
+            against = f"{a.base}"
+        lines += ["", f"## Claims that flip against {against}\n",
                   "| variant | feasible | passed | claims that flip |", "|---|---|---|---|"]
         fragile = {}
         for r in df.iter_rows(named=True):
             flips = [f"{c} ({base[c]} → {r[c]})" for c in SCREEN_CLAIMS if r[c] != base[c]]
             for c in SCREEN_CLAIMS:
-                if r[c] != base[c] and r["candidate"] != 0:
+                if r[c] != base[c] and (r["candidate"] != 0 or a.base):
                     fragile.setdefault(c, []).append(r["label"])
             lines.append(f"| {r['label']} | {'yes' if r['feasible'] else 'no: ' + (r['not_ok'] or 'step guard')} | {r['passed']} | "
                          + (", ".join(flips) or "none") + " |")
@@ -436,6 +441,16 @@ def cmd_robust(a):
         f.write("candidate,label," + ",".join(ENGINE + ["x0_dxh"]) + "\n")
         for i, (v, lab) in enumerate(zip(variants, labels)):
             f.write(f"{i},{lab}," + ",".join(str(v[k]) for k in ENGINE + ["x0_dxh"]) + "\n")
+    # The same profile 21 times: each copy has its own job ids, so its own Lyapunov tangent
+    # vectors (MODEL.md section 11 seeds them from the job id) and nothing else differs.
+    # A claim that flips here flips with the seed, not with the parameters.
+    copies = [dict(base) for _ in variants]
+    names += zip_specs(copies, "robustnull_", [header[0], f"The profile {len(copies)} times (the seed-only control)."],
+                       out, keys=ENGINE + ["x0_dxh"])
+    with open(out / "robustnull_candidates.csv", "w") as f:
+        f.write("candidate,label," + ",".join(ENGINE + ["x0_dxh"]) + "\n")
+        for i, v in enumerate(copies):
+            f.write(f"{i},copy {i}," + ",".join(str(v[k]) for k in ENGINE + ["x0_dxh"]) + "\n")
     with open(out / "robust2x_candidates.csv", "w") as f:
         f.write("candidate,label," + ",".join(ENGINE) + "\n")
         f.write("0,steps_per_period 512," + ",".join(str(base[k]) for k in ENGINE) + "\n")
@@ -497,6 +512,7 @@ def main():
     c.add_argument("--candidates", default=str(CAL / "screen_candidates.csv"))
     c.add_argument("--out", default=str(REPO / "docs/scores/screen"))
     c.add_argument("--top", type=int, default=10)
+    c.add_argument("--base", help="compare every candidate with this scorecard JSON (robustness runs)")
     b = sub.add_parser("robust")
     b.add_argument("profile")
     b.add_argument("--out", default=str(CAL))
