@@ -652,6 +652,11 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         gearsweep::store::manifest::short(get("spec_hash")),
         b.num_rows()
     );
+    let stored = Spec::parse(Path::new("runs.parquet spec_toml"), get("spec_toml")).ok();
+    if let Some(p) = stored.as_ref().and_then(|s| s.profile.as_ref()) {
+        let v: Vec<String> = p.values.iter().map(|(k, x)| format!("{k} = {x}")).collect();
+        println!("profile   {} ({})", p.name, v.join(", "));
+    }
     if let Some(st) = b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()) {
         let mut counts = std::collections::BTreeMap::<&str, u64>::new();
         for s in st.iter().flatten() {

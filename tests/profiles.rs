@@ -118,6 +118,9 @@ fn a_profiled_run_verifies_without_its_profile_and_refuses_a_changed_one() {
     let runs = gearsweep::store::read_parquet(&out.join("runs.parquet")).unwrap().0;
     let kappa = runs.column_by_name("kappa").unwrap().as_any().downcast_ref::<arrow_array::Float64Array>().unwrap();
     assert!(kappa.values().iter().all(|&k| k == 0.3), "every job ran under the profile");
+    let (c, i, e) = run(&["inspect", o]);
+    assert_eq!(c, 0, "{e}");
+    assert!(i.contains("profile   test (kappa = 0.3, c_b = 0.00004, N_f = 6, mu_m = 0.02)"), "{i}");
     // a resume under an edited profile is refused: the hash moved
     let prof = d.join("sweeps/profiles/test.toml");
     std::fs::write(&prof, PROFILE.replace("c_b = 4e-5", "c_b = 4.5e-5")).unwrap();
