@@ -104,6 +104,51 @@ fn bench_jobs(c: &mut Criterion) {
 }
 criterion_group!(jobs, bench_jobs);
 
+/// Lanes (issue 14): the same 64 jobs of System I, II (with λ1) and III, at Ω and D spread
+/// over the paper's ranges, run on one thread at 1 (scalar), 4 and 8 lanes and on what
+/// `auto` picks. Throughput is counted in job-steps (RK4 steps of one job), so criterion's
+/// elements/s inverted is the cost per job-step. `cargo bench --bench engine -- lanes`.
+fn bench_lanes(c: &mut Criterion) {
+    use criterion::Throughput;
+    use gearsweep::integrate::lanes::{run_jobs, Lanes};
+    use gearsweep::job::{JobInput, Outputs, System};
+    let mut u = uniform(0x1405);
+    let run =
+        RunSettings { sample_period: 20, transient: 5, record: 15, rounds: 15, discard_rounds: 5, ..RunSettings::default() };
+    let jobs = |system: System, lyapunov: bool, u: &mut dyn FnMut() -> f64| -> Vec<JobInput> {
+        (0..64)
+            .map(|id| JobInput {
+                job_id: id,
+                system,
+                params: Params { Omega: 0.5 + 3.5 * u(), D: 1.1 + 0.8 * u(), ..Params::default() },
+                run: run.clone(),
+                outputs: Outputs { lyapunov, ..Outputs::default() },
+                initial: None,
+                direction: None,
+            })
+            .collect()
+    };
+    let periods = |system: System| match system {
+        System::I => run.sample_period,
+        System::II => run.sample_period + run.transient + run.record,
+        System::III => run.sample_period + run.rounds,
+    } as u64;
+    let mut g = c.benchmark_group("lanes");
+    g.sample_size(10);
+    for (name, system, lyapunov) in
+        [("system_i", System::I, false), ("system_ii_lyapunov", System::II, true), ("system_iii", System::III, true)]
+    {
+        let js = jobs(system, lyapunov, &mut u);
+        g.throughput(Throughput::Elements(64 * periods(system) * run.steps_per_period as u64));
+        for (l, lanes) in [("1", Lanes::Fixed(1)), ("4", Lanes::Fixed(4)), ("8", Lanes::Fixed(8)), ("auto", Lanes::Auto)] {
+            let k = lanes.kernel();
+            g.bench_function(format!("{name}_64_jobs_lanes_{l}"), |b| b.iter(|| black_box(run_jobs(&js, k))));
+        }
+    }
+    g.finish();
+}
+criterion_group!(lanes, bench_lanes);
+
 /// A xorshift stream of uniform numbers in [0, 1) from `seed` (bench data only).
 fn uniform(mut rng: u64) -> impl FnMut() -> f64 {
     move || {
@@ -199,4 +244,4 @@ fn bench_basin(c: &mut Criterion) {
     g.finish();
 }
 criterion_group!(basin, bench_basin);
-criterion_main!(benches, fill, jobs, plot, basin);
+criterion_main!(benches, fill, jobs, plot, basin, lanes);

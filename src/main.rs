@@ -1,6 +1,7 @@
 //! The `gearsweep` command line: parsing only; the work is in the library.
 
 use clap::{Parser, Subcommand};
+use gearsweep::integrate::lanes::{run_jobs, Lanes};
 use gearsweep::job::{run_job, JobInput, Outputs, System};
 use gearsweep::model::params::apply_override;
 use gearsweep::model::{Params, RunSettings, XH};
@@ -59,6 +60,11 @@ enum Command {
         /// List every name --set accepts, with its default, and exit.
         #[arg(long)]
         list: bool,
+        /// Jobs advanced together per thread, one per SIMD lane: auto (the widest this CPU
+        /// runs: 8 with AVX-512F, 4 with AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
+        /// depend on it.
+        #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
+        lanes: Lanes,
         /// Start from the parameter profile NAME (profiles/NAME.toml or
         /// sweeps/profiles/NAME.toml, found from the current directory upward); --set overrides it.
         #[arg(long, value_name = "NAME")]
@@ -81,6 +87,11 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Jobs advanced together per thread, one per SIMD lane: auto (the widest this CPU
+        /// runs: 8 with AVX-512F, 4 with AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
+        /// depend on it.
+        #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
+        lanes: Lanes,
         /// Allow more than 10^7 jobs; replace another run in --out.
         #[arg(long)]
         force: bool,
@@ -94,6 +105,11 @@ enum Command {
         spec: PathBuf,
         #[arg(long)]
         threads: Option<usize>,
+        /// Jobs advanced together per thread, one per SIMD lane: auto (the widest this CPU
+        /// runs: 8 with AVX-512F, 4 with AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
+        /// depend on it.
+        #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
+        lanes: Lanes,
         #[arg(long)]
         force: bool,
         /// Run under the parameter profile NAME (profiles/NAME.toml, found from the spec's
@@ -316,7 +332,7 @@ fn run_error(e: RunError) -> Result<ExitCode, UsageError> {
 
 fn run(cli: Cli) -> Result<ExitCode, UsageError> {
     match cli.command {
-        Command::Single { system, set, no_lyapunov, lyapunov_spectrum, list, profile } => {
+        Command::Single { system, set, no_lyapunov, lyapunov_spectrum, list, lanes, profile } => {
             if list {
                 print_names();
                 return Ok(ExitCode::SUCCESS);
@@ -343,11 +359,17 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
             outputs.check_size(system, &run).map_err(UsageError)?;
             let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, direction: None };
-            let r = run_job(&job);
+            let r = match run_jobs(std::slice::from_ref(&job), lanes.kernel()).pop().expect("one job") {
+                Ok(r) => r,
+                Err(msg) => {
+                    eprintln!("error: the job panicked: {msg}");
+                    return Ok(ExitCode::from(1));
+                }
+            };
             print_summary(&job, &r);
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { spec, out, threads: t, resume, shard, quiet, force, profile } => {
+        Command::Run { spec, out, threads: t, resume, shard, quiet, lanes, force, profile } => {
             let shard_pair = shard.as_deref().map(parse_shard).transpose()?;
             let shard_text = shard_pair.map(|(k, n)| format!("{k}/{n}"));
             // Test hook for the Slurm failure path: this shard fails at once.
@@ -360,7 +382,7 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
             let threads = threads(t)?;
             let plan = load_plan(&spec, force, profile.as_deref())?;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
-            let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair };
+            let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, lanes };
             let hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads), profile.as_deref());
             match run_sweep(&plan, &opts, &CliReport::new(quiet)) {
                 Ok(s) => {
@@ -403,10 +425,10 @@ fn run(cli: Cli) -> Result<ExitCode, UsageError> {
                 Err(e) => run_error(e),
             }
         }
-        Command::Plan { spec, threads: t, force, profile } => {
+        Command::Plan { spec, threads: t, lanes, force, profile } => {
             let threads = threads(t)?;
             let plan = load_plan(&spec, force, profile.as_deref())?;
-            print_plan(&plan, threads);
+            print_plan(&plan, threads, lanes);
             Ok(ExitCode::SUCCESS)
         }
         Command::Slurm { spec, shards, partition, time, cpus_per_task, mem, out, submit, force, profile } => {
@@ -540,7 +562,7 @@ fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::archive::Unpack
     }
 }
 
-fn print_plan(plan: &Plan, threads: usize) {
+fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     let s = &plan.spec;
     println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), gearsweep::store::manifest::short(&s.hash));
     if let Some(p) = &s.profile {
@@ -556,6 +578,7 @@ fn print_plan(plan: &Plan, threads: usize) {
         let v = &a.columns[0].1;
         println!("axis      {:<12} {} values, {} … {}", a.label, v.len(), v[0], v[v.len() - 1]);
     }
+    println!("lanes     {} jobs at once per thread", lanes.describe());
     // Calibration: time a short System I of job 0 and scale by the periods of one job.
     let mut job = plan.job(0);
     let r = &s.run;

@@ -214,8 +214,13 @@ impl System for GearSystem {
     }
 
     #[inline(always)]
-    fn eval_at<T: Scalar>(&self, (tt, pt, lambda): Self::Stage<'_>, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> MeshEval {
-        rhs_core(&self.model, tt, pt, lambda, s, ds)
+    fn eval_at<T: Scalar<R = f64>>(
+        &self,
+        (tt, pt, lambda): Self::Stage<'_>,
+        s: &[T; N_STATE],
+        ds: &mut [T; N_STATE],
+    ) -> MeshEval {
+        rhs_core(&self.model.rc, tt, pt, lambda, s, ds)
     }
 
     #[inline(always)]

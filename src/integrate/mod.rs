@@ -4,6 +4,7 @@
 //! and the gear-bearing system itself ([`GearSystem`]).
 
 pub mod gear;
+pub mod lanes;
 pub mod rk4;
 pub mod tangent;
 
@@ -65,10 +66,10 @@ pub trait System {
     fn stage(&self, k: usize, i: usize) -> Self::Stage<'_>;
     /// The right-hand side with the terms of one stage, generic in the number type (f64
     /// for the trajectory, dual numbers for the tangent).
-    fn eval_at<T: Scalar>(&self, stage: Self::Stage<'_>, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval;
+    fn eval_at<T: Scalar<R = f64>>(&self, stage: Self::Stage<'_>, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval;
     /// The right-hand side at half-step i of the prepared period for step k.
     #[inline(always)]
-    fn eval<T: Scalar>(&self, k: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval {
+    fn eval<T: Scalar<R = f64>>(&self, k: usize, i: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> Self::Eval {
         self.eval_at(self.stage(k, i), s, ds)
     }
     /// Why a step whose stage evaluated to `e` must stop, if it must.

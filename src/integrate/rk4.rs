@@ -7,6 +7,7 @@
 
 use super::tangent::{jvp_at, rk4_tangent};
 use super::{Stop, StopReason, System};
+use crate::model::scalar::Real;
 use crate::model::{State, N_STATE};
 use crate::observe::{Observer, PeriodEnd, StepStart};
 use std::ops::ControlFlow;
@@ -47,8 +48,6 @@ impl<S: System> Rk4<S> {
     /// completed step and at the period end, carrying each vector of `tangents` along. On
     /// a stop, `s` and the tangents hold the state before the failing step; an observer's
     /// stop at the period end leaves them at the end of the period.
-    // `!(|x| <= bound)` is true for NaN too: a NaN state diverged.
-    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn period<O: Observer<S> + ?Sized>(
         &mut self,
         n: u64,
@@ -56,65 +55,28 @@ impl<S: System> Rk4<S> {
         tangents: &mut [State],
         obs: &mut O,
     ) -> Result<(), Stop> {
+        ready(self.period_with(n, s, tangents, obs, &OneJob))
+    }
+
+    /// [`Rk4::period`] with the steps taken by `engine`: [`OneJob`] steps this job alone,
+    /// a lane engine (`integrate::lanes`) hands each step to a batch of jobs advanced
+    /// together and waits for it. Everything else, the observers included, is this code.
+    pub async fn period_with<O: Observer<S> + ?Sized, E: StepEngine<S> + ?Sized>(
+        &mut self,
+        n: u64,
+        s: &mut State,
+        tangents: &mut [State],
+        obs: &mut O,
+        engine: &E,
+    ) -> Result<(), Stop> {
         self.sys.prepare(n);
         let ns = self.sys.steps_per_period();
         let h = self.sys.h();
-        let hh = 0.5 * h;
-        let h6 = h / 6.0;
-        let bound = self.sys.bound();
         let base = n * ns as u64;
         let sys = &self.sys;
         for k in 0..ns {
             let tau0 = ((base + k as u64) as f64) * h;
-            let i = 2 * k;
-            let fail = |reason| Err(Stop { reason, tau: tau0 });
-
-            let mut k1 = [0.0; N_STATE];
-            let mut k2 = [0.0; N_STATE];
-            let mut k3 = [0.0; N_STATE];
-            let mut k4 = [0.0; N_STATE];
-            let mut s2 = [0.0; N_STATE];
-            let mut s3 = [0.0; N_STATE];
-            let mut s4 = [0.0; N_STATE];
-            let (st0, st1, st2) = (sys.stage(k, i), sys.stage(k, i + 1), sys.stage(k, i + 2));
-            let e0 = sys.eval_at(st0, s, &mut k1);
-            if let Some(r) = sys.stop(&e0) {
-                return fail(r);
-            }
-            for j in 0..N_STATE {
-                s2[j] = s[j] + hh * k1[j];
-            }
-            if let Some(r) = sys.stop(&sys.eval_at(st1, &s2, &mut k2)) {
-                return fail(r);
-            }
-            for j in 0..N_STATE {
-                s3[j] = s[j] + hh * k2[j];
-            }
-            if let Some(r) = sys.stop(&sys.eval_at(st1, &s3, &mut k3)) {
-                return fail(r);
-            }
-            for j in 0..N_STATE {
-                s4[j] = s[j] + h * k3[j];
-            }
-            if let Some(r) = sys.stop(&sys.eval_at(st2, &s4, &mut k4)) {
-                return fail(r);
-            }
-            let mut next = [0.0; N_STATE];
-            let mut bad = false;
-            for j in 0..N_STATE {
-                next[j] = s[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-                bad |= !(next[j].abs() <= bound);
-            }
-            if bad {
-                return fail(StopReason::Diverged);
-            }
-            let stages = [(st0, &*s), (st1, &s2), (st1, &s3), (st2, &s4)];
-            for v in tangents.iter_mut() {
-                rk4_tangent(v, h, |c, w| {
-                    let (sc, xc) = stages[c];
-                    jvp_at(sys, sc, xc, w)
-                });
-            }
+            let (next, e0) = engine.step(sys, k, s, tangents).await.map_err(|reason| Stop { reason, tau: tau0 })?;
             let tau_end = ((base + k as u64 + 1) as f64) * h;
             let start = StepStart { k, tau: tau0, tau_end, state: s, eval: &e0 };
             obs.step(&start, &next, tangents);
@@ -126,4 +88,133 @@ impl<S: System> Rk4<S> {
             ControlFlow::Break(reason) => Err(Stop { reason, tau: end.tau }),
         }
     }
+}
+
+/// What one RK4 step produced: the end state and the first stage's evaluation, or why
+/// it stopped (the state and tangents are then left as they were).
+pub type StepResult<E> = Result<(State, E), StopReason>;
+
+/// Who takes a step of period `n`: the job itself ([`OneJob`]) or a batch of jobs in lanes.
+#[allow(async_fn_in_trait)]
+pub trait StepEngine<S: System> {
+    /// Step k of the prepared period from `s`, the tangents carried along.
+    async fn step(&self, sys: &S, k: usize, s: &State, tangents: &mut [State]) -> StepResult<S::Eval>;
+}
+
+/// The scalar engine: the step is computed at once by [`scalar_step`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OneJob;
+
+impl<S: System> StepEngine<S> for OneJob {
+    #[inline(always)]
+    async fn step(&self, sys: &S, k: usize, s: &State, tangents: &mut [State]) -> StepResult<S::Eval> {
+        scalar_step(sys, k, s, tangents)
+    }
+}
+
+/// Runs a future that never waits (a job on [`OneJob`]) to its end.
+pub fn ready<F: std::future::Future>(f: F) -> F::Output {
+    let mut f = std::pin::pin!(f);
+    match f.as_mut().poll(&mut std::task::Context::from_waker(std::task::Waker::noop())) {
+        std::task::Poll::Ready(v) => v,
+        std::task::Poll::Pending => unreachable!("a scalar step never waits"),
+    }
+}
+
+/// The stage states of one RK4 step and its end state.
+pub struct Rk4Stages<R> {
+    /// the states of stages 0–3 (s, s + h/2·k1, s + h/2·k2, s + h·k3)
+    pub x: [[R; N_STATE]; 4],
+    /// s + h/6·(k1 + 2·k2 + 2·k3 + k4)
+    pub next: [R; N_STATE],
+}
+
+/// One classical RK4 step of size h from `s` into `out`, the one RK4 formula of the
+/// code base, generic in the real type so lanes of jobs run it too: `f(c, x, dx)`
+/// evaluates stage c ∈ {0, 1, 2, 3} at x, and a `Break` ends the step (false).
+#[inline(always)]
+pub fn rk4_step<R: Real>(
+    s: &[R; N_STATE],
+    h: R,
+    out: &mut Rk4Stages<R>,
+    mut f: impl FnMut(usize, &[R; N_STATE], &mut [R; N_STATE]) -> ControlFlow<()>,
+) -> bool {
+    let hh = h * 0.5;
+    let h6 = h / 6.0;
+    let z = [R::splat(0.0); N_STATE];
+    let (mut k1, mut k2, mut k3, mut k4) = (z, z, z, z);
+    let [x0, s2, s3, s4] = &mut out.x;
+    *x0 = *s;
+    if f(0, s, &mut k1).is_break() {
+        return false;
+    }
+    crate::each_state!(j => {
+        s2[j] = s[j] + k1[j] * hh;
+    });
+    if f(1, s2, &mut k2).is_break() {
+        return false;
+    }
+    crate::each_state!(j => {
+        s3[j] = s[j] + k2[j] * hh;
+    });
+    if f(2, s3, &mut k3).is_break() {
+        return false;
+    }
+    crate::each_state!(j => {
+        s4[j] = s[j] + k3[j] * h;
+    });
+    if f(3, s4, &mut k4).is_break() {
+        return false;
+    }
+    crate::each_state!(j => {
+        out.next[j] = s[j] + (k1[j] + k2[j] * 2.0 + k3[j] * 2.0 + k4[j]) * h6;
+    });
+    true
+}
+
+/// Half-step offset of stage c within its step: stages 1 and 2 share the midpoint.
+pub const STAGE_HALF_STEP: [usize; 4] = [0, 1, 1, 2];
+
+/// Step k of the prepared period of `sys` from `s`, with its tangents: the trajectory by
+/// [`rk4_step`] (stopping at the first stage the system's stop test rejects, then at a
+/// state entry outside the bound), then each tangent vector through RK4 on the
+/// variational equation at the same stages.
+// `!(|x| <= bound)` is true for NaN too: a NaN state diverged.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+#[inline(always)]
+pub fn scalar_step<S: System>(sys: &S, k: usize, s: &State, tangents: &mut [State]) -> StepResult<S::Eval> {
+    let h = sys.h();
+    let i = 2 * k;
+    let st = [sys.stage(k, i), sys.stage(k, i + 1), sys.stage(k, i + 2)];
+    let mut e0 = None;
+    let mut stop = None;
+    let mut out = Rk4Stages { x: [[0.0; N_STATE]; 4], next: [0.0; N_STATE] };
+    let done = rk4_step(s, h, &mut out, |c, x, dx| {
+        let e = sys.eval_at(st[STAGE_HALF_STEP[c]], x, dx);
+        if c == 0 {
+            e0 = Some(e);
+        }
+        match sys.stop(&e) {
+            Some(r) => {
+                stop = Some(r);
+                ControlFlow::Break(())
+            }
+            None => ControlFlow::Continue(()),
+        }
+    });
+    if !done {
+        return Err(stop.expect("a step ends early only on a stop"));
+    }
+    let bound = sys.bound();
+    let mut bad = false;
+    for x in out.next {
+        bad |= !(x.abs() <= bound);
+    }
+    if bad {
+        return Err(StopReason::Diverged);
+    }
+    for v in tangents.iter_mut() {
+        rk4_tangent(v, h, |c, w| jvp_at(sys, st[STAGE_HALF_STEP[c]], &out.x[c], w));
+    }
+    Ok((out.next, e0.expect("stage 0 ran")))
 }

@@ -4,7 +4,7 @@
 //! sign and table switches are locally constant.
 
 use super::System;
-use crate::model::scalar::Dual;
+use crate::model::scalar::{Dual, Real};
 use crate::model::{State, N_STATE};
 
 /// J·v at half-step i of the prepared period, for step k.
@@ -41,26 +41,27 @@ pub fn jacobian<S: System>(sys: &S, k: usize, i: usize, s: &State) -> [[f64; N_S
 }
 
 /// One RK4 step of the variational equation v' = J(s(τ))·v with the stages of the
-/// trajectory's own step: `jv(c, w)` is J at stage c ∈ {0, 1, 2, 3} times w.
-#[inline]
-pub fn rk4_tangent(v: &mut State, h: f64, mut jv: impl FnMut(usize, &State) -> State) {
-    let hh = 0.5 * h;
+/// trajectory's own step: `jv(c, w)` is J at stage c ∈ {0, 1, 2, 3} times w. Generic in
+/// the real type, so lanes of jobs run the same formula (see [`super::rk4::rk4_step`]).
+#[inline(always)]
+pub fn rk4_tangent<R: Real>(v: &mut [R; N_STATE], h: R, mut jv: impl FnMut(usize, &[R; N_STATE]) -> [R; N_STATE]) {
+    let hh = h * 0.5;
     let h6 = h / 6.0;
     let v1 = jv(0, v);
-    let mut w = [0.0; N_STATE];
-    for j in 0..N_STATE {
-        w[j] = v[j] + hh * v1[j];
-    }
+    let mut w = *v;
+    crate::each_state!(j => {
+        w[j] = v[j] + v1[j] * hh;
+    });
     let v2 = jv(1, &w);
-    for j in 0..N_STATE {
-        w[j] = v[j] + hh * v2[j];
-    }
+    crate::each_state!(j => {
+        w[j] = v[j] + v2[j] * hh;
+    });
     let v3 = jv(2, &w);
-    for j in 0..N_STATE {
-        w[j] = v[j] + h * v3[j];
-    }
+    crate::each_state!(j => {
+        w[j] = v[j] + v3[j] * h;
+    });
     let v4 = jv(3, &w);
-    for j in 0..N_STATE {
-        v[j] += h6 * (v1[j] + 2.0 * v2[j] + 2.0 * v3[j] + v4[j]);
-    }
+    crate::each_state!(j => {
+        v[j] = v[j] + (v1[j] + v2[j] * 2.0 + v3[j] * 2.0 + v4[j]) * h6;
+    });
 }

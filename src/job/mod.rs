@@ -2,6 +2,7 @@
 //! point: each composes the gear system, the RK4 driver and the observers of section 11.
 //! [`run_job`] runs System I and then II or III from its final state.
 
+use crate::integrate::rk4::{ready, OneJob, StepEngine};
 use crate::integrate::{GearSystem, Rk4, Stop, StopReason};
 use crate::model::tables::PhaseTable;
 use crate::model::thermal::{flash_at_mean_force, ThermalTables};
@@ -477,16 +478,18 @@ impl Recorder {
 }
 
 /// One job's integration: the driver around the gear system, the state, the next period
-/// index, the eccentricity every step feeds, and the cancel flag checked before every period.
-struct Run<'c> {
+/// index, the eccentricity every step feeds, the cancel flag checked before every period
+/// and the engine that takes the steps (the job alone, or a lane of a batch).
+struct Run<'c, E: ?Sized> {
     rk: Rk4<GearSystem>,
     s: State,
     n: u64,
     ecc: MaxEccentricity,
     cancel: Option<&'c AtomicBool>,
+    engine: &'c E,
 }
 
-impl Run<'_> {
+impl<E: StepEngine<GearSystem> + ?Sized> Run<'_, E> {
     /// Steps per period and bins per period.
     fn grid(&self) -> (usize, usize) {
         (self.rk.steps_per_period(), self.rk.system().bins())
@@ -495,28 +498,28 @@ impl Run<'_> {
     /// Period n: `Err` (interrupted) if the cancel flag is set, else the period through the
     /// driver with `obs` and the eccentricity fed; n advances when it completes.
     #[inline]
-    fn period<O: Observer<GearSystem>>(&mut self, tangents: &mut [State], obs: &mut O) -> Result<(), Stop> {
+    async fn period<O: Observer<GearSystem>>(&mut self, tangents: &mut [State], obs: &mut O) -> Result<(), Stop> {
         if self.cancel.is_some_and(|f| f.load(Ordering::Relaxed)) {
             return Err(Stop { reason: StopReason::Interrupted, tau: self.rk.period_start(self.n) });
         }
-        self.rk.period(self.n, &mut self.s, tangents, &mut (&mut self.ecc, obs))?;
+        self.rk.period_with(self.n, &mut self.s, tangents, &mut (&mut self.ecc, obs), self.engine).await?;
         self.n += 1;
         Ok(())
     }
 
     /// `count` periods with `obs`, no tangents.
-    fn periods<O: Observer<GearSystem>>(&mut self, count: u64, obs: &mut O) -> Result<(), Stop> {
+    async fn periods<O: Observer<GearSystem>>(&mut self, count: u64, obs: &mut O) -> Result<(), Stop> {
         for _ in 0..count {
-            self.period(&mut [], obs)?;
+            self.period(&mut [], obs).await?;
         }
         Ok(())
     }
 
     /// `count` recorded periods through `rec`; its results go into `res` even on a stop.
-    fn recorded(&mut self, count: u64, mut rec: Recorder, job: &JobInput, res: &mut JobResult) -> Result<(), Stop> {
+    async fn recorded(&mut self, count: u64, mut rec: Recorder, job: &JobInput, res: &mut JobResult) -> Result<(), Stop> {
         let mut r = Ok(());
         for _ in 0..count {
-            r = self.period(&mut rec.tangents, &mut rec.obs);
+            r = self.period(&mut rec.tangents, &mut rec.obs).await;
             if r.is_err() {
                 break;
             }
@@ -529,29 +532,39 @@ impl Run<'_> {
 /// Runs one job: System I, then II or III from System I's final state (section 10), with
 /// the reductions of section 11.
 pub fn run_job(job: &JobInput) -> JobResult {
-    run_job_inner(job, None)
+    ready(run_job_with(job, None, &OneJob))
 }
 
 /// [`run_job`] that stops at the next period boundary once `cancel` is set, and then
 /// returns `None` (a cancelled job is not a result; it runs again on `--resume`).
 pub fn run_job_cancellable(job: &JobInput, cancel: &AtomicBool) -> Option<JobResult> {
-    let r = run_job_inner(job, Some(cancel));
+    let r = ready(run_job_with(job, Some(cancel), &OneJob));
     (r.status != Status::Interrupted).then_some(r)
 }
 
-fn run_job_inner(job: &JobInput, cancel: Option<&AtomicBool>) -> JobResult {
+/// [`run_job`] with its steps taken by `engine` and an optional cancel flag (an
+/// interrupted job comes back with status `interrupted`). On [`OneJob`] the future never
+/// waits; on a lane engine it waits at every step for its batch (`sweep::lanes`).
+pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
+    job: &JobInput,
+    cancel: Option<&AtomicBool>,
+    engine: &E,
+) -> JobResult {
     let started = Instant::now();
     let model = Model::new(&job.params);
     let sys = GearSystem::new(&model, &job.run).expect("run settings are validated before a job is built");
     let s = job.initial.unwrap_or_else(|| model.initial_state());
-    let mut run = Run { rk: Rk4::new(sys), s, n: 0, ecc: MaxEccentricity::new(&model), cancel };
+    let mut run = Run { rk: Rk4::new(sys), s, n: 0, ecc: MaxEccentricity::new(&model), cancel, engine };
     let mut res = JobResult::empty(job.job_id, job.system, s);
     res.direction = job.direction;
-    let outcome = system_i(job, &mut run, &mut res).and_then(|sys1| match job.system {
-        System::I => Ok(()),
-        System::II => system_ii(job, &mut run, &sys1, &mut res),
-        System::III => system_iii(job, &mut run, &sys1, &mut res),
-    });
+    let outcome = match system_i(job, &mut run, &mut res).await {
+        Ok(sys1) => match job.system {
+            System::I => Ok(()),
+            System::II => system_ii(job, &mut run, &sys1, &mut res).await,
+            System::III => system_iii(job, &mut run, &sys1, &mut res).await,
+        },
+        Err(e) => Err(e),
+    };
     if let Err(stop) = outcome {
         res.status = stop.reason.into();
         res.stop_tau = Some(stop.tau);
@@ -580,7 +593,11 @@ fn run_job_inner(job: &JobInput, cancel: Option<&AtomicBool>) -> JobResult {
 /// change the trajectory. [choice] MODEL.md gives System I no recorded window; the
 /// paper's Figs. 3–5 draw its phase portrait. A System I that stopped did not finish its
 /// sampled period(s): its force, flash and wear reductions and tables stay null.
-fn system_i(job: &JobInput, run: &mut Run, res: &mut JobResult) -> Result<SystemI, Stop> {
+async fn system_i<E: StepEngine<GearSystem> + ?Sized>(
+    job: &JobInput,
+    run: &mut Run<'_, E>,
+    res: &mut JobResult,
+) -> Result<SystemI, Stop> {
     let r = &job.run;
     let (ns, nw) = run.grid();
     let sp = r.sample_period as u64;
@@ -593,10 +610,10 @@ fn system_i(job: &JobInput, run: &mut Run, res: &mut JobResult) -> Result<System
         let n = run.n;
         let sampled = n >= first_sampled;
         outcome = match rec.as_mut() {
-            Some(rec) if n >= record_from && sampled => run.period(&mut rec.tangents, &mut (&mut rec.obs, &mut bins)),
-            Some(rec) if n >= record_from => run.period(&mut rec.tangents, &mut rec.obs),
-            _ if sampled => run.period(&mut [], &mut bins),
-            _ => run.period(&mut [], &mut ()),
+            Some(rec) if n >= record_from && sampled => run.period(&mut rec.tangents, &mut (&mut rec.obs, &mut bins)).await,
+            Some(rec) if n >= record_from => run.period(&mut rec.tangents, &mut rec.obs).await,
+            _ if sampled => run.period(&mut [], &mut bins).await,
+            _ => run.period(&mut [], &mut ()).await,
         };
     }
     if let Some(rec) = rec {
@@ -634,17 +651,27 @@ fn system_i(job: &JobInput, run: &mut Run, res: &mut JobResult) -> Result<System
 
 /// System II (section 10, step 2): the initial wear table fixed, `transient` periods,
 /// then `record` recorded periods.
-fn system_ii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult) -> Result<(), Stop> {
+async fn system_ii<E: StepEngine<GearSystem> + ?Sized>(
+    job: &JobInput,
+    run: &mut Run<'_, E>,
+    sys1: &SystemI,
+    res: &mut JobResult,
+) -> Result<(), Stop> {
     run.rk.system_mut().set_tables(&sys1.wear_initial, &PhaseTable::default());
-    run.periods(job.run.transient as u64, &mut ())?;
+    run.periods(job.run.transient as u64, &mut ()).await?;
     let rec = Recorder::new(job, run.rk.system(), job.run.record as usize);
-    run.recorded(job.run.record as u64, rec, job, res)
+    run.recorded(job.run.record as u64, rec, job, res).await
 }
 
 /// System III (section 10, step 2): `rounds` rounds of one period each; after every
 /// round the contact force is binned, ΔH̄·cycles_per_round is added to the dynamic wear
 /// and the thermal table is rebuilt. Rounds after `discard_rounds` are recorded.
-fn system_iii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult) -> Result<(), Stop> {
+async fn system_iii<E: StepEngine<GearSystem> + ?Sized>(
+    job: &JobInput,
+    run: &mut Run<'_, E>,
+    sys1: &SystemI,
+    res: &mut JobResult,
+) -> Result<(), Stop> {
     let r = &job.run;
     let model = run.rk.system().model().clone();
     let (p, d) = (&model.p, &model.d);
@@ -665,9 +692,9 @@ fn system_iii(job: &JobInput, run: &mut Run, sys1: &SystemI, res: &mut JobResult
         bins.reset();
         round_stats.reset();
         outcome = if round >= r.discard_rounds {
-            run.period(&mut rec.tangents, &mut (&mut rec.obs, (&mut bins, &mut round_stats)))
+            run.period(&mut rec.tangents, &mut (&mut rec.obs, (&mut bins, &mut round_stats))).await
         } else {
-            run.period(&mut [], &mut (&mut bins, &mut round_stats))
+            run.period(&mut [], &mut (&mut bins, &mut round_stats)).await
         };
         if outcome.is_err() {
             break;

@@ -62,20 +62,16 @@ impl Fractal {
 
 /// Half backlash b̄ = max(0, b̄0 + z̄ + H̄), dimensionless (section 4).
 #[inline(always)]
-pub fn half_backlash(b0: f64, z: f64, wear: f64) -> f64 {
-    (b0 + z + wear).max(0.0)
+pub fn half_backlash<R: super::scalar::Real>(b0: R, z: R, wear: R) -> R {
+    (b0 + z + wear).max(R::splat(0.0))
 }
 
 /// Backlash function f_b(x, b): x − b on the drive side, 0 in separation, x + b on
 /// the back side, dimensionless (section 4). Generic so that its slope (1 or 0) carries
 /// into the tangent.
 #[inline(always)]
-pub fn backlash_fn<T: super::scalar::Scalar>(x: T, b: f64) -> T {
-    if x.re() > b {
-        x - b
-    } else if x.re() < -b {
-        x + b
-    } else {
-        T::cst(0.0)
-    }
+pub fn backlash_fn<T: super::scalar::Scalar>(x: T, b: T::R) -> T {
+    use super::scalar::Real;
+    let (xr, zero) = (x.re(), T::cst(0.0));
+    T::select(xr.gt(b), x - b, T::select(xr.lt(-b), x + b, zero))
 }

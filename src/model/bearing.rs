@@ -1,6 +1,6 @@
 //! Journal bearings: the short-bearing (Capone) oil-film force, MODEL.md section 5.
 
-use super::scalar::Scalar;
+use super::scalar::{Real, Scalar};
 use super::{State, X1, X2, Y1, Y2};
 use std::f64::consts::FRAC_PI_2;
 
@@ -20,7 +20,7 @@ pub fn journal_ecc2(r: f64, x1: f64, y1: f64, x2: f64, y2: f64) -> f64 {
 /// evaluation than [`journal_ecc2`]). The two agree to round-off; `max_eccentricity`
 /// has always used [`journal_ecc2`], and keeping both keeps every table bit-identical.
 #[inline(always)]
-pub fn clearance_ecc2(j1x: f64, j1y: f64, j2x: f64, j2y: f64) -> f64 {
+pub fn clearance_ecc2<R: Real>(j1x: R, j1y: R, j2x: R, j2y: R) -> R {
     let e1 = j1x * j1x + j1y * j1y;
     let e2 = j2x * j2x + j2y * j2y;
     e1.max(e2)
@@ -44,9 +44,8 @@ pub fn capone<T: Scalar>(x: T, y: T, xd: T, yd: T) -> (T, T) {
     let ax = -(x - yd * 2.0);
     let ay = -(y + xd * 2.0);
     let n2 = ax * ax + ay * ay;
-    if n2.re() == 0.0 {
-        return (T::cst(0.0), T::cst(0.0));
-    }
+    // W = 0: no force (the lanes where it holds compute NaN below and select 0)
+    let none = n2.re().eq(T::R::splat(0.0));
     // Three divisions per call: 1/n, 1/sqrt(1 − x² − y²) (its square is 1/(1 − x² − y²))
     // and S's denominator.
     let n = n2.sqrt();
@@ -64,7 +63,7 @@ pub fn capone<T: Scalar>(x: T, y: T, xd: T, yd: T) -> (T, T) {
     let w = -(n * inv_om);
     let fx = w * (x * v * 3.0 - sa * g - ca * s * 2.0);
     let fy = w * (y * v * 3.0 + ca * g - sa * s * 2.0);
-    (fx, fy)
+    (T::select(none, T::cst(0.0), fx), T::select(none, T::cst(0.0), fy))
 }
 
 /// Journal 2 turns clockwise: its force is the mirror image, (−f_x, f_y)(−x, y, −ẋ, ẏ)

@@ -29,6 +29,24 @@ pub const COORDS: [&str; 9] = ["x1", "y1", "xp", "yp", "x2", "y2", "xg", "yg", "
 /// `d<coordinate>` (the state columns of the poincare and trajectory tables).
 pub const STATE_NAMES: [&str; N_STATE] =
     ["x1", "y1", "xp", "yp", "x2", "y2", "xg", "yg", "xh", "dx1", "dy1", "dxp", "dyp", "dx2", "dy2", "dxg", "dyg", "dxh"];
+/// `each_state!(j => { … })`: the block once for each state entry j = 0 … 17, written
+/// out, for the generic code that lanes run too. A loop over an array of lane vectors is
+/// otherwise vectorised across the state entries (strided gathers and scatters, one per
+/// lane) instead of across the lanes; written out, each entry's lane loop is one vector
+/// operation (measured: 352 gathers and 128 scatters fewer in the AVX-512 kernel).
+#[macro_export]
+macro_rules! each_state {
+    ($j:ident => $body:block) => {{
+        $crate::each_state!(@ $j $body; 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17)
+    }};
+    (@ $j:ident $body:block; $($n:literal)*) => {{
+        $({
+            let $j: usize = $n;
+            $body
+        })*
+    }};
+}
+
 /// Number of coordinates (positions); velocity of coordinate i is state entry `N_COORDS + i`.
 pub const N_COORDS: usize = 9;
 /// State index of the pinion journal's x (section 1).
@@ -58,6 +76,8 @@ pub struct Model {
     pub d: Derived,
     pub fractal: Fractal,
     pub(crate) c: Consts,
+    /// what the right-hand side reads
+    pub rc: rhs::RhsCoeffs,
 }
 
 /// Products of parameters used on every right-hand-side call.
@@ -116,7 +136,8 @@ impl Model {
             unb_g: d.mg_bar * p.e_g * d.omega2 * d.omega2,
             te: p.e * p.Omega * p.Omega,
         };
-        Model { p: p.clone(), d, fractal, c }
+        let rc = rhs::RhsCoeffs::of(p, &d, &c);
+        Model { p: p.clone(), d, fractal, c, rc }
     }
 
     /// Initial state of section 6 [choice]: Xh = b̄0 + F_m, everything else 0.

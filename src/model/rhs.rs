@@ -8,26 +8,45 @@ use super::backlash::half_backlash;
 use super::bearing::{capone, capone_mirrored, clearance_ecc2};
 use super::geometry::friction_lever;
 use super::mesh::{combined_stiffness, contact_force, mesh_force, mesh_stiffness};
-use super::scalar::Scalar;
+use super::scalar::{F64x, Scalar};
 use super::tables::PhaseTable;
 use super::{Model, State, N_STATE};
 
+/// Gathers `L` jobs' values of a struct of reals into the struct of their lanes, field by
+/// field (the one place each struct's fields are listed for lanes).
+macro_rules! lane_gather {
+    ($name:ident { $($f:ident),* }) => {
+        impl $name<f64> {
+            /// The lanes of `L` jobs' values, job i in lane i.
+            #[inline(always)]
+            pub fn gather<const L: usize>(v: [&Self; L]) -> $name<F64x<L>> {
+                let mut out = $name { $($f: F64x([0.0; L])),* };
+                for i in 0..L {
+                    $(out.$f.0[i] = v[i].$f;)*
+                }
+                out
+            }
+        }
+    };
+}
+
 /// The terms of the right-hand side that depend on τ alone (sections 4 and 6).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct TimeTerms {
+pub struct TimeTerms<R = f64> {
     /// k̄_h(τ) = 1 + κ·cos(Ω·τ + φ_h)
-    pub kh: f64,
+    pub kh: R,
     /// F_m + F_a·cos(Ω·τ) + e·Ω²·cos(Ω·τ + φ_e): the excitation of the Xh line
-    pub drive: f64,
+    pub drive: R,
     /// pinion unbalance m̄p·e_p·Ω1²·(cos, sin)(Ω1·τ)
-    pub unb_px: f64,
-    pub unb_py: f64,
+    pub unb_px: R,
+    pub unb_py: R,
     /// gear unbalance m̄g·e_g·Ω2²·(cos, −sin)(Ω2·τ)
-    pub unb_gx: f64,
-    pub unb_gy: f64,
+    pub unb_gx: R,
+    pub unb_gy: R,
     /// fractal backlash z̄(τ)
-    pub z: f64,
+    pub z: R,
 }
+lane_gather!(TimeTerms { kh, drive, unb_px, unb_py, unb_gx, unb_gy, z });
 
 impl TimeTerms {
     /// The mesh-periodic part (k̄_h and the drive) from the mesh angle Ω·τ (rad).
@@ -59,14 +78,15 @@ impl TimeTerms {
 
 /// The terms that depend on the contact point, i.e. on the mesh phase φ (sections 3, 4, 9).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PhaseTerms {
+pub struct PhaseTerms<R = f64> {
     /// friction lever Γ(φ)
-    pub lever: f64,
+    pub lever: R,
     /// wear table H̄(φ) (0 in System I)
-    pub wear: f64,
+    pub wear: R,
     /// thermal compliance table c̄_Δ(φ) (0 outside System III)
-    pub compliance: f64,
+    pub compliance: R,
 }
+lane_gather!(PhaseTerms { lever, wear, compliance });
 
 impl PhaseTerms {
     /// Section 3's lever and section 9's table reads at φ. Empty tables read 0.
@@ -77,28 +97,115 @@ impl PhaseTerms {
 
 /// What an evaluation learned besides the derivative.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MeshEval {
+pub struct MeshEval<R = f64> {
     /// mesh force P̄ (dimensionless, section 4)
-    pub mesh_force: f64,
+    pub mesh_force: R,
     /// drive-flank contact force P̄_c (dimensionless, section 4)
-    pub contact_force: f64,
+    pub contact_force: R,
     /// the larger journal eccentricity² in clearance units (≥ 1: bearing contact)
-    pub ecc2: f64,
+    pub ecc2: R,
+}
+
+impl<const L: usize> MeshEval<F64x<L>> {
+    /// Lane i's evaluation.
+    #[inline(always)]
+    pub fn lane(&self, i: usize) -> MeshEval {
+        MeshEval { mesh_force: self.mesh_force.0[i], contact_force: self.contact_force.0[i], ecc2: self.ecc2.0[i] }
+    }
+}
+
+/// The parameters and per-job constants the right-hand side reads (of one job, or of
+/// `L` jobs in lanes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RhsCoeffs<R = f64> {
+    pub b0: R,
+    pub zeta_h: R,
+    pub mu: R,
+    pub k_i: R,
+    pub clearance_ratio: R,
+    pub inv_m1: R,
+    pub inv_mp: R,
+    pub inv_m2: R,
+    pub inv_mg: R,
+    pub two_z1: R,
+    pub two_z2: R,
+    pub two_zp: R,
+    pub two_zg: R,
+    pub vel1: R,
+    pub vel2: R,
+    pub film1: R,
+    pub film2: R,
+    pub w1: R,
+    pub wp: R,
+    pub w2: R,
+    pub wg: R,
+}
+lane_gather!(RhsCoeffs {
+    b0,
+    zeta_h,
+    mu,
+    k_i,
+    clearance_ratio,
+    inv_m1,
+    inv_mp,
+    inv_m2,
+    inv_mg,
+    two_z1,
+    two_z2,
+    two_zp,
+    two_zg,
+    vel1,
+    vel2,
+    film1,
+    film2,
+    w1,
+    wp,
+    w2,
+    wg
+});
+
+impl RhsCoeffs {
+    /// The coefficients of a model's parameters, derived scales and constants.
+    pub(crate) fn of(p: &super::Params, d: &super::Derived, c: &super::Consts) -> Self {
+        RhsCoeffs {
+            b0: p.b0,
+            zeta_h: p.zeta_h,
+            mu: p.mu,
+            k_i: p.k_i,
+            clearance_ratio: d.clearance_ratio,
+            inv_m1: c.inv_m1,
+            inv_mp: c.inv_mp,
+            inv_m2: c.inv_m2,
+            inv_mg: c.inv_mg,
+            two_z1: c.two_z1,
+            two_z2: c.two_z2,
+            two_zp: c.two_zp,
+            two_zg: c.two_zg,
+            vel1: c.vel1,
+            vel2: c.vel2,
+            film1: c.film1,
+            film2: c.film2,
+            w1: c.w1,
+            wp: c.wp,
+            w2: c.w2,
+            wg: c.wg,
+        }
+    }
 }
 
 /// Section 6's equations of motion from precomputed time and phase terms, generic in
-/// the number type (f64 for the trajectory, dual numbers for the tangent).
+/// the number type (f64 for the trajectory, dual numbers for the tangent, and both in
+/// lanes of `L` jobs).
 #[inline(always)]
 pub fn rhs_core<T: Scalar>(
-    m: &Model,
-    tt: &TimeTerms,
-    pt: &PhaseTerms,
-    lambda: f64,
+    c: &RhsCoeffs<T::R>,
+    tt: &TimeTerms<T::R>,
+    pt: &PhaseTerms<T::R>,
+    lambda: T::R,
     s: &[T; N_STATE],
     ds: &mut [T; N_STATE],
-) -> MeshEval {
-    let p = &m.p;
-    let c = &m.c;
+) -> MeshEval<T::R> {
+    let p = c;
     let b = half_backlash(p.b0, tt.z, pt.wear);
     let k = combined_stiffness(tt.kh, pt.compliance);
     let [x1, y1, xp, yp, x2, y2, xg, yg, xh, dx1, dy1, dxp, dyp, dx2, dy2, dxg, dyg, dxh] = *s;
@@ -107,7 +214,7 @@ pub fn rhs_core<T: Scalar>(
     let fric = pm * (p.mu * lambda);
 
     // Section 5: journal coordinates in clearance units, velocities per journal angle.
-    let r = m.d.clearance_ratio;
+    let r = c.clearance_ratio;
     let (j1x, j1y) = (x1 * r, y1 * r);
     let (j2x, j2y) = (x2 * r, y2 * r);
     let (f1x, f1y) = capone(j1x, j1y, dx1 * c.vel1, dy1 * c.vel1);
@@ -121,7 +228,7 @@ pub fn rhs_core<T: Scalar>(
     let a2y = (-((dy2 - dyg) * c.two_z2) - (y2 - yg) * p.k_i + f2y * c.film2 - c.w2) * c.inv_m2;
     let agx = (-(dxg * c.two_zg) - (dxg - dx2) * c.two_z2 - (xg - x2) * p.k_i - fric + tt.unb_gx) * c.inv_mg;
     let agy = (-(dyg * c.two_zg) - (dyg - dy2) * c.two_z2 - (yg - y2) * p.k_i + pm + (tt.unb_gy - c.wg)) * c.inv_mg;
-    let ahh = -(pm * (1.0 + p.mu * lambda * pt.lever)) + tt.drive + (apy - agy);
+    let ahh = -(pm * (p.mu * lambda * pt.lever + 1.0)) + tt.drive + (apy - agy);
 
     *ds = [dx1, dy1, dxp, dyp, dx2, dy2, dxg, dyg, dxh, a1x, a1y, apx, apy, a2x, a2y, agx, agy, ahh];
 
@@ -152,6 +259,6 @@ pub fn rhs(m: &Model, at: &RhsAt, s: &State) -> (State, MeshEval) {
     let tt = TimeTerms::exact(m, at.tau);
     let pt = PhaseTerms::at(m, at.phi, at.wear, at.compliance);
     let mut ds = [0.0; N_STATE];
-    let e = rhs_core(m, &tt, &pt, at.lambda, s, &mut ds);
+    let e = rhs_core(&m.rc, &tt, &pt, at.lambda, s, &mut ds);
     (ds, e)
 }

@@ -6,14 +6,16 @@
 use super::merge::compact_dir;
 use super::plan::Plan;
 use super::Report;
+use crate::integrate::lanes::{drive, Batch, LaneEngine, LaneTask, Lanes};
 use crate::job::Status;
-use crate::job::{run_job_cancellable, JobResult};
+use crate::job::{run_job_cancellable, run_job_with, JobInput, JobResult};
 use crate::signals::Signals;
 use crate::store::dir::{remove_stale_tmp, shard_flag, shard_text, Mode, PartsFile, ResultsDir, Start};
 use crate::store::manifest::{short, Machine, Manifest, PanicRow};
 use crate::store::rows::TableRows;
 use crate::store::{job_ids, read_parquet, write_parquet, write_text, StoreError};
 use std::collections::{BTreeMap, HashSet};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicU64;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -43,6 +45,8 @@ pub struct RunOptions {
     pub force: bool,
     /// (K, N): run the jobs with job_id % N == K (chains with seed_from_previous)
     pub shard: Option<(u64, u64)>,
+    /// jobs advanced together per thread (issue 14; results do not depend on it)
+    pub lanes: Lanes,
 }
 
 /// Why a run did not complete.
@@ -249,24 +253,151 @@ pub(crate) fn run_one(
         job.initial = initial;
     }
     let r = std::panic::catch_unwind(|| {
-        if panic_id == Some(id) {
-            panic!("test panic requested by {PANIC_ENV} for job {id}");
-        }
+        test_panic(panic_id, id);
         run_job_cancellable(&job, stop)
     });
     match r {
         Ok(result) => result,
-        Err(e) => {
-            let msg = e
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "panic".into());
-            let mut result = JobResult::empty(id, job.system, job.initial.unwrap_or([f64::NAN; 18]));
-            result.status = Status::Panic;
-            result.message = Some(msg);
-            Some(result)
+        Err(e) => Some(panic_result(&job, e)),
+    }
+}
+
+/// The test hook of [`PANIC_ENV`].
+fn test_panic(panic_id: Option<u64>, id: u64) {
+    if panic_id == Some(id) {
+        panic!("test panic requested by {PANIC_ENV} for job {id}");
+    }
+}
+
+/// The row of a job that panicked, with the panic's message.
+fn panic_result(job: &JobInput, e: Box<dyn std::any::Any + Send>) -> JobResult {
+    let msg = e
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".into());
+    let mut result = JobResult::empty(job.job_id, job.system, job.initial.unwrap_or([f64::NAN; 18]));
+    result.status = Status::Panic;
+    result.message = Some(msg);
+    result
+}
+
+/// What every worker thread shares: the plan, the shard's chains and the next slot to
+/// take, the stop flag, the jobs already done and the writer's channel.
+struct Worker<'a> {
+    plan: &'a Plan,
+    sc: ShardChains,
+    next: &'a AtomicU64,
+    stop: &'a AtomicBool,
+    done: &'a HashSet<u64>,
+    tx: mpsc::Sender<((u64, usize), JobResult)>,
+    panic_id: Option<u64>,
+}
+
+impl Worker<'_> {
+    /// The next chain (its slot and job ids) with a job not yet done, in run order.
+    fn next_chain(&self) -> Option<(u64, Vec<u64>)> {
+        loop {
+            let slot = self.next.fetch_add(1, Ordering::Relaxed);
+            if slot >= self.sc.slots() || self.stop.load(Ordering::Relaxed) {
+                return None;
+            }
+            let ids = self.plan.chain(self.sc.chain(slot));
+            if !ids.iter().all(|id| self.done.contains(id)) {
+                return Some((slot, ids));
+            }
         }
+    }
+
+    /// The scalar worker: one job at a time.
+    fn scalar(&self) {
+        while let Some((slot, ids)) = self.next_chain() {
+            let mut state = None;
+            for (i, id) in ids.into_iter().enumerate() {
+                if self.stop.load(Ordering::Relaxed) {
+                    return;
+                }
+                let Some(r) = run_one(self.plan, id, state, self.panic_id, self.stop) else { return };
+                if !self.send(slot, i, id, r, &mut state) {
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Hands a finished job to the writer (unless it was done before) and keeps its final
+    /// state as the chain's next seed; false when the writer is gone.
+    fn send(&self, slot: u64, i: usize, id: u64, r: JobResult, state: &mut Option<crate::model::State>) -> bool {
+        *state = self.plan.spec.seed_from_previous.then_some(r.final_state);
+        self.done.contains(&id) || self.tx.send(((slot, i), r)).is_ok()
+    }
+
+    /// The rest of a chain from its job `from`, seeded with `state`, on a lane engine;
+    /// `at` holds the job it is on and that job's seed (for a panic's row).
+    async fn chain(
+        &self,
+        slot: u64,
+        ids: &[u64],
+        from: usize,
+        mut state: Option<crate::model::State>,
+        batch: &Batch,
+        lane: usize,
+        at: &std::cell::Cell<(usize, Option<crate::model::State>)>,
+    ) {
+        for (i, &id) in ids.iter().enumerate().skip(from) {
+            if self.stop.load(Ordering::Relaxed) {
+                return;
+            }
+            at.set((i, state));
+            test_panic(self.panic_id, id);
+            let r = run_job_with(&self.job(id, state), Some(self.stop), &LaneEngine::new(batch, lane)).await;
+            if r.status == Status::Interrupted || !self.send(slot, i, id, r, &mut state) {
+                return;
+            }
+        }
+    }
+
+    /// Job `id` with a chain's seed as its start state (the chain's first job keeps the
+    /// plan's: section 6's, or the x0_* axes').
+    fn job(&self, id: u64, state: Option<crate::model::State>) -> JobInput {
+        let mut job = self.plan.job(id);
+        if state.is_some() {
+            job.initial = state;
+        }
+        job
+    }
+
+    /// The lane worker: up to `kernel.width()` chains at once, one per lane, each job
+    /// waiting at every step for the batch. A job that panics becomes a `panic` row, as
+    /// on the scalar path, and its chain goes on from the next job in the same lane; the
+    /// other lanes' jobs are untouched (each is its own future, polled apart).
+    fn lanes(&self, kernel: crate::integrate::lanes::Kernel) {
+        type Chain = (u64, std::rc::Rc<Vec<u64>>);
+        let width = kernel.width();
+        let batch = Batch::default();
+        let at: Vec<std::cell::Cell<(usize, Option<crate::model::State>)>> =
+            (0..width).map(|_| std::cell::Cell::new((0, None))).collect();
+        let chains: std::cell::RefCell<Vec<Option<Chain>>> = std::cell::RefCell::new(vec![None; width]);
+        let (batch_r, at_r, chains_r) = (&batch, &at, &chains);
+        let start = move |l: usize, slot: u64, ids: std::rc::Rc<Vec<u64>>, from: usize, state| -> LaneTask<'_> {
+            chains_r.borrow_mut()[l] = Some((slot, std::rc::Rc::clone(&ids)));
+            Box::pin(async move { self.chain(slot, &ids, from, state, batch_r, l, &at_r[l]).await })
+        };
+        drive(
+            kernel,
+            &batch,
+            |l| self.next_chain().map(|(slot, ids)| start(l, slot, std::rc::Rc::new(ids), 0, None)),
+            |l, e| {
+                let (slot, ids) = chains.borrow_mut()[l].take().expect("a lane that panicked ran a chain");
+                let (i, seed) = at[l].get();
+                let id = ids[i];
+                let mut state = None;
+                if !self.send(slot, i, id, panic_result(&self.job(id, seed), e), &mut state) {
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue((i + 1 < ids.len()).then(|| start(l, slot, ids, i + 1, state)))
+            },
+        );
     }
 }
 
@@ -370,31 +501,18 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
         let stop = Arc::clone(&stop);
         let done = Arc::clone(&done);
         let threads = opts.threads;
+        let kernel = opts.lanes.kernel();
         std::thread::spawn(move || {
             let next = AtomicU64::new(0);
             pool.scope(|s| {
                 for _ in 0..threads {
                     let tx = tx.clone();
-                    let (next, plan, stop, done) = (&next, &plan, &stop, &done);
-                    s.spawn(move |_| loop {
-                        let slot = next.fetch_add(1, Ordering::Relaxed);
-                        if slot >= sc.slots() || stop.load(Ordering::Relaxed) {
-                            return;
-                        }
-                        let ids = plan.chain(sc.chain(slot));
-                        if ids.iter().all(|id| done.contains(id)) {
-                            continue;
-                        }
-                        let mut state = None;
-                        for (i, id) in ids.into_iter().enumerate() {
-                            if stop.load(Ordering::Relaxed) {
-                                return;
-                            }
-                            let Some(r) = run_one(plan, id, state, panic_id, stop) else { return };
-                            state = plan.spec.seed_from_previous.then_some(r.final_state);
-                            if !done.contains(&id) && tx.send(((slot, i), r)).is_err() {
-                                return;
-                            }
+                    let (next, plan, stop, done) = (&next, &plan, &*stop, &*done);
+                    s.spawn(move |_| {
+                        let w = Worker { plan, sc, next, stop, done, tx, panic_id };
+                        match kernel {
+                            None => w.scalar(),
+                            Some(k) => w.lanes(k),
                         }
                     });
                 }
