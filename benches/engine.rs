@@ -22,7 +22,7 @@ fn bench_rhs(c: &mut Criterion) {
     let mut ds = [0.0; 18];
     c.bench_function("rhs_eval", |b| {
         b.iter(|| {
-            rhs_core(&m, black_box(&tt), black_box(&pt), -1.0, black_box(&s), &mut ds);
+            rhs_core(&m.rc, black_box(&tt), black_box(&pt), -1.0, black_box(&s), &mut ds);
             black_box(&ds);
         })
     });
