@@ -224,7 +224,7 @@ fn random_system_iii_sweep_is_identical_for_every_width_thread_count_and_shard()
 fn chains_in_lanes_and_a_panic_in_a_lane_keep_every_other_job() {
     let d = tmp("lanes-chain");
     let text =
-        "name = \"chain\"\nsystem = \"II\"\nseed_from_previous = true\n[run]\nsample_period = 30\ntransient = 4\nrecord = 8\n\
+        "name = \"chain\"\nsystem = \"II\"\n[run]\nseed_from_previous = true\nsample_period = 30\ntransient = 4\nrecord = 8\n\
                 [grid]\nOmega = { from = 1.0, to = 3.0, n = 6 }\nD = [1.3, 1.5, 1.7]\n[outputs]\nspectrum = true\n";
     let spec = write(&d, "chain.toml", text);
     let (a, b) = (d.join("a"), d.join("b"));
