@@ -566,8 +566,7 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     let s = &plan.spec;
     println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), gearsweep::store::manifest::short(&s.hash));
     if let Some(p) = &s.profile {
-        let v: Vec<String> = p.values.iter().map(|(k, x)| format!("{k} = {x}")).collect();
-        println!("profile   {} ({}; [params] and [grid] override it)", p.name, v.join(", "));
+        println!("profile   {} ({}; [params] and [grid] override it)", p.name, p.summary());
     }
     println!("jobs      {}", plan.count);
     if s.seed_from_previous {
@@ -677,8 +676,7 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     );
     let stored = Spec::parse(Path::new("runs.parquet spec_toml"), get("spec_toml")).ok();
     if let Some(p) = stored.as_ref().and_then(|s| s.profile.as_ref()) {
-        let v: Vec<String> = p.values.iter().map(|(k, x)| format!("{k} = {x}")).collect();
-        println!("profile   {} ({})", p.name, v.join(", "));
+        println!("profile   {} ({})", p.name, p.summary());
     }
     if let Some(st) = b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()) {
         let mut counts = std::collections::BTreeMap::<&str, u64>::new();

@@ -86,6 +86,13 @@ pub struct ProfileUse {
     pub values: Vec<(String, f64)>,
 }
 
+impl ProfileUse {
+    /// The values as `k = v, …` in the file's order (what `plan` and `inspect` print).
+    pub fn summary(&self) -> String {
+        self.values.iter().map(|(k, x)| format!("{k} = {x}")).collect::<Vec<_>>().join(", ")
+    }
+}
+
 const TOP_KEYS: [&str; 9] = ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs"];
 
 /// The top-level key naming a parameter profile: `profile = "paper"` reads
