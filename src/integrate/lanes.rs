@@ -19,6 +19,9 @@
 //! for AVX2, and otherwise the baseline target (SSE2 on x86_64, NEON on aarch64), which
 //! runs any width with 2-wide vectors.
 
+// Lane and state loops index several arrays in step; index loops say so plainly.
+#![allow(clippy::needless_range_loop)]
+
 use super::rk4::{rk4_step, scalar_step, Rk4Stages, StepEngine, StepResult, STAGE_HALF_STEP};
 use super::tangent::rk4_tangent;
 use super::{GearSystem, StopReason, System};

@@ -15,6 +15,9 @@
 //! never `a.re * (1/b.re)`), so the real part of a dual evaluation is bit-for-bit the
 //! real evaluation.
 
+// Lane loops index several arrays in step; index loops say so plainly.
+#![allow(clippy::needless_range_loop)]
+
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// A real number (`f64`) or a batch of `L` of them ([`F64x`]): the arithmetic, the
@@ -131,6 +134,7 @@ macro_rules! lanes_binop {
         impl<const L: usize> $tr for F64x<L> {
             type Output = Self;
             #[inline(always)]
+            #[allow(clippy::assign_op_pattern)]
             fn $f(self, o: Self) -> Self {
                 let mut r = self.0;
                 for i in 0..L {
@@ -142,6 +146,7 @@ macro_rules! lanes_binop {
         impl<const L: usize> $tr<f64> for F64x<L> {
             type Output = Self;
             #[inline(always)]
+            #[allow(clippy::assign_op_pattern)]
             fn $f(self, o: f64) -> Self {
                 let mut r = self.0;
                 for x in r.iter_mut() {

@@ -332,6 +332,7 @@ impl Worker<'_> {
         self.done.contains(&id) || self.tx.send(((slot, i), r)).is_ok()
     }
 
+    #[allow(clippy::too_many_arguments)]
     /// The rest of a chain from its job `from`, seeded with `state`, on a lane engine;
     /// `at` holds the job it is on and that job's seed (for a panic's row).
     async fn chain(
