@@ -12,24 +12,6 @@ use super::scalar::{F64x, Scalar};
 use super::tables::PhaseTable;
 use super::{Model, State, N_STATE};
 
-/// Gathers `L` jobs' values of a struct of reals into the struct of their lanes, field by
-/// field (the one place each struct's fields are listed for lanes).
-macro_rules! lane_gather {
-    ($name:ident { $($f:ident),* }) => {
-        impl $name<f64> {
-            /// The lanes of `L` jobs' values, job i in lane i.
-            #[inline(always)]
-            pub fn gather<const L: usize>(v: [&Self; L]) -> $name<F64x<L>> {
-                let mut out = $name { $($f: F64x([0.0; L])),* };
-                for i in 0..L {
-                    $(out.$f.0[i] = v[i].$f;)*
-                }
-                out
-            }
-        }
-    };
-}
-
 /// The terms of the right-hand side that depend on τ alone (sections 4 and 6).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TimeTerms<R = f64> {
@@ -46,7 +28,6 @@ pub struct TimeTerms<R = f64> {
     /// fractal backlash z̄(τ)
     pub z: R,
 }
-lane_gather!(TimeTerms { kh, drive, unb_px, unb_py, unb_gx, unb_gy, z });
 
 impl TimeTerms {
     /// The mesh-periodic part (k̄_h and the drive) from the mesh angle Ω·τ (rad).
@@ -86,7 +67,6 @@ pub struct PhaseTerms<R = f64> {
     /// thermal compliance table c̄_Δ(φ) (0 outside System III)
     pub compliance: R,
 }
-lane_gather!(PhaseTerms { lever, wear, compliance });
 
 impl PhaseTerms {
     /// Section 3's lever and section 9's table reads at φ. Empty tables read 0.
@@ -140,29 +120,6 @@ pub struct RhsCoeffs<R = f64> {
     pub w2: R,
     pub wg: R,
 }
-lane_gather!(RhsCoeffs {
-    b0,
-    zeta_h,
-    mu,
-    k_i,
-    clearance_ratio,
-    inv_m1,
-    inv_mp,
-    inv_m2,
-    inv_mg,
-    two_z1,
-    two_z2,
-    two_zp,
-    two_zg,
-    vel1,
-    vel2,
-    film1,
-    film2,
-    w1,
-    wp,
-    w2,
-    wg
-});
 
 impl RhsCoeffs {
     /// The coefficients of a model's parameters, derived scales and constants.
