@@ -595,9 +595,7 @@ pub fn drive<'t>(
 /// each with its own start state; results in the order of `jobs`. A job that panics
 /// is reported as `Err` with its message. For `single --lanes`, the tests and the benches.
 pub fn run_jobs(jobs: &[crate::job::JobInput], kernel: Option<Kernel>) -> Vec<Result<crate::job::JobResult, String>> {
-    let msg = |e: Box<dyn std::any::Any + Send>| {
-        e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
-    };
+    let msg = |e: Box<dyn std::any::Any + Send>| crate::job::panic_message(&*e);
     let Some(kernel) = kernel else {
         return jobs.iter().map(|j| std::panic::catch_unwind(|| crate::job::run_job(j)).map_err(msg)).collect();
     };

@@ -529,6 +529,15 @@ impl<E: StepEngine<GearSystem> + ?Sized> Run<'_, E> {
     }
 }
 
+/// The message of a caught panic (its `String` or `&str` payload, else "panic"): what a
+/// `panic` row says, on the scalar path and in lanes alike.
+pub fn panic_message(e: &(dyn std::any::Any + Send)) -> String {
+    e.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".into())
+}
+
 /// Runs one job: System I, then II or III from System I's final state (section 10), with
 /// the reductions of section 11.
 pub fn run_job(job: &JobInput) -> JobResult {

@@ -271,11 +271,7 @@ fn test_panic(panic_id: Option<u64>, id: u64) {
 
 /// The row of a job that panicked, with the panic's message.
 fn panic_result(job: &JobInput, e: Box<dyn std::any::Any + Send>) -> JobResult {
-    let msg = e
-        .downcast_ref::<String>()
-        .cloned()
-        .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
-        .unwrap_or_else(|| "panic".into());
+    let msg = crate::job::panic_message(&*e);
     let mut result = JobResult::empty(job.job_id, job.system, job.initial.unwrap_or([f64::NAN; 18]));
     result.status = Status::Panic;
     result.message = Some(msg);
