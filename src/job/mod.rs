@@ -426,7 +426,7 @@ impl Recorder {
     /// QR-re-orthonormalised at every bin edge (N_s/N_w steps) instead: the oil-film modes
     /// contract by e^(−8…−19) per unit τ, so over a whole period their vectors fall below
     /// round-off from the leading directions and ln|R_ii| saturates near ln(ε)/T̄ or
-    /// underflows to −∞ (measured; see tests/lyapunov_gear.rs).
+    /// underflows to −∞ (measured; see tests/it/lyapunov_gear.rs).
     fn new(job: &JobInput, sys: &GearSystem, periods: usize) -> Self {
         let o = &job.outputs;
         let ns = crate::integrate::System::steps_per_period(sys);

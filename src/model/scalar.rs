@@ -318,7 +318,7 @@ impl<R: Real> Scalar for R {
 /// Arc tangent to within about one ulp, inlinable (the bearing force's only
 /// transcendental, twice per right-hand side). Cephes' reduction to |x| ≤ 0.66 and its
 /// degree 4/5 rational approximation in x²; tested against `f64::atan` over the whole
-/// line in `tests/oracles.rs`. Written once for f64 and for lanes: the reduction's
+/// line in `tests/it/oracles.rs`. Written once for f64 and for lanes: the reduction's
 /// branches are selects, so every lane is the f64 result.
 #[inline(always)]
 pub fn atan<R: Real>(x: R) -> R {

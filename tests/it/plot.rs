@@ -2,8 +2,7 @@
 //! them (issue 5): the PNG decodes, has the asked size and is not blank; SVG by extension;
 //! the Markdown table equals the Parquet values; bad plot requests exit 2 and write nothing.
 
-mod common;
-use common::bin;
+use crate::common::bin;
 
 use arrow_array::Array;
 use gearsweep::store::read_parquet;

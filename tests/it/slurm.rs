@@ -1,10 +1,9 @@
 //! Sweeps as Slurm job arrays on a real single-node Slurm (issue 7). Needs Debian's
 //! slurm-wlm and munge (`.ci/run` installs them) and runs only when asked:
-//! `cargo test --release --test slurm -- --ignored`. If the daemons cannot start, the
+//! `cargo test --release --test it -- --ignored slurm::`. If the daemons cannot start, the
 //! test fails with their own log lines; it never skips.
 
-mod common;
-use common::result_tables;
+use crate::common::result_tables;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};

@@ -1,7 +1,6 @@
 //! Every file of ../shared/golden/ against the engine, within each file's tolerances.
 
-mod common;
-use common::*;
+use crate::common::*;
 use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::job::Status;
 use gearsweep::model::backlash::{Fractal, FractalInputs};

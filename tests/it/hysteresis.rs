@@ -13,8 +13,7 @@
 //! point with the previous point's final state, as `seed_from_previous` does; the basin
 //! map is numbered by the production `number_attractors`.
 
-mod common;
-use common::oscillator::{Oscillator, HARDENING};
+use crate::common::oscillator::{Oscillator, HARDENING};
 use gearsweep::integrate::Rk4;
 use gearsweep::model::{State, N_STATE};
 use gearsweep::observe::poincare::Poincare;

@@ -1,7 +1,6 @@
 //! End-to-end runs of the `gearsweep` binary.
 
-mod common;
-use common::run;
+use crate::common::run;
 
 fn field<'a>(stdout: &'a str, key: &str) -> &'a str {
     stdout.lines().find(|l| l.starts_with(key)).unwrap_or_else(|| panic!("no {key:?} line in\n{stdout}"))[key.len()..].trim()

@@ -1,8 +1,7 @@
 //! Faults during a run (issue 6): the lock file, a stale lock, and a disk that fills up.
 
-mod common;
-use common::result_tables;
-use common::{bin, run, tmp};
+use crate::common::result_tables;
+use crate::common::{bin, run, tmp};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

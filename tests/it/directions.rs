@@ -3,9 +3,8 @@
 //! the overlay), and basin maps (`x0_*` axes, the `initial_state` and `attractor`
 //! columns, `--color attractor`), deterministic across threads and shards.
 
-mod common;
+use crate::common::{result_tables, run, tmp};
 use arrow_array::{Array, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
-use common::{result_tables, run, tmp};
 use std::path::Path;
 
 fn runs(dir: &Path) -> RecordBatch {

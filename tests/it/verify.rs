@@ -4,8 +4,7 @@
 //! shards and their merge verify; a manifest from before checksums says so and is still
 //! re-derived.
 
-mod common;
-use common::{result_tables, run, tmp};
+use crate::common::{result_tables, run, tmp};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

@@ -2,8 +2,7 @@
 //! bit for bit, whatever the width, the instruction set, the threads, the shards, and
 //! whichever jobs share a batch, stopped and panicking jobs included.
 
-mod common;
-use common::{bin, result_tables, run, tmp};
+use crate::common::{bin, result_tables, run, tmp};
 use gearsweep::integrate::lanes::{run_jobs, Kernel, Lanes};
 use gearsweep::job::{JobInput, JobResult, Outputs, System};
 use gearsweep::model::scalar::{atan, F64x, Real};

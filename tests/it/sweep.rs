@@ -1,9 +1,8 @@
 //! Sweeps end to end (issue 4): spec expansion, the binary's run/plan/inspect/merge,
 //! Parquet read back, determinism across threads and shards, resume after kill -9.
 
-mod common;
-use common::result_tables;
-use common::{bin, run, tmp};
+use crate::common::result_tables;
+use crate::common::{bin, run, tmp};
 use gearsweep::store::read_parquet;
 use gearsweep::sweep::plan::Plan;
 use gearsweep::sweep::spec::Spec;

@@ -1,5 +1,5 @@
-//! Forced oscillators as `System`s for the oracle tests (tests/oracles.rs,
-//! tests/regimes.rs): stage time of half-step i of period n is t = (n·steps + i/2)·h,
+//! Forced oscillators as `System`s for the oracle tests (tests/it/oracles.rs,
+//! tests/it/regimes.rs): stage time of half-step i of period n is t = (n·steps + i/2)·h,
 //! the same grid the gear's time terms live on.
 
 use gearsweep::integrate::{StopReason, System};

@@ -1,8 +1,7 @@
 //! Issue 11: a fresh clone must just work, and the defects an adversarial pass found.
 //! Each test is named after what it guards; docs/RELIABILITY.md lists the messages.
 
-mod common;
-use common::{bin, result_tables, run, tmp};
+use crate::common::{bin, result_tables, run, tmp};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};

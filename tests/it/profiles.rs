@@ -3,8 +3,7 @@
 //! `[grid]`; the resolved values are appended to the stored spec text, so the hash moves
 //! with them, `--resume` refuses a changed profile and `verify` needs no profile file.
 
-mod common;
-use common::{run, tmp};
+use crate::common::{run, tmp};
 use gearsweep::model::Params;
 use gearsweep::sweep::spec::Spec;
 use std::path::{Path, PathBuf};
@@ -133,7 +132,7 @@ fn a_profiled_run_verifies_without_its_profile_and_refuses_a_changed_one() {
     assert!(v.contains("identical bit for bit"), "{v}");
     // `single --profile` reads the same values (found from the current directory)
     std::fs::write(&prof, PROFILE).unwrap();
-    let s = common::bin()
+    let s = crate::common::bin()
         .current_dir(&d)
         .args(["single", "--profile", "test", "--set", "sample_period=10", "--no-lyapunov"])
         .output()

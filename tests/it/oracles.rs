@@ -5,8 +5,7 @@
 //! production driver (`Rk4<S: System>`), the production Lyapunov observer and the
 //! production Poincaré observer, as ChaosTools' tests do.
 
-mod common;
-use common::oscillator::Oscillator;
+use crate::common::oscillator::Oscillator;
 use gearsweep::integrate::tangent::jvp;
 use gearsweep::integrate::{GearSystem, Rk4, StopReason, System};
 use gearsweep::model::rhs::{rhs, PhaseTerms, RhsAt, TimeTerms};

@@ -2,14 +2,13 @@
 //! the file, the key and the value and says what is allowed, and nothing written.
 //! docs/RELIABILITY.md lists these cases with the messages users see.
 
-mod common;
-use common::tmp;
+use crate::common::tmp;
 
 use std::path::{Path, PathBuf};
 
 /// Exit code and stderr.
 fn run(args: &[&str]) -> (i32, String) {
-    let (c, _, e) = common::run(args);
+    let (c, _, e) = crate::common::run(args);
     (c, e)
 }
 

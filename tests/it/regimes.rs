@@ -12,8 +12,7 @@
 //!   closed curve, λ1 = −ζω0;
 //! - the damped free oscillator: a fixed point of the map (period 1), λ1 = −ζ.
 
-mod common;
-use common::oscillator::Oscillator;
+use crate::common::oscillator::Oscillator;
 use gearsweep::integrate::Rk4;
 use gearsweep::model::{State, N_STATE};
 use gearsweep::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};

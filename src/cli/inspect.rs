@@ -1,0 +1,117 @@
+//! `gearsweep inspect`: status counts and the ranges of the main columns of a results directory, or the state of a sharded run.
+
+use super::*;
+
+#[derive(clap::Args)]
+pub struct Args {
+    pub dir: PathBuf,
+}
+
+pub fn run(args: Args) -> Result<ExitCode, UsageError> {
+    let Args { dir } = args;
+    let (_unpacked, dir) = open_target(&dir)?;
+    inspect(&dir)
+}
+
+fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
+    use arrow_array::{Array, Float64Array, StringArray};
+    use gearsweep::sweep::slurm::{shard_count, shard_state, ShardState};
+    let rd = gearsweep::store::dir::ResultsDir::new(dir);
+    let runs = rd.runs();
+    if let Some(n) = shard_count(dir) {
+        let states: Vec<ShardState> = (0..n).map(|k| shard_state(dir, k)).collect();
+        println!("{}: sharded run of {n} shards", dir.display());
+        for (k, st) in states.iter().enumerate() {
+            let log = rd.shard_log(k as u64);
+            let last = std::fs::read_to_string(&log).ok().and_then(|t| t.lines().last().map(str::to_string)).unwrap_or_default();
+            println!("shard {k:<4} {:<9} {}", st.as_str(), if *st == ShardState::Complete { String::new() } else { last });
+        }
+        let bad: Vec<String> = states
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s != ShardState::Complete)
+            .map(|(k, s)| format!("{k} ({})", s.as_str()))
+            .collect();
+        if bad.is_empty() {
+            println!("all shards complete{}", if runs.exists() { "; merged" } else { "; not merged yet" });
+        } else {
+            println!(
+                "unfinished shards: {}; resubmit with gearsweep slurm SPEC --shards {n} --out {} --submit",
+                bad.join(", "),
+                dir.display()
+            );
+        }
+        if !runs.exists() {
+            return Ok(ExitCode::SUCCESS);
+        }
+    }
+    if !runs.exists() {
+        let parts = rd.parts();
+        if !parts.exists() {
+            if let Ok(Some(m)) = gearsweep::store::manifest::Manifest::read(dir) {
+                // a completed shard with no jobs (more shards than jobs)
+                println!(
+                    "{}: spec {} (hash {}), 0 jobs{}",
+                    dir.display(),
+                    m.spec_name,
+                    gearsweep::store::manifest::short(&m.spec_hash),
+                    m.shard.map(|s| format!(" (shard {s}, which holds no job)")).unwrap_or_default()
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
+        return Err(UsageError(if parts.exists() {
+            format!(
+                "{}: a run in progress or interrupted (parts in .parts/); finish it with gearsweep run SPEC --resume",
+                dir.display()
+            )
+        } else {
+            format!("{}: no runs.parquet; not a results directory", dir.display())
+        }));
+    }
+    let (b, meta) = gearsweep::store::read_parquet(&runs).map_err(|e| UsageError(e.to_string()))?;
+    let get = |k: &str| meta.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str()).unwrap_or("?");
+    println!(
+        "{}: spec {} (hash {}), {} jobs",
+        dir.display(),
+        get("spec_name"),
+        gearsweep::store::manifest::short(get("spec_hash")),
+        b.num_rows()
+    );
+    let stored = Spec::parse(Path::new("runs.parquet spec_toml"), get("spec_toml")).ok();
+    if let Some(p) = stored.as_ref().and_then(|s| s.profile.as_ref()) {
+        println!("profile   {} ({})", p.name, p.summary());
+    }
+    if let Some(st) = b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()) {
+        let mut counts = std::collections::BTreeMap::<&str, u64>::new();
+        for s in st.iter().flatten() {
+            *counts.entry(s).or_default() += 1;
+        }
+        println!("status    {counts:?}");
+    }
+    let runs_schema = gearsweep::store::schema::table("runs").expect("runs is declared");
+    for col in [
+        "top_lyapunov",
+        "rms_xh",
+        "mean_force_N",
+        "flash_max_K",
+        "wear_initial_max_um",
+        "wear_dynamic_max_um",
+        "wear_dynamic_mean_um",
+        "max_eccentricity",
+        "max_h_rho",
+        "elapsed_s",
+    ] {
+        let unit = runs_schema.column(col).map(|c| c.unit).unwrap_or("");
+        if let Some(a) = b.column_by_name(col).and_then(|c| c.as_any().downcast_ref::<Float64Array>()) {
+            let v: Vec<f64> = a.iter().flatten().filter(|x| x.is_finite()).collect();
+            if v.is_empty() {
+                println!("{col:<22} (none)");
+            } else {
+                let (lo, hi) = v.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+                println!("{col:<22} {lo:.6} … {hi:.6} {unit:<3} ({} values)", v.len());
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,116 @@
+//! The subcommands of the `gearsweep` binary, one module each (STYLE.md point 13):
+//! `main.rs` parses the command line and hands each subcommand's arguments to its
+//! module's `run`. The work is in the library; a module here reads its arguments,
+//! calls the library and prints. What the modules share is below: the output macros,
+//! the usage error (exit 2), and the argument checks several commands make.
+
+// Output never panics: a closed pipe (`gearsweep inspect DIR | head`) or a closed
+// terminal ends the printing, not the process with a panic. These shadow std's macros
+// in this module and every module below it.
+macro_rules! println {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+macro_rules! print {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+macro_rules! eprintln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
+pub mod archive;
+pub mod columns;
+pub mod inspect;
+pub mod merge;
+pub mod plan;
+pub mod plot;
+pub mod run;
+pub mod single;
+pub mod slurm;
+pub mod verify;
+
+pub(crate) use gearsweep::integrate::lanes::Lanes;
+pub(crate) use gearsweep::sweep::execute::RunError;
+pub(crate) use gearsweep::sweep::plan::Plan;
+pub(crate) use gearsweep::sweep::spec::Spec;
+pub(crate) use std::path::{Path, PathBuf};
+pub(crate) use std::process::ExitCode;
+
+/// A failure the user caused: message and exit code 2.
+pub struct UsageError(pub String);
+
+/// The process's exit code for a subcommand's outcome: its own, or 2 with the message
+/// of a failure the user caused.
+pub fn exit(outcome: Result<ExitCode, UsageError>) -> ExitCode {
+    match outcome {
+        Ok(code) => code,
+        Err(UsageError(msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The worker count: all cores by default; more than the cores are capped with a
+/// warning (extra threads only share the cores, and spawning 10^5 of them takes minutes).
+fn threads(t: Option<usize>) -> Result<usize, UsageError> {
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    match t {
+        Some(0) => Err(UsageError("--threads 0: need at least 1 thread".into())),
+        Some(n) if n > cores => {
+            eprintln!("warning: --threads {n}: this machine gives this process {cores} cores; using {cores} threads");
+            Ok(cores)
+        }
+        Some(n) => Ok(n),
+        None => Ok(cores),
+    }
+}
+
+/// A path or argument quoted for a POSIX shell when it needs it.
+fn sh(s: &str) -> String {
+    gearsweep::store::manifest::shell_quote(s)
+}
+
+fn load_plan(spec: &std::path::Path, force: bool, profile: Option<&str>) -> Result<Plan, UsageError> {
+    let spec = Spec::load_with_profile(spec, profile).map_err(|e| UsageError(e.to_string()))?;
+    Plan::new(spec, force).map_err(|e| UsageError(e.to_string()))
+}
+
+fn run_error(e: RunError) -> Result<ExitCode, UsageError> {
+    match e {
+        RunError::Usage(m) => Err(UsageError(m)),
+        RunError::Store(e) => {
+            eprintln!("error: {e}");
+            Ok(ExitCode::from(1))
+        }
+        RunError::Interrupted { signal, .. } => {
+            eprintln!("{e}");
+            Ok(ExitCode::from(128 + signal as u8))
+        }
+    }
+}
+
+/// A results directory, or an archive of one unpacked into a temporary directory
+/// (removed when the guard is dropped).
+fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::archive::Unpacked>, PathBuf), UsageError> {
+    if !path.is_file() {
+        return Ok((None, path.to_path_buf()));
+    }
+    use gearsweep::verify::archive::{unpack, UnpackError};
+    match unpack(path, &|| None) {
+        Ok(u) => {
+            let root = u.root().to_path_buf();
+            Ok((Some(u), root))
+        }
+        Err(UnpackError::Usage(m)) => Err(UsageError(m)),
+        Err(UnpackError::Interrupted(s)) => Err(UsageError(format!("{}: unpacking stopped by signal {s}", path.display()))),
+    }
+}

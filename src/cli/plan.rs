@@ -1,0 +1,77 @@
+//! `gearsweep plan`: a spec's job count, axes and an estimated run time from a short calibration.
+
+use super::*;
+use gearsweep::job::{run_job, System};
+
+#[derive(clap::Args)]
+pub struct Args {
+    pub spec: PathBuf,
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Jobs advanced together per thread, one per SIMD lane: auto (the widest this CPU
+    /// runs: 8 with AVX-512F, 4 with AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
+    /// depend on it.
+    #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
+    pub lanes: Lanes,
+    #[arg(long)]
+    pub force: bool,
+    /// Run under the parameter profile NAME (profiles/NAME.toml, found from the spec's
+    /// directory upward; e.g. --profile paper for sweeps/profiles/paper.toml).
+    #[arg(long, value_name = "NAME")]
+    pub profile: Option<String>,
+}
+
+pub fn run(args: Args) -> Result<ExitCode, UsageError> {
+    let Args { spec, threads: t, lanes, force, profile } = args;
+    let threads = threads(t)?;
+    let plan = load_plan(&spec, force, profile.as_deref())?;
+    print_plan(&plan, threads, lanes);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
+    let s = &plan.spec;
+    println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), gearsweep::store::manifest::short(&s.hash));
+    if let Some(p) = &s.profile {
+        println!("profile   {} ({}; [params] and [grid] override it)", p.name, p.summary());
+    }
+    println!("jobs      {}", plan.count);
+    if s.seed_from_previous {
+        let both = if s.both_directions { ", each way (direction = \"both\")" } else { "" };
+        println!("chains    {} along the first axis{both}", plan.chain_count());
+    }
+    for a in &s.axes {
+        let v = &a.columns[0].1;
+        println!("axis      {:<12} {} values, {} … {}", a.label, v.len(), v[0], v[v.len() - 1]);
+    }
+    println!("lanes     {} jobs at once per thread", lanes.describe());
+    // Calibration: time a short System I of job 0 and scale by the periods of one job.
+    let mut job = plan.job(0);
+    let r = &s.run;
+    let cal = r.sample_period.min(40);
+    job.run.sample_period = cal;
+    job.run.sample_average = 1;
+    job.system = gearsweep::job::System::I;
+    let t = std::time::Instant::now();
+    let _ = run_job(&job);
+    let per_period = t.elapsed().as_secs_f64() / cal as f64;
+    let lyap = if s.outputs.lyapunov_spectrum > 0 {
+        2.5 * s.outputs.lyapunov_spectrum as f64
+    } else if s.outputs.lyapunov {
+        2.5
+    } else {
+        1.0
+    };
+    let periods = r.sample_period as f64
+        + match s.system {
+            System::I => (lyap - 1.0) * r.record.min(r.sample_period) as f64,
+            System::II => r.transient as f64 + lyap * r.record as f64,
+            System::III => r.discard_rounds as f64 + lyap * (r.rounds - r.discard_rounds) as f64,
+        };
+    let total = per_period * periods * plan.count as f64 / threads as f64;
+    println!(
+        "estimate  {:.1} s per job, {} on {threads} threads (from a {cal}-period calibration)",
+        per_period * periods,
+        gearsweep::sweep::human_duration(total)
+    );
+}

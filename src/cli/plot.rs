@@ -1,0 +1,25 @@
+//! `gearsweep plot`: a figure (PNG or SVG), its data as CSV, or a Markdown table, from a
+//! results directory or an archive of one. The arguments are the library's
+//! (`gearsweep::plot::PlotArgs`), which draws; this module opens the target and reports.
+
+use super::*;
+
+pub fn run(mut args: gearsweep::plot::PlotArgs) -> Result<ExitCode, UsageError> {
+    let t = std::time::Instant::now();
+    let (_unpacked, dir) = open_target(&args.dir)?;
+    if _unpacked.is_some() && args.out.is_none() && args.kind != gearsweep::plot::Kind::Table {
+        return Err(UsageError(format!(
+            "{}: an archive; plot from it with --out FILE.png (the default DIR/plots/ would be inside the archive)",
+            args.dir.display()
+        )));
+    }
+    args.dir = dir;
+    let out = gearsweep::plot::plot(&args).map_err(|e| UsageError(e.to_string()))?;
+    match (&out.path, &out.markdown) {
+        (Some(p), Some(_)) => eprintln!("{}: table written", p.display()),
+        (Some(p), None) => eprintln!("{}: {} points in {:.2} s", p.display(), out.points, t.elapsed().as_secs_f64()),
+        (None, Some(md)) => print!("{md}"),
+        (None, None) => {}
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,133 @@
+//! `gearsweep single`: one job on the built-in defaults (or a profile, or --set values) and its summary.
+
+use super::*;
+use gearsweep::integrate::lanes::run_jobs;
+use gearsweep::job::{JobInput, Outputs, System};
+use gearsweep::model::params::apply_override;
+use gearsweep::model::{Params, RunSettings, XH};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Pipeline: I (System I only), II or III (System I, then II or III).
+    #[arg(long, default_value = "I", value_parser = ["I", "II", "III"])]
+    pub system: String,
+    /// Override a parameter or run setting, e.g. --set Omega=2.5 (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Skip the top Lyapunov exponent.
+    #[arg(long)]
+    pub no_lyapunov: bool,
+    /// Also compute the first K Lyapunov exponents (K ≤ 18).
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub lyapunov_spectrum: u32,
+    /// List every name --set accepts, with its default, and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Jobs advanced together per thread, one per SIMD lane: auto (the widest this CPU
+    /// runs: 8 with AVX-512F, 4 with AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
+    /// depend on it.
+    #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
+    pub lanes: Lanes,
+    /// Start from the parameter profile NAME (profiles/NAME.toml or
+    /// sweeps/profiles/NAME.toml, found from the current directory upward); --set overrides it.
+    #[arg(long, value_name = "NAME")]
+    pub profile: Option<String>,
+}
+
+pub fn run(args: Args) -> Result<ExitCode, UsageError> {
+    let Args { system, set, no_lyapunov, lyapunov_spectrum, list, lanes, profile } = args;
+    if list {
+        print_names();
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut params = Params::default();
+    let mut run = RunSettings::default();
+    if let Some(name) = &profile {
+        // the profile's values, through the spec loader's own reading of them
+        let text = format!("name = \"single\"\nsystem = \"I\"\nprofile = {}\n", toml_string(name));
+        let spec = Spec::parse(Path::new("--profile"), &text).map_err(|e| UsageError(e.to_string()))?;
+        params = spec.params;
+    }
+    for s in &set {
+        apply_override(&mut params, &mut run, s).map_err(|e| UsageError(e.to_string()))?;
+    }
+    params.validate().map_err(|e| UsageError(e.to_string()))?;
+    run.validate(&params).map_err(|e| UsageError(e.to_string()))?;
+    if lyapunov_spectrum > 18 {
+        return Err(UsageError(format!(
+            "--lyapunov-spectrum {lyapunov_spectrum}: at most 18 exponents (the state has 18 entries)"
+        )));
+    }
+    let system = System::parse(&system).expect("clap checked the value");
+    let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
+    outputs.check_size(system, &run).map_err(UsageError)?;
+    let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, direction: None };
+    let r = match run_jobs(std::slice::from_ref(&job), lanes.kernel()).pop().expect("one job") {
+        Ok(r) => r,
+        Err(msg) => {
+            eprintln!("error: the job panicked: {msg}");
+            return Ok(ExitCode::from(1));
+        }
+    };
+    print_summary(&job, &r);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A TOML basic string holding `s`.
+fn toml_string(s: &str) -> String {
+    toml::Value::String(s.to_string()).to_string()
+}
+
+fn print_names() {
+    let d = Params::default();
+    println!("parameters (MODEL.md section 12):");
+    for (n, doc) in Params::NAMES.iter().zip(Params::DOCS) {
+        println!("  {n:<12} = {:<10} {}", d.get(n).unwrap(), doc.trim());
+    }
+    let r = RunSettings::default();
+    println!("run settings:");
+    for (n, doc) in RunSettings::NAMES.iter().zip(RunSettings::DOCS) {
+        println!("  {n:<16} = {:<8} {}", r.get(n).unwrap(), doc.trim());
+    }
+}
+
+fn opt(v: Option<f64>, unit: &str) -> String {
+    match v {
+        Some(x) => format!("{x:.6} {unit}").trim_end().to_string(),
+        None => "-".into(),
+    }
+}
+
+fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
+    let tau = gearsweep::integrate::GearSystem::new(&gearsweep::model::Model::new(&job.params), &job.run)
+        .map(|s| gearsweep::integrate::System::period_start(&s, r.periods_done))
+        .unwrap_or(f64::NAN);
+    println!("system            {}", r.system.as_str());
+    println!("status            {}", r.status.as_str());
+    if let Some(t) = r.stop_tau {
+        println!("stop tau          {t:.6}");
+    }
+    println!("final tau         {:.6} ({} periods completed)", r.stop_tau.unwrap_or(tau), r.periods_done);
+    println!("mesh force mean   {}", opt(r.mean_force_n, "N"));
+    println!("mesh force max    {}", opt(r.max_force_n, "N"));
+    println!("mesh force min    {}", opt(r.min_force_n, "N"));
+    println!("max eccentricity  {:.6} (clearance units)", r.max_eccentricity);
+    println!("flash max / mean  {} / {}", opt(r.flash_max_k, "K"), opt(r.flash_mean_k, "K"));
+    println!("flash at mean P   {}", opt(r.flash_at_mean_force_k, "K"));
+    println!("wear initial max  {}", opt(r.wear_initial_max_um, "um"));
+    if r.system == System::III {
+        println!("wear dynamic max  {}", opt(r.wear_dynamic_max_um, "um"));
+    }
+    if let Some(m) = r.moments {
+        println!("rms / std / mean Xh  {:.6} / {:.6} / {:.6}", m[XH].rms, m[XH].std, m[XH].mean);
+    }
+    println!("top Lyapunov      {}", opt(r.top_lyapunov, "per unit tau"));
+    if let Some(s) = &r.lyapunov_spectrum {
+        let v: Vec<String> = s.iter().map(|x| format!("{x:.5}")).collect();
+        println!("Lyapunov spectrum [{}] (sum {:.6})", v.join(", "), s.iter().sum::<f64>());
+    }
+    if let Some(h) = r.max_h_rho {
+        println!("max h*rho(J)      {h:.3}{}", if r.step_warning { "  WARNING: above 2.5, raise steps_per_period" } else { "" });
+    }
+    println!("wall time         {:.3} s", r.elapsed_s);
+}
