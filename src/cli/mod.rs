@@ -38,9 +38,9 @@ pub mod slurm;
 pub mod verify;
 
 pub(crate) use gearsweep::integrate::lanes::Lanes;
-pub(crate) use gearsweep::sweep::execute::RunError;
 pub(crate) use gearsweep::sweep::plan::Plan;
 pub(crate) use gearsweep::sweep::spec::Spec;
+pub(crate) use gearsweep::sweep::RunError;
 pub(crate) use std::path::{Path, PathBuf};
 pub(crate) use std::process::ExitCode;
 

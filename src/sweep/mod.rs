@@ -4,9 +4,35 @@
 pub mod basin;
 pub mod execute;
 pub mod merge;
+mod parts;
 pub mod plan;
+mod shard;
 pub mod slurm;
 pub mod spec;
+mod tables;
+
+use crate::store::StoreError;
+
+/// Why a run did not complete.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// the user's mistake: exit code 2, nothing written
+    #[error("{0}")]
+    Usage(String),
+    /// a storage failure: exit code 1
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// SIGINT (130) or SIGTERM (143): finished jobs are flushed
+    #[error("interrupted by signal {signal} after {done} of {total} jobs; continue with --resume")]
+    Interrupted {
+        /// the signal number
+        signal: i32,
+        /// jobs written before it arrived
+        done: u64,
+        /// jobs of the run
+        total: u64,
+    },
+}
 
 /// Where a run reports its progress and its notes: the library prints nothing itself
 /// (the binary draws a bar or progress lines; tests and library users may stay silent).

@@ -1,0 +1,161 @@
+//! A run's `.parts/`: the part files a running sweep flushes its rows into, the scan
+//! that finds which jobs are done when a run resumes or completes, and the groups in
+//! which compaction reads the parts back in run order.
+
+use super::{Report, RunError};
+use crate::store::dir::{shard_flag, ResultsDir};
+use crate::store::manifest::short;
+use crate::store::rows::TableRows;
+use crate::store::{job_ids, read_parquet, write_parquet, StoreError};
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+
+/// A part's number and the first and last run key of its jobs.
+pub(super) type PartRange = (u64, (u64, u64), (u64, u64));
+
+/// What the committed parts of a run hold.
+pub(super) struct Scan {
+    pub(super) done: HashSet<u64>,
+    pub(super) next_seq: u64,
+    /// (part number, first and last run key of its jobs), in part order
+    pub(super) ranges: Vec<PartRange>,
+}
+
+/// Reads the committed parts under `parts`: the ids of their jobs, the next part number
+/// and each part's key range. Every file of every part is read in full and must carry
+/// `hash`; a part with an unreadable file is dropped (its jobs run again) with a note
+/// naming it; a part without its runs file (an interrupted flush) is removed.
+pub(super) fn scan_parts(
+    parts: &Path,
+    hash: &str,
+    in_shard: &dyn Fn(u64) -> bool,
+    shard: &str,
+    key: &dyn Fn(u64) -> (u64, u64),
+    report: &dyn Report,
+) -> Result<Scan, RunError> {
+    let entries: Vec<_> = std::fs::read_dir(parts).map_err(|e| StoreError::at(parts, e))?.flatten().collect();
+    let mut by_seq: BTreeMap<u64, Vec<(String, PathBuf)>> = BTreeMap::new();
+    let mut next_seq = 0;
+    for e in &entries {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.contains(".tmp-") {
+            let _ = std::fs::remove_file(e.path());
+            continue;
+        }
+        let Some(rest) = name.strip_prefix("part-").and_then(|r| r.strip_suffix(".parquet")) else { continue };
+        let Some((seq, table)) = rest.split_once('-') else { continue };
+        let Ok(seq) = seq.parse::<u64>() else { continue };
+        next_seq = next_seq.max(seq + 1);
+        by_seq.entry(seq).or_default().push((table.to_string(), e.path()));
+    }
+    let mut done = HashSet::new();
+    let mut ranges = Vec::new();
+    for (seq, files) in by_seq {
+        let remove_all = |files: &[(String, PathBuf)]| -> Result<(), StoreError> {
+            for (_, f) in files {
+                std::fs::remove_file(f).map_err(|e| StoreError::at(f, e))?;
+            }
+            Ok(())
+        };
+        if !files.iter().any(|(t, _)| t == "runs") {
+            remove_all(&files)?;
+            continue;
+        }
+        let mut ids = None;
+        let mut bad = None;
+        for (t, f) in &files {
+            match read_parquet(f) {
+                Ok((batch, meta)) => {
+                    let h = meta.iter().find(|(k, _)| k == "spec_hash").map(|(_, v)| v.as_str()).unwrap_or("");
+                    if h != hash {
+                        return Err(RunError::Usage(format!(
+                            "{}: written by another spec (hash {}…, this spec {}…); resume it with its own spec, or start over with --force",
+                            f.display(),
+                            short(h),
+                            short(hash)
+                        )));
+                    }
+                    if let Some(declared) = crate::store::schema::table(t) {
+                        let names: Vec<&str> = batch.schema_ref().fields().iter().map(|x| x.name().as_str()).collect();
+                        let missing: Vec<&str> = declared.columns.iter().map(|c| c.name).filter(|n| !names.contains(n)).collect();
+                        if !missing.is_empty() || names.len() != declared.columns.len() {
+                            return Err(RunError::Usage(format!(
+                                "{}: written by another version of gearsweep (its {t} columns differ from this version's{}); \
+                                 start over with --force",
+                                f.display(),
+                                if missing.is_empty() { String::new() } else { format!(": no {}", missing.join(", ")) }
+                            )));
+                        }
+                    }
+                    if t == "runs" {
+                        ids = Some(job_ids(&batch).map_err(|m| StoreError::at(f, m))?.values().to_vec());
+                    }
+                }
+                Err(e) => {
+                    bad = Some(e);
+                    break;
+                }
+            }
+        }
+        if let Some(e) = bad {
+            report.note(&format!(
+                "{}: unreadable part ({}); dropping part {seq:06} and running its jobs again",
+                parts.display(),
+                e
+            ));
+            remove_all(&files)?;
+            continue;
+        }
+        let ids = ids.unwrap_or_default();
+        if let (Some(lo), Some(hi)) = (ids.iter().map(|&i| key(i)).min(), ids.iter().map(|&i| key(i)).max()) {
+            ranges.push((seq, lo, hi));
+        }
+        for id in ids {
+            if !in_shard(id) {
+                return Err(RunError::Usage(format!(
+                    "{}: holds job {id}, which {shard} does not run: this directory holds another shard; resume it with its own --shard",
+                    parts.display(),
+                    shard = shard_flag(shard)
+                )));
+            }
+            done.insert(id);
+        }
+    }
+    Ok(Scan { done, next_seq, ranges })
+}
+
+/// Parts grouped for compaction in run order: sorted by their first key, parts whose
+/// key ranges overlap (a resume re-ran jobs of a dropped part alongside later ones) form
+/// one group that is k-way merged; every other group is one part, copied as it is.
+pub(super) fn compaction_groups(mut ranges: Vec<PartRange>) -> Vec<Vec<u64>> {
+    ranges.sort_by_key(|r| r.1);
+    let mut groups: Vec<(Vec<u64>, (u64, u64))> = Vec::new();
+    for (seq, lo, hi) in ranges {
+        match groups.last_mut() {
+            Some((g, end)) if lo <= *end => {
+                g.push(seq);
+                *end = (*end).max(hi);
+            }
+            _ => groups.push((vec![seq], hi)),
+        }
+    }
+    groups.into_iter().map(|(g, _)| g).collect()
+}
+
+/// Writes the rows held as the next part (runs last) and starts an empty set.
+pub(super) fn flush(dir: &ResultsDir, seq: &mut u64, rows: &mut TableRows, meta: &[(String, String)]) -> Result<(), StoreError> {
+    if rows.get("runs").rows() == 0 {
+        return Ok(());
+    }
+    // runs last: a part counts only once its runs file exists.
+    for (schema, cols) in rows.iter() {
+        if cols.rows() == 0 {
+            continue;
+        }
+        let path = dir.part(*seq, schema.name);
+        write_parquet(&path, &cols.batch().map_err(|e| StoreError::at(&path, e))?, meta)?;
+    }
+    *seq += 1;
+    *rows = TableRows::new();
+    Ok(())
+}
