@@ -1,0 +1,151 @@
+//! The state map: a heat map of a runs column (or the motion class, or the attractor of
+//! a basin) over two grid axes, one cell per job.
+
+use super::data::{axis_label, err, PResult};
+use super::draw::{Figure, Heat};
+use super::{cell_edges, data, draw, Ctx};
+use data::PlotError;
+
+impl Ctx<'_> {
+    /// A state map: one cell per (x, y) grid point of the selected runs.
+    pub(super) fn map(&self) -> PResult<Figure> {
+        let (jobs, _) = self.res.apply(self.sel, &self.res.runs, "runs")?;
+        let varying = self.res.varying_axes(&jobs, &[]);
+        let pick = |arg: &Option<String>, flag: &str, default: Option<&String>| -> PResult<String> {
+            match arg {
+                Some(a) => self.res.resolve(a).ok_or_else(|| {
+                    PlotError(format!("{flag} {a}: not a runs column or grid axis; grid axes: {}", self.axis_labels()))
+                }),
+                None => default.cloned().ok_or_else(|| {
+                    PlotError(format!(
+                        "--kind map needs two grid axes that vary ({} here: {}); give --x and --y",
+                        varying.len(),
+                        self.axis_labels()
+                    ))
+                }),
+            }
+        };
+        let xn = pick(&self.args.x, "--x", varying.first())?;
+        let yn = pick(&self.args.y, "--y", varying.iter().find(|a| **a != xn))?;
+        if xn == yn {
+            return err(format!("--x and --y are both {xn}: a map needs two different axes"));
+        }
+        let label = |c: &String| self.res.spec.axes.iter().find(|a| a.columns[0].0 == *c).map_or(c.clone(), |a| a.label.clone());
+        let others: Vec<String> = self.res.varying_axes(&jobs, &[&xn, &yn]).iter().map(label).collect();
+        if !others.is_empty() {
+            return err(format!(
+                "a map has one job per cell, but {} also varies: choose one value with --select {}=VALUE",
+                others.join(", "),
+                others[0]
+            ));
+        }
+        let color = self.args.color.clone().unwrap_or_else(|| "motion".into());
+        let row = |j: &u64| self.res.row_of[j];
+        let mut categories: Option<Vec<draw::Category>> = None;
+        let value: Vec<f64> = if color == "motion" {
+            let (Some(m), Some(n)) = (self.res.runs.text.get("motion"), self.res.runs.col("motion_n")) else {
+                return err(format!(
+                    "{}: runs has no motion column (written by a gearsweep from before 2026-12-15); run the spec again, or --color a runs column",
+                    self.res.dir.display()
+                ));
+            };
+            categories = Some(MOTION_CATEGORIES.iter().map(|(l, c)| (l.to_string(), *c)).collect());
+            jobs.iter().map(|j| motion_category(m[row(j)].as_deref(), n[row(j)]) as f64).collect()
+        } else if color == "attractor" {
+            let a: Vec<f64> =
+                self.res.runs.col("attractor").map(|c| jobs.iter().map(|j| c[row(j)]).collect()).unwrap_or_default();
+            if a.iter().all(|x| !x.is_finite()) {
+                return err(format!(
+                    "{}: no attractor numbers in runs: they are computed for grids over initial conditions (x0_* axes, e.g. x0_xh and x0_dxh) with [outputs] poincare = true",
+                    self.res.dir.display()
+                ));
+            }
+            // one category per attractor, named by the motion of its first job; the
+            // jobs without a record last
+            let count = a.iter().filter(|x| x.is_finite()).fold(0.0f64, |m, &x| m.max(x)) as usize + 1;
+            // ten colours tell attractors apart; beyond them one category holds the rest
+            let shown = if count > ATTRACTORS_SHOWN { ATTRACTORS_SHOWN - 1 } else { count };
+            let motion = self.res.runs.text.get("motion");
+            let n = self.res.runs.col("motion_n");
+            let mut cats: Vec<draw::Category> = (0..shown)
+                .map(|i| {
+                    let first = jobs.iter().zip(&a).find(|(_, &x)| x == i as f64).map(|(j, _)| row(j));
+                    let what = match (first, motion, n) {
+                        (Some(r), Some(m), Some(n)) => match m[r].as_deref() {
+                            Some("periodic") => format!(": periodic {}T", n[r]),
+                            Some(other) => format!(": {}", other.replace('_', "-")),
+                            None => String::new(),
+                        },
+                        _ => String::new(),
+                    };
+                    (format!("attractor {i}{what}"), draw::palette(i))
+                })
+                .collect();
+            if shown < count {
+                cats.push((format!("attractors {shown} to {}", count - 1), (200, 200, 200)));
+            }
+            let none = cats.len() as f64;
+            cats.push(("no record (not ok)".into(), (40, 40, 40)));
+            categories = Some(cats);
+            a.iter().map(|&x| if x.is_finite() { x.min(shown as f64) } else { none }).collect()
+        } else {
+            let Some(c) = self.res.runs.col(&color) else {
+                let hint = data::did_you_mean(&color, self.res.runs.num.keys().map(|s| s.as_str()).chain(["motion"]));
+                return err(format!("--color {color}: not motion, attractor nor a numeric runs column{hint}"));
+            };
+            jobs.iter().map(|j| c[row(j)]).collect()
+        };
+        let sorted = |col: &str| {
+            let mut v: Vec<f64> = jobs.iter().map(|j| self.res.run_value(*j, col)).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        };
+        let (xs, ys) = (sorted(&xn), sorted(&yn));
+        let (xe, ye) = (cell_edges(&xs), cell_edges(&ys));
+        let at = |v: &[f64], x: f64| v.partition_point(|&a| a < x);
+        let mut cells = Vec::with_capacity(jobs.len());
+        for (j, &v) in jobs.iter().zip(&value) {
+            let (i, k) = (at(&xs, self.res.run_value(*j, &xn)), at(&ys, self.res.run_value(*j, &yn)));
+            cells.push([xe[i].0, xe[i].1, ye[k].0, ye[k].1, v]);
+        }
+        let scale = if let Some(c) = categories {
+            draw::Scale::Categories(c)
+        } else if color.contains("lyapunov") {
+            draw::Scale::Diverging
+        } else {
+            draw::Scale::Viridis
+        };
+        let value_label = if color == "motion" || color == "attractor" { color.clone() } else { axis_label(&color) };
+        Ok(Figure::Heat(Heat { x_label: axis_label(&xn), y_label: axis_label(&yn), value_label, cells, scale }))
+    }
+}
+
+/// Attractors a basin map colours one by one (the palette's size).
+const ATTRACTORS_SHOWN: usize = 10;
+
+/// The motion states of a map, in legend order, with their colours.
+const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
+    ("periodic 1T", (31, 119, 180)),
+    ("periodic 2T", (44, 160, 44)),
+    ("periodic 3T", (188, 189, 34)),
+    ("periodic 4T+", (148, 103, 189)),
+    ("quasi-periodic", (23, 190, 207)),
+    ("chaotic", (214, 39, 40)),
+    ("stopped", (40, 40, 40)),
+    ("unresolved", (200, 200, 200)),
+];
+
+/// The index in [`MOTION_CATEGORIES`] of a row's motion and motion_n.
+fn motion_category(motion: Option<&str>, n: f64) -> usize {
+    match motion {
+        Some("periodic") if n <= 1.0 => 0,
+        Some("periodic") if n <= 2.0 => 1,
+        Some("periodic") if n <= 3.0 => 2,
+        Some("periodic") => 3,
+        Some("quasi_periodic") => 4,
+        Some("chaotic") => 5,
+        Some("stopped") => 6,
+        _ => 7,
+    }
+}
