@@ -18,6 +18,12 @@
 //! (`is_x86_feature_detected!`): the 8-lane kernel compiled for AVX-512F, the 4-lane one
 //! for AVX2, and otherwise the baseline target (SSE2 on x86_64, NEON on aarch64), which
 //! runs any width with 2-wide vectors.
+//!
+//! One file on purpose: the batch's column layout (`Soa`, spelled once by `soa_columns!`),
+//! the engine that fills it, the kernels that read it and the driver are one unit whose
+//! private layout nothing else may see; split, the layout would have to become an
+//! interface. (Issue 26 moves the running jobs' numbers into the batch and will revisit
+//! this.)
 
 // Lane and state loops index several arrays in step; index loops say so plainly.
 #![allow(clippy::needless_range_loop)]

@@ -2,10 +2,17 @@
 //! [`Spec`] before any work starts. Every error names the file, the key and the value
 //! and says what is allowed.
 
+mod grid;
+mod profile;
+
 use crate::job::{Outputs, System};
 use crate::model::params::{did_you_mean, SetError};
-use crate::model::{Params, RunSettings, STATE_NAMES};
+use crate::model::{Params, RunSettings};
 use crate::store::manifest::hex;
+pub use grid::{initial_index, Axis, INITIAL_PREFIX, ZETA_AXIS};
+use grid::{is_initial, parse_grid};
+pub use profile::ProfileUse;
+use profile::{check_profile_name, find_profile, read_profile};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
@@ -18,31 +25,6 @@ pub struct SpecError {
     pub file: String,
     /// what is wrong and what is allowed
     pub message: String,
-}
-
-/// The damping axis of the paper's Figs. 19–22: sets all five ratios together.
-pub const ZETA_AXIS: &str = "zeta";
-const ZETA_NAMES: [&str; 5] = ["zeta_h", "zeta_1", "zeta_2", "zeta_p", "zeta_g"];
-
-/// One swept axis: one or more parameter names that take the axis's i-th values together
-/// (one name; `zeta`'s five; or a `[grid.zip]` group).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Axis {
-    /// the label users wrote (`Omega`, `zeta`, `D+mu_m` for a zip group)
-    pub label: String,
-    /// (parameter name, values), all of the same length
-    pub columns: Vec<(String, Vec<f64>)>,
-}
-
-impl Axis {
-    /// Number of values.
-    pub fn len(&self) -> usize {
-        self.columns[0].1.len()
-    }
-    /// Whether it has no value.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
 }
 
 /// A validated sweep specification.
@@ -77,32 +59,19 @@ pub struct Spec {
     pub profile: Option<ProfileUse>,
 }
 
-/// The profile a spec ran under: its name and the values it set (before `[params]`).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ProfileUse {
-    /// the name written in the spec (`profiles/<name>.toml`)
-    pub name: String,
-    /// (parameter, value) in the profile file's order
-    pub values: Vec<(String, f64)>,
-}
-
-impl ProfileUse {
-    /// The values as `k = v, …` in the file's order (what `plan` and `inspect` print).
-    pub fn summary(&self) -> String {
-        self.values.iter().map(|(k, x)| format!("{k} = {x}")).collect::<Vec<_>>().join(", ")
-    }
-}
-
 const TOP_KEYS: [&str; 9] = ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs"];
 
 /// The top-level key naming a parameter profile: `profile = "paper"` reads
 /// `profiles/paper.toml` (see [`find_profile`]).
 pub const PROFILE_KEY: &str = "profile";
+
 /// The table gearsweep appends to a spec's text when it resolves its profile: the
 /// profile's values, so that the stored spec (manifest, Parquet metadata, Slurm copy)
 /// holds them, its hash changes with them, and `verify` needs no profile file.
 pub const PROFILE_VALUES: &str = "profile_values";
+
 const PROFILE_FILE_KEYS: [&str; 2] = ["description", "params"];
+
 const OUTPUT_KEYS: [&str; 7] = ["lyapunov", "lyapunov_spectrum", "poincare", "spectrum", "spectrum_max", "tables", "trajectory"];
 
 struct Ctx<'a> {
@@ -419,246 +388,4 @@ fn parse_toml(ctx: &Ctx, text: &str) -> Result<Table, SpecError> {
         });
         ctx.err(format!("malformed TOML{}: {}", where_.unwrap_or_default(), e.message().trim()))
     })
-}
-
-fn check_profile_name(ctx: &Ctx, name: &str) -> Result<(), SpecError> {
-    let ok = !name.is_empty() && name.len() <= 100 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-    if ok {
-        Ok(())
-    } else {
-        Err(ctx.err(format!(
-            "profile {name:?}: a profile is named by letters, digits, '_' and '-' (profiles/<name>.toml), not a path"
-        )))
-    }
-}
-
-/// Where a profile name is looked up: `profiles/<name>.toml` and `sweeps/profiles/<name>.toml`
-/// in `start` and each directory above it, nearest first. The first file found is the
-/// profile; the error lists the directories searched and the profiles they hold.
-pub fn find_profile(name: &str, start: &Path) -> Result<PathBuf, String> {
-    let start = if start.as_os_str().is_empty() { Path::new(".") } else { start };
-    let abs = std::path::absolute(start).unwrap_or_else(|_| start.to_path_buf());
-    let mut searched = Vec::new();
-    let mut available = Vec::new();
-    for dir in abs.ancestors() {
-        for sub in ["profiles", "sweeps/profiles"] {
-            let d = dir.join(sub);
-            let f = d.join(format!("{name}.toml"));
-            if f.is_file() {
-                return Ok(f);
-            }
-            if let Ok(rd) = std::fs::read_dir(&d) {
-                searched.push(d.display().to_string());
-                for e in rd.flatten() {
-                    let p = e.path();
-                    if p.extension().is_some_and(|x| x == "toml") {
-                        if let Some(s) = p.file_stem().and_then(|s| s.to_str()) {
-                            available.push(s.to_string());
-                        }
-                    }
-                }
-            }
-        }
-    }
-    available.sort();
-    available.dedup();
-    searched.sort();
-    searched.dedup();
-    Err(format!(
-        "profile {name:?}: no profiles/{name}.toml in {} or any directory above it{}{}",
-        abs.display(),
-        if searched.is_empty() { String::new() } else { format!(" (profile directories found: {})", searched.join(", ")) },
-        if available.is_empty() { String::new() } else { format!("; profiles there: {}", available.join(", ")) }
-    ))
-}
-
-/// Reads a profile file (`description` and a `[params]` table of MODEL.md section 12
-/// parameters) and returns the `[profile_values]` block appended to a spec's text. The
-/// block names the profile and the SHA-256 of the file, not its path, so that the spec
-/// hash does not depend on where the run was started.
-pub fn read_profile(name: &str, path: &Path) -> Result<String, SpecError> {
-    let file = path.display().to_string();
-    let ctx = Ctx { file: &file };
-    let text = std::fs::read_to_string(path).map_err(|e| ctx.err(format!("cannot read the profile file: {e}")))?;
-    let doc = parse_toml(&ctx, &text)?;
-    for k in doc.keys() {
-        if !PROFILE_FILE_KEYS.contains(&k.as_str()) {
-            return Err(ctx.unknown("", k, &PROFILE_FILE_KEYS));
-        }
-    }
-    let params = match doc.get("params") {
-        Some(Value::Table(t)) => t.clone(),
-        Some(v) => return Err(ctx.err(format!("params = {v}: must be a table [params]"))),
-        None => return Err(ctx.err("missing [params]: a profile sets MODEL.md section 12 parameters")),
-    };
-    let mut p = Params::default();
-    let mut h = Sha256::new();
-    h.update(text.as_bytes());
-    let mut block = format!(
-        "\n# Written by gearsweep: the values of profile \"{name}\" (profiles/{name}.toml, sha256 {}),\n\
-         # applied after MODEL.md's defaults and before [params] and [grid], which override them.\n[{PROFILE_VALUES}]\n",
-        hex(&h.finalize())
-    );
-    for (k, v) in &params {
-        if !Params::NAMES.contains(&k.as_str()) {
-            return Err(ctx.unknown("[params] ", k, Params::NAMES));
-        }
-        let x = ctx.number(&format!("[params] {k}"), v)?;
-        p.set(k, x).map_err(|e| ctx.err(format!("[params] {e}")))?;
-        block.push_str(&format!("{k} = {v}\n"));
-    }
-    p.validate().map_err(|e| ctx.err(format!("[params] {e}")))?;
-    Ok(block)
-}
-
-fn axis_values(ctx: &Ctx, key: &str, v: &Value) -> Result<Vec<f64>, SpecError> {
-    let vals = match v {
-        Value::Array(a) => a.iter().map(|x| ctx.number(key, x)).collect::<Result<Vec<_>, _>>()?,
-        Value::Table(t) => {
-            for k in t.keys() {
-                if !["from", "to", "step", "n"].contains(&k.as_str()) {
-                    return Err(ctx.unknown(&format!("{key}."), k, &["from", "to", "step", "n"]));
-                }
-            }
-            let get = |k: &str| -> Result<f64, SpecError> {
-                let x = t
-                    .get(k)
-                    .ok_or_else(|| ctx.err(format!("{key}: missing {k} (write {{ from, to, step }} or {{ from, to, n }})")))?;
-                ctx.number(&format!("{key}.{k}"), x)
-            };
-            let (from, to) = (get("from")?, get("to")?);
-            match (t.get("step"), t.get("n")) {
-                (Some(_), Some(_)) => return Err(ctx.err(format!("{key}: give step or n, not both"))),
-                (Some(_), None) => {
-                    let step = get("step")?;
-                    if step == 0.0 || (to - from) * step < 0.0 {
-                        return Err(ctx.err(format!("{key}.step = {step}: must be non-zero and point from {from} to {to}")));
-                    }
-                    let n = ((to - from) / step + 1e-9).floor() as u64 + 1;
-                    if n > 10_000_000 {
-                        return Err(ctx.err(format!("{key}: {n} values; at most 10^7 per axis")));
-                    }
-                    (0..n).map(|i| tidy(from + i as f64 * step)).collect()
-                }
-                (None, Some(nv)) => {
-                    let n = match nv {
-                        Value::Integer(i) if *i >= 1 && *i <= 10_000_000 => *i as u64,
-                        _ => return Err(ctx.err(format!("{key}.n = {nv}: must be a whole number in [1, 10^7]"))),
-                    };
-                    if n == 1 {
-                        vec![from]
-                    } else {
-                        (0..n).map(|i| tidy(from + (to - from) * i as f64 / (n - 1) as f64)).collect()
-                    }
-                }
-                (None, None) => return Err(ctx.err(format!("{key}: missing step or n"))),
-            }
-        }
-        other => {
-            return Err(ctx.err(format!("{key} = {other}: must be a list of numbers or {{ from, to, step }} / {{ from, to, n }}")))
-        }
-    };
-    if vals.is_empty() {
-        return Err(ctx.err(format!("{key}: empty axis; give at least one value")));
-    }
-    Ok(vals)
-}
-
-/// Rounds a generated grid value to 12 significant digits so that 0.02 + 3·0.01 is 0.05.
-fn tidy(x: f64) -> f64 {
-    format!("{x:.11e}").parse().unwrap_or(x)
-}
-
-/// The prefix of the initial-condition axes: `x0_xh` sets the start value of state entry
-/// `xh` (any of [`STATE_NAMES`]; the others keep section 6's initial state).
-pub const INITIAL_PREFIX: &str = "x0_";
-
-/// The state index an initial-condition axis name (`x0_xh`) sets, if it is one.
-pub fn initial_index(name: &str) -> Option<usize> {
-    let coord = name.strip_prefix(INITIAL_PREFIX)?;
-    STATE_NAMES.iter().position(|&s| s == coord)
-}
-
-fn is_initial(name: &str) -> bool {
-    initial_index(name).is_some()
-}
-
-fn axis_names(ctx: &Ctx, key: &str, section: &str) -> Result<Vec<String>, SpecError> {
-    if key == ZETA_AXIS {
-        return Ok(ZETA_NAMES.iter().map(|s| s.to_string()).collect());
-    }
-    if Params::NAMES.contains(&key) || is_initial(key) {
-        return Ok(vec![key.to_string()]);
-    }
-    let initial: Vec<String> = STATE_NAMES.iter().map(|s| format!("{INITIAL_PREFIX}{s}")).collect();
-    let mut allowed: Vec<&str> = Params::NAMES.to_vec();
-    allowed.push(ZETA_AXIS);
-    allowed.extend(initial.iter().map(|s| s.as_str()));
-    Err(ctx.unknown(section, key, &allowed))
-}
-
-/// Every value of an axis must be settable (a whole number for an integer parameter), so
-/// that expanding a job can never fail.
-fn check_settable(ctx: &Ctx, section: &str, names: &[String], vals: &[f64]) -> Result<(), SpecError> {
-    let mut p = Params::default();
-    for n in names.iter().filter(|n| !is_initial(n)) {
-        for &v in vals {
-            p.set(n, v).map_err(|e| ctx.err(format!("{section}{e}")))?;
-        }
-    }
-    Ok(())
-}
-
-fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<Axis>, SpecError> {
-    let mut axes = Vec::new();
-    let mut zip: Option<&Table> = None;
-    for (k, v) in grid {
-        if k == "zip" {
-            zip = Some(v.as_table().ok_or_else(|| ctx.err("[grid] zip must be a table [grid.zip]"))?);
-            continue;
-        }
-        let names = axis_names(ctx, k, "[grid] ")?;
-        let vals = axis_values(ctx, &format!("[grid] {k}"), v)?;
-        check_settable(ctx, "[grid] ", &names, &vals)?;
-        axes.push(Axis { label: k.clone(), columns: names.into_iter().map(|n| (n, vals.clone())).collect() });
-    }
-    if let Some(z) = zip {
-        let mut cols = Vec::new();
-        let mut labels = Vec::new();
-        let mut len = None;
-        for (k, v) in z {
-            let names = axis_names(ctx, k, "[grid.zip] ")?;
-            let vals = axis_values(ctx, &format!("[grid.zip] {k}"), v)?;
-            check_settable(ctx, "[grid.zip] ", &names, &vals)?;
-            match len {
-                None => len = Some((k.clone(), vals.len())),
-                Some((ref k0, n)) if n != vals.len() => {
-                    return Err(ctx.err(format!(
-                        "[grid.zip]: axes advance together and need equal lengths: {k0} has {n} values, {k} has {}",
-                        vals.len()
-                    )))
-                }
-                _ => {}
-            }
-            labels.push(k.clone());
-            cols.extend(names.into_iter().map(|n| (n, vals.clone())));
-        }
-        if !cols.is_empty() {
-            axes.push(Axis { label: labels.join("+"), columns: cols });
-        }
-    }
-    // An axis must not also be fixed, nor be swept twice.
-    let mut seen: Vec<&str> = Vec::new();
-    for a in &axes {
-        for (n, _) in &a.columns {
-            if params.contains_key(n.as_str()) {
-                return Err(ctx.err(format!("{n} is both fixed in [params] and swept in [grid]; keep one")));
-            }
-            if seen.contains(&n.as_str()) {
-                return Err(ctx.err(format!("{n} is swept by two axes; keep one")));
-            }
-            seen.push(n);
-        }
-    }
-    Ok(axes)
 }

@@ -1,0 +1,115 @@
+//! Parameter profiles (`profile = "NAME"`, `--profile NAME`): finding `profiles/NAME.toml`
+//! from the spec's directory upward, reading it, and what a spec records of it.
+
+use super::{parse_toml, Ctx, SpecError, PROFILE_FILE_KEYS, PROFILE_VALUES};
+use crate::model::Params;
+use crate::store::manifest::hex;
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use toml::Value;
+
+/// The profile a spec ran under: its name and the values it set (before `[params]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProfileUse {
+    /// the name written in the spec (`profiles/<name>.toml`)
+    pub name: String,
+    /// (parameter, value) in the profile file's order
+    pub values: Vec<(String, f64)>,
+}
+
+impl ProfileUse {
+    /// The values as `k = v, …` in the file's order (what `plan` and `inspect` print).
+    pub fn summary(&self) -> String {
+        self.values.iter().map(|(k, x)| format!("{k} = {x}")).collect::<Vec<_>>().join(", ")
+    }
+}
+
+pub(super) fn check_profile_name(ctx: &Ctx, name: &str) -> Result<(), SpecError> {
+    let ok = !name.is_empty() && name.len() <= 100 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if ok {
+        Ok(())
+    } else {
+        Err(ctx.err(format!(
+            "profile {name:?}: a profile is named by letters, digits, '_' and '-' (profiles/<name>.toml), not a path"
+        )))
+    }
+}
+
+/// Where a profile name is looked up: `profiles/<name>.toml` and `sweeps/profiles/<name>.toml`
+/// in `start` and each directory above it, nearest first. The first file found is the
+/// profile; the error lists the directories searched and the profiles they hold.
+pub fn find_profile(name: &str, start: &Path) -> Result<PathBuf, String> {
+    let start = if start.as_os_str().is_empty() { Path::new(".") } else { start };
+    let abs = std::path::absolute(start).unwrap_or_else(|_| start.to_path_buf());
+    let mut searched = Vec::new();
+    let mut available = Vec::new();
+    for dir in abs.ancestors() {
+        for sub in ["profiles", "sweeps/profiles"] {
+            let d = dir.join(sub);
+            let f = d.join(format!("{name}.toml"));
+            if f.is_file() {
+                return Ok(f);
+            }
+            if let Ok(rd) = std::fs::read_dir(&d) {
+                searched.push(d.display().to_string());
+                for e in rd.flatten() {
+                    let p = e.path();
+                    if p.extension().is_some_and(|x| x == "toml") {
+                        if let Some(s) = p.file_stem().and_then(|s| s.to_str()) {
+                            available.push(s.to_string());
+                        }
+                    }
+                }
+            }
+        }
+    }
+    available.sort();
+    available.dedup();
+    searched.sort();
+    searched.dedup();
+    Err(format!(
+        "profile {name:?}: no profiles/{name}.toml in {} or any directory above it{}{}",
+        abs.display(),
+        if searched.is_empty() { String::new() } else { format!(" (profile directories found: {})", searched.join(", ")) },
+        if available.is_empty() { String::new() } else { format!("; profiles there: {}", available.join(", ")) }
+    ))
+}
+
+/// Reads a profile file (`description` and a `[params]` table of MODEL.md section 12
+/// parameters) and returns the `[profile_values]` block appended to a spec's text. The
+/// block names the profile and the SHA-256 of the file, not its path, so that the spec
+/// hash does not depend on where the run was started.
+pub fn read_profile(name: &str, path: &Path) -> Result<String, SpecError> {
+    let file = path.display().to_string();
+    let ctx = Ctx { file: &file };
+    let text = std::fs::read_to_string(path).map_err(|e| ctx.err(format!("cannot read the profile file: {e}")))?;
+    let doc = parse_toml(&ctx, &text)?;
+    for k in doc.keys() {
+        if !PROFILE_FILE_KEYS.contains(&k.as_str()) {
+            return Err(ctx.unknown("", k, &PROFILE_FILE_KEYS));
+        }
+    }
+    let params = match doc.get("params") {
+        Some(Value::Table(t)) => t.clone(),
+        Some(v) => return Err(ctx.err(format!("params = {v}: must be a table [params]"))),
+        None => return Err(ctx.err("missing [params]: a profile sets MODEL.md section 12 parameters")),
+    };
+    let mut p = Params::default();
+    let mut h = Sha256::new();
+    h.update(text.as_bytes());
+    let mut block = format!(
+        "\n# Written by gearsweep: the values of profile \"{name}\" (profiles/{name}.toml, sha256 {}),\n\
+         # applied after MODEL.md's defaults and before [params] and [grid], which override them.\n[{PROFILE_VALUES}]\n",
+        hex(&h.finalize())
+    );
+    for (k, v) in &params {
+        if !Params::NAMES.contains(&k.as_str()) {
+            return Err(ctx.unknown("[params] ", k, Params::NAMES));
+        }
+        let x = ctx.number(&format!("[params] {k}"), v)?;
+        p.set(k, x).map_err(|e| ctx.err(format!("[params] {e}")))?;
+        block.push_str(&format!("{k} = {v}\n"));
+    }
+    p.validate().map_err(|e| ctx.err(format!("[params] {e}")))?;
+    Ok(block)
+}
