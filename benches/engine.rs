@@ -88,6 +88,7 @@ fn bench_jobs(c: &mut Criterion) {
         run: RunSettings::default(),
         outputs: Outputs { lyapunov, ..Outputs::default() },
         initial: None,
+        seed: None,
         direction: None,
     };
     let mut g = c.benchmark_group("job");
@@ -124,6 +125,7 @@ fn bench_lanes(c: &mut Criterion) {
                 run: run.clone(),
                 outputs: Outputs { lyapunov, ..Outputs::default() },
                 initial: None,
+                seed: None,
                 direction: None,
             })
             .collect()

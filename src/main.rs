@@ -36,9 +36,10 @@ enum Command {
     ///
     /// The sample is reproducible from --seed: the first and the last job, every job
     /// whose status is not ok, and jobs drawn at random up to --jobs (default: 3 per
-    /// minute of the recorded wall time, at least 8). With seed_from_previous, a sampled
-    /// job is re-run from the start of its chain, so a job deep in a chain costs its
-    /// chain prefix; the estimate printed before the re-run counts it.
+    /// minute of the recorded wall time, at least 8). With seed_from_previous, every
+    /// link of every chain is checked from the stored rows (a job starts where the job
+    /// before it ended: state and period), and a sampled job is re-run alone from the
+    /// start its row records.
     Verify(cli::verify::Args),
     /// Write one .tar.zst file of a completed results directory: the manifest, every
     /// table, spec.toml, the figures under plots/ and a generated PROVENANCE.md.

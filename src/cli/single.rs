@@ -61,7 +61,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let system = System::parse(&system).expect("clap checked the value");
     let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
-    let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, direction: None };
+    let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, seed: None, direction: None };
     let r = match run_jobs(std::slice::from_ref(&job), lanes.kernel()).pop().expect("one job") {
         Ok(r) => r,
         Err(msg) => {
@@ -100,7 +100,7 @@ fn opt(v: Option<f64>, unit: &str) -> String {
 
 fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
     let tau = gearsweep::integrate::GearSystem::new(&gearsweep::model::Model::new(&job.params), &job.run)
-        .map(|s| gearsweep::integrate::System::period_start(&s, r.periods_done))
+        .map(|s| gearsweep::integrate::System::period_start(&s, r.final_period))
         .unwrap_or(f64::NAN);
     println!("system            {}", r.system.as_str());
     println!("status            {}", r.status.as_str());

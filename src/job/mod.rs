@@ -55,16 +55,30 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     let started = Instant::now();
     let model = Model::new(&job.params);
     let sys = GearSystem::new(&model, &job.run).expect("run settings are validated before a job is built");
-    let s = job.initial.unwrap_or_else(|| model.initial_state());
-    let mut run = Run { rk: Rk4::new(sys), s, n: 0, ecc: MaxEccentricity::new(&model), cancel, engine };
-    let mut res = JobResult::empty(job.job_id, job.system, s);
+    let start = job.initial.unwrap_or_else(|| model.initial_state());
+    // A seeded System I job continues its predecessor in System I; a seeded System II or
+    // III job runs its System I from its own start (for its tables) and continues its
+    // predecessor in System II or III (issue 29).
+    let (s, n0) = match (job.system, job.seed) {
+        (System::I, Some(seed)) => (seed.state, seed.period),
+        _ => (start, 0),
+    };
+    let mut run = Run { rk: Rk4::new(sys), s, n: n0, completed: 0, ecc: MaxEccentricity::new(&model), cancel, engine };
+    let mut res = JobResult::empty(job.job_id, job.system, job.seed.map_or(start, |seed| seed.state));
+    res.initial_period = job.seed.map_or(0, |seed| seed.period);
     res.direction = job.direction;
     let outcome = match system_i(job, &mut run, &mut res).await {
-        Ok(sys1) => match job.system {
-            System::I => Ok(()),
-            System::II => system_ii(job, &mut run, &sys1, &mut res).await,
-            System::III => system_iii(job, &mut run, &sys1, &mut res).await,
-        },
+        Ok(sys1) => {
+            if let (System::II | System::III, Some(seed)) = (job.system, job.seed) {
+                run.s = seed.state;
+                run.n = seed.period;
+            }
+            match job.system {
+                System::I => Ok(()),
+                System::II => system_ii(job, &mut run, &sys1, &mut res).await,
+                System::III => system_iii(job, &mut run, &sys1, &mut res).await,
+            }
+        }
         Err(e) => Err(e),
     };
     if let Err(stop) = outcome {
@@ -72,7 +86,8 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
         res.stop_tau = Some(stop.tau);
     }
     res.final_state = run.s;
-    res.periods_done = run.n;
+    res.periods_done = run.done();
+    res.final_period = run.n;
     res.max_eccentricity = run.ecc.max();
     if res.status == Status::Ok {
         if let Some(what) = first_non_finite(&res) {
@@ -108,8 +123,8 @@ async fn system_i<E: StepEngine<GearSystem> + ?Sized>(
     let mut bins = ForceBins::new(nw, ns);
     let mut rec = (job.system == System::I).then(|| Recorder::new(job, run.rk.system(), (sp - record_from) as usize));
     let mut outcome = Ok(());
-    while run.n < sp && outcome.is_ok() {
-        let n = run.n;
+    while run.done() < sp && outcome.is_ok() {
+        let n = run.done();
         let sampled = n >= first_sampled;
         outcome = match rec.as_mut() {
             Some(rec) if n >= record_from && sampled => run.period(&mut rec.tangents, &mut (&mut rec.obs, &mut bins)).await,

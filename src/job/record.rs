@@ -128,12 +128,19 @@ pub(super) struct Run<'c, E: ?Sized> {
     pub(super) rk: Rk4<GearSystem>,
     pub(super) s: State,
     pub(super) n: u64,
+    /// periods this job has completed (System I's and the continued stage's)
+    pub(super) completed: u64,
     pub(super) ecc: MaxEccentricity,
     pub(super) cancel: Option<&'c AtomicBool>,
     pub(super) engine: &'c E,
 }
 
 impl<E: StepEngine<GearSystem> + ?Sized> Run<'_, E> {
+    /// Periods completed by this job.
+    pub(super) fn done(&self) -> u64 {
+        self.completed
+    }
+
     /// Steps per period and bins per period.
     pub(super) fn grid(&self) -> (usize, usize) {
         (self.rk.steps_per_period(), self.rk.system().bins())
@@ -148,6 +155,7 @@ impl<E: StepEngine<GearSystem> + ?Sized> Run<'_, E> {
         }
         self.rk.period_with(self.n, &mut self.s, tangents, &mut (&mut self.ecc, obs), self.engine).await?;
         self.n += 1;
+        self.completed += 1;
         Ok(())
     }
 

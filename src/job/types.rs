@@ -193,10 +193,41 @@ pub struct JobInput {
     pub run: RunSettings,
     /// which reductions to compute and keep
     pub outputs: Outputs,
-    /// start state instead of section 6's initial state (x0_* axes, seed_from_previous)
+    /// System I's start state instead of section 6's initial state (the x0_* axes)
     pub initial: Option<State>,
+    /// with seed_from_previous: where the job continues its predecessor (issue 29). The
+    /// continued stage (System II or III; System I in a System I job) starts from the
+    /// predecessor's final state at the mesh period the predecessor ended at; a System II
+    /// or III job's System I still runs from `initial` at period 0, for its tables.
+    pub seed: Option<Seed>,
     /// the way its seed_from_previous chain walks the first axis (`None` outside chains)
     pub direction: Option<Direction>,
+}
+
+/// Where a `seed_from_previous` job starts: its predecessor's final state, at the mesh
+/// period its predecessor ended at (issue 29). Every non-autonomous term of the model is
+/// a function of the mesh cycle count τ/T̄ = n + (k + c)/N_s (sections 4, 6 and 10: the
+/// mesh phase Ω·τ, the fractal cosines 2π·γⁿ·τ/T̄, the shaft angles Ω1·τ and Ω2·τ), so
+/// starting at the predecessor's period count continues its forcing where it ended, even
+/// when Ω (and with it T̄) changes between the two: what is carried is the gears'
+/// angle in mesh cycles, not τ. Velocities are per unit τ = ω_n·t, which Ω does not scale.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Seed {
+    /// the predecessor's final state
+    pub state: State,
+    /// the mesh period the predecessor ended at
+    pub period: u64,
+}
+
+impl JobInput {
+    /// This job continuing `seed` (the one rule every seeding path follows: chains up and
+    /// down, and their re-runs in `verify`); `None` leaves it as it is.
+    pub fn seeded(mut self, seed: Option<Seed>) -> Self {
+        if seed.is_some() {
+            self.seed = seed;
+        }
+        self
+    }
 }
 
 /// The way a `seed_from_previous` chain walks its first axis (hysteresis studies run
@@ -270,6 +301,10 @@ pub struct JobResult {
     pub direction: Option<Direction>,
     /// periods completed from the start of the job
     pub periods_done: u64,
+    /// the mesh period its continued stage started at: its seed's, else 0
+    pub initial_period: u64,
+    /// the mesh period its final state is at: where the next job of its chain continues
+    pub final_period: u64,
     /// mean mesh force of System I's sampled period(s) (N)
     pub mean_force_n: Option<f64>,
     /// largest mesh force there (N)
@@ -322,6 +357,13 @@ pub struct JobResult {
 }
 
 impl JobResult {
+    /// The seed this job hands the next job of its chain: its final state at the period it
+    /// ended at (for a job that stopped, the state before the failing step and the
+    /// periods it completed).
+    pub fn seed(&self) -> Seed {
+        Seed { state: self.final_state, period: self.final_period }
+    }
+
     /// A result with nothing computed yet (status `ok`), at state `s`.
     pub fn empty(job_id: u64, system: System, s: State) -> Self {
         JobResult {
@@ -333,6 +375,8 @@ impl JobResult {
             initial_state: s,
             direction: None,
             periods_done: 0,
+            initial_period: 0,
+            final_period: 0,
             mean_force_n: None,
             max_force_n: None,
             min_force_n: None,

@@ -353,9 +353,9 @@ impl Params {
     pub const CROSS_FIELDS: &'static [&'static str] = &["z_p", "z_g", "alpha_deg", "module", "r_0", "gamma", "N_f"];
 }
 
-/// Default `motion_tol` (see README, "Motion states").
+/// Default `motion_tol` (see docs/GUIDE.md, "Motion states").
 pub const MOTION_TOL: f64 = 0.05;
-/// Default `lyapunov_tol` (see README, "Motion states").
+/// Default `lyapunov_tol` (see docs/GUIDE.md, "Motion states").
 pub const LYAPUNOV_TOL: f64 = 0.005;
 
 /// Upper bound of the tooth counts.

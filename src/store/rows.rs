@@ -1,5 +1,5 @@
 //! Job results as table rows, in the column order [`super::schema`] declares (column
-//! names are part of the interface: README, `gearsweep columns`).
+//! names are part of the interface: docs/OUTPUTS.md, `gearsweep columns`).
 
 use super::schema::{self, TableSchema};
 use super::{Columns, SchemaError};
@@ -76,6 +76,7 @@ impl TableRows {
         runs.u32("attractor", None)?;
         runs.str("direction", r.direction.map(|d| d.as_str()))?;
         runs.list("initial_state", Some(r.initial_state.to_vec()))?;
+        runs.u64("initial_period", r.initial_period)?;
         let m = r.moments;
         runs.f64("rms_xh", m.map(|m| m[XH].rms))?;
         runs.f64("std_xh", m.map(|m| m[XH].std))?;
@@ -97,6 +98,7 @@ impl TableRows {
         runs.f64("max_h_rho", r.max_h_rho)?;
         runs.bool("step_warning", r.step_warning)?;
         runs.u64("periods_done", r.periods_done)?;
+        runs.u64("final_period", r.final_period)?;
         runs.list("final_state", Some(r.final_state.to_vec()))?;
         runs.str("message", r.message.as_deref())?;
         runs.f64("elapsed_s", Some(r.elapsed_s))?;
@@ -166,8 +168,16 @@ mod tests {
     fn a_full_job_fills_every_declared_column() {
         let run = RunSettings { sample_period: 40, rounds: 4, discard_rounds: 1, ..RunSettings::default() };
         let outputs = Outputs { lyapunov_spectrum: 3, spectrum: true, trajectory: 4, ..Outputs::default() };
-        let job =
-            JobInput { job_id: 7, system: System::III, params: Params::default(), run, outputs, initial: None, direction: None };
+        let job = JobInput {
+            job_id: 7,
+            system: System::III,
+            params: Params::default(),
+            run,
+            outputs,
+            initial: None,
+            seed: None,
+            direction: None,
+        };
         let r = run_job(&job);
         let mut rows = TableRows::new();
         rows.push(&r, &job.params, &job.run).unwrap();

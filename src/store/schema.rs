@@ -1,7 +1,7 @@
 //! The declared output schema: every table the engine writes is one list of columns
 //! (name, Arrow type, unit, one-line description, axis label). The Arrow schema, the row
 //! writer ([`super::Columns`]), `gearsweep columns`, `inspect`, the plot axis labels and
-//! the README's column list are generated from or checked against these lists.
+//! the column list of docs/OUTPUTS.md are generated from or checked against these lists.
 
 use crate::model::{Params, RunSettings};
 use arrow_schema::{DataType, Field};
@@ -40,7 +40,7 @@ impl Kind {
     pub fn nullable(self) -> bool {
         !matches!(self, Kind::U64 | Kind::Bool)
     }
-    /// The type as the README and `gearsweep columns` write it.
+    /// The type as docs/OUTPUTS.md and `gearsweep columns` write it.
     pub fn as_str(self) -> &'static str {
         match self {
             Kind::U64 => "u64",
@@ -137,7 +137,7 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 40] = [
+const RUNS_RESULTS: [Column; 42] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
@@ -170,7 +170,14 @@ const RUNS_RESULTS: [Column; 40] = [
         "initial_state",
         Kind::ListF64,
         "",
-        "the 18 state entries the job started from (section 6, x0_* axes, or the previous job's final state)",
+        "the 18 state entries the job's trajectory started from: System I's start (section 6, x0_* axes), or with seed_from_previous the previous job's final state",
+        "",
+    ),
+    col(
+        "initial_period",
+        Kind::U64,
+        "",
+        "the mesh period the job's trajectory started at: 0, or with seed_from_previous its predecessor's final_period (System II or III, or a System I job, continue there; issue 29)",
         "",
     ),
     f("rms_xh", "", "RMS of Xh over the recorded steps", "RMS of Xh"),
@@ -198,6 +205,7 @@ const RUNS_RESULTS: [Column; 40] = [
     f("max_h_rho", "", "largest h·ρ(J) over the recorded period ends (step-size guard)", ""),
     col("step_warning", Kind::Bool, "", "max_h_rho > 2.5: the step may be too coarse", ""),
     col("periods_done", Kind::U64, "", "mesh periods completed from the start of the job", ""),
+    col("final_period", Kind::U64, "", "the mesh period final_state is at: where the next job of a seed_from_previous chain continues", ""),
     col("final_state", Kind::ListF64, "", "the 18 state entries at the end (or before the failing step)", ""),
     col("message", Kind::Str, "", "why the status is not ok, where stop_tau does not say it", ""),
     f("elapsed_s", "s", "wall time of the job (the one column that measures time)", ""),
@@ -290,7 +298,7 @@ pub fn find_column(name: &str) -> Option<&'static Column> {
     runs.chain(SCHEMAS.iter()).find_map(|t| t.column(name))
 }
 
-/// The column list as Markdown, one section per table: what the README shows and
+/// The column list as Markdown, one section per table: what docs/OUTPUTS.md shows and
 /// `gearsweep columns` prints. Parameters and run settings are summarised in one line.
 pub fn markdown() -> String {
     let mut out = String::new();

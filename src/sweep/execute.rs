@@ -10,7 +10,7 @@ use super::tables::{compact_dir, status_counts};
 use super::{Report, RunError};
 use crate::integrate::lanes::{drive, Batch, LaneEngine, LaneTask, Lanes};
 use crate::job::Status;
-use crate::job::{run_job_cancellable, run_job_with, JobInput, JobResult};
+use crate::job::{run_job_cancellable, run_job_with, JobInput, JobResult, Seed};
 use crate::signals::Signals;
 use crate::store::dir::{remove_stale_tmp, shard_text, DirLock, Mode, PartsFile, ResultsDir, Start};
 use crate::store::manifest::{Machine, Manifest, PanicRow};
@@ -74,19 +74,10 @@ pub struct RunSummary {
 /// Flush parts once the rows held reach this many (a few jobs with long recordings).
 pub const FLUSH_ROWS: usize = 1 << 20;
 
-pub(crate) fn run_one(
-    plan: &Plan,
-    id: u64,
-    initial: Option<crate::model::State>,
-    panic_id: Option<u64>,
-    stop: &AtomicBool,
-) -> Option<JobResult> {
-    let mut job = plan.job(id);
-    // a chain's seed replaces the start state; the chain's first job keeps the plan's
-    // (section 6's, or the x0_* axes')
-    if initial.is_some() {
-        job.initial = initial;
-    }
+pub(crate) fn run_one(plan: &Plan, id: u64, seed: Option<Seed>, panic_id: Option<u64>, stop: &AtomicBool) -> Option<JobResult> {
+    // a chain's seed replaces the start state and period; the chain's first job keeps the
+    // plan's (section 6's, or the x0_* axes', at period 0)
+    let job = plan.job(id).seeded(seed);
     let r = std::panic::catch_unwind(|| {
         test_panic(panic_id, id);
         run_job_cancellable(&job, stop)
@@ -157,9 +148,9 @@ impl Worker<'_> {
     }
 
     /// Hands a finished job to the writer (unless it was done before) and keeps its final
-    /// state as the chain's next seed; false when the writer is gone.
-    fn send(&self, slot: u64, i: usize, id: u64, r: JobResult, state: &mut Option<crate::model::State>) -> bool {
-        *state = self.plan.spec.seed_from_previous.then_some(r.final_state);
+    /// state and period as the chain's next seed; false when the writer is gone.
+    fn send(&self, slot: u64, i: usize, id: u64, r: JobResult, state: &mut Option<Seed>) -> bool {
+        *state = self.plan.spec.seed_from_previous.then(|| r.seed());
         self.done.contains(&id) || self.tx.send(((slot, i), r)).is_ok()
     }
 
@@ -171,10 +162,10 @@ impl Worker<'_> {
         slot: u64,
         ids: &[u64],
         from: usize,
-        mut state: Option<crate::model::State>,
+        mut state: Option<Seed>,
         batch: &Batch,
         lane: usize,
-        at: &std::cell::Cell<(usize, Option<crate::model::State>)>,
+        at: &std::cell::Cell<(usize, Option<Seed>)>,
     ) {
         for (i, &id) in ids.iter().enumerate().skip(from) {
             if self.stop.load(Ordering::Relaxed) {
@@ -189,14 +180,10 @@ impl Worker<'_> {
         }
     }
 
-    /// Job `id` with a chain's seed as its start state (the chain's first job keeps the
-    /// plan's: section 6's, or the x0_* axes').
-    fn job(&self, id: u64, state: Option<crate::model::State>) -> JobInput {
-        let mut job = self.plan.job(id);
-        if state.is_some() {
-            job.initial = state;
-        }
-        job
+    /// Job `id` with a chain's seed as its start (the chain's first job keeps the
+    /// plan's: section 6's, or the x0_* axes', at period 0).
+    fn job(&self, id: u64, seed: Option<Seed>) -> JobInput {
+        self.plan.job(id).seeded(seed)
     }
 
     /// The lane worker: up to `kernel.width()` chains at once, one per lane, each job
@@ -207,8 +194,7 @@ impl Worker<'_> {
         type Chain = (u64, std::rc::Rc<Vec<u64>>);
         let width = kernel.width();
         let batch = Batch::default();
-        let at: Vec<std::cell::Cell<(usize, Option<crate::model::State>)>> =
-            (0..width).map(|_| std::cell::Cell::new((0, None))).collect();
+        let at: Vec<std::cell::Cell<(usize, Option<Seed>)>> = (0..width).map(|_| std::cell::Cell::new((0, None))).collect();
         let chains: std::cell::RefCell<Vec<Option<Chain>>> = std::cell::RefCell::new(vec![None; width]);
         let (batch_r, at_r, chains_r) = (&batch, &at, &chains);
         let start = move |l: usize, slot: u64, ids: std::rc::Rc<Vec<u64>>, from: usize, state| -> LaneTask<'_> {

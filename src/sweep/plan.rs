@@ -171,6 +171,7 @@ impl Plan {
             job_id: id,
             system: self.spec.system,
             initial: self.initial(id, &params),
+            seed: None,
             params,
             run: self.spec.run.clone(),
             outputs: self.spec.outputs.clone(),

@@ -2,7 +2,7 @@
 //! the spec stored in the manifest, and every column of every table compared with the
 //! stored rows bit for bit (all but `elapsed_s`) or within a relative tolerance.
 
-use crate::job::{JobResult, Status};
+use crate::job::{JobResult, Seed, Status};
 use crate::signals::Signals;
 use crate::store::compare::Cell;
 use crate::store::dir::ResultsDir;
@@ -11,7 +11,7 @@ use crate::store::rows::TableRows;
 use crate::store::{job_ids, read_batches};
 use crate::sweep::execute::run_one;
 use crate::sweep::plan::Plan;
-use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray};
+use arrow_array::{Array, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray, UInt64Array};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::path::Path;
@@ -21,21 +21,79 @@ use std::time::Instant;
 
 use super::{Outcome, Sample, VerifyError, VerifyOptions, MAX_SHOWN};
 
-/// The jobs of the stored runs table: id, status and elapsed time, in run order.
+/// The jobs of the stored runs table: id, status and elapsed time, in run order, and
+/// what the check of the seed_from_previous links found.
 pub(super) struct StoredRuns {
     pub(super) ids: Vec<u64>,
     pub(super) not_ok: Vec<u64>,
     pub(super) elapsed: HashMap<u64, f64>,
+    /// links of consecutive chain jobs checked (issue 29)
+    pub(super) links: u64,
+    /// links whose seed is not the predecessor's end
+    pub(super) link_problems: Vec<String>,
 }
 
+/// The seed columns of a runs batch: `initial_state`, `initial_period`, `final_state`,
+/// `final_period` (each `None` when the table lacks it).
+struct SeedColumns<'a> {
+    initial: Option<&'a ListArray>,
+    period: Option<&'a UInt64Array>,
+    last: Option<&'a ListArray>,
+    last_period: Option<&'a UInt64Array>,
+}
+
+impl<'a> SeedColumns<'a> {
+    fn of(b: &'a RecordBatch) -> Self {
+        let list = |n: &str| b.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<ListArray>());
+        let u64s = |n: &str| b.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>());
+        SeedColumns {
+            initial: list("initial_state"),
+            period: u64s("initial_period"),
+            last: list("final_state"),
+            last_period: u64s("final_period"),
+        }
+    }
+    /// The 18 entries of a state list at row `i`.
+    fn state(list: Option<&ListArray>, i: usize) -> Option<crate::model::State> {
+        let l = list?;
+        if l.is_null(i) {
+            return None;
+        }
+        let v = l.value(i);
+        let v = v.as_any().downcast_ref::<Float64Array>()?;
+        (v.len() == crate::model::N_STATE).then(|| std::array::from_fn(|k| v.value(k)))
+    }
+    /// Where the job of row `i` started.
+    fn start(&self, i: usize) -> Option<Seed> {
+        Some(Seed { state: Self::state(self.initial, i)?, period: self.period?.value(i) })
+    }
+    /// The seed the job of row `i` handed on.
+    fn end(&self, i: usize) -> Option<Seed> {
+        Some(Seed { state: Self::state(self.last, i)?, period: self.last_period?.value(i) })
+    }
+}
+
+/// Whether two seeds are the same bit for bit.
+fn same_seed(a: &Seed, b: &Seed) -> bool {
+    a.period == b.period && a.state.iter().zip(&b.state).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// Reads the runs table: ids, statuses and times, and with `seed_from_previous` checks
+/// every link of a chain from the stored rows alone: a job's `initial_state` and
+/// `initial_period` must be its predecessor's `final_state` and `final_period`, and a
+/// chain's first job starts at period 0.
 pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> {
-    let mut r = StoredRuns { ids: Vec::new(), not_ok: Vec::new(), elapsed: HashMap::new() };
+    let mut r = StoredRuns { ids: Vec::new(), not_ok: Vec::new(), elapsed: HashMap::new(), links: 0, link_problems: Vec::new() };
+    let chained = plan.spec.seed_from_previous;
+    // the previous row's run key and the seed it handed on
+    let mut prev: Option<((u64, u64), Option<Seed>)> = None;
     for b in read_batches(path, 65_536).map_err(|e| e.message)? {
         let b = b.map_err(|e| e.message)?;
         let ids = job_ids(&b)?;
         let status =
             b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()).ok_or("no status column")?;
         let el = b.column_by_name("elapsed_s").and_then(|c| c.as_any().downcast_ref::<Float64Array>());
+        let seeds = SeedColumns::of(&b);
         for i in 0..b.num_rows() {
             let id = ids.value(i);
             if id >= plan.count {
@@ -46,9 +104,53 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
                 r.not_ok.push(id);
             }
             r.elapsed.insert(id, el.map(|a| a.value(i)).filter(|x| x.is_finite()).unwrap_or(0.0));
+            if !chained {
+                continue;
+            }
+            let key = plan.run_key(id);
+            let start = seeds.start(i);
+            if key.1 == 0 {
+                if start.is_some_and(|s| s.period != 0) {
+                    r.link_problems.push(format!("runs.parquet: job {id} starts a chain but its initial_period is not 0"));
+                }
+            } else if let Some((pk, pend)) = prev.filter(|(pk, _)| *pk == (key.0, key.1 - 1)) {
+                r.links += 1;
+                let ok = matches!((&start, &pend), (Some(s), Some(e)) if same_seed(s, e));
+                if !ok && r.link_problems.len() < MAX_SHOWN {
+                    let _ = pk;
+                    r.link_problems.push(format!(
+                        "runs.parquet: job {id}'s initial_state and initial_period are not the final_state and final_period of the job before it in its chain"
+                    ));
+                }
+            }
+            prev = Some((key, seeds.end(i)));
         }
     }
     Ok(r)
+}
+
+/// The stored start of every picked job that is not the first of its chain: what its
+/// re-run starts from (its row's `initial_state` and `initial_period`; issue 29).
+fn stored_seeds(path: &Path, plan: &Plan, picked: &BTreeSet<u64>) -> Result<HashMap<u64, Seed>, String> {
+    let mut out = HashMap::new();
+    if !plan.spec.seed_from_previous {
+        return Ok(out);
+    }
+    for b in read_batches(path, 65_536).map_err(|e| e.message)? {
+        let b = b.map_err(|e| e.message)?;
+        let ids = job_ids(&b)?;
+        let seeds = SeedColumns::of(&b);
+        for i in 0..b.num_rows() {
+            let id = ids.value(i);
+            if picked.contains(&id) && plan.run_key(id).1 > 0 {
+                let s = seeds.start(i).ok_or_else(|| {
+                    format!("job {id} is in a seed_from_previous chain but its row has no initial_state or initial_period")
+                })?;
+                out.insert(id, s);
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// The sample: the first and the last job, every job not `ok`, then jobs drawn
@@ -115,20 +217,20 @@ pub(super) fn rerun_and_compare(
         Sample::Default => Some(((3.0 * m.wall_time_s / 60.0).ceil() as u64).max(8)),
     };
     let picked = sample(runs, want, opts.seed);
-    // Chains: a job deep in a seed_from_previous chain is re-run from the chain start.
-    let mut chains: BTreeMap<u64, u64> = BTreeMap::new();
-    for &id in &picked {
-        let (c, i) = plan.run_key(id);
-        let e = chains.entry(c).or_insert(0);
-        *e = (*e).max(i);
+    if plan.spec.seed_from_previous {
+        say(&format!(
+            "chains    {} links checked: each job starts where the job before it in its chain ended (state and period){}",
+            runs.links,
+            if runs.link_problems.is_empty() { "" } else { "; NOT ALL" }
+        ));
+        out.problems.extend(runs.link_problems.iter().cloned());
     }
-    let runs_needed: u64 = chains.values().map(|&i| i + 1).sum();
-    let cost: f64 = chains
-        .iter()
-        .map(|(&c, &last)| {
-            plan.chain(c).iter().take(last as usize + 1).map(|id| runs.elapsed.get(id).copied().unwrap_or(0.0)).sum::<f64>()
-        })
-        .sum();
+    // A job of a seed_from_previous chain is re-run alone from the start its row records
+    // (its seed was checked against its predecessor's row above).
+    let seeds = stored_seeds(&ResultsDir::new(dir).runs(), plan, &picked)
+        .map_err(|e| VerifyError::Usage(format!("runs.parquet: {e}")))?;
+    let runs_needed = picked.len() as u64;
+    let cost: f64 = picked.iter().map(|id| runs.elapsed.get(id).copied().unwrap_or(0.0)).sum();
     let est = cost / opts.threads as f64;
     let not_ok = runs.not_ok.len();
     say(&format!(
@@ -140,16 +242,12 @@ pub(super) fn rerun_and_compare(
             Some(_) => format!("the first, the last, {not_ok} not ok, the rest drawn"),
         },
         opts.seed,
-        if runs_needed > picked.len() as u64 {
-            format!(", {runs_needed} runs with their seed_from_previous chain prefixes")
-        } else {
-            String::new()
-        },
+        if seeds.is_empty() { String::new() } else { format!(", {} of them from their stored chain seed", seeds.len()) },
         if est < 1.0 { "1 s".to_string() } else { crate::sweep::human_duration(est) },
         opts.threads
     ));
     let t = Instant::now();
-    let results = rerun(plan, &chains, &picked, opts.threads, signals)?;
+    let results = rerun(plan, &seeds, &picked, opts.threads, signals)?;
     out.jobs = (picked.len() as u64, runs_needed);
     say(&format!("rerun     {runs_needed} jobs in {:.1} s", t.elapsed().as_secs_f64()));
     let mut rows = TableRows::new();
@@ -208,7 +306,7 @@ pub(super) fn rerun_and_compare(
 
 fn rerun(
     plan: &Plan,
-    chains: &BTreeMap<u64, u64>,
+    seeds: &HashMap<u64, Seed>,
     picked: &BTreeSet<u64>,
     threads: usize,
     signals: &Signals,
@@ -219,7 +317,7 @@ fn rerun(
         .num_threads(threads)
         .build()
         .map_err(|e| VerifyError::Usage(format!("--threads {threads}: {e}")))?;
-    let work: Vec<(u64, u64)> = chains.iter().map(|(&c, &i)| (c, i)).collect();
+    let work: Vec<u64> = picked.iter().copied().collect();
     let watcher = {
         let stop = Arc::clone(&stop);
         let signals = signals.clone();
@@ -233,28 +331,14 @@ fn rerun(
             }
         })
     };
-    let done: Vec<Option<Vec<JobResult>>> = pool.install(|| {
-        work.par_iter()
-            .map(|&(c, last)| {
-                let mut state = None;
-                let mut keep = Vec::new();
-                for id in plan.chain(c).into_iter().take(last as usize + 1) {
-                    let r = run_one(plan, id, state, None, &stop)?;
-                    state = plan.spec.seed_from_previous.then_some(r.final_state);
-                    if picked.contains(&id) {
-                        keep.push(r);
-                    }
-                }
-                Some(keep)
-            })
-            .collect()
-    });
+    let done: Vec<Option<JobResult>> =
+        pool.install(|| work.par_iter().map(|&id| run_one(plan, id, seeds.get(&id).copied(), None, &stop)).collect());
     let interrupted = stop.swap(true, Ordering::Relaxed);
     let _ = watcher.join();
     if interrupted || done.iter().any(Option::is_none) {
         return Err(VerifyError::Interrupted(signals.raised().unwrap_or(2)));
     }
-    let mut all: Vec<JobResult> = done.into_iter().flatten().flatten().collect();
+    let mut all: Vec<JobResult> = done.into_iter().flatten().collect();
     all.sort_by_key(|r| plan.run_key(r.job_id));
     Ok(all)
 }
@@ -394,7 +478,13 @@ mod tests {
     use super::*;
 
     fn runs(n: u64, not_ok: &[u64]) -> StoredRuns {
-        StoredRuns { ids: (0..n).collect(), not_ok: not_ok.to_vec(), elapsed: HashMap::new() }
+        StoredRuns {
+            ids: (0..n).collect(),
+            not_ok: not_ok.to_vec(),
+            elapsed: HashMap::new(),
+            links: 0,
+            link_problems: Vec::new(),
+        }
     }
 
     fn batch(ids: &[u64], xs: &[f64], extra: bool) -> RecordBatch {

@@ -490,6 +490,7 @@ fn a_job_stopped_in_system_i_reports_null_flash_and_wear_and_no_tables() {
         run,
         outputs: Outputs::default(),
         initial: Some(initial),
+        seed: None,
         direction: None,
     };
     let r = run_job(&job);
@@ -506,7 +507,16 @@ fn an_infinite_wear_is_status_non_finite() {
     use gearsweep::model::{Params, RunSettings};
     let params = Params { k_w: 1e300, N_initial: 1e300, ..Params::default() };
     let run = RunSettings { sample_period: 20, record: 3, ..RunSettings::default() };
-    let job = JobInput { job_id: 0, system: System::I, params, run, outputs: Outputs::default(), initial: None, direction: None };
+    let job = JobInput {
+        job_id: 0,
+        system: System::I,
+        params,
+        run,
+        outputs: Outputs::default(),
+        initial: None,
+        seed: None,
+        direction: None,
+    };
     let r = run_job(&job);
     assert!(r.wear_initial_max_um.is_some_and(f64::is_infinite));
     assert_eq!(r.status.as_str(), "non_finite");

@@ -121,6 +121,7 @@ fn tangent_top_exponent_matches_two_trajectory_estimate() {
             run: run.clone(),
             outputs: Outputs::default(),
             initial: None,
+            seed: None,
             direction: None,
         };
         let r = run_job(&job);

@@ -8,6 +8,7 @@ mod common;
 
 mod bad_input;
 mod cli;
+mod continuation;
 mod convergence;
 mod directions;
 mod faults;

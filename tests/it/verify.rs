@@ -176,6 +176,31 @@ fn rewrite_value(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(f64
     }
 }
 
+/// Rewrites the u64 `column` of `job`'s row in `table` and fixes the manifest's checksum.
+fn rewrite_u64(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(u64) -> u64) {
+    use arrow_array::{Array, RecordBatch, UInt64Array};
+    let p = dir.join(format!("{table}.parquet"));
+    let (b, meta) = gearsweep::store::read_parquet(&p).unwrap();
+    let ids = gearsweep::store::job_ids(&b).unwrap().clone();
+    let idx = b.schema().index_of(column).unwrap();
+    let col = b.column(idx).as_any().downcast_ref::<UInt64Array>().unwrap();
+    let new: UInt64Array =
+        (0..col.len()).map(|i| Some(if ids.value(i) == job { f(col.value(i)) } else { col.value(i) })).collect();
+    let mut cols = b.columns().to_vec();
+    cols[idx] = std::sync::Arc::new(new);
+    let b = RecordBatch::try_new(b.schema(), cols).unwrap();
+    gearsweep::store::write_parquet(&p, &b, &meta).unwrap();
+    let (bytes, sha) = gearsweep::store::manifest::sha256_file(&p).unwrap();
+    edit_manifest(dir, |m| {
+        for f in m["files"].as_array_mut().unwrap() {
+            if f["path"] == format!("{table}.parquet") {
+                f["bytes"] = bytes.into();
+                f["sha256"] = sha.clone().into();
+            }
+        }
+    });
+}
+
 #[test]
 fn one_rewritten_value_fails_naming_the_job_and_column() {
     // with the checksum fixed up too: the re-derivation alone catches it
@@ -322,7 +347,7 @@ fn an_archive_round_trips_and_verifies() {
 }
 
 #[test]
-fn shards_and_their_merge_verify_and_chains_rerun_from_their_start() {
+fn shards_and_their_merge_verify_and_chain_jobs_rerun_alone_from_their_rows_issue_29() {
     let d = tmp("verify-shards");
     let spec = d.join("spec.toml");
     let text = SPEC.replace("[run]\n", "[run]\nseed_from_previous = true\n");
@@ -343,8 +368,18 @@ fn shards_and_their_merge_verify_and_chains_rerun_from_their_start() {
     assert_eq!(m["threads"].as_u64().unwrap(), 2 * manifest(Path::new(&dirs[0]))["threads"].as_u64().unwrap());
     let (c, o, e) = verify(&[merged.to_str().unwrap(), "--jobs", "3"]);
     assert_eq!(c, 0, "{o}{e}");
-    // chains of 6 (the Omega axis) over D: the last job is the end of a chain
-    assert!(o.contains("runs with their seed_from_previous chain prefixes"), "{o}");
+    // chains of 6 (the Omega axis) over D: every chain job is re-run alone from the start its
+    // row records, and every link is checked against the row before it
+    assert!(o.contains("of them from their stored chain seed"), "{o}");
+    assert!(o.contains("chains    10 links checked"), "{o}");
+    // a link whose seed is not its predecessor's end fails, naming the job (job 2 is the
+    // second of chain 0), even with its checksum fixed up
+    let tampered = d.join("tampered");
+    copy_dir(&merged, &tampered);
+    rewrite_u64(&tampered, "runs", "initial_period", 2, |n| n + 1);
+    let (c, o, _) = verify(&[tampered.to_str().unwrap(), "--jobs", "1"]);
+    assert_eq!(c, 1, "{o}");
+    assert!(o.contains("job 2's initial_state and initial_period are not the final_state and final_period"), "{o}");
     let (c, o, e) = verify(&[&dirs[1]]);
     assert_eq!(c, 0, "{o}{e}");
     assert!(o.contains("(shard 1/2)"), "{o}");
