@@ -107,6 +107,14 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
             if !chained {
                 continue;
             }
+            if seeds.period.is_none() || seeds.last_period.is_none() {
+                if r.link_problems.is_empty() {
+                    r.link_problems.push(
+                        "runs.parquet: no initial_period or final_period column (a table from before issue 29): the chains' links cannot be checked".into(),
+                    );
+                }
+                continue;
+            }
             let key = plan.run_key(id);
             let start = seeds.start(i);
             if key.1 == 0 {

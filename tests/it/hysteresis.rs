@@ -10,7 +10,9 @@
 //!
 //! Each point is integrated by the production stepper (`Rk4`) with the production
 //! Poincaré observer and classified by the production `classify`; a chain seeds each
-//! point with the previous point's final state, as `seed_from_previous` does; the basin
+//! point with the previous point's final state at the period it ended at, as
+//! `seed_from_previous` does (issue 29; the forcing here is exactly periodic, so the
+//! period only changes round-off); the basin
 //! map is numbered by the production `number_attractors`.
 
 use crate::common::oscillator::{Oscillator, HARDENING};
@@ -49,19 +51,26 @@ fn harmonic_balance(omega: f64) -> Vec<f64> {
     roots
 }
 
-/// One point: the recorded Poincaré points (x, x') and the end state.
-fn run(omega: f64, start: [f64; 2]) -> (Vec<[f64; 2]>, [f64; 2]) {
+/// One point from `start` at period `n0`: the recorded Poincaré points (x, x'), the end
+/// state and the period it ends at.
+fn run_from(omega: f64, start: [f64; 2], n0: u64) -> (Vec<[f64; 2]>, [f64; 2], u64) {
     let mut rk = Rk4::new(Oscillator::hardening(omega));
     let mut s: State = [0.0; N_STATE];
     s[..2].copy_from_slice(&start);
-    for n in 0..TRANSIENT {
+    for n in n0..n0 + TRANSIENT {
         rk.period(n, &mut s, &mut [], &mut ()).unwrap();
     }
     let mut p = Poincare::with_capacity(RECORD as usize);
-    for n in TRANSIENT..TRANSIENT + RECORD {
+    for n in n0 + TRANSIENT..n0 + TRANSIENT + RECORD {
         rk.period(n, &mut s, &mut [], &mut p).unwrap();
     }
-    (p.points.iter().map(|q| [q.state[0], q.state[1]]).collect(), [s[0], s[1]])
+    (p.points.iter().map(|q| [q.state[0], q.state[1]]).collect(), [s[0], s[1]], n0 + TRANSIENT + RECORD)
+}
+
+/// One point from `start` at period 0 (a basin map's start).
+fn run(omega: f64, start: [f64; 2]) -> (Vec<[f64; 2]>, [f64; 2]) {
+    let (p, s, _) = run_from(omega, start, 0);
+    (p, s)
 }
 
 /// The response amplitude from a Poincaré point of a near-harmonic response.
@@ -72,11 +81,12 @@ fn amplitude(p: [f64; 2], omega: f64) -> f64 {
 /// A seeded chain over `omegas`, in their order: (ω, amplitude) of each point, which
 /// must be periodic with period 1.
 fn chain(omegas: &[f64]) -> Vec<(f64, f64)> {
-    let mut start = [0.0, 0.0];
+    let (mut start, mut n0) = ([0.0, 0.0], 0);
     omegas
         .iter()
         .map(|&w| {
-            let (pts, end) = run(w, start);
+            let (pts, end, n_end) = run_from(w, start, n0);
+            n0 = n_end;
             let refs: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
             let phi: Vec<f64> = pts.iter().map(|p| p[0]).collect();
             let g = classify(&refs, &phi, None, false, &SETTINGS);
@@ -99,9 +109,11 @@ fn up_and_down_sweeps_differ_inside_the_hysteresis_band_and_agree_outside() {
     down.reverse();
     let margin = 0.05;
     let (mut inside, mut outside) = (0, 0);
+    let mut worst: f64 = 0.0;
     for (&(w, a_up), &(_, a_down)) in up.iter().zip(&down) {
         let hb = harmonic_balance(w);
         if w > lo + margin && w < hi - margin {
+            worst = worst.max(((a_up - hb[2]) / hb[2]).abs()).max(((a_down - hb[0]) / hb[0]).abs());
             // the up-sweep on the large response, the down-sweep on the small one
             let (small, large) = (hb[0], hb[2]);
             assert!((a_up - large).abs() < 0.1 * large, "ω = {w}: up {a_up}, harmonic balance {large}");
@@ -115,7 +127,9 @@ fn up_and_down_sweeps_differ_inside_the_hysteresis_band_and_agree_outside() {
             outside += 1;
         }
     }
-    eprintln!("band [{lo}, {hi}], {inside} inside, {outside} outside");
+    eprintln!(
+        "band [{lo}, {hi}], {inside} inside, {outside} outside; largest relative distance to harmonic balance inside: {worst:.4}"
+    );
     assert!(inside >= 12 && outside >= 40, "{inside} points inside the band, {outside} outside");
 }
 
