@@ -358,8 +358,8 @@ pub struct JobResult {
 
 impl JobResult {
     /// The seed this job hands the next job of its chain: its final state at the period it
-    /// ended at (for a job that stopped, the state before the failing step and the
-    /// periods it completed).
+    /// ended at (for a job that stopped, the state before the failing step, at the start
+    /// of the period it stopped in: not a period boundary of the trajectory).
     pub fn seed(&self) -> Seed {
         Seed { state: self.final_state, period: self.final_period }
     }
