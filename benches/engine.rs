@@ -111,7 +111,8 @@ criterion_group!(jobs, bench_jobs);
 /// elements/s inverted is the cost per job-step. `cargo bench --bench engine -- lanes`.
 fn bench_lanes(c: &mut Criterion) {
     use criterion::Throughput;
-    use gearsweep::integrate::lanes::{run_jobs, Lanes};
+    use gearsweep::integrate::lanes::Lanes;
+    use gearsweep::job::run_jobs;
     use gearsweep::job::{JobInput, Outputs, System};
     let mut u = uniform(0x1405);
     let run =

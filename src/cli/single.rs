@@ -1,8 +1,7 @@
 //! `gearsweep single`: one job on the built-in defaults (or a profile, or --set values) and its summary.
 
 use super::*;
-use gearsweep::integrate::lanes::run_jobs;
-use gearsweep::job::{JobInput, Outputs, System};
+use gearsweep::job::{run_jobs, JobInput, Outputs, System};
 use gearsweep::model::params::apply_override;
 use gearsweep::model::{Params, RunSettings, XH};
 

@@ -596,38 +596,3 @@ pub fn drive<'t>(
         kernel.run(batch);
     }
 }
-
-/// Runs independent `jobs` on this thread in lanes of `kernel` (no batching for `None`),
-/// each with its own start state; results in the order of `jobs`. A job that panics
-/// is reported as `Err` with its message. For `single --lanes`, the tests and the benches.
-pub fn run_jobs(jobs: &[crate::job::JobInput], kernel: Option<Kernel>) -> Vec<Result<crate::job::JobResult, String>> {
-    let msg = |e: Box<dyn std::any::Any + Send>| crate::job::panic_message(&*e);
-    let Some(kernel) = kernel else {
-        return jobs.iter().map(|j| std::panic::catch_unwind(|| crate::job::run_job(j)).map_err(msg)).collect();
-    };
-    let out: RefCell<Vec<Option<Result<crate::job::JobResult, String>>>> = RefCell::new(vec![None; jobs.len()]);
-    let batch = Batch::default();
-    let current = RefCell::new(vec![0usize; kernel.width()]);
-    let mut next = 0;
-    let (out_ref, batch_ref, current_ref) = (&out, &batch, &current);
-    drive(
-        kernel,
-        &batch,
-        |l| {
-            (next < jobs.len()).then(|| {
-                let i = next;
-                next += 1;
-                current_ref.borrow_mut()[l] = i;
-                Box::pin(async move {
-                    let r = crate::job::run_job_with(&jobs[i], None, &LaneEngine::new(batch_ref, l)).await;
-                    out_ref.borrow_mut()[i] = Some(Ok(r));
-                }) as LaneTask<'_>
-            })
-        },
-        |l, e| {
-            out.borrow_mut()[current.borrow()[l]] = Some(Err(msg(e)));
-            ControlFlow::Continue(None)
-        },
-    );
-    out.into_inner().into_iter().map(|r| r.expect("every job ran")).collect()
-}

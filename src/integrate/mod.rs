@@ -5,6 +5,7 @@
 
 pub mod gear;
 pub mod lanes;
+pub mod observer;
 pub mod rk4;
 pub mod tangent;
 

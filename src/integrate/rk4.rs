@@ -5,11 +5,11 @@
 //! start and end of every step and the end of every period, and carries the tangent
 //! vectors along with RK4 on the variational equation at the same stages.
 
+use super::observer::{Observer, PeriodEnd, StepStart};
 use super::tangent::{jvp_at, rk4_tangent};
 use super::{Stop, StopReason, System};
 use crate::model::scalar::Real;
 use crate::model::{State, N_STATE};
-use crate::observe::{Observer, PeriodEnd, StepStart};
 use std::ops::ControlFlow;
 
 /// The fixed-step RK4 integrator of section 10 around one system.

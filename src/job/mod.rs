@@ -6,6 +6,10 @@
 mod record;
 mod types;
 
+use crate::integrate::lanes::{drive, Batch, Kernel, LaneEngine, LaneTask};
+use std::cell::RefCell;
+use std::ops::ControlFlow;
+
 use crate::integrate::rk4::{ready, OneJob, StepEngine};
 use crate::integrate::{GearSystem, Rk4, Stop};
 use crate::model::tables::PhaseTable;
@@ -290,4 +294,40 @@ fn first_non_finite(r: &JobResult) -> Option<&'static str> {
         [&t.mesh_force_n, &t.flash_k, &t.thermal_compliance, &t.wear_um].iter().any(|v| v.iter().any(|x| !x.is_finite()))
     });
     tables.then_some("tables")
+}
+
+/// Runs independent `jobs` on this thread in lanes of `kernel` (no batching for `None`),
+/// each with its own start state; results in the order of `jobs`. A job that panics
+/// is reported as `Err` with its message. For `single --lanes`, the tests and the benches.
+/// (Here, not in `integrate::lanes`, which runs steps and knows nothing of jobs.)
+pub fn run_jobs(jobs: &[JobInput], kernel: Option<Kernel>) -> Vec<Result<JobResult, String>> {
+    let msg = |e: Box<dyn std::any::Any + Send>| panic_message(&*e);
+    let Some(kernel) = kernel else {
+        return jobs.iter().map(|j| std::panic::catch_unwind(|| run_job(j)).map_err(msg)).collect();
+    };
+    let out: RefCell<Vec<Option<Result<JobResult, String>>>> = RefCell::new(vec![None; jobs.len()]);
+    let batch = Batch::default();
+    let current = RefCell::new(vec![0usize; kernel.width()]);
+    let mut next = 0;
+    let (out_ref, batch_ref, current_ref) = (&out, &batch, &current);
+    drive(
+        kernel,
+        &batch,
+        |l| {
+            (next < jobs.len()).then(|| {
+                let i = next;
+                next += 1;
+                current_ref.borrow_mut()[l] = i;
+                Box::pin(async move {
+                    let r = run_job_with(&jobs[i], None, &LaneEngine::new(batch_ref, l)).await;
+                    out_ref.borrow_mut()[i] = Some(Ok(r));
+                }) as LaneTask<'_>
+            })
+        },
+        |l, e| {
+            out.borrow_mut()[current.borrow()[l]] = Some(Err(msg(e)));
+            ControlFlow::Continue(None)
+        },
+    );
+    out.into_inner().into_iter().map(|r| r.expect("every job ran")).collect()
 }

@@ -3,8 +3,8 @@
 //! whichever jobs share a batch, stopped and panicking jobs included.
 
 use crate::common::{bin, result_tables, run, tmp};
-use gearsweep::integrate::lanes::{run_jobs, Kernel, Lanes};
-use gearsweep::job::{JobInput, JobResult, Outputs, System};
+use gearsweep::integrate::lanes::{Kernel, Lanes};
+use gearsweep::job::{run_jobs, JobInput, JobResult, Outputs, System};
 use gearsweep::model::scalar::{atan, F64x, Real};
 use gearsweep::model::{Params, RunSettings, XH};
 use std::path::Path;
