@@ -249,7 +249,7 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
     // a storage failure returns at once: the workers stop when their results have no receiver
     let signal = writer.write_in_run_order(&rx, sc, &done, &stop, &signals, started, report)?;
     let _ = worker.join();
-    writer.finish()?;
+    writer.flush_part()?;
     report.finish();
     if let Some(sig) = signal {
         let flushed = shard_total - writer.unwritten;
@@ -466,7 +466,7 @@ impl<'a> Writer<'a> {
                 || self.rows.total_rows() >= FLUSH_ROWS
                 || (pending > 0 && last_flush.elapsed() >= FLUSH_INTERVAL)
             {
-                self.finish()?;
+                self.flush_part()?;
                 pending = 0;
                 last_flush = Instant::now();
             }
@@ -477,7 +477,7 @@ impl<'a> Writer<'a> {
     }
 
     /// Flushes the rows held as a part.
-    fn finish(&mut self) -> Result<(), StoreError> {
+    fn flush_part(&mut self) -> Result<(), StoreError> {
         flush(self.dir, &mut self.seq, &mut self.rows, &self.meta)
     }
 }

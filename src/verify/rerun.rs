@@ -121,11 +121,10 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
                 if start.is_some_and(|s| s.period != 0) {
                     r.link_problems.push(format!("runs.parquet: job {id} starts a chain but its initial_period is not 0"));
                 }
-            } else if let Some((pk, pend)) = prev.filter(|(pk, _)| *pk == (key.0, key.1 - 1)) {
+            } else if let Some((_, pend)) = prev.filter(|(pk, _)| *pk == (key.0, key.1 - 1)) {
                 r.links += 1;
                 let ok = matches!((&start, &pend), (Some(s), Some(e)) if same_seed(s, e));
                 if !ok && r.link_problems.len() < MAX_SHOWN {
-                    let _ = pk;
                     r.link_problems.push(format!(
                         "runs.parquet: job {id}'s initial_state and initial_period are not the final_state and final_period of the job before it in its chain"
                     ));

@@ -164,16 +164,22 @@ fn rewrite_value(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(f64
     let b = RecordBatch::try_new(b.schema(), cols).unwrap();
     gearsweep::store::write_parquet(&p, &b, &meta).unwrap();
     if fix_sum {
-        let (bytes, sha) = gearsweep::store::manifest::sha256_file(&p).unwrap();
-        edit_manifest(dir, |m| {
-            for f in m["files"].as_array_mut().unwrap() {
-                if f["path"] == format!("{table}.parquet") {
-                    f["bytes"] = bytes.into();
-                    f["sha256"] = sha.clone().into();
-                }
-            }
-        });
+        restamp(dir, table);
     }
+}
+
+/// Writes `table`'s new size and SHA-256 into the manifest (damage a checksum cannot see).
+fn restamp(dir: &Path, table: &str) {
+    let p = dir.join(format!("{table}.parquet"));
+    let (bytes, sha) = gearsweep::store::manifest::sha256_file(&p).unwrap();
+    edit_manifest(dir, |m| {
+        for f in m["files"].as_array_mut().unwrap() {
+            if f["path"] == format!("{table}.parquet") {
+                f["bytes"] = bytes.into();
+                f["sha256"] = sha.clone().into();
+            }
+        }
+    });
 }
 
 /// Rewrites the u64 `column` of `job`'s row in `table` and fixes the manifest's checksum.
@@ -190,15 +196,7 @@ fn rewrite_u64(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(u64) 
     cols[idx] = std::sync::Arc::new(new);
     let b = RecordBatch::try_new(b.schema(), cols).unwrap();
     gearsweep::store::write_parquet(&p, &b, &meta).unwrap();
-    let (bytes, sha) = gearsweep::store::manifest::sha256_file(&p).unwrap();
-    edit_manifest(dir, |m| {
-        for f in m["files"].as_array_mut().unwrap() {
-            if f["path"] == format!("{table}.parquet") {
-                f["bytes"] = bytes.into();
-                f["sha256"] = sha.clone().into();
-            }
-        }
-    });
+    restamp(dir, table);
 }
 
 #[test]
