@@ -45,6 +45,23 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
             return Ok(ExitCode::SUCCESS);
         }
     }
+    if rd.manifest().exists() {
+        // the counts below come from the rows: first make sure they are the manifest's
+        let signals = gearsweep::signals::Signals::register();
+        match gearsweep::sweep::check::check_dir(dir, &|| signals.raised()) {
+            Err(gearsweep::sweep::check::CheckError::Usage(m)) => return Err(UsageError(m)),
+            Err(gearsweep::sweep::check::CheckError::Interrupted(s)) => return Ok(ExitCode::from(128 + s as u8)),
+            Ok(c) if !c.problems.is_empty() => {
+                eprintln!("error: {}: does not match its manifest, so its counts cannot be trusted:", dir.display());
+                for p in &c.problems {
+                    eprintln!("  {p}");
+                }
+                eprintln!("run gearsweep verify {} for the whole comparison", sh(&dir.display().to_string()));
+                return Ok(ExitCode::from(1));
+            }
+            Ok(_) => {}
+        }
+    }
     if !runs.exists() {
         let parts = rd.parts();
         if !parts.exists() {

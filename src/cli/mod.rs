@@ -91,6 +91,10 @@ fn run_error(e: RunError) -> Result<ExitCode, UsageError> {
             eprintln!("error: {e}");
             Ok(ExitCode::from(1))
         }
+        RunError::Damaged(m) => {
+            eprintln!("error: {m}");
+            Ok(ExitCode::from(1))
+        }
         RunError::Interrupted { signal, .. } => {
             eprintln!("{e}");
             Ok(ExitCode::from(128 + signal as u8))

@@ -14,7 +14,14 @@ pub fn run(mut args: gearsweep::plot::PlotArgs) -> Result<ExitCode, UsageError> 
         )));
     }
     args.dir = dir;
-    let out = gearsweep::plot::plot(&args).map_err(|e| UsageError(e.to_string()))?;
+    let out = match gearsweep::plot::plot(&args) {
+        Ok(o) => o,
+        Err(gearsweep::plot::PlotFailure::Usage(m)) => return Err(UsageError(m)),
+        Err(gearsweep::plot::PlotFailure::Storage(m)) => {
+            eprintln!("error: {m}");
+            return Ok(ExitCode::from(1));
+        }
+    };
     match (&out.path, &out.markdown) {
         (Some(p), Some(_)) => eprintln!("{}: table written", p.display()),
         (Some(p), None) => eprintln!("{}: {} points in {:.2} s", p.display(), out.points, t.elapsed().as_secs_f64()),

@@ -27,6 +27,14 @@ impl Ctx<'_> {
         };
         let xn = pick(&self.args.x, "--x", varying.first())?;
         let yn = pick(&self.args.y, "--y", varying.iter().find(|a| **a != xn))?;
+        for (flag, c) in [("--x", &xn), ("--y", &yn)] {
+            if !self.res.spec.axes.iter().any(|a| a.columns[0].0 == *c) {
+                return err(format!(
+                    "{flag} {c}: a runs column, not a grid axis; a map's axes are grid axes ({}); colour the cells by it with --color {c}",
+                    self.axis_labels()
+                ));
+            }
+        }
         if xn == yn {
             return err(format!("--x and --y are both {xn}: a map needs two different axes"));
         }
@@ -38,6 +46,16 @@ impl Ctx<'_> {
                 others.join(", "),
                 others[0]
             ));
+        }
+        if let Some(d) = self.res.runs.text.get("direction") {
+            let dirs: std::collections::BTreeSet<&str> =
+                jobs.iter().filter_map(|j| d[self.res.row_of[j]].as_deref()).collect();
+            if dirs.len() > 1 {
+                return err(format!(
+                    "a map has one job per cell, but these runs swept both directions ({}; direction = \"both\"), one job of each per cell: choose one with --select direction=up or --select direction=down",
+                    dirs.into_iter().collect::<Vec<_>>().join(" and ")
+                ));
+            }
         }
         let color = self.args.color.clone().unwrap_or_else(|| "motion".into());
         let row = |j: &u64| self.res.row_of[j];

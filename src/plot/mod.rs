@@ -123,30 +123,79 @@ fn parse_size(s: &str) -> PResult<(u32, u32)> {
 }
 
 /// Runs `gearsweep plot`.
-pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
-    let size = parse_size(&args.size)?;
-    let sel: Vec<Select> = args.select.iter().map(|s| parse_select(s)).collect::<PResult<_>>()?;
+pub fn plot(args: &PlotArgs) -> Result<PlotOutput, PlotFailure> {
+    let usage = |e: PlotError| PlotFailure::Usage(e.0);
+    if let (Some(c), false) = (&args.color, args.kind == Kind::Map) {
+        return Err(PlotFailure::Usage(format!(
+            "--color {c}: only --kind map colours by a column; --kind {} has fixed colours (one per series); drop --color, or draw --kind map",
+            args.kind.name()
+        )));
+    }
+    let size = parse_size(&args.size).map_err(usage)?;
+    let sel: Vec<Select> = args.select.iter().map(|s| parse_select(s)).collect::<PResult<_>>().map_err(usage)?;
     if let Some(out) = &args.out {
         let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         let ok: &[&str] = if args.kind == Kind::Table { &["md", "markdown", "txt"] } else { &["png", "svg", "csv"] };
         if !ok.contains(&ext.as_str()) {
-            return err(format!("--out {}: the file must end in .{}", out.display(), ok.join(" or .")));
+            return Err(PlotFailure::Usage(format!("--out {}: the file must end in .{}", out.display(), ok.join(" or ."))));
         }
     }
-    let res = Results::open(&args.dir)?;
+    let res = Results::open(&args.dir).map_err(usage)?;
     let ctx = Ctx { res: &res, args, sel: &sel };
     let title = args.title.clone().unwrap_or_else(|| {
         let s = if args.select.is_empty() { String::new() } else { format!(" ({})", args.select.join(", ")) };
         format!("{}: {}{s}", res.spec.name, args.kind.name())
     });
     if args.kind == Kind::Table {
-        let md = ctx.table(&title)?;
+        let md = ctx.table(&title).map_err(usage)?;
         if let Some(out) = &args.out {
-            crate::store::write_text(out, &md).map_err(|e| PlotError(e.to_string()))?;
+            crate::store::write_text(out, &md).map_err(|e| PlotFailure::Storage(e.to_string()))?;
         }
         return Ok(PlotOutput { path: args.out.clone(), markdown: Some(md), points: 0 });
     }
-    let fig = match args.kind {
+    let fig = ctx.figure().map_err(usage)?;
+    let points = match &fig {
+        Figure::Panels { panels, .. } => panels.iter().flat_map(|p| &p.series).map(|s| s.points.len()).sum(),
+        Figure::Heat(h) => h.cells.len(),
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::store::dir::ResultsDir::new(&res.dir).plots().join(format!("{}.png", args.kind.name())));
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+    let made = !dir.exists();
+    let r = if out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| PlotError(format!("{}: cannot create: {e}", dir.display())))
+            .and_then(|()| crate::store::write_text(&out, &figure_csv(&fig)).map_err(|e| PlotError(e.to_string())))
+    } else {
+        write_figure(&out, size, &title, &fig)
+    };
+    if let Err(e) = r {
+        if made {
+            // a directory made for this figure alone goes with it
+            let _ = std::fs::remove_dir(&dir);
+        }
+        return Err(PlotFailure::Storage(e.0));
+    }
+    Ok(PlotOutput { path: Some(out), markdown: None, points })
+}
+
+/// Why `plot` wrote nothing.
+#[derive(Debug)]
+pub enum PlotFailure {
+    /// the request cannot be drawn from these results (exit 2)
+    Usage(String),
+    /// the figure could not be written (exit 1)
+    Storage(String),
+}
+
+impl Ctx<'_> {
+    /// The figure of the requested kind.
+    fn figure(&self) -> PResult<Figure> {
+        let ctx = self;
+        let args = self.args;
+        Ok(match args.kind {
         Kind::Bifurcation => ctx.bifurcation()?,
         Kind::Poincare => ctx.section("poincare", "xh", "dxh", Mark::Points)?,
         Kind::Phase => ctx.phase()?,
@@ -164,21 +213,8 @@ pub fn plot(args: &PlotArgs) -> PResult<PlotOutput> {
         Kind::Backlash => ctx.backlash()?,
         Kind::Map => ctx.map()?,
         Kind::Table => unreachable!("handled above"),
-    };
-    let points = match &fig {
-        Figure::Panels { panels, .. } => panels.iter().flat_map(|p| &p.series).map(|s| s.points.len()).sum(),
-        Figure::Heat(h) => h.cells.len(),
-    };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::store::dir::ResultsDir::new(&res.dir).plots().join(format!("{}.png", args.kind.name())));
-    if out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
-        crate::store::write_text(&out, &figure_csv(&fig)).map_err(|e| PlotError(e.to_string()))?;
-    } else {
-        write_figure(&out, size, &title, &fig)?;
+        })
     }
-    Ok(PlotOutput { path: Some(out), markdown: None, points })
 }
 
 /// The data behind a figure as CSV (`--out FILE.csv`): one row per plotted point,

@@ -221,11 +221,14 @@ impl ResultsDir {
         Ok(())
     }
 
-    /// Clears what `--force` replaces: parts, tables, manifest and temporary files.
+    /// Clears what `--force` replaces: parts, tables, manifest, temporary files, and a
+    /// Slurm layout (`slurm/`, `shards/`) with the shards of whatever spec it ran, which
+    /// the new run's results would otherwise sit beside.
     pub fn clear(&self) -> Result<(), StoreError> {
-        let parts = self.parts();
-        if parts.exists() {
-            std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
+        for d in [self.parts(), self.slurm(), self.shards(), self.merge_staging().root] {
+            if d.exists() {
+                std::fs::remove_dir_all(&d).map_err(|e| StoreError::at(&d, e))?;
+            }
         }
         self.remove_tables()?;
         remove_stale_tmp(&self.root);

@@ -191,3 +191,52 @@ pub fn is_hash(s: &str) -> bool {
 pub fn short(h: &str) -> &str {
     h.get(..12).unwrap_or(h)
 }
+
+/// `PROVENANCE.md`: who made the tables, from what, where, and how to check them.
+pub fn provenance(m: &Manifest, name: &str) -> String {
+    let mut s = String::new();
+    let counts: Vec<String> = m.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    s += &format!("# Provenance of `{name}`\n\n");
+    if let Some(d) = &m.description {
+        s += &format!("{d}\n\n");
+    }
+    s += "| | |\n|---|---|\n";
+    s += &format!("| spec | `{}` (SHA-256 of plan order and text `{}`) |\n", m.spec_name, m.spec_hash);
+    s += &format!("| system | {} |\n", m.system);
+    s += &format!(
+        "| jobs | {}{} |\n",
+        m.jobs_here(),
+        m.shard.as_deref().map(|k| format!(" (shard {k} of a plan of {})", m.jobs)).unwrap_or_default()
+    );
+    s += &format!("| status | {} |\n", counts.join(", "));
+    s += &format!("| engine | gearsweep {} |\n", m.engine_version);
+    s += &format!("| git commit | `{}` |\n", m.git_commit);
+    s += &format!("| model | {} |\n", m.model_version);
+    s += &format!("| command | `{}` |\n", m.command.as_deref().unwrap_or("(not recorded)"));
+    s += &format!("| machine | {} ({} cores, {} {}) |\n", m.machine.hostname, m.machine.cpus, m.machine.os, m.machine.arch);
+    s += &format!("| threads | {} |\n", m.threads);
+    s += &format!("| wall time | {:.1} s |\n", m.wall_time_s);
+    if let Some(from) = &m.merged_from {
+        s += &format!("| merged from | {} |\n", from.join(", "));
+    }
+    s += "\n## Files\n\n| file | bytes | SHA-256 |\n|---|---:|---|\n";
+    for f in m.files.iter().flatten() {
+        s += &format!("| `{}` | {} | `{}` |\n", f.path, f.bytes, f.sha256);
+    }
+    s += "\n`manifest.json` is the record these come from; `spec.toml` is its spec text, byte for byte.\n";
+    s += "\n## Check and reproduce\n\n```sh\n";
+    s += &format!(
+        "gearsweep verify {name}.tar.zst            # checksums, then a sample of jobs re-run and compared bit for bit\n"
+    );
+    s += &format!(
+        "tar --zstd -xf {name}.tar.zst && gearsweep run {name}/spec.toml --out {name}-again   # the whole study again\n"
+    );
+    s += "```\n\n";
+    s += &format!(
+        "`verify --all` re-runs every job. Use the engine at git commit `{}` for bit-identical tables; another version may differ in round-off (`verify --tolerance REL` bounds it).\n\n## Spec\n\n```toml\n{}```\n",
+        m.git_commit,
+        if m.spec_toml.ends_with('\n') { m.spec_toml.clone() } else { format!("{}\n", m.spec_toml) }
+    );
+    s
+}
+

@@ -5,6 +5,7 @@
 use super::plan::Plan;
 use super::shard::ShardChains;
 use super::spec::text_hash;
+use super::check::{check_dir, CheckError};
 use super::tables::{merge_table, status_counts, Verify};
 use super::RunError;
 use crate::signals::Signals;
@@ -15,12 +16,7 @@ use crate::store::{write_text, StoreError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The shard `K/N` of a manifest's `shard` field.
-fn parse_shard_field(s: &str) -> Option<(u64, u64)> {
-    let (k, n) = s.split_once('/')?;
-    let (k, n) = (k.parse().ok()?, n.parse().ok()?);
-    (n > 0 && k < n).then_some((k, n))
-}
+use super::check::parse_shard_field;
 
 /// Merges the completed shard directories of one run (all N of them, or one whole run)
 /// into `out`. `out` must hold nothing (or the Slurm layout, or an earlier merge of the
@@ -29,6 +25,8 @@ fn parse_shard_field(s: &str) -> Option<(u64, u64)> {
 /// manifest comes last.
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<String, u64>, RunError> {
     let mut manifests: Vec<Manifest> = Vec::new();
+    let signals = Signals::register();
+    let stop = || signals.raised();
     for d in dirs {
         if ResultsDir::new(d).parts().exists() {
             return Err(RunError::Usage(format!(
@@ -37,15 +35,31 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
                 d.display()
             )));
         }
-        let m = Manifest::read(d)
-            .map_err(RunError::Usage)?
-            .ok_or_else(|| RunError::Usage(format!("{}: no manifest.json; is it a completed results directory?", d.display())))?;
+        if !d.join(Manifest::FILE).is_file() && d.is_dir() {
+            return Err(RunError::Usage(format!("{}: no manifest.json; is it a completed results directory?", d.display())));
+        }
+        // Every input complete and consistent with its manifest before a row is read.
+        let checked = match check_dir(d, &stop) {
+            Ok(c) => c,
+            Err(CheckError::Usage(m)) => return Err(RunError::Usage(m)),
+            Err(CheckError::Interrupted(signal)) => return Err(RunError::Interrupted { signal, done: 0, total: 0 }),
+        };
+        let m = checked.manifest.clone();
         if m.spec_hash != text_hash(&m.spec_toml) {
             return Err(RunError::Usage(format!(
                 "{}: its spec hash does not match its spec under this engine's plan order (written by a gearsweep \
                  from before 2026-12-13, which took grid axes in alphabetical order?); rerun it",
                 d.display()
             )));
+        }
+        if m.files.is_none() {
+            return Err(RunError::Usage(format!(
+                "{}: manifest.json records no checksums (written by a gearsweep from before 2026-12-15), so its tables cannot be checked before they are merged; rerun it with this gearsweep",
+                d.display()
+            )));
+        }
+        if !checked.problems.is_empty() {
+            return Err(RunError::Damaged(checked.refusal(d, "nothing was merged")));
         }
         if let Some(m0) = manifests.first() {
             if m0.spec_hash != m.spec_hash {
@@ -133,6 +147,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         if same_dir(d, out) {
             return Err(RunError::Usage(format!("{}: is also an input; merge into another --out", out.display())));
         }
+        if lies_inside(out, d) {
+            return Err(RunError::Usage(format!(
+                "--out {}: lies inside the input {}; merge into a directory outside every input (--force never replaces an input)",
+                out.display(),
+                d.display()
+            )));
+        }
     }
     let target = ResultsDir::new(out);
     let lock = || target.lock().map_err(RunError::Usage);
@@ -166,55 +187,84 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         }
         Found::Broken(why) => return Err(RunError::Usage(format!("{why}; pass --force to replace it or choose another --out"))),
     }
+    let made = !out.exists();
     std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
-    let _lock = match early_lock {
-        Some(l) => l,
-        None => lock()?,
-    };
-    let staging = target.merge_staging();
-    let stage = staging.path();
-    if stage.exists() {
-        std::fs::remove_dir_all(stage).map_err(|e| StoreError::at(stage, e))?;
+    let r = (|| -> Result<BTreeMap<String, u64>, RunError> {
+        let _lock = match early_lock {
+            Some(l) => l,
+            None => lock()?,
+        };
+        let staging = target.merge_staging();
+        let stage = staging.path();
+        if stage.exists() {
+            std::fs::remove_dir_all(stage).map_err(|e| StoreError::at(stage, e))?;
+        }
+        remove_stale_tmp(out);
+        std::fs::create_dir_all(stage).map_err(|e| StoreError::at(stage, e))?;
+        let r = merge_into(dirs, stage, &plan, &shards, &|| signals.raised());
+        let r = r.and_then(|written| {
+            // From here the old results go: manifest first (so a crash leaves no claim of
+            // completeness), then every table from before, then the new ones move in.
+            let m = target.manifest();
+            if m.exists() {
+                std::fs::remove_file(&m).map_err(|e| StoreError::at(&m, e))?;
+            }
+            if let Some(p) = Some(target.parts()).filter(|p| p.exists()) {
+                std::fs::remove_dir_all(&p).map_err(|e| StoreError::at(&p, e))?;
+            }
+            target.remove_tables()?;
+            for t in &written {
+                std::fs::rename(staging.table(t), target.table(t)).map_err(|e| StoreError::at(&target.table(t), e))?;
+            }
+            Ok(())
+        });
+        let _ = std::fs::remove_dir_all(stage);
+        r?;
+        let mut counts = BTreeMap::new();
+        if target.runs().exists() {
+            status_counts(&target.runs(), &mut counts)?;
+        }
+        let mut m = m0;
+        m.shard = None;
+        m.status_counts = counts.clone();
+        m.panics = manifests.iter().flat_map(|m| m.panics.clone()).collect();
+        m.panics.sort_by_key(|p| p.job_id);
+        m.merged_from = Some(dirs.iter().map(|d| d.display().to_string()).collect());
+        // The shards ran side by side: the run took the longest of them, on all their threads.
+        m.wall_time_s = manifests.iter().map(|m| m.wall_time_s).fold(0.0, f64::max);
+        m.threads = manifests.iter().map(|m| m.threads).sum();
+        m.command = Some(crate::store::manifest::command_line());
+        m.files = Some(target.table_sums()?);
+        write_text(&target.manifest(), &m.to_json())?;
+        Ok(counts)
+    })();
+    if r.is_err() && made {
+        // a directory this merge made holds nothing else: nothing half-written stays
+        let _ = std::fs::remove_dir_all(out);
     }
-    remove_stale_tmp(out);
-    std::fs::create_dir_all(stage).map_err(|e| StoreError::at(stage, e))?;
-    let signals = Signals::register();
-    let r = merge_into(dirs, stage, &plan, &shards, &|| signals.raised());
-    let r = r.and_then(|written| {
-        // From here the old results go: manifest first (so a crash leaves no claim of
-        // completeness), then every table from before, then the new ones move in.
-        let m = target.manifest();
-        if m.exists() {
-            std::fs::remove_file(&m).map_err(|e| StoreError::at(&m, e))?;
+    r
+}
+
+/// Whether `inner` lies strictly inside the existing directory `outer` (through its
+/// nearest existing ancestor, so a directory not made yet is placed correctly).
+fn lies_inside(inner: &Path, outer: &Path) -> bool {
+    let Ok(o) = std::fs::canonicalize(outer) else { return false };
+    let abs = if inner.is_absolute() { inner.to_path_buf() } else { std::env::current_dir().unwrap_or_default().join(inner) };
+    let mut rest: Vec<std::ffi::OsString> = Vec::new();
+    let mut cur = abs.as_path();
+    loop {
+        if let Ok(c) = std::fs::canonicalize(cur) {
+            let full = rest.iter().rev().fold(c, |p, r| p.join(r));
+            return full != o && full.starts_with(&o);
         }
-        if let Some(p) = Some(target.parts()).filter(|p| p.exists()) {
-            std::fs::remove_dir_all(&p).map_err(|e| StoreError::at(&p, e))?;
+        match (cur.file_name(), cur.parent()) {
+            (Some(n), Some(p)) => {
+                rest.push(n.to_os_string());
+                cur = p;
+            }
+            _ => return false,
         }
-        target.remove_tables()?;
-        for t in &written {
-            std::fs::rename(staging.table(t), target.table(t)).map_err(|e| StoreError::at(&target.table(t), e))?;
-        }
-        Ok(())
-    });
-    let _ = std::fs::remove_dir_all(stage);
-    r?;
-    let mut counts = BTreeMap::new();
-    if target.runs().exists() {
-        status_counts(&target.runs(), &mut counts)?;
     }
-    let mut m = m0;
-    m.shard = None;
-    m.status_counts = counts.clone();
-    m.panics = manifests.iter().flat_map(|m| m.panics.clone()).collect();
-    m.panics.sort_by_key(|p| p.job_id);
-    m.merged_from = Some(dirs.iter().map(|d| d.display().to_string()).collect());
-    // The shards ran side by side: the run took the longest of them, on all their threads.
-    m.wall_time_s = manifests.iter().map(|m| m.wall_time_s).fold(0.0, f64::max);
-    m.threads = manifests.iter().map(|m| m.threads).sum();
-    m.command = Some(crate::store::manifest::command_line());
-    m.files = Some(target.table_sums()?);
-    write_text(&target.manifest(), &m.to_json())?;
-    Ok(counts)
 }
 
 /// Whether two paths name one directory (both must exist to be compared).

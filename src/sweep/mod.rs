@@ -2,6 +2,7 @@
 //! shards and merge.
 
 pub mod basin;
+pub mod check;
 pub mod execute;
 pub mod merge;
 mod parts;
@@ -22,6 +23,9 @@ pub enum RunError {
     /// a storage failure: exit code 1
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// an input differs from its own manifest (exit code 1): the message names it
+    #[error("{0}")]
+    Damaged(String),
     /// SIGINT (130) or SIGTERM (143): finished jobs are flushed
     #[error("interrupted by signal {signal} after {done} of {total} jobs; continue with --resume")]
     Interrupted {

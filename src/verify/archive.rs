@@ -1,16 +1,27 @@
 //! `gearsweep archive`: one `.tar.zst` file of a completed results directory — the
 //! manifest, every table it records, the spec as `spec.toml`, the figures under
-//! `plots/` and a generated `PROVENANCE.md` — streamed (one 1 MiB block in memory), with
-//! every table checked against its recorded SHA-256 on the way in, written under a
-//! temporary name and renamed when complete. Entries have fixed owners, modes and
-//! times, so one directory always gives the same bytes.
+//! `plots/` and a generated `PROVENANCE.md` — or of a whole study: several results
+//! directories and the files a user names (scripts, notes), with one `study.json` index
+//! and one `PROVENANCE.md` (issue 23). Streamed (one 1 MiB block in memory); every
+//! directory is checked for completeness and consistency ([`check_dir`]) before anything
+//! is written, and every table against its recorded SHA-256 again on the way in; written
+//! under a temporary name and renamed when complete. Entries have fixed owners, modes
+//! and times, so the same inputs always give the same bytes.
+//!
+//! Unpacking (for `verify`, `inspect`, `plot`) is bounded by what the archive's own
+//! records allow: only the entries its manifests and `study.json` record (plus
+//! `spec.toml`, `PROVENANCE.md` and figures under `plots/`), each at most its recorded
+//! size, copied in 1 MiB blocks with a stop check between them.
 
-use super::{completed_manifest, TempDir};
+use super::TempDir;
 use crate::store::dir::ResultsDir;
-use crate::store::manifest::{hex, shell_quote, FileSum, Manifest};
+use crate::store::manifest::{hex, provenance, shell_quote, FileSum, Manifest};
+use crate::sweep::check::{check_dir, is_figure, CheckError};
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{Read, Write};
+use std::path::{Component, Path, PathBuf};
 
 /// What an archive holds.
 #[derive(Debug, Clone)]
@@ -28,7 +39,7 @@ pub struct Archived {
 pub enum ArchiveError {
     /// the user's input (exit 2)
     Usage(String),
-    /// a table differs from its recorded checksum, or the disk failed (exit 1)
+    /// a directory differs from its manifest, or the disk failed (exit 1)
     Failed(String),
     /// SIGINT or SIGTERM (exit 128 + signal)
     Interrupted(i32),
@@ -38,20 +49,102 @@ pub enum ArchiveError {
 /// loses almost nothing.
 const LEVEL: i32 = 3;
 
-/// Writes the archive of `dir` to `out` (which must not exist unless `force`).
-pub fn write_archive(dir: &Path, out: &Path, force: bool, stop: &dyn Fn() -> Option<i32>) -> Result<Archived, ArchiveError> {
-    let m = completed_manifest(dir).map_err(ArchiveError::Usage)?;
-    let Some(files) = m.files.clone() else {
-        return Err(ArchiveError::Usage(format!(
-            "{}: manifest.json records no checksums (written by a gearsweep from before 2026-12-15); rerun the spec with this gearsweep, or merge the shards again, before archiving",
-            dir.display()
-        )));
-    };
-    if out.exists() && !force {
-        return Err(ArchiveError::Usage(format!(
-            "{}: exists; choose another --out or pass --force to replace it",
-            out.display()
-        )));
+/// The index of a study archive, `STUDY/study.json`, its first file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Study {
+    /// always [`Study::FORMAT`]
+    pub format: String,
+    /// the study's name (the archive's top folder)
+    pub name: String,
+    /// the results directories, in the order given, each a folder `STUDY/<name>/`
+    pub directories: Vec<StudyDir>,
+    /// the files the user included, under `STUDY/files/`
+    pub files: Vec<FileSum>,
+}
+
+/// One results directory of a study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyDir {
+    /// its folder name in the archive
+    pub name: String,
+    /// the SHA-256 of its manifest.json
+    pub manifest_sha256: String,
+}
+
+impl Study {
+    /// The format string of this version.
+    pub const FORMAT: &'static str = "gearsweep study 1";
+    /// Its file name.
+    pub const FILE: &'static str = "study.json";
+    /// As pretty JSON with a final newline.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a study serialises") + "\n"
+    }
+}
+
+/// The largest manifest.json or study.json an unpack accepts.
+const MAX_INDEX: u64 = 64 << 20;
+/// The largest figure under `plots/`, and all of them together in one directory.
+const MAX_FIGURE: u64 = 256 << 20;
+const MAX_FIGURES: u64 = 2 << 30;
+/// Entries in one archive.
+const MAX_ENTRIES: usize = 1_000_000;
+/// An archive unpacks to at most this many times its own size (or [`MIN_UNPACK`]): its
+/// tables are zstd-compressed Parquet already, which zstd shrinks by a few per cent, so a
+/// far higher ratio is a decompression bomb, not results.
+const MAX_RATIO: u64 = 50;
+const MIN_UNPACK: u64 = 64 << 20;
+
+/// Whether `inner` lies inside (or is) `outer`, both made absolute through their nearest
+/// existing ancestor (so a file that does not exist yet is placed correctly).
+fn inside(inner: &Path, outer: &Path) -> bool {
+    match (resolve(inner), std::fs::canonicalize(outer)) {
+        (Some(i), Ok(o)) => i.starts_with(o),
+        _ => false,
+    }
+}
+
+/// `p` made absolute: its nearest existing ancestor canonicalised, the rest appended.
+fn resolve(p: &Path) -> Option<PathBuf> {
+    let abs = if p.is_absolute() { p.to_path_buf() } else { std::env::current_dir().ok()?.join(p) };
+    let mut rest = Vec::new();
+    let mut cur = abs.as_path();
+    loop {
+        if let Ok(c) = std::fs::canonicalize(cur) {
+            let mut out = c;
+            for r in rest.iter().rev() {
+                out.push(r);
+            }
+            return Some(out);
+        }
+        rest.push(cur.file_name()?.to_os_string());
+        cur = cur.parent()?;
+    }
+}
+
+/// Writes the archive of `dirs` (and, for a study, the files and directories `include`
+/// names) to `out`, which must not exist unless `force` and must not lie inside any
+/// input.
+pub fn write_archive(
+    dirs: &[PathBuf],
+    include: &[PathBuf],
+    out: &Path,
+    force: bool,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<Archived, ArchiveError> {
+    if dirs.is_empty() {
+        return Err(ArchiveError::Usage("archive: name at least one results directory".into()));
+    }
+    for d in dirs.iter().chain(include) {
+        if d.exists() && inside(out, d) {
+            return Err(ArchiveError::Usage(format!(
+                "--out {}: lies inside the input {}; the archive must be written outside what it archives (--force never replaces an input)",
+                out.display(),
+                d.display()
+            )));
+        }
     }
     if out.is_dir() {
         return Err(ArchiveError::Usage(format!(
@@ -59,11 +152,38 @@ pub fn write_archive(dir: &Path, out: &Path, force: bool, stop: &dyn Fn() -> Opt
             out.display()
         )));
     }
-    let name = archive_root(dir, &m);
+    if out.exists() && !force {
+        return Err(ArchiveError::Usage(format!(
+            "{}: exists; choose another --out or pass --force to replace it",
+            out.display()
+        )));
+    }
+    // Every directory complete and consistent before a byte is written.
+    let mut checked = Vec::new();
+    for d in dirs {
+        let c = check_dir(d, stop).map_err(|e| match e {
+            CheckError::Usage(m) => ArchiveError::Usage(m),
+            CheckError::Interrupted(s) => ArchiveError::Interrupted(s),
+        })?;
+        if c.manifest.files.is_none() {
+            return Err(ArchiveError::Usage(format!(
+                "{}: manifest.json records no checksums (written by a gearsweep from before 2026-12-15); rerun the spec with this gearsweep, or merge the shards again, before archiving",
+                d.display()
+            )));
+        }
+        if !c.problems.is_empty() {
+            return Err(ArchiveError::Failed(c.refusal(d, "nothing was archived")));
+        }
+        checked.push(c.manifest);
+    }
+    let study = if dirs.len() == 1 && include.is_empty() { None } else { Some(plan_study(dirs, &checked, include, out)?) };
     let mut tmp_name = out.file_name().unwrap_or_default().to_os_string();
     tmp_name.push(format!(".tmp-{}", std::process::id()));
     let tmp = out.with_file_name(tmp_name);
-    let r = write_to(&tmp, dir, &name, &m, &files, stop);
+    let r = match &study {
+        None => write_to(&tmp, out, &|w| append_dir(w, &dirs[0], &archive_root(&dirs[0], &checked[0]), &checked[0], true, stop)),
+        Some((st, incl)) => write_to(&tmp, out, &|w| append_study(w, st, dirs, &checked, incl, stop)),
+    };
     match r {
         Ok(mut a) => {
             std::fs::rename(&tmp, out).map_err(|e| {
@@ -89,6 +209,119 @@ fn archive_root(dir: &Path, m: &Manifest) -> String {
         .unwrap_or_else(|| m.spec_name.clone())
 }
 
+/// The name of a study: the archive's file name without `.tar.zst`.
+fn study_name(out: &Path) -> String {
+    let n = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let n = n.strip_suffix(".tar.zst").or_else(|| n.strip_suffix(".tzst")).unwrap_or(&n).to_string();
+    if n.is_empty() || n.starts_with('.') {
+        "study".into()
+    } else {
+        n
+    }
+}
+
+/// An included file: where it is read from, and its path under `files/`.
+struct Included {
+    from: PathBuf,
+    to: String,
+    bytes: u64,
+}
+
+/// The index of a study and the files it includes (their checksums are taken while
+/// they are packed).
+fn plan_study(
+    dirs: &[PathBuf],
+    manifests: &[Manifest],
+    include: &[PathBuf],
+    out: &Path,
+) -> Result<(Study, Vec<Included>), ArchiveError> {
+    let usage = ArchiveError::Usage;
+    let mut names = BTreeSet::new();
+    let mut directories = Vec::new();
+    for (d, m) in dirs.iter().zip(manifests) {
+        let name = archive_root(d, m);
+        if name == "files" || !names.insert(name.clone()) {
+            return Err(usage(format!(
+                "{}: a second directory named {name:?} in the study (folders are named after their directories; \"files\" holds the included files); rename one",
+                d.display()
+            )));
+        }
+        let sum = FileSum::of(d, Manifest::FILE).map_err(|e| ArchiveError::Failed(e.to_string()))?;
+        directories.push(StudyDir { name, manifest_sha256: sum.sha256 });
+    }
+    let mut files: Vec<Included> = Vec::new();
+    for p in include {
+        let md = std::fs::symlink_metadata(p)
+            .map_err(|e| usage(format!("--include {}: cannot read: {e}", p.display())))?;
+        let base = include_name(p).ok_or_else(|| {
+            usage(format!("--include {}: names no file (give a file or a directory)", p.display()))
+        })?;
+        if md.file_type().is_dir() {
+            collect(p, &base, &mut files)?;
+        } else if md.file_type().is_file() {
+            files.push(Included { from: p.clone(), to: base, bytes: md.len() });
+        } else {
+            return Err(usage(format!(
+                "--include {}: not a regular file or directory (a link, a socket or a FIFO); archives hold plain files",
+                p.display()
+            )));
+        }
+    }
+    files.sort_by(|a, b| a.to.cmp(&b.to));
+    for w in files.windows(2) {
+        if w[0].to == w[1].to {
+            return Err(usage(format!(
+                "--include: {} and {} would both be files/{}; include each file once",
+                w[0].from.display(),
+                w[1].from.display(),
+                w[0].to
+            )));
+        }
+    }
+    let study = Study {
+        format: Study::FORMAT.into(),
+        name: study_name(out),
+        directories,
+        files: files.iter().map(|f| FileSum { path: format!("files/{}", f.to), bytes: f.bytes, sha256: String::new() }).collect(),
+    };
+    Ok((study, files))
+}
+
+/// The path of an included file under `files/`: the path as given when it is relative
+/// and stays below the working directory, else its last component.
+fn include_name(p: &Path) -> Option<String> {
+    let plain = !p.is_absolute() && p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
+    let parts: Vec<String> = if plain {
+        p.components().filter_map(|c| match c {
+            Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+            _ => None,
+        }).collect()
+    } else {
+        vec![resolve(p)?.file_name()?.to_string_lossy().into_owned()]
+    };
+    (!parts.is_empty()).then(|| parts.join("/"))
+}
+
+fn collect(dir: &Path, rel: &str, out: &mut Vec<Included>) -> Result<(), ArchiveError> {
+    let rd = std::fs::read_dir(dir).map_err(|e| ArchiveError::Usage(format!("--include {}: cannot read: {e}", dir.display())))?;
+    for e in rd.flatten() {
+        let p = e.path();
+        let r = format!("{rel}/{}", e.file_name().to_string_lossy());
+        let md = std::fs::symlink_metadata(&p).map_err(|x| ArchiveError::Usage(format!("--include {}: {x}", p.display())))?;
+        if md.is_dir() {
+            collect(&p, &r, out)?;
+        } else if md.file_type().is_file() {
+            out.push(Included { from: p, to: r, bytes: md.len() });
+        } else {
+            return Err(ArchiveError::Usage(format!(
+                "--include {}: not a regular file or directory (a link, a socket or a FIFO); archives hold plain files",
+                p.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 fn header(size: u64, mode: u32, kind: tar::EntryType) -> tar::Header {
     let mut h = tar::Header::new_gnu();
     h.set_size(size);
@@ -100,173 +333,286 @@ fn header(size: u64, mode: u32, kind: tar::EntryType) -> tar::Header {
     h
 }
 
-/// A reader that hashes what passes through and checks the stop flag every block.
+/// A reader that hashes what passes through, checks the stop flag every read, and
+/// keeps its own read error (so a failure is blamed on the right file).
 struct Hashing<'a, R> {
     inner: R,
     hash: Sha256,
     stop: &'a dyn Fn() -> Option<i32>,
     stopped: Option<i32>,
+    read_error: Option<std::io::Error>,
 }
 
 impl<R: Read> Read for Hashing<'_, R> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         if let Some(s) = (self.stop)() {
             self.stopped = Some(s);
-            return Err(std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted"));
+            // not ErrorKind::Interrupted, which io::copy retries
+            return Err(std::io::Error::other("stopped by a signal"));
         }
-        let n = self.inner.read(buf)?;
-        self.hash.update(&buf[..n]);
-        Ok(n)
+        match self.inner.read(buf) {
+            Ok(n) => {
+                self.hash.update(&buf[..n]);
+                Ok(n)
+            }
+            Err(e) => {
+                let kind = e.kind();
+                self.read_error = Some(e);
+                Err(std::io::Error::new(kind, "read failed"))
+            }
+        }
     }
 }
 
-fn write_to(
-    tmp: &Path,
-    dir: &Path,
-    name: &str,
-    m: &Manifest,
-    files: &[FileSum],
-    stop: &dyn Fn() -> Option<i32>,
-) -> Result<Archived, ArchiveError> {
-    let fail = |what: &Path, e: std::io::Error| ArchiveError::Failed(format!("{}: {e}", what.display()));
-    let f = std::fs::File::create(tmp).map_err(|e| ArchiveError::Usage(format!("{}: cannot create: {e}", tmp.display())))?;
-    let z = zstd::stream::write::Encoder::new(std::io::BufWriter::new(f), LEVEL).map_err(|e| fail(tmp, e))?;
-    let mut tar = tar::Builder::new(z);
-    let mut count = 0usize;
-    let mut bytes = 0u64;
-    let mut d = header(0, 0o755, tar::EntryType::Directory);
-    tar.append_data(&mut d, format!("{name}/"), std::io::empty()).map_err(|e| fail(tmp, e))?;
-    let manifest_text = std::fs::read(dir.join(Manifest::FILE)).map_err(|e| fail(&dir.join(Manifest::FILE), e))?;
-    let prov = provenance(m, name);
-    let texts: [(&str, &[u8]); 3] =
-        [(Manifest::FILE, &manifest_text), ("spec.toml", m.spec_toml.as_bytes()), ("PROVENANCE.md", prov.as_bytes())];
-    for (rel, data) in texts {
-        let mut h = header(data.len() as u64, 0o644, tar::EntryType::Regular);
-        tar.append_data(&mut h, format!("{name}/{rel}"), data).map_err(|e| fail(tmp, e))?;
-        count += 1;
-        bytes += data.len() as u64;
+/// The tar stream being written, and what it has counted.
+struct Writer {
+    tar: tar::Builder<zstd::stream::write::Encoder<'static, std::io::BufWriter<std::fs::File>>>,
+    out: PathBuf,
+    count: usize,
+    bytes: u64,
+}
+
+impl Writer {
+    /// A write failure of the archive itself (ENOSPC, EIO): named after the archive.
+    fn failed(&self, e: std::io::Error) -> ArchiveError {
+        ArchiveError::Failed(format!("{}: cannot write the archive: {e}", self.out.display()))
     }
-    for f in files {
-        let path = dir.join(&f.path);
-        let file = std::fs::File::open(&path).map_err(|e| {
-            ArchiveError::Failed(format!("{}: recorded in manifest.json but cannot be read: {e}", path.display()))
-        })?;
-        let len = file.metadata().map_err(|e| fail(&path, e))?.len();
-        if len != f.bytes {
+    fn dir(&mut self, path: &str) -> Result<(), ArchiveError> {
+        let mut h = header(0, 0o755, tar::EntryType::Directory);
+        self.tar.append_data(&mut h, format!("{path}/"), std::io::empty()).map_err(|e| self.failed(e))
+    }
+    fn text(&mut self, path: &str, data: &[u8]) -> Result<(), ArchiveError> {
+        let mut h = header(data.len() as u64, 0o644, tar::EntryType::Regular);
+        self.tar.append_data(&mut h, path, data).map_err(|e| self.failed(e))?;
+        self.count += 1;
+        self.bytes += data.len() as u64;
+        Ok(())
+    }
+    /// Appends the file `from` as `path`, `len` bytes; returns its SHA-256.
+    fn file(&mut self, path: &str, from: &Path, len: u64, stop: &dyn Fn() -> Option<i32>) -> Result<String, ArchiveError> {
+        let file = std::fs::File::open(from).map_err(|e| ArchiveError::Failed(format!("{}: cannot be read: {e}", from.display())))?;
+        let now = file.metadata().map_err(|e| ArchiveError::Failed(format!("{}: {e}", from.display())))?.len();
+        if now != len {
             return Err(ArchiveError::Failed(format!(
-                "{}: {len} bytes, manifest.json records {}; run gearsweep verify {} to see what changed",
-                path.display(),
-                f.bytes,
-                shell_quote(&dir.display().to_string())
+                "{}: {now} bytes, {len} when it was checked a moment ago (is something writing it?); nothing was archived",
+                from.display()
             )));
         }
         let mut h = header(len, 0o644, tar::EntryType::Regular);
-        let mut r = Hashing { inner: std::io::BufReader::with_capacity(1 << 20, file), hash: Sha256::new(), stop, stopped: None };
-        let res = tar.append_data(&mut h, format!("{name}/{}", f.path), &mut r);
+        let mut r = Hashing {
+            inner: std::io::BufReader::with_capacity(1 << 20, file),
+            hash: Sha256::new(),
+            stop,
+            stopped: None,
+            read_error: None,
+        };
+        let res = self.tar.append_data(&mut h, path, &mut r);
         if let Some(s) = r.stopped {
             return Err(ArchiveError::Interrupted(s));
         }
-        res.map_err(|e| fail(&path, e))?;
-        if hex(&r.hash.finalize()) != f.sha256 {
+        if let Some(e) = r.read_error {
+            return Err(ArchiveError::Failed(format!("{}: cannot be read: {e}", from.display())));
+        }
+        res.map_err(|e| self.failed(e))?;
+        self.count += 1;
+        self.bytes += len;
+        Ok(hex(&r.hash.finalize()))
+    }
+}
+
+fn write_to(tmp: &Path, out: &Path, body: &dyn Fn(&mut Writer) -> Result<(), ArchiveError>) -> Result<Archived, ArchiveError> {
+    let f = std::fs::File::create(tmp).map_err(|e| ArchiveError::Usage(format!("{}: cannot create: {e}", tmp.display())))?;
+    let fail = |e: std::io::Error| ArchiveError::Failed(format!("{}: cannot write the archive: {e}", out.display()));
+    let z = zstd::stream::write::Encoder::new(std::io::BufWriter::new(f), LEVEL).map_err(fail)?;
+    let mut w = Writer { tar: tar::Builder::new(z), out: out.to_path_buf(), count: 0, bytes: 0 };
+    body(&mut w)?;
+    let (count, bytes) = (w.count, w.bytes);
+    let z = w.tar.into_inner().map_err(fail)?;
+    let b = z.finish().map_err(fail)?;
+    let f = b.into_inner().map_err(|e| fail(e.into_error()))?;
+    f.sync_all().map_err(fail)?;
+    Ok(Archived { files: count, bytes, archive_bytes: 0 })
+}
+
+/// Appends one results directory as the folder `name`: manifest.json first, then (with
+/// `own_provenance`) spec.toml and PROVENANCE.md, the tables, and the figures.
+fn append_dir(
+    w: &mut Writer,
+    dir: &Path,
+    name: &str,
+    m: &Manifest,
+    own_provenance: bool,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(), ArchiveError> {
+    w.dir(name)?;
+    let mpath = dir.join(Manifest::FILE);
+    let manifest_text = std::fs::read(&mpath).map_err(|e| ArchiveError::Failed(format!("{}: {e}", mpath.display())))?;
+    w.text(&format!("{name}/{}", Manifest::FILE), &manifest_text)?;
+    w.text(&format!("{name}/spec.toml"), m.spec_toml.as_bytes())?;
+    if own_provenance {
+        w.text(&format!("{name}/PROVENANCE.md"), provenance(m, name).as_bytes())?;
+    }
+    for f in m.files.iter().flatten() {
+        let path = dir.join(&f.path);
+        let sha = w.file(&format!("{name}/{}", f.path), &path, f.bytes, stop)?;
+        if sha != f.sha256 {
             return Err(ArchiveError::Failed(format!(
-                "{}: differs from the SHA-256 in manifest.json; nothing was archived; run gearsweep verify {} to see what changed",
+                "{}: differs from the SHA-256 in manifest.json (it changed while being archived?); nothing was archived; run gearsweep verify {} to see what changed",
                 path.display(),
                 shell_quote(&dir.display().to_string())
             )));
         }
-        count += 1;
-        bytes += len;
     }
-    // The figures, if any: every regular file under plots/, in name order.
+    // The figures, if any: every figure under plots/, in name order.
     let plots = ResultsDir::new(dir).plots();
     if plots.is_dir() {
+        let mut figures = 0u64;
         let mut stack = vec![PathBuf::from("plots")];
         while let Some(rel) = stack.pop() {
             if let Some(s) = stop() {
                 return Err(ArchiveError::Interrupted(s));
             }
-            let mut h = header(0, 0o755, tar::EntryType::Directory);
-            tar.append_data(&mut h, format!("{name}/{}/", rel.display()), std::io::empty()).map_err(|e| fail(tmp, e))?;
-            let mut entries: Vec<_> =
-                std::fs::read_dir(dir.join(&rel)).map_err(|e| fail(&dir.join(&rel), e))?.flatten().collect();
+            w.dir(&format!("{name}/{}", rel.display()))?;
+            let here = dir.join(&rel);
+            let mut entries: Vec<_> = std::fs::read_dir(&here)
+                .map_err(|e| ArchiveError::Failed(format!("{}: {e}", here.display())))?
+                .flatten()
+                .collect();
             entries.sort_by_key(|e| e.file_name());
             let mut subdirs = Vec::new();
             for e in entries {
-                let ft = e.file_type().map_err(|x| fail(&e.path(), x))?;
+                let ft = e.file_type().map_err(|x| ArchiveError::Failed(format!("{}: {x}", e.path().display())))?;
                 let r = rel.join(e.file_name());
                 if ft.is_dir() {
                     subdirs.push(r);
-                } else if ft.is_file() {
-                    let file = std::fs::File::open(e.path()).map_err(|x| fail(&e.path(), x))?;
-                    let len = file.metadata().map_err(|x| fail(&e.path(), x))?.len();
-                    let mut h = header(len, 0o644, tar::EntryType::Regular);
-                    tar.append_data(&mut h, format!("{name}/{}", r.display()), file).map_err(|x| fail(&e.path(), x))?;
-                    count += 1;
-                    bytes += len;
+                } else if ft.is_file() && is_figure(&e.file_name().to_string_lossy()) {
+                    let len = e.metadata().map_err(|x| ArchiveError::Failed(format!("{}: {x}", e.path().display())))?.len();
+                    figures += len;
+                    if len > MAX_FIGURE || figures > MAX_FIGURES {
+                        return Err(ArchiveError::Usage(format!(
+                            "{}: {len} bytes; an archive holds figures of at most {} MiB, {} GiB in one directory (what verify unpacks); move it out of plots/ or --include it",
+                            e.path().display(),
+                            MAX_FIGURE >> 20,
+                            MAX_FIGURES >> 30
+                        )));
+                    }
+                    w.file(&format!("{name}/{}", r.display()), &e.path(), len, stop)?;
                 }
             }
             stack.extend(subdirs.into_iter().rev());
         }
     }
-    let z = tar.into_inner().map_err(|e| fail(tmp, e))?;
-    let w = z.finish().map_err(|e| fail(tmp, e))?;
-    let f = w.into_inner().map_err(|e| fail(tmp, e.into_error()))?;
-    f.sync_all().map_err(|e| fail(tmp, e))?;
-    Ok(Archived { files: count, bytes, archive_bytes: 0 })
+    Ok(())
 }
 
-/// `PROVENANCE.md`: who made the tables, from what, where, and how to check them.
-pub fn provenance(m: &Manifest, name: &str) -> String {
-    let mut s = String::new();
-    let counts: Vec<String> = m.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
-    s += &format!("# Provenance of `{name}`\n\n");
-    if let Some(d) = &m.description {
-        s += &format!("{d}\n\n");
+fn append_study(
+    w: &mut Writer,
+    study: &Study,
+    dirs: &[PathBuf],
+    manifests: &[Manifest],
+    include: &[Included],
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(), ArchiveError> {
+    // The included files are hashed first (into a sink), so study.json, written first,
+    // can record their checksums; they are hashed again on the way in.
+    let mut st = study.clone();
+    for (f, rec) in include.iter().zip(st.files.iter_mut()) {
+        let sum = crate::sweep::check::hash_file(&f.from, stop)
+            .map_err(|e| match e {
+                CheckError::Interrupted(s) => ArchiveError::Interrupted(s),
+                CheckError::Usage(m) => ArchiveError::Usage(m),
+            })?
+            .map_err(|e| ArchiveError::Failed(format!("{}: cannot be read: {e}", f.from.display())))?;
+        rec.bytes = sum.0;
+        rec.sha256 = sum.1;
     }
-    s += "| | |\n|---|---|\n";
-    s += &format!("| spec | `{}` (SHA-256 of plan order and text `{}`) |\n", m.spec_name, m.spec_hash);
-    s += &format!("| system | {} |\n", m.system);
-    s += &format!(
-        "| jobs | {}{} |\n",
-        m.jobs_here(),
-        m.shard.as_deref().map(|k| format!(" (shard {k} of a plan of {})", m.jobs)).unwrap_or_default()
-    );
-    s += &format!("| status | {} |\n", counts.join(", "));
-    s += &format!("| engine | gearsweep {} |\n", m.engine_version);
-    s += &format!("| git commit | `{}` |\n", m.git_commit);
-    s += &format!("| model | {} |\n", m.model_version);
-    s += &format!("| command | `{}` |\n", m.command.as_deref().unwrap_or("(not recorded)"));
-    s += &format!("| machine | {} ({} cores, {} {}) |\n", m.machine.hostname, m.machine.cpus, m.machine.os, m.machine.arch);
-    s += &format!("| threads | {} |\n", m.threads);
-    s += &format!("| wall time | {:.1} s |\n", m.wall_time_s);
-    if let Some(from) = &m.merged_from {
-        s += &format!("| merged from | {} |\n", from.join(", "));
+    let top = st.name.clone();
+    w.dir(&top)?;
+    w.text(&format!("{top}/{}", Study::FILE), st.to_json().as_bytes())?;
+    w.text(&format!("{top}/PROVENANCE.md"), study_provenance(&st, manifests).as_bytes())?;
+    for ((d, m), sd) in dirs.iter().zip(manifests).zip(&st.directories) {
+        append_dir(w, d, &format!("{top}/{}", sd.name), m, false, stop)?;
     }
-    s += "\n## Files\n\n| file | bytes | SHA-256 |\n|---|---:|---|\n";
-    for f in m.files.iter().flatten() {
-        s += &format!("| `{}` | {} | `{}` |\n", f.path, f.bytes, f.sha256);
+    if !include.is_empty() {
+        w.dir(&format!("{top}/files"))?;
+        let mut made = BTreeSet::new();
+        for (f, rec) in include.iter().zip(&st.files) {
+            // the folders of the file, once each
+            let mut acc = String::from("files");
+            let parts: Vec<&str> = f.to.split('/').collect();
+            for p in &parts[..parts.len() - 1] {
+                acc = format!("{acc}/{p}");
+                if made.insert(acc.clone()) {
+                    w.dir(&format!("{top}/{acc}"))?;
+                }
+            }
+            let sha = w.file(&format!("{top}/{}", rec.path), &f.from, rec.bytes, stop)?;
+            if sha != rec.sha256 {
+                return Err(ArchiveError::Failed(format!(
+                    "{}: changed while being archived; nothing was archived",
+                    f.from.display()
+                )));
+            }
+        }
     }
-    s += "\n`manifest.json` is the record these come from; `spec.toml` is its spec text, byte for byte.\n";
-    s += "\n## Check and reproduce\n\n```sh\n";
+    Ok(())
+}
+
+/// The one `PROVENANCE.md` of a study: its directories and files, and each directory's
+/// own provenance below.
+pub fn study_provenance(st: &Study, manifests: &[Manifest]) -> String {
+    let mut s = format!("# Provenance of the study `{}`\n\n", st.name);
+    s += "| directory | spec | system | jobs | status | engine | git commit |\n|---|---|---|---:|---|---|---|\n";
+    for (d, m) in st.directories.iter().zip(manifests) {
+        let counts: Vec<String> = m.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        s += &format!(
+            "| `{}/` | `{}` | {} | {}{} | {} | {} | `{}` |\n",
+            d.name,
+            m.spec_name,
+            m.system,
+            m.jobs_here(),
+            m.shard.as_deref().map(|k| format!(" (shard {k})")).unwrap_or_default(),
+            counts.join(", "),
+            m.engine_version,
+            crate::store::manifest::short(&m.git_commit)
+        );
+    }
+    if !st.files.is_empty() {
+        s += "\n## Included files\n\n| file | bytes | SHA-256 |\n|---|---:|---|\n";
+        for f in &st.files {
+            s += &format!("| `{}` | {} | `{}` |\n", f.path, f.bytes, f.sha256);
+        }
+    }
     s += &format!(
-        "gearsweep verify {name}.tar.zst            # checksums, then a sample of jobs re-run and compared bit for bit\n"
+        "\n## Check\n\n```sh\ngearsweep verify {}.tar.zst    # every directory: checksums, completeness, then a sample of jobs re-run\n```\n\n`study.json` indexes the directories (with the SHA-256 of each manifest.json) and the included files.\n",
+        st.name
     );
-    s += &format!(
-        "tar --zstd -xf {name}.tar.zst && gearsweep run {name}/spec.toml --out {name}-again   # the whole study again\n"
-    );
-    s += "```\n\n";
-    s += &format!(
-        "`verify --all` re-runs every job. Use the engine at git commit `{}` for bit-identical tables; another version may differ in round-off (`verify --tolerance REL` bounds it).\n\n## Spec\n\n```toml\n{}```\n",
-        m.git_commit,
-        if m.spec_toml.ends_with('\n') { m.spec_toml.clone() } else { format!("{}\n", m.spec_toml) }
-    );
+    for (d, m) in st.directories.iter().zip(manifests) {
+        // each directory's own provenance, but for its single-archive commands
+        let own = provenance(m, &d.name);
+        let (before, after) = own.split_once("\n## Check and reproduce").unwrap_or((&own, ""));
+        let spec = after.split_once("\n## Spec").map(|(_, x)| x).unwrap_or("");
+        s += "\n---\n\n";
+        for line in before.lines() {
+            if line.starts_with('#') {
+                s += "#";
+            }
+            s += line;
+            s += "\n";
+        }
+        s += &format!(
+            "\nAgain: `tar --zstd -xf {0}.tar.zst && gearsweep run {0}/{1}/spec.toml --out {1}-again`\n\n### Spec{spec}",
+            st.name, d.name
+        );
+    }
     s
 }
 
 /// Why an archive could not be unpacked.
 #[derive(Debug)]
 pub enum UnpackError {
-    /// not an archive of a results directory (exit 2)
+    /// not an archive of gearsweep results, or one whose entries its records do not
+    /// allow (exit 2)
     Usage(String),
     /// SIGINT or SIGTERM
     Interrupted(i32),
@@ -277,58 +623,313 @@ pub enum UnpackError {
 pub struct Unpacked {
     _tmp: TempDir,
     root: PathBuf,
+    study: Option<Study>,
 }
 
 impl Unpacked {
-    /// The results directory inside.
+    /// The results directory inside (of a study: the study's folder).
     pub fn root(&self) -> &Path {
         &self.root
+    }
+    /// The study's index, for a study archive.
+    pub fn study(&self) -> Option<&Study> {
+        self.study.as_ref()
+    }
+}
+
+/// What one folder of the archive may still hold: the entries its manifest records.
+#[derive(Default)]
+struct Allowed {
+    /// relative path → the exact size recorded
+    exact: BTreeMap<String, u64>,
+    /// PROVENANCE.md: at most this many bytes
+    provenance: Option<u64>,
+    /// bytes of figures so far
+    figures: u64,
+}
+
+impl Allowed {
+    fn of(m: &Manifest, own_provenance: bool) -> Allowed {
+        let mut exact: BTreeMap<String, u64> = m.files.iter().flatten().map(|f| (f.path.clone(), f.bytes)).collect();
+        exact.insert("spec.toml".into(), m.spec_toml.len() as u64);
+        Allowed { exact, provenance: own_provenance.then(|| (1 << 20) + 4 * m.spec_toml.len() as u64), figures: 0 }
+    }
+}
+
+/// The folders of the archive seen so far: `None` before the index (manifest.json or
+/// study.json), then what each results folder may hold.
+struct Layout {
+    top: Option<String>,
+    study: Option<Study>,
+    /// results folder (relative to the top; "" for a single archive) → its rules, once
+    /// its manifest.json has been read
+    dirs: BTreeMap<String, Allowed>,
+    /// files/… of a study, with their recorded sizes
+    files: BTreeMap<String, u64>,
+    single: bool,
+}
+
+/// The components of an entry path, or why it is refused.
+fn entry_parts(path: &Path) -> Result<Vec<String>, String> {
+    let mut v = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::Normal(n) => match n.to_str() {
+                Some(s) if !s.is_empty() => v.push(s.to_string()),
+                _ => return Err("a path that is not UTF-8".into()),
+            },
+            Component::CurDir => {}
+            _ => return Err("a path outside the archive's folder".into()),
+        }
+    }
+    if v.is_empty() {
+        return Err("an empty path".into());
+    }
+    if v.len() > 16 {
+        return Err("a path more than 16 folders deep".into());
+    }
+    Ok(v)
+}
+
+/// Removes what unpacks of dead processes left in the temporary directory (a `kill -9`
+/// of verify cannot clean up after itself).
+fn remove_stale_unpacks() {
+    let Ok(rd) = std::fs::read_dir(std::env::temp_dir()) else { return };
+    for e in rd.flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = n.strip_prefix("gearsweep-unpack-") else { continue };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
     }
 }
 
 /// Unpacks a `.tar.zst` archive made by `gearsweep archive` into a temporary directory:
-/// regular files and directories only, every path inside it (the tar crate refuses
-/// `..` and absolute paths), one folder at the top holding a `manifest.json`.
+/// one folder at the top, its first file `manifest.json` (one results directory) or
+/// `study.json` (a study), and then only what those record, each entry at most its
+/// recorded size, copied in 1 MiB blocks with `stop` polled between them.
 pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, UnpackError> {
     let bad = |why: String| UnpackError::Usage(format!("{}: {why}", file.display()));
     let f = std::fs::File::open(file).map_err(|e| bad(format!("cannot read: {e}")))?;
+    remove_stale_unpacks();
     let tmp = TempDir::new("unpack").map_err(|e| bad(format!("cannot create a temporary directory: {e}")))?;
     let z =
         zstd::stream::read::Decoder::new(std::io::BufReader::new(f)).map_err(|e| bad(format!("not a .tar.zst archive: {e}")))?;
     let mut ar = tar::Archive::new(z);
-    ar.set_preserve_permissions(false);
-    ar.set_preserve_ownerships(false);
     let not_ours = |e: std::io::Error| bad(format!("not a .tar.zst archive of gearsweep results ({e})"));
-    let mut tops = std::collections::BTreeSet::new();
+    let mut lay = Layout { top: None, study: None, dirs: BTreeMap::new(), files: BTreeMap::new(), single: false };
+    let mut entries = 0usize;
+    let mut buf = vec![0u8; 1 << 20];
+    let archive_bytes = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
+    let max_total = archive_bytes.saturating_mul(MAX_RATIO).max(MIN_UNPACK);
+    let mut total = 0u64;
     for entry in ar.entries().map_err(not_ours)? {
         if let Some(s) = stop() {
             return Err(UnpackError::Interrupted(s));
         }
+        entries += 1;
+        if entries > MAX_ENTRIES {
+            return Err(bad(format!("more than {MAX_ENTRIES} entries; a gearsweep archive holds far fewer")));
+        }
         let mut entry = entry.map_err(not_ours)?;
         let kind = entry.header().entry_type();
         let path = entry.path().map_err(not_ours)?.into_owned();
+        let shown = path.display().to_string();
         if !(kind.is_file() || kind.is_dir()) {
+            return Err(bad(format!("{shown}: an entry that is not a file or directory ({kind:?}); gearsweep archives hold none")));
+        }
+        let parts = entry_parts(&path).map_err(|w| bad(format!("{shown}: {w}")))?;
+        match &lay.top {
+            None => lay.top = Some(parts[0].clone()),
+            Some(t) if *t != parts[0] => {
+                return Err(bad(format!("{shown}: a second folder at the top (the first is {t}/); a gearsweep archive holds one")))
+            }
+            Some(_) => {}
+        }
+        let dest = parts.iter().fold(tmp.path().to_path_buf(), |p, c| p.join(c));
+        if kind.is_dir() {
+            if parts.len() > 1 && !dir_allowed(&lay, &parts[1..]) {
+                return Err(bad(format!("{shown}: a folder the archive's manifest.json does not record; refused")));
+            }
+            std::fs::create_dir_all(&dest).map_err(|e| disk(file, &dest, e))?;
+            continue;
+        }
+        let size = entry.header().size().map_err(not_ours)?;
+        let rel = &parts[1..];
+        let limit = allowed_size(&mut lay, rel, size).map_err(|w| bad(format!("{shown}: {w}")))?;
+        if size > limit {
+            return Err(bad(format!("{shown}: {size} bytes, but the archive's records allow at most {limit}; refused")));
+        }
+        total = total.saturating_add(size);
+        if total > max_total {
             return Err(bad(format!(
-                "{}: an entry that is not a file or directory ({kind:?}); gearsweep archives hold none",
-                path.display()
+                "{shown}: the entries so far unpack to {total} bytes, more than {MAX_RATIO} times the archive's {archive_bytes}; gearsweep's Parquet tables hardly compress, so this is refused as a decompression bomb"
             )));
         }
-        if let Some(top) = path.components().next() {
-            tops.insert(top.as_os_str().to_os_string());
+        if let Some(parent) = dest.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| disk(file, parent, e))?;
         }
-        if !entry.unpack_in(tmp.path()).map_err(|e| bad(format!("{}: cannot unpack: {e}", path.display())))? {
-            return Err(bad(format!("{}: a path outside the archive's folder", path.display())));
+        let mut out = std::fs::File::create(&dest).map_err(|e| disk(file, &dest, e))?;
+        let mut left = size;
+        let mut data = Vec::new();
+        let keep = rel.len() == 1 && (rel[0] == Manifest::FILE || rel[0] == Study::FILE)
+            || rel.len() == 2 && rel[1] == Manifest::FILE;
+        while left > 0 {
+            if let Some(s) = stop() {
+                return Err(UnpackError::Interrupted(s));
+            }
+            let want = buf.len().min(left as usize);
+            let n = match entry.read(&mut buf[..want]) {
+                Ok(0) => return Err(bad(format!("{shown}: cut short ({} of {size} bytes)", size - left))),
+                Ok(n) => n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(not_ours(e)),
+            };
+            out.write_all(&buf[..n]).map_err(|e| disk(file, &dest, e))?;
+            if keep {
+                data.extend_from_slice(&buf[..n]);
+            }
+            left -= n as u64;
+        }
+        drop(out);
+        if keep {
+            read_index(&mut lay, rel, &data).map_err(|w| bad(format!("{shown}: {w}")))?;
         }
     }
-    let top = match tops.len() {
-        1 => tmp.path().join(tops.into_iter().next().expect("one")),
-        0 => return Err(bad("an empty archive".into())),
-        n => return Err(bad(format!("{n} folders at the top; a gearsweep archive holds one"))),
-    };
-    if !top.join(Manifest::FILE).is_file() {
+    let Some(top) = lay.top.clone() else { return Err(bad("an empty archive".into())) };
+    if lay.dirs.is_empty() && lay.study.is_none() {
         return Err(bad("holds no manifest.json; not an archive of a gearsweep results directory".into()));
     }
-    Ok(Unpacked { _tmp: tmp, root: top })
+    if let Some(st) = &lay.study {
+        let missing: Vec<&str> =
+            st.directories.iter().filter(|d| !lay.dirs.contains_key(&d.name)).map(|d| d.name.as_str()).collect();
+        if !missing.is_empty() {
+            return Err(bad(format!("study.json lists {} but the archive holds no manifest.json for it", missing.join(", "))));
+        }
+    }
+    Ok(Unpacked { root: tmp.path().join(top), _tmp: tmp, study: lay.study })
+}
+
+/// A failure to write the unpacked copy: the disk, named with its cause.
+fn disk(file: &Path, at: &Path, e: std::io::Error) -> UnpackError {
+    UnpackError::Usage(format!(
+        "{}: cannot unpack into {}: {e}; free space there or point TMPDIR at a larger disk",
+        file.display(),
+        at.display()
+    ))
+}
+
+/// Whether a folder (relative to the top) may exist: a results folder of the study, its
+/// plots/ tree, files/ and its folders.
+fn dir_allowed(lay: &Layout, rel: &[String]) -> bool {
+    if lay.single {
+        return rel[0] == "plots";
+    }
+    let Some(st) = &lay.study else { return false };
+    if rel[0] == "files" {
+        let prefix = rel.join("/");
+        return lay.files.keys().any(|f| f.starts_with(&format!("{prefix}/")));
+    }
+    st.directories.iter().any(|d| d.name == rel[0]) && (rel.len() == 1 || rel[1] == "plots")
+}
+
+/// The largest size the entry at `rel` (relative to the top) may have, or why it may not
+/// be there at all. Recorded files may appear once.
+fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, String> {
+    let name = rel.join("/");
+    if rel.is_empty() {
+        return Err("a file at the top of the archive; a gearsweep archive holds one folder".into());
+    }
+    if lay.top.is_some() && lay.dirs.is_empty() && lay.study.is_none() {
+        // the index comes first
+        return match name.as_str() {
+            Manifest::FILE | Study::FILE => Ok(MAX_INDEX),
+            _ => Err(format!("the archive's first file is {name}, not manifest.json or study.json; not an archive made by gearsweep archive")),
+        };
+    }
+    let (folder, inner): (String, &[String]) = if lay.single {
+        (String::new(), rel)
+    } else {
+        if name == "PROVENANCE.md" {
+            return Ok(16 << 20);
+        }
+        if rel[0] == "files" {
+            return lay.files.remove(&name).ok_or_else(|| "a file study.json does not record (or records once); refused".to_string());
+        }
+        let st = lay.study.as_ref().expect("a study");
+        if !st.directories.iter().any(|d| d.name == rel[0]) || rel.len() < 2 {
+            return Err("not a directory or file study.json records; refused".into());
+        }
+        if !lay.dirs.contains_key(&rel[0]) {
+            return if rel.len() == 2 && rel[1] == Manifest::FILE {
+                Ok(MAX_INDEX)
+            } else {
+                Err(format!("comes before {}/manifest.json, which gearsweep archive writes first", rel[0]))
+            };
+        }
+        (rel[0].clone(), &rel[1..])
+    };
+    let a = lay.dirs.get_mut(&folder).expect("its manifest was read");
+    let inner_name = inner.join("/");
+    if inner[0] == "plots" && inner.len() > 1 && is_figure(inner.last().expect("non-empty")) {
+        a.figures += size;
+        if a.figures > MAX_FIGURES {
+            return Err(format!("the figures under plots/ exceed {} GiB together; refused", MAX_FIGURES >> 30));
+        }
+        return Ok(MAX_FIGURE);
+    }
+    if inner_name == "PROVENANCE.md" {
+        return a.provenance.take().ok_or_else(|| "PROVENANCE.md twice, or in a folder of a study; refused".to_string());
+    }
+    a.exact.remove(&inner_name).ok_or_else(|| {
+        "not recorded in the archive's manifest.json (nor spec.toml, PROVENANCE.md or a figure under plots/), or recorded once and seen before; refused".to_string()
+    })
+}
+
+/// Reads an index as it is unpacked: the single archive's manifest, a study's
+/// study.json, or a study folder's manifest.
+fn read_index(lay: &mut Layout, rel: &[String], data: &[u8]) -> Result<(), String> {
+    let text = std::str::from_utf8(data).map_err(|_| "not UTF-8 text".to_string())?;
+    let manifest = |t: &str| -> Result<Manifest, String> {
+        serde_json::from_str::<Manifest>(t).map_err(|e| format!("not a gearsweep manifest ({e})"))
+    };
+    match (rel.len(), rel[0].as_str()) {
+        (1, Manifest::FILE) if lay.dirs.is_empty() && lay.study.is_none() => {
+            lay.single = true;
+            lay.dirs.insert(String::new(), Allowed::of(&manifest(text)?, true));
+        }
+        (1, Study::FILE) if lay.dirs.is_empty() && lay.study.is_none() => {
+            let st: Study = serde_json::from_str(text).map_err(|e| format!("not a gearsweep study index ({e})"))?;
+            if st.format != Study::FORMAT {
+                return Err(format!("format {:?}; this gearsweep reads {:?}", st.format, Study::FORMAT));
+            }
+            for f in &st.files {
+                let ok = f.path.strip_prefix("files/").is_some_and(|r| entry_parts(Path::new(r)).is_ok_and(|p| p.join("/") == r));
+                if !ok {
+                    return Err(format!("records the file {:?}, which is not a plain path under files/", f.path));
+                }
+                lay.files.insert(f.path.clone(), f.bytes);
+            }
+            for d in &st.directories {
+                if d.name.is_empty() || d.name.contains('/') || d.name == "files" || d.name.starts_with('.') {
+                    return Err(format!("records the directory {:?}, which is not a plain folder name", d.name));
+                }
+            }
+            lay.study = Some(st);
+        }
+        (2, d) if rel[1] == Manifest::FILE && lay.study.is_some() && !lay.dirs.contains_key(d) => {
+            let m = manifest(text)?;
+            let st = lay.study.as_ref().expect("a study");
+            let want = st.directories.iter().find(|x| x.name == d).map(|x| x.manifest_sha256.clone()).unwrap_or_default();
+            if hex(&Sha256::digest(data)) != want {
+                return Err(format!("its SHA-256 is not the one study.json records for {d}/"));
+            }
+            lay.dirs.insert(d.to_string(), Allowed::of(&m, false));
+        }
+        _ => return Err("a second index; refused".into()),
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -11,17 +11,19 @@
 
 pub mod archive;
 mod rerun;
+mod study;
 
+pub use crate::sweep::check::completed_manifest;
+
+use crate::sweep::check::{check_dir, CheckError};
 use rerun::{read_runs, rerun_and_compare};
 
 use crate::signals::Signals;
 use crate::store::dir::ResultsDir;
-use crate::store::manifest::{short, FileSum, Manifest};
+use crate::store::manifest::short;
 use crate::store::{job_ids, read_batches, StoreError};
 use crate::sweep::plan::Plan;
-use crate::sweep::spec::{text_hash, Spec};
 use arrow_array::Array;
-use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -96,31 +98,15 @@ pub fn verify(target: &Path, opts: &VerifyOptions, say: &mut dyn FnMut(&str)) ->
             target.display(),
             t.elapsed().as_secs_f64()
         ));
+        if unpacked.study().is_some() {
+            return study::verify_study(unpacked.root(), &target.display().to_string(), opts, &signals, say);
+        }
         return verify_dir(unpacked.root(), &target.display().to_string(), opts, &signals, say);
     }
+    if target.join(archive::Study::FILE).is_file() {
+        return study::verify_study(target, &target.display().to_string(), opts, &signals, say);
+    }
     verify_dir(target, &target.display().to_string(), opts, &signals, say)
-}
-
-/// The manifest of a completed results directory, or why `dir` is not one.
-pub fn completed_manifest(dir: &Path) -> Result<Manifest, String> {
-    let rd = ResultsDir::new(dir);
-    if !dir.is_dir() {
-        return Err(format!("{}: no such directory", dir.display()));
-    }
-    match Manifest::read(dir)? {
-        Some(m) => Ok(m),
-        None if rd.parts().exists() => Err(format!(
-            "{}: an unfinished run (parts in .parts/, no manifest.json); finish it with gearsweep run SPEC --out {} --resume",
-            dir.display(),
-            dir.display()
-        )),
-        None if rd.shard_count().is_some() => Err(format!(
-            "{}: a Slurm set-up whose shards are not merged yet; merge them, or verify one shard directory under {}",
-            dir.display(),
-            rd.shards().display()
-        )),
-        None => Err(format!("{}: no manifest.json; not a completed results directory of gearsweep", dir.display())),
-    }
 }
 
 fn verify_dir(
@@ -131,7 +117,13 @@ fn verify_dir(
     say: &mut dyn FnMut(&str),
 ) -> Result<Outcome, VerifyError> {
     let started = Instant::now();
-    let m = completed_manifest(dir).map_err(VerifyError::Usage)?;
+    let stop = || signals.raised();
+    let checked = match check_dir(dir, &stop) {
+        Ok(c) => c,
+        Err(CheckError::Usage(m)) => return Err(VerifyError::Usage(m)),
+        Err(CheckError::Interrupted(s)) => return Err(VerifyError::Interrupted(s)),
+    };
+    let m = &checked.manifest;
     let mut out = Outcome::default();
     say(&format!(
         "verify    {label}: spec {} (hash {}), {} jobs{}, made by gearsweep {} at {}",
@@ -161,25 +153,29 @@ fn verify_dir(
             say("engine    comparing bit for bit anyway; another engine may differ in the last bits (pass --tolerance REL to bound them)");
         }
     }
-    let plan = stored_plan(&m, &mut out);
 
-    // 2. The files against the recorded checksums.
-    check_files(dir, &m, &mut out, say);
+    // 2. The files against the recorded checksums, and the job set against the plan.
+    for l in &checked.lines {
+        say(l);
+    }
+    out.files_checked = checked.files_checked;
+    out.problems.extend(checked.problems.iter().cloned());
+    let plan = checked.plan.as_ref();
 
     // 3. The rows.
     if let Some(plan) = plan {
         let rd = ResultsDir::new(dir);
         if !rd.runs().exists() {
-            if m.jobs_here() == 0 {
+            if checked.jobs == 0 {
                 say("rows      this directory holds no job (a shard of more shards than jobs): nothing to re-run");
             }
         } else {
-            match read_runs(&rd.runs(), &plan) {
+            match read_runs(&rd.runs(), plan) {
                 Err(e) => out.problems.push(format!("runs.parquet: cannot read the jobs to re-run: {e}")),
-                Ok(runs) => rerun_and_compare(dir, &plan, &runs, &m, opts, signals, &mut out, say)?,
+                Ok(runs) => rerun_and_compare(dir, plan, &runs, m, opts, signals, &mut out, say)?,
             }
             if plan.has_initial_axes() && m.shard.is_none() {
-                check_attractors(&rd, &plan, &mut out, say);
+                check_attractors(&rd, plan, &mut out, say);
             }
         }
     }
@@ -252,88 +248,6 @@ fn check_attractors(rd: &ResultsDir, plan: &Plan, out: &mut Outcome, say: &mut d
         }
         (Err(e), _) | (_, Err(e)) => out.problems.push(format!("the attractor column cannot be checked: {e}")),
     }
-}
-
-/// The plan of the spec stored in the manifest, checked against its hash.
-fn stored_plan(m: &Manifest, out: &mut Outcome) -> Option<Plan> {
-    if text_hash(&m.spec_toml) != m.spec_hash {
-        out.problems.push(format!(
-            "manifest.json: its spec_toml does not hash to its spec_hash {} (the stored spec was edited, or written under another plan order)",
-            short(&m.spec_hash)
-        ));
-        return None;
-    }
-    let spec = match Spec::parse(Path::new("manifest.json spec_toml"), &m.spec_toml) {
-        Ok(s) => s,
-        Err(e) => {
-            out.problems.push(format!("the stored spec does not parse under this engine: {e}"));
-            return None;
-        }
-    };
-    match Plan::new(spec, true) {
-        Ok(p) if p.count == m.jobs => Some(p),
-        Ok(p) => {
-            out.problems.push(format!("manifest.json: {} jobs, but its spec plans {}", m.jobs, p.count));
-            None
-        }
-        Err(e) => {
-            out.problems.push(format!("the stored spec does not plan under this engine: {e}"));
-            None
-        }
-    }
-}
-
-/// Files that a results directory may hold beside its tables and manifest, which no
-/// checksum covers.
-const UNCOVERED: [&str; 6] = ["plots", "slurm", "shards", ".lock", "PROVENANCE.md", "spec.toml"];
-
-fn check_files(dir: &Path, m: &Manifest, out: &mut Outcome, say: &mut dyn FnMut(&str)) {
-    let Some(files) = &m.files else {
-        say("files     NOT CHECKED: manifest.json records no checksums (written by a gearsweep from before 2026-12-15); the rows are still re-derived");
-        return;
-    };
-    let mut bytes = 0u64;
-    let mut ok = 0usize;
-    for f in files {
-        match FileSum::of(dir, &f.path) {
-            Err(_) if !dir.join(&f.path).exists() => {
-                out.problems.push(format!("{}: missing (manifest.json records {} bytes)", f.path, f.bytes))
-            }
-            Err(e) => out.problems.push(format!("{}: cannot read: {}", f.path, e.message)),
-            Ok(now) if now.bytes != f.bytes => {
-                out.problems.push(format!("{}: changed ({} bytes, manifest.json records {})", f.path, now.bytes, f.bytes))
-            }
-            Ok(now) if now.sha256 != f.sha256 => out.problems.push(format!(
-                "{}: changed (SHA-256 {}…, manifest.json records {}…)",
-                f.path,
-                short(&now.sha256),
-                short(&f.sha256)
-            )),
-            Ok(_) => {
-                ok += 1;
-                bytes += f.bytes;
-            }
-        }
-        out.files_checked += 1;
-    }
-    let listed: HashSet<&str> = files.iter().map(|f| f.path.as_str()).collect();
-    let mut extra: Vec<String> = std::fs::read_dir(dir)
-        .map(|rd| {
-            rd.flatten()
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| n != Manifest::FILE && !listed.contains(n.as_str()) && !UNCOVERED.contains(&n.as_str()))
-                .collect()
-        })
-        .unwrap_or_default();
-    extra.sort();
-    for e in extra {
-        out.problems.push(format!("{e}: not recorded in manifest.json (an extra file)"));
-    }
-    say(&format!(
-        "files     {ok} of {} table files match the size and SHA-256 in manifest.json ({:.1} MB)",
-        files.len(),
-        bytes as f64 / 1e6
-    ));
 }
 
 /// A directory under the system's temporary directory, removed with everything in it

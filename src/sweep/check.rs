@@ -1,0 +1,608 @@
+//! The completeness and consistency of a results directory, checked without re-running
+//! anything (issue 23). One function, [`check_dir`], that `verify` runs first, `merge`
+//! runs on every input before it reads a row, `archive` runs before it packs and
+//! `inspect` runs before it counts:
+//!
+//! - the manifest: its spec against its hash, the spec's plan against its job count, its
+//!   shard field, name, system and description against the spec;
+//! - the files: every `files` entry a plain table name (`runs.parquet`, …: no path, so
+//!   nothing outside the directory is ever read), a regular file of the recorded size and
+//!   SHA-256; nothing in the directory that the manifest does not record, but for
+//!   `plots/` (figures only), the Slurm layout, the lock, and a `spec.toml` and
+//!   `PROVENANCE.md` equal to what `archive` writes;
+//! - the rows: the plan's job set (or the shard's `chain % N == K` subset) against the
+//!   runs rows, exactly one each, in run order; every other table's job ids among them;
+//!   the manifest's status counts and panics against the rows; each table's metadata
+//!   equal to the manifest's.
+//!
+//! Every claim is a comparison with the plan and the manifest, never with what happens
+//! to be there.
+
+use crate::store::dir::ResultsDir;
+use crate::store::manifest::{hex, provenance, short, Manifest};
+use crate::store::rows::TABLES;
+use crate::store::{job_ids, read_meta};
+use super::plan::Plan;
+use super::shard::ShardChains;
+use super::spec::{text_hash, Spec};
+use arrow_array::{Array, StringArray};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ProjectionMask;
+use std::collections::{BTreeMap, HashSet};
+use std::path::Path;
+
+/// Why a directory could not be checked at all (a difference is not an error).
+#[derive(Debug)]
+pub enum CheckError {
+    /// not a completed results directory (exit 2)
+    Usage(String),
+    /// SIGINT or SIGTERM arrived
+    Interrupted(i32),
+}
+
+/// What [`check_dir`] found.
+#[derive(Debug)]
+pub struct Checked {
+    /// the directory's manifest
+    pub manifest: Manifest,
+    /// the plan of its stored spec, when that spec hashes to its hash and plans
+    pub plan: Option<Plan>,
+    /// every inconsistency, each naming the file, the job or the value and what was
+    /// expected; empty when the directory is what its manifest says
+    pub problems: Vec<String>,
+    /// what was checked, one line per step, for `verify` to print
+    pub lines: Vec<String>,
+    /// table files compared with their recorded size and SHA-256
+    pub files_checked: usize,
+    /// the jobs the plan (or shard) holds
+    pub jobs: u64,
+}
+
+impl Checked {
+    /// The problems as one message for a command that refuses the directory.
+    pub fn refusal(&self, dir: &Path, what: &str) -> String {
+        let more = match self.problems.len() {
+            0 | 1 => String::new(),
+            n => format!(" (and {} more)", n - 1),
+        };
+        format!(
+            "{}: does not match its manifest: {}{more}; {what}; run gearsweep verify {} to see every difference",
+            dir.display(),
+            self.problems.first().map(String::as_str).unwrap_or(""),
+            crate::store::manifest::shell_quote(&dir.display().to_string())
+        )
+    }
+}
+
+/// Problems listed per kind before the rest are counted.
+const SHOWN: usize = 10;
+
+/// The table file names a manifest may record.
+fn table_file(name: &str) -> bool {
+    TABLES.iter().any(|t| name == format!("{t}.parquet"))
+}
+
+/// Entries of a results directory that no checksum covers, each with what it may be.
+const UNCOVERED_DIRS: [&str; 3] = ["plots", "slurm", "shards"];
+
+/// The figure files `plot` writes into `plots/` (and `archive` packs).
+pub fn is_figure(name: &str) -> bool {
+    [".png", ".svg", ".csv"].iter().any(|e| name.len() > e.len() && name.ends_with(e))
+}
+
+/// The manifest of a completed results directory, or why `dir` is not one.
+pub fn completed_manifest(dir: &Path) -> Result<Manifest, String> {
+    let rd = ResultsDir::new(dir);
+    if !dir.is_dir() {
+        return Err(format!("{}: no such directory", dir.display()));
+    }
+    match Manifest::read(dir)? {
+        Some(m) => Ok(m),
+        None if rd.parts().exists() => Err(format!(
+            "{}: an unfinished run (parts in .parts/, no manifest.json); finish it with gearsweep run SPEC --out {} --resume",
+            dir.display(),
+            dir.display()
+        )),
+        None if rd.shard_count().is_some() => Err(format!(
+            "{}: a Slurm set-up whose shards are not merged yet; merge them, or verify one shard directory under {}",
+            dir.display(),
+            rd.shards().display()
+        )),
+        None => Err(format!("{}: no manifest.json; not a completed results directory of gearsweep", dir.display())),
+    }
+}
+
+/// Checks `dir` against its manifest and its plan (see the module header). `stop` is
+/// polled every MiB hashed and every batch read.
+pub fn check_dir(dir: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Checked, CheckError> {
+    let m = completed_manifest(dir).map_err(CheckError::Usage)?;
+    let mut c = Checked { manifest: m, plan: None, problems: Vec::new(), lines: Vec::new(), files_checked: 0, jobs: 0 };
+    c.plan = stored_plan(&c.manifest, &mut c.problems);
+    let shard = match c.manifest.shard.as_deref() {
+        None => Some(None),
+        Some(s) => match parse_shard_field(s) {
+            Some(k) => Some(Some(k)),
+            None => {
+                c.problems.push(format!("manifest.json: shard {s:?} is not K/N with 0 <= K < N"));
+                None
+            }
+        },
+    };
+    check_files(dir, &mut c, stop)?;
+    if let (Some(plan), Some(shard)) = (c.plan.take(), shard) {
+        check_rows(dir, &plan, shard, &mut c, stop)?;
+        c.plan = Some(plan);
+    }
+    Ok(c)
+}
+
+/// The shard `K/N` of a manifest's `shard` field.
+pub fn parse_shard_field(s: &str) -> Option<(u64, u64)> {
+    let (k, n) = s.split_once('/')?;
+    let (k, n) = (k.parse().ok()?, n.parse().ok()?);
+    (n > 0 && k < n).then_some((k, n))
+}
+
+/// The plan of the spec stored in the manifest, checked against its hash, its job count
+/// and the manifest's other copies of the spec's fields.
+fn stored_plan(m: &Manifest, problems: &mut Vec<String>) -> Option<Plan> {
+    if text_hash(&m.spec_toml) != m.spec_hash {
+        problems.push(format!(
+            "manifest.json: its spec_toml does not hash to its spec_hash {} (the stored spec was edited, or written under another plan order)",
+            short(&m.spec_hash)
+        ));
+        return None;
+    }
+    let spec = match Spec::parse(Path::new("manifest.json spec_toml"), &m.spec_toml) {
+        Ok(s) => s,
+        Err(e) => {
+            problems.push(format!("the stored spec does not parse under this engine: {e}"));
+            return None;
+        }
+    };
+    if spec.name != m.spec_name {
+        problems.push(format!("manifest.json: spec_name {:?}, but its spec is named {:?}", m.spec_name, spec.name));
+    }
+    if spec.system.as_str() != m.system {
+        problems.push(format!("manifest.json: system {:?}, but its spec runs System {}", m.system, spec.system.as_str()));
+    }
+    if spec.description != m.description {
+        problems.push("manifest.json: its description is not its spec's".to_string());
+    }
+    match Plan::new(spec, true) {
+        Ok(p) if p.count == m.jobs => Some(p),
+        Ok(p) => {
+            problems.push(format!("manifest.json: jobs = {}, but its spec plans {}", m.jobs, p.count));
+            None
+        }
+        Err(e) => {
+            problems.push(format!("the stored spec does not plan under this engine: {e}"));
+            None
+        }
+    }
+}
+
+/// The size and SHA-256 of a file, read in 1 MiB blocks with a stop check between them.
+pub fn hash_file(path: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Result<(u64, String), std::io::Error>, CheckError> {
+    use sha2::{Digest, Sha256};
+    use std::io::Read;
+    let mut f = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) => return Ok(Err(e)),
+    };
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut n = 0u64;
+    loop {
+        if let Some(s) = stop() {
+            return Err(CheckError::Interrupted(s));
+        }
+        let k = match f.read(&mut buf) {
+            Ok(k) => k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Ok(Err(e)),
+        };
+        if k == 0 {
+            break;
+        }
+        h.update(&buf[..k]);
+        n += k as u64;
+    }
+    Ok(Ok((n, hex(&h.finalize()))))
+}
+
+fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> Result<(), CheckError> {
+    let m = &c.manifest;
+    let mut problems = Vec::new();
+    let Some(files) = &m.files else {
+        c.lines.push("files     NOT CHECKED: manifest.json records no checksums (written by a gearsweep from before 2026-12-15); the rows are still re-derived".into());
+        return Ok(());
+    };
+    let (mut ok, mut bytes) = (0usize, 0u64);
+    let mut listed: HashSet<&str> = HashSet::new();
+    for f in files {
+        if !table_file(&f.path) {
+            problems.push(format!(
+                "manifest.json: files entry {:?} is not a table file of a results directory (allowed: {}); it was not read",
+                f.path,
+                TABLES.iter().map(|t| format!("{t}.parquet")).collect::<Vec<_>>().join(", ")
+            ));
+            continue;
+        }
+        if !listed.insert(f.path.as_str()) {
+            problems.push(format!("manifest.json: files lists {} twice", f.path));
+            continue;
+        }
+        c.files_checked += 1;
+        let path = dir.join(&f.path);
+        match std::fs::symlink_metadata(&path) {
+            Err(_) => {
+                problems.push(format!("{}: missing (manifest.json records {} bytes)", f.path, f.bytes));
+                continue;
+            }
+            Ok(md) if !md.file_type().is_file() => {
+                problems.push(format!("{}: not a regular file (a link or a directory); a results directory holds plain files", f.path));
+                continue;
+            }
+            Ok(md) if md.len() != f.bytes => {
+                problems.push(format!("{}: changed ({} bytes, manifest.json records {})", f.path, md.len(), f.bytes));
+                continue;
+            }
+            Ok(_) => {}
+        }
+        match hash_file(&path, stop)? {
+            Err(e) => problems.push(format!("{}: cannot read: {e}", f.path)),
+            Ok((_, sha)) if sha != f.sha256 => problems.push(format!(
+                "{}: changed (SHA-256 {}…, manifest.json records {}…)",
+                f.path,
+                short(&sha),
+                short(&f.sha256)
+            )),
+            Ok(_) => {
+                ok += 1;
+                bytes += f.bytes;
+            }
+        }
+    }
+    // What else the directory holds.
+    let mut names: Vec<(String, std::fs::FileType)> = std::fs::read_dir(dir)
+        .map(|rd| rd.flatten().filter_map(|e| Some((e.file_name().to_string_lossy().into_owned(), e.file_type().ok()?))).collect())
+        .unwrap_or_default();
+    names.sort_by(|a, b| a.0.cmp(&b.0));
+    for (n, ft) in &names {
+        let n = n.as_str();
+        if n == Manifest::FILE || listed.contains(n) {
+            continue;
+        }
+        let ok_kind = match n {
+            ".lock" => ft.is_file(),
+            "PROVENANCE.md" | "spec.toml" => ft.is_file(),
+            _ if UNCOVERED_DIRS.contains(&n) => ft.is_dir(),
+            _ => false,
+        };
+        if !ok_kind {
+            problems.push(format!("{n}: not recorded in manifest.json (an extra file)"));
+        }
+    }
+    let spec_toml = dir.join("spec.toml");
+    if spec_toml.is_file() {
+        match std::fs::read(&spec_toml) {
+            Ok(b) if b == m.spec_toml.as_bytes() => {}
+            Ok(_) => problems.push("spec.toml: differs from the spec manifest.json records (spec_toml)".into()),
+            Err(e) => problems.push(format!("spec.toml: cannot read: {e}")),
+        }
+    }
+    let prov = dir.join("PROVENANCE.md");
+    if prov.is_file() {
+        match std::fs::read_to_string(&prov) {
+            Ok(t) => {
+                let name = t
+                    .lines()
+                    .next()
+                    .and_then(|l| l.strip_prefix("# Provenance of `"))
+                    .and_then(|l| l.strip_suffix('`'))
+                    .unwrap_or("");
+                if t != provenance(m, name) {
+                    problems.push("PROVENANCE.md: differs from the one manifest.json gives (gearsweep archive writes it from the manifest)".into());
+                }
+            }
+            Err(e) => problems.push(format!("PROVENANCE.md: cannot read: {e}")),
+        }
+    }
+    let plots = ResultsDir::new(dir).plots();
+    if plots.is_dir() {
+        check_plots(&plots, "plots", &mut problems);
+    }
+    c.lines.push(format!(
+        "files     {ok} of {} table files match the size and SHA-256 in manifest.json ({:.1} MB)",
+        files.len(),
+        bytes as f64 / 1e6
+    ));
+    c.problems.extend(problems);
+    Ok(())
+}
+
+/// `plots/` holds figures (and directories of them) only.
+fn check_plots(dir: &Path, rel: &str, problems: &mut Vec<String>) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        problems.push(format!("{rel}: cannot be read"));
+        return;
+    };
+    let mut entries: Vec<_> = rd.flatten().collect();
+    entries.sort_by_key(|e| e.file_name());
+    for e in entries {
+        let n = e.file_name().to_string_lossy().into_owned();
+        let r = format!("{rel}/{n}");
+        match e.file_type() {
+            Ok(ft) if ft.is_dir() => check_plots(&e.path(), &r, problems),
+            Ok(ft) if ft.is_file() && is_figure(&n) => {}
+            _ => problems.push(format!(
+                "{r}: not a figure (plots/ holds the .png, .svg and .csv files gearsweep plot writes; nothing else is covered by the manifest)"
+            )),
+        }
+    }
+}
+
+/// The `job_id` (and, for runs, `status`) column of a table, read batch by batch with the
+/// other columns left on disk. Calls `row(id, status)` per row.
+fn scan_ids(
+    path: &Path,
+    with_status: bool,
+    stop: &dyn Fn() -> Option<i32>,
+    row: &mut dyn FnMut(u64, Option<&str>),
+) -> Result<Result<(), String>, CheckError> {
+    let inner = || -> Result<ParquetRecordBatchReaderBuilder<std::fs::File>, String> {
+        let f = std::fs::File::open(path).map_err(|e| e.to_string())?;
+        ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| e.to_string())
+    };
+    let b = match inner() {
+        Ok(b) => b,
+        Err(e) => return Ok(Err(format!("cannot be read as Parquet: {e}"))),
+    };
+    let schema = b.schema().clone();
+    let mut roots = Vec::new();
+    for col in std::iter::once("job_id").chain(with_status.then_some("status")) {
+        match schema.index_of(col) {
+            Ok(i) => roots.push(i),
+            Err(_) => return Ok(Err(format!("has no {col} column"))),
+        }
+    }
+    let mask = ProjectionMask::roots(b.parquet_schema(), roots);
+    let reader = match b.with_projection(mask).with_batch_size(65_536).build() {
+        Ok(r) => r,
+        Err(e) => return Ok(Err(format!("cannot be read as Parquet: {e}"))),
+    };
+    for batch in reader {
+        if let Some(s) = stop() {
+            return Err(CheckError::Interrupted(s));
+        }
+        let batch = match batch {
+            Ok(b) => b,
+            Err(e) => return Ok(Err(format!("cannot be read as Parquet: {e}"))),
+        };
+        let ids = match job_ids(&batch) {
+            Ok(i) => i,
+            Err(e) => return Ok(Err(e)),
+        };
+        let status = batch.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>());
+        if with_status && status.is_none() {
+            return Ok(Err("its status column is not text".into()));
+        }
+        for i in 0..batch.num_rows() {
+            if ids.is_null(i) {
+                return Ok(Err("a row has a null job_id".into()));
+            }
+            row(ids.value(i), status.and_then(|s| s.is_valid(i).then(|| s.value(i))));
+        }
+    }
+    Ok(Ok(()))
+}
+
+fn check_rows(
+    dir: &Path,
+    plan: &Plan,
+    shard: Option<(u64, u64)>,
+    c: &mut Checked,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(), CheckError> {
+    let rd = ResultsDir::new(dir);
+    let chains = ShardChains::new(plan, shard);
+    let chain_len = plan.chain(0).len() as u64;
+    let expected = chains.slots() * chain_len;
+    c.jobs = expected;
+    let of = match shard {
+        Some((k, n)) => format!("shard {k}/{n} of the plan"),
+        None => "the plan".into(),
+    };
+    let in_set = |id: u64| id < plan.count && chains.contains_chain(plan.run_key(id).0);
+    let mut problems: Vec<String> = Vec::new();
+    let mut seen: HashSet<u64> = HashSet::new();
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let (mut outside, mut twice, mut disorder) = (Vec::new(), Vec::new(), None);
+    let mut last_key: Option<(u64, u64)> = None;
+    let runs_exists = rd.runs().exists();
+    if runs_exists {
+        let r = scan_ids(&rd.runs(), true, stop, &mut |id, status| {
+            if !in_set(id) {
+                outside.push(id);
+                return;
+            }
+            if !seen.insert(id) {
+                twice.push(id);
+                return;
+            }
+            let key = plan.run_key(id);
+            if disorder.is_none() && last_key.is_some_and(|k| k >= key) {
+                disorder = Some(id);
+            }
+            last_key = Some(key);
+            *counts.entry(status.unwrap_or("(null)").to_string()).or_default() += 1;
+        })?;
+        if let Err(e) = r {
+            c.problems.push(format!("runs.parquet: {e}"));
+            return Ok(());
+        }
+    } else if expected > 0 {
+        problems.push(format!("runs.parquet: missing, but {of} has {expected} jobs"));
+    }
+    let list = |v: &[u64]| {
+        let mut s: Vec<String> = v.iter().take(SHOWN).map(u64::to_string).collect();
+        if v.len() > SHOWN {
+            s.push(format!("… ({} in all)", v.len()));
+        }
+        s.join(", ")
+    };
+    if !outside.is_empty() {
+        problems.push(format!(
+            "runs.parquet: rows of jobs that are not in {of} (a plan of {} jobs): {}",
+            plan.count,
+            list(&outside)
+        ));
+    }
+    if !twice.is_empty() {
+        problems.push(format!("runs.parquet: more than one row for jobs {}", list(&twice)));
+    }
+    if let Some(id) = disorder {
+        problems.push(format!("runs.parquet: rows not in run order (from job {id}); gearsweep writes them in run order"));
+    }
+    let found = seen.len() as u64;
+    if runs_exists && found < expected {
+        // name the first missing jobs, in run order
+        let mut missing = Vec::new();
+        'outer: for slot in 0..chains.slots() {
+            for id in plan.chain(chains.chain(slot)) {
+                if !seen.contains(&id) {
+                    missing.push(id);
+                    if missing.len() == SHOWN {
+                        break 'outer;
+                    }
+                }
+            }
+        }
+        let more = if expected - found > missing.len() as u64 { format!(" … ({} in all)", expected - found) } else { String::new() };
+        problems.push(format!(
+            "runs.parquet: {found} of the {expected} jobs of {of} have a row; no row for jobs {}{more}",
+            missing.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    if runs_exists && counts != c.manifest.status_counts {
+        problems.push(format!(
+            "manifest.json: status_counts {}, but runs.parquet holds {}",
+            show_counts(&c.manifest.status_counts),
+            show_counts(&counts)
+        ));
+    } else if !runs_exists && c.manifest.jobs_here() != 0 {
+        problems.push(format!(
+            "manifest.json: status_counts {}, but there is no runs.parquet",
+            show_counts(&c.manifest.status_counts)
+        ));
+    }
+    for p in &c.manifest.panics {
+        if !seen.contains(&p.job_id) {
+            problems.push(format!("manifest.json: panics names job {}, which has no runs row", p.job_id));
+        }
+    }
+    // Every other table's rows belong to jobs with a runs row, in run order.
+    let mut tables = 0usize;
+    for t in TABLES.iter().filter(|t| **t != "runs") {
+        let path = rd.table(t);
+        if !path.is_file() {
+            continue;
+        }
+        tables += 1;
+        let (mut foreign, mut orphan, mut disorder) = (Vec::new(), Vec::new(), None);
+        let mut last: Option<(u64, u64)> = None;
+        let r = scan_ids(&path, false, stop, &mut |id, _| {
+            if !in_set(id) {
+                if foreign.last() != Some(&id) {
+                    foreign.push(id);
+                }
+                return;
+            }
+            if !seen.contains(&id) && orphan.last() != Some(&id) {
+                orphan.push(id);
+            }
+            let key = plan.run_key(id);
+            if disorder.is_none() && last.is_some_and(|k| k > key) {
+                disorder = Some(id);
+            }
+            last = Some(key);
+        })?;
+        match r {
+            Err(e) => problems.push(format!("{t}.parquet: {e}")),
+            Ok(()) => {
+                if !foreign.is_empty() {
+                    problems.push(format!("{t}.parquet: rows of jobs that are not in {of}: {}", list(&foreign)));
+                }
+                if !orphan.is_empty() && runs_exists {
+                    problems.push(format!("{t}.parquet: rows of jobs that have no runs row: {}", list(&orphan)));
+                }
+                if let Some(id) = disorder {
+                    problems.push(format!("{t}.parquet: rows not in run order (from job {id})"));
+                }
+            }
+        }
+    }
+    // Each table's metadata is the manifest's.
+    let m = &c.manifest;
+    for t in TABLES {
+        let path = rd.table(t);
+        if !path.is_file() {
+            continue;
+        }
+        let want: Vec<(&str, &str)> = vec![
+            ("engine_version", &m.engine_version),
+            ("git_commit", &m.git_commit),
+            ("model_version", &m.model_version),
+            ("spec_name", &m.spec_name),
+            ("spec_hash", &m.spec_hash),
+            ("spec_toml", &m.spec_toml),
+            ("table", t),
+        ];
+        match read_meta(&path) {
+            Err(e) => problems.push(format!("{t}.parquet: its metadata cannot be read: {}", e.message)),
+            Ok(meta) => {
+                let have: BTreeMap<&str, &str> = meta.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+                for (k, v) in &want {
+                    match have.get(k) {
+                        None => problems.push(format!("{t}.parquet: no metadata {k} (manifest.json: {})", clip(v))),
+                        Some(h) if h != v => problems.push(format!(
+                            "{t}.parquet: metadata {k} is {}, manifest.json says {}",
+                            clip(h),
+                            clip(v)
+                        )),
+                        Some(_) => {}
+                    }
+                }
+                for k in have.keys().filter(|k| !want.iter().any(|(w, _)| w == *k)) {
+                    problems.push(format!("{t}.parquet: metadata {k} that gearsweep does not write"));
+                }
+            }
+        }
+    }
+    if problems.is_empty() {
+        c.lines.push(format!(
+            "complete  all {expected} jobs of {of} have exactly one runs row, in run order; the rows of {tables} other table{} belong to them; status counts and the metadata of every table match manifest.json",
+            if tables == 1 { "" } else { "s" }
+        ));
+    }
+    c.problems.extend(problems);
+    Ok(())
+}
+
+/// A value for a message: text cut to 40 characters, quoted.
+fn clip(s: &str) -> String {
+    let one: String = s.chars().take(40).collect::<String>().replace('\n', "\\n");
+    if s.chars().count() > 40 {
+        format!("{one:?}…")
+    } else {
+        format!("{one:?}")
+    }
+}
+
+fn show_counts(c: &BTreeMap<String, u64>) -> String {
+    if c.is_empty() {
+        return "{} (no job)".into();
+    }
+    c.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+}
