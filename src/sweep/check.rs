@@ -417,6 +417,7 @@ fn check_rows(
     let in_set = |id: u64| id < plan.count && chains.contains_chain(plan.run_key(id).0);
     let mut problems: Vec<String> = Vec::new();
     let mut seen: HashSet<u64> = HashSet::new();
+    let mut panicked: HashSet<u64> = HashSet::new();
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let (mut outside, mut twice, mut disorder) = (Vec::new(), Vec::new(), None);
     let mut last_key: Option<(u64, u64)> = None;
@@ -436,6 +437,9 @@ fn check_rows(
                 disorder = Some(id);
             }
             last_key = Some(key);
+            if status == Some("panic") {
+                panicked.insert(id);
+            }
             *counts.entry(status.unwrap_or("(null)").to_string()).or_default() += 1;
         })?;
         if let Err(e) = r {
@@ -497,10 +501,16 @@ fn check_rows(
             show_counts(&c.manifest.status_counts)
         ));
     }
-    for p in &c.manifest.panics {
-        if !seen.contains(&p.job_id) {
-            problems.push(format!("manifest.json: panics names job {}, which has no runs row", p.job_id));
-        }
+    let named: HashSet<u64> = c.manifest.panics.iter().map(|p| p.job_id).collect();
+    if runs_exists && named != panicked {
+        let mut odd: Vec<u64> = named.symmetric_difference(&panicked).copied().collect();
+        odd.sort_unstable();
+        problems.push(format!(
+            "manifest.json: panics names jobs {:?}, but the runs rows with status panic are jobs {:?} (they differ in {})",
+            sorted(&named),
+            sorted(&panicked),
+            list(&odd)
+        ));
     }
     // Every other table's rows belong to jobs with a runs row, in run order.
     let mut tables = 0usize;
@@ -598,6 +608,12 @@ fn clip(s: &str) -> String {
     } else {
         format!("{one:?}")
     }
+}
+
+fn sorted(s: &HashSet<u64>) -> Vec<u64> {
+    let mut v: Vec<u64> = s.iter().copied().collect();
+    v.sort_unstable();
+    v
 }
 
 fn show_counts(c: &BTreeMap<String, u64>) -> String {

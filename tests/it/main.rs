@@ -26,4 +26,5 @@ mod regimes;
 mod schema;
 mod slurm;
 mod sweep;
+mod trust;
 mod verify;

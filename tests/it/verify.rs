@@ -26,7 +26,7 @@ tables = true
 "#;
 
 /// One completed run of [`SPEC`], made once; tests copy it before they change it.
-fn reference() -> &'static Path {
+pub(crate) fn reference() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let d = tmp("verify-ref");
@@ -39,7 +39,7 @@ fn reference() -> &'static Path {
     })
 }
 
-fn copy_dir(from: &Path, to: &Path) {
+pub(crate) fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for e in std::fs::read_dir(from).unwrap().flatten() {
         let p = e.path();
@@ -51,24 +51,24 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-fn copy_of(name: &str) -> PathBuf {
+pub(crate) fn copy_of(name: &str) -> PathBuf {
     let d = tmp(name).join("copy");
     copy_dir(reference(), &d);
     d
 }
 
-fn verify(args: &[&str]) -> (i32, String, String) {
+pub(crate) fn verify(args: &[&str]) -> (i32, String, String) {
     let mut a = vec!["verify"];
     a.extend_from_slice(args);
     run(&a)
 }
 
-fn manifest(dir: &Path) -> serde_json::Value {
+pub(crate) fn manifest(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap()
 }
 
 /// Rewrites `dir/manifest.json` with `edit` applied.
-fn edit_manifest(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+pub(crate) fn edit_manifest(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
     let mut m = manifest(dir);
     edit(&mut m);
     std::fs::write(dir.join("manifest.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
@@ -140,7 +140,7 @@ fn a_deleted_table_and_an_extra_file_fail_naming_them() {
 
 /// Rewrites one value of one row of `table` (a valid Parquet file, same metadata) and,
 /// with `fix_sum`, the manifest's checksum of it too, as a careful forger would.
-fn rewrite_value(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(f64) -> f64, fix_sum: bool) {
+pub(crate) fn rewrite_value(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(f64) -> f64, fix_sum: bool) {
     use arrow_array::{Array, Float64Array, RecordBatch};
     let p = dir.join(format!("{table}.parquet"));
     let (b, meta) = gearsweep::store::read_parquet(&p).unwrap();
@@ -169,7 +169,7 @@ fn rewrite_value(dir: &Path, table: &str, column: &str, job: u64, f: impl Fn(f64
 }
 
 /// Writes `table`'s new size and SHA-256 into the manifest (damage a checksum cannot see).
-fn restamp(dir: &Path, table: &str) {
+pub(crate) fn restamp(dir: &Path, table: &str) {
     let p = dir.join(format!("{table}.parquet"));
     let (bytes, sha) = gearsweep::store::manifest::sha256_file(&p).unwrap();
     edit_manifest(dir, |m| {
@@ -180,6 +180,23 @@ fn restamp(dir: &Path, table: &str) {
             }
         }
     });
+}
+
+/// Sets the metadata `key` of `table` to `value` (the rows unchanged) and fixes the
+/// manifest's checksum.
+pub(crate) fn edit_meta(dir: &Path, table: &str, key: &str, value: &str) {
+    let p = dir.join(format!("{table}.parquet"));
+    let (b, mut meta) = gearsweep::store::read_parquet(&p).unwrap();
+    meta.retain(|(k, _)| k != "ARROW:schema");
+    let plain = std::sync::Arc::new(b.schema().as_ref().clone().with_metadata(std::collections::HashMap::new()));
+    let b = arrow_array::RecordBatch::try_new(plain, b.columns().to_vec()).unwrap();
+    for (k, v) in meta.iter_mut() {
+        if k == key {
+            *v = value.to_string();
+        }
+    }
+    gearsweep::store::write_parquet(&p, &b, &meta).unwrap();
+    restamp(dir, table);
 }
 
 /// Rewrites the u64 `column` of `job`'s row in `table` and fixes the manifest's checksum.
@@ -231,7 +248,12 @@ fn one_rewritten_value_fails_naming_the_job_and_column() {
 #[test]
 fn another_engine_is_named_first_and_still_compared() {
     let d = copy_of("verify-engine");
-    edit_manifest(&d, |m| m["git_commit"] = "0123456789abcdef0123456789abcdef01234567".into());
+    // another engine wrote the manifest and every table's metadata
+    let other = "0123456789abcdef0123456789abcdef01234567";
+    edit_manifest(&d, |m| m["git_commit"] = other.into());
+    for t in ["runs", "poincare", "spectrum", "tables", "trajectory"] {
+        edit_meta(&d, t, "git_commit", other);
+    }
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 0, "{o}");
     let first = o.lines().nth(1).unwrap();
@@ -336,7 +358,8 @@ fn an_archive_round_trips_and_verifies() {
     let bad = d.parent().unwrap().join("bad.tar.zst");
     let (c, _, e) = run(&["archive", d.to_str().unwrap(), "--out", bad.to_str().unwrap()]);
     assert_eq!(c, 1, "{e}");
-    assert!(e.contains("runs.parquet: differs from the SHA-256"), "{e}");
+    assert!(e.contains("does not match its manifest: runs.parquet: changed (SHA-256"), "{e}");
+    assert!(e.contains("nothing was archived"), "{e}");
     assert!(!bad.exists(), "a refused archive is left behind");
     assert!(std::fs::read_dir(d.parent().unwrap())
         .unwrap()
