@@ -961,21 +961,19 @@ mod tests {
 
     #[test]
     fn links_several_folders_and_no_manifest_are_refused() {
-        let p = archive_with(&[("a/manifest.json", tar::EntryType::Regular), ("a/evil", tar::EntryType::Symlink)]);
+        let p = archive_with(&[("a/evil", tar::EntryType::Symlink), ("a/manifest.json", tar::EntryType::Regular)]);
         assert!(refused(&p).contains("a/evil: an entry that is not a file or directory"), "{}", refused(&p));
-        let p = archive_with(&[
-            ("a/manifest.json", tar::EntryType::Regular),
-            ("b/x", tar::EntryType::Regular),
-            ("c", tar::EntryType::Directory),
-        ]);
-        assert!(refused(&p).contains("3 folders at the top"), "{}", refused(&p));
+        let p = archive_with(&[("a", tar::EntryType::Directory), ("b/x", tar::EntryType::Regular), ("c", tar::EntryType::Directory)]);
+        assert!(refused(&p).contains("b/x: a second folder at the top (the first is a/)"), "{}", refused(&p));
         let p = archive_with(&[
             ("a/runs.parquet", tar::EntryType::Regular),
             ("a/x", tar::EntryType::Regular),
             ("a/y", tar::EntryType::Regular),
             ("a/z", tar::EntryType::Regular),
         ]);
-        assert!(refused(&p).contains("holds no manifest.json"), "{}", refused(&p));
+        assert!(refused(&p).contains("the archive's first file is runs.parquet, not manifest.json or study.json"), "{}", refused(&p));
+        let p = archive_with(&[("a/manifest.json", tar::EntryType::Regular)]);
+        assert!(refused(&p).contains("a/manifest.json: not a gearsweep manifest"), "{}", refused(&p));
         let _ = std::fs::remove_file(p);
     }
 }

@@ -16,7 +16,7 @@ fn spec(dir: &Path, n: u32, system: &str, extra: &str) -> PathBuf {
 }
 
 /// Whether this process runs as root (effective uid 0, from /proc/self/status).
-fn is_root() -> bool {
+pub(crate) fn is_root() -> bool {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|t| t.lines().find(|l| l.starts_with("Uid:")).map(|l| l.split_whitespace().nth(2) == Some("0")))

@@ -718,3 +718,48 @@ proptest! {
         let _ = std::fs::remove_dir_all(d.parent().unwrap());
     }
 }
+
+#[test]
+fn a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23() {
+    if !crate::faults::is_root() {
+        use std::io::Write;
+        let _ = std::io::stderr().write_all(
+            b"skipped a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23: mounting a size-limited tmpfs needs root (CI runs it as root)\n",
+        );
+        return;
+    }
+    // an 8 MiB figure of random bytes does not fit a 2 MiB disk, compressed or not
+    let d = copy_of("trust-full");
+    std::fs::create_dir_all(d.join("plots")).unwrap();
+    let mut x = 0x2545f4914f6cdd1du64;
+    let bytes: Vec<u8> = (0..(8usize << 20) / 8)
+        .flat_map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x.to_le_bytes()
+        })
+        .collect();
+    std::fs::write(d.join("plots/big.png"), bytes).unwrap();
+    let mnt = d.parent().unwrap().join("small");
+    std::fs::create_dir_all(&mnt).unwrap();
+    let st = std::process::Command::new("mount").args(["-t", "tmpfs", "-o", "size=2m", "tmpfs", mnt.to_str().unwrap()]).output().unwrap();
+    assert!(st.status.success(), "cannot mount a test tmpfs as root: {}", String::from_utf8_lossy(&st.stderr));
+    let out = mnt.join("study.tar.zst");
+    let (c, _, e) = run(&["archive", d.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let leftovers: Vec<_> = std::fs::read_dir(&mnt).unwrap().flatten().map(|e| e.file_name()).collect();
+    // the archive on a big disk, unpacked onto the small one
+    let a = d.parent().unwrap().join("big.tar.zst");
+    let (c2, _, e2) = run(&["archive", d.to_str().unwrap(), "--out", a.to_str().unwrap()]);
+    let v = bin().args(["verify", a.to_str().unwrap()]).env("TMPDIR", &mnt).output().unwrap();
+    let left_after_verify: Vec<_> = std::fs::read_dir(&mnt).unwrap().flatten().map(|e| e.file_name()).collect();
+    let _ = std::process::Command::new("umount").arg(&mnt).status();
+    assert_eq!(c, 1, "{e}");
+    assert!(e.contains(&format!("{}: cannot write the archive: No space left on device", out.display())), "{e}");
+    assert!(leftovers.is_empty(), "a full disk leaves {leftovers:?}");
+    assert_eq!(c2, 0, "{e2}");
+    let e = String::from_utf8_lossy(&v.stderr);
+    assert_eq!(v.status.code(), Some(2), "{e}");
+    assert!(e.contains("cannot unpack into") && e.contains("No space left on device") && e.contains("TMPDIR"), "{e}");
+    assert!(left_after_verify.is_empty(), "a failed unpack leaves {left_after_verify:?}");
+}
