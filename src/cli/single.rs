@@ -22,9 +22,9 @@ pub struct Args {
     /// List every name --set accepts, with its default, and exit.
     #[arg(long)]
     pub list: bool,
-    /// Jobs advanced together per thread, one per SIMD lane: auto (the widest this CPU
-    /// runs: 8 with AVX-512F, 4 with AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
-    /// depend on it.
+    /// Jobs advanced together per thread, one per SIMD lane: auto (one job has one lane
+    /// to fill, so the scalar path: a batch would compute copies in the others), 1
+    /// (scalar), 2, 4 or 8 (the lane engine, for comparing). Results do not depend on it.
     #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
     pub lanes: Lanes,
     /// Start from the parameter profile NAME (profiles/NAME.toml or
@@ -61,7 +61,10 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
     let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, seed: None, direction: None };
-    let r = match run_jobs(std::slice::from_ref(&job), lanes.kernel()).pop().expect("one job") {
+    // One job fills one lane: at auto it runs scalar (issue 26), which measured 2.8×
+    // faster than the job in an 8-lane AVX-512 batch; a fixed width is honoured.
+    let kernel = if lanes == Lanes::Auto { None } else { lanes.kernel() };
+    let r = match run_jobs(std::slice::from_ref(&job), kernel).pop().expect("one job") {
         Ok(r) => r,
         Err(msg) => {
             eprintln!("error: the job panicked: {msg}");
