@@ -111,6 +111,18 @@ fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::archive::Unpack
     use gearsweep::verify::archive::{unpack, UnpackError};
     match unpack(path, &|| None) {
         Ok(u) => {
+            if let Some(st) = u.study() {
+                let names: Vec<&str> = st.directories.iter().map(|d| d.name.as_str()).collect();
+                return Err(UsageError(format!(
+                    "{}: a study archive of {} results directories ({}); unpack it with tar --zstd -xf {} and name one of them, e.g. {}/{}",
+                    path.display(),
+                    names.len(),
+                    names.join(", "),
+                    sh(&path.display().to_string()),
+                    st.name,
+                    names.first().copied().unwrap_or("DIR")
+                )));
+            }
             let root = u.root().to_path_buf();
             Ok((Some(u), root))
         }

@@ -48,8 +48,7 @@ impl Ctx<'_> {
             ));
         }
         if let Some(d) = self.res.runs.text.get("direction") {
-            let dirs: std::collections::BTreeSet<&str> =
-                jobs.iter().filter_map(|j| d[self.res.row_of[j]].as_deref()).collect();
+            let dirs: std::collections::BTreeSet<&str> = jobs.iter().filter_map(|j| d[self.res.row_of[j]].as_deref()).collect();
             if dirs.len() > 1 {
                 return err(format!(
                     "a map has one job per cell, but these runs swept both directions ({}; direction = \"both\"), one job of each per cell: choose one with --select direction=up or --select direction=down",

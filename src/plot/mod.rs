@@ -196,23 +196,23 @@ impl Ctx<'_> {
         let ctx = self;
         let args = self.args;
         Ok(match args.kind {
-        Kind::Bifurcation => ctx.bifurcation()?,
-        Kind::Poincare => ctx.section("poincare", "xh", "dxh", Mark::Points)?,
-        Kind::Phase => ctx.phase()?,
-        Kind::Timeseries => ctx.section("trajectory", "tau", "xh", Mark::Lines)?,
-        Kind::Spectrum3d => ctx.spectrum3d()?,
-        Kind::Lines => ctx.lines()?,
-        Kind::Wear => {
-            if args.x.as_deref() == Some("round") {
-                ctx.per_round()?
-            } else {
-                ctx.over_phase("wear_um")?
+            Kind::Bifurcation => ctx.bifurcation()?,
+            Kind::Poincare => ctx.section("poincare", "xh", "dxh", Mark::Points)?,
+            Kind::Phase => ctx.phase()?,
+            Kind::Timeseries => ctx.section("trajectory", "tau", "xh", Mark::Lines)?,
+            Kind::Spectrum3d => ctx.spectrum3d()?,
+            Kind::Lines => ctx.lines()?,
+            Kind::Wear => {
+                if args.x.as_deref() == Some("round") {
+                    ctx.per_round()?
+                } else {
+                    ctx.over_phase("wear_um")?
+                }
             }
-        }
-        Kind::Mesh => ctx.over_phase("mesh_force_N")?,
-        Kind::Backlash => ctx.backlash()?,
-        Kind::Map => ctx.map()?,
-        Kind::Table => unreachable!("handled above"),
+            Kind::Mesh => ctx.over_phase("mesh_force_N")?,
+            Kind::Backlash => ctx.backlash()?,
+            Kind::Map => ctx.map()?,
+            Kind::Table => unreachable!("handled above"),
         })
     }
 }

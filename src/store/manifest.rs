@@ -239,4 +239,3 @@ pub fn provenance(m: &Manifest, name: &str) -> String {
     );
     s
 }
-

@@ -18,13 +18,13 @@
 //! Every claim is a comparison with the plan and the manifest, never with what happens
 //! to be there.
 
+use super::plan::Plan;
+use super::shard::ShardChains;
+use super::spec::{text_hash, Spec};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, short, Manifest};
 use crate::store::rows::TABLES;
 use crate::store::{job_ids, read_meta};
-use super::plan::Plan;
-use super::shard::ShardChains;
-use super::spec::{text_hash, Spec};
 use arrow_array::{Array, StringArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ProjectionMask;
@@ -241,7 +241,10 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
                 continue;
             }
             Ok(md) if !md.file_type().is_file() => {
-                problems.push(format!("{}: not a regular file (a link or a directory); a results directory holds plain files", f.path));
+                problems.push(format!(
+                    "{}: not a regular file (a link or a directory); a results directory holds plain files",
+                    f.path
+                ));
                 continue;
             }
             Ok(md) if md.len() != f.bytes => {
@@ -266,7 +269,9 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
     }
     // What else the directory holds.
     let mut names: Vec<(String, std::fs::FileType)> = std::fs::read_dir(dir)
-        .map(|rd| rd.flatten().filter_map(|e| Some((e.file_name().to_string_lossy().into_owned(), e.file_type().ok()?))).collect())
+        .map(|rd| {
+            rd.flatten().filter_map(|e| Some((e.file_name().to_string_lossy().into_owned(), e.file_type().ok()?))).collect()
+        })
         .unwrap_or_default();
     names.sort_by(|a, b| a.0.cmp(&b.0));
     for (n, ft) in &names {
@@ -303,7 +308,10 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
                     .and_then(|l| l.strip_suffix('`'))
                     .unwrap_or("");
                 if t != provenance(m, name) {
-                    problems.push("PROVENANCE.md: differs from the one manifest.json gives (gearsweep archive writes it from the manifest)".into());
+                    problems.push(
+                        "PROVENANCE.md: differs from the one manifest.json gives (gearsweep archive writes it from the manifest)"
+                            .into(),
+                    );
                 }
             }
             Err(e) => problems.push(format!("PROVENANCE.md: cannot read: {e}")),
@@ -416,7 +424,9 @@ fn check_rows(
     };
     let in_set = |id: u64| id < plan.count && chains.contains_chain(plan.run_key(id).0);
     let mut problems: Vec<String> = Vec::new();
-    let mut seen: HashSet<u64> = HashSet::new();
+    // one bit per job of the plan (a plan holds at most 10^9 jobs: 125 MB at worst,
+    // 1.25 MB for 10^7), not a hash set of ids
+    let mut seen = JobSet::new(plan.count);
     let mut panicked: HashSet<u64> = HashSet::new();
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let (mut outside, mut twice, mut disorder) = (Vec::new(), Vec::new(), None);
@@ -469,13 +479,13 @@ fn check_rows(
     if let Some(id) = disorder {
         problems.push(format!("runs.parquet: rows not in run order (from job {id}); gearsweep writes them in run order"));
     }
-    let found = seen.len() as u64;
+    let found = seen.len();
     if runs_exists && found < expected {
         // name the first missing jobs, in run order
         let mut missing = Vec::new();
         'outer: for slot in 0..chains.slots() {
             for id in plan.chain(chains.chain(slot)) {
-                if !seen.contains(&id) {
+                if !seen.contains(id) {
                     missing.push(id);
                     if missing.len() == SHOWN {
                         break 'outer;
@@ -483,7 +493,8 @@ fn check_rows(
                 }
             }
         }
-        let more = if expected - found > missing.len() as u64 { format!(" … ({} in all)", expected - found) } else { String::new() };
+        let more =
+            if expected - found > missing.len() as u64 { format!(" … ({} in all)", expected - found) } else { String::new() };
         problems.push(format!(
             "runs.parquet: {found} of the {expected} jobs of {of} have a row; no row for jobs {}{more}",
             missing.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
@@ -529,7 +540,7 @@ fn check_rows(
                 }
                 return;
             }
-            if !seen.contains(&id) && orphan.last() != Some(&id) {
+            if !seen.contains(id) && orphan.last() != Some(&id) {
                 orphan.push(id);
             }
             let key = plan.run_key(id);
@@ -576,11 +587,9 @@ fn check_rows(
                 for (k, v) in &want {
                     match have.get(k) {
                         None => problems.push(format!("{t}.parquet: no metadata {k} (manifest.json: {})", clip(v))),
-                        Some(h) if h != v => problems.push(format!(
-                            "{t}.parquet: metadata {k} is {}, manifest.json says {}",
-                            clip(h),
-                            clip(v)
-                        )),
+                        Some(h) if h != v => {
+                            problems.push(format!("{t}.parquet: metadata {k} is {}, manifest.json says {}", clip(h), clip(v)))
+                        }
                         Some(_) => {}
                     }
                 }
@@ -598,6 +607,32 @@ fn check_rows(
     }
     c.problems.extend(problems);
     Ok(())
+}
+
+/// A set of job ids below a plan's count, one bit each.
+struct JobSet {
+    bits: Vec<u64>,
+    len: u64,
+}
+
+impl JobSet {
+    fn new(count: u64) -> JobSet {
+        JobSet { bits: vec![0; count.div_ceil(64) as usize], len: 0 }
+    }
+    /// Adds `id` (below the count); false if it was there.
+    fn insert(&mut self, id: u64) -> bool {
+        let (w, b) = ((id / 64) as usize, id % 64);
+        let new = self.bits[w] & (1 << b) == 0;
+        self.bits[w] |= 1 << b;
+        self.len += new as u64;
+        new
+    }
+    fn contains(&self, id: u64) -> bool {
+        self.bits.get((id / 64) as usize).is_some_and(|w| w & (1 << (id % 64)) != 0)
+    }
+    fn len(&self) -> u64 {
+        self.len
+    }
 }
 
 /// A value for a message: text cut to 40 characters, quoted.

@@ -2,10 +2,10 @@
 //! in run order, and the completed shards of one run into one results directory, both
 //! streaming (one batch per input in memory) through a k-way merge on the run key.
 
+use super::check::{check_dir, CheckError};
 use super::plan::Plan;
 use super::shard::ShardChains;
 use super::spec::text_hash;
-use super::check::{check_dir, CheckError};
 use super::tables::{merge_table, status_counts, Verify};
 use super::RunError;
 use crate::signals::Signals;

@@ -66,7 +66,7 @@ impl Plan {
             if let Err(e) = plan.spec.run.validate(&p) {
                 // a run setting wrong whatever the axes say is the setting's fault
                 if plan.spec.run.validate(&plan.spec.params).err().as_ref() == Some(&e) {
-                    return Err(err(format!("[run] {e}{}", plan.from_profile(&e))));
+                    return Err(err(format!("[run] {e}{}", plan.set_by_profile(&e))));
                 }
             }
             if let Err(e) = p.validate().and_then(|()| plan.spec.run.validate(&p)) {
@@ -103,7 +103,7 @@ impl Plan {
                 if let Err(e) = plan.spec.run.validate(&p) {
                     // a run setting wrong whatever the axis says is the setting's fault
                     if plan.spec.run.validate(&base).err().as_ref() == Some(&e) {
-                        return Err(err(format!("[run] {e}{}", plan.from_profile(&e))));
+                        return Err(err(format!("[run] {e}{}", plan.set_by_profile(&e))));
                     }
                     return Err(err(format!("[grid] {} = {}: {e}", axis.label, axis.columns[0].1[i])));
                 }
@@ -111,7 +111,7 @@ impl Plan {
         }
         if plan.spec.axes.is_empty() {
             plan.spec.params.validate().map_err(|e| err(format!("[params] {e}")))?;
-            plan.spec.run.validate(&plan.spec.params).map_err(|e| err(format!("[run] {e}{}", plan.from_profile(&e))))?;
+            plan.spec.run.validate(&plan.spec.params).map_err(|e| err(format!("[run] {e}{}", plan.set_by_profile(&e))))?;
         }
         // What one job holds in memory, before any is built (the run settings are valid).
         plan.spec.outputs.check_size(plan.spec.system, &plan.spec.run).map_err(|m| err(format!("[run] {m}")))?;
@@ -120,11 +120,14 @@ impl Plan {
 
     /// Where a refused value came from, when the spec's profile set it (and nothing
     /// overrode it): `" (N_f = 14 is set by profile \"x\", profiles/x.toml)"`.
-    fn from_profile(&self, e: &crate::model::params::InvalidValue) -> String {
+    fn set_by_profile(&self, e: &crate::model::params::InvalidValue) -> String {
         let Some(p) = &self.spec.profile else { return String::new() };
         match p.values.iter().find(|(k, _)| *k == e.name) {
             Some((k, v)) if self.spec.params.get(k).is_some_and(|x| x.to_bits() == v.to_bits()) => {
-                format!(" ({k} = {v} is set by profile {:?}, profiles/{}.toml; change it there or override it in [params])", p.name, p.name)
+                format!(
+                    " ({k} = {v} is set by profile {:?}, profiles/{}.toml; change it there or override it in [params])",
+                    p.name, p.name
+                )
             }
             _ => String::new(),
         }

@@ -251,11 +251,9 @@ fn plan_study(
     }
     let mut files: Vec<Included> = Vec::new();
     for p in include {
-        let md = std::fs::symlink_metadata(p)
-            .map_err(|e| usage(format!("--include {}: cannot read: {e}", p.display())))?;
-        let base = include_name(p).ok_or_else(|| {
-            usage(format!("--include {}: names no file (give a file or a directory)", p.display()))
-        })?;
+        let md = std::fs::symlink_metadata(p).map_err(|e| usage(format!("--include {}: cannot read: {e}", p.display())))?;
+        let base = include_name(p)
+            .ok_or_else(|| usage(format!("--include {}: names no file (give a file or a directory)", p.display())))?;
         if md.file_type().is_dir() {
             collect(p, &base, &mut files)?;
         } else if md.file_type().is_file() {
@@ -292,10 +290,12 @@ fn plan_study(
 fn include_name(p: &Path) -> Option<String> {
     let plain = !p.is_absolute() && p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
     let parts: Vec<String> = if plain {
-        p.components().filter_map(|c| match c {
-            Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
-            _ => None,
-        }).collect()
+        p.components()
+            .filter_map(|c| match c {
+                Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+                _ => None,
+            })
+            .collect()
     } else {
         vec![resolve(p)?.file_name()?.to_string_lossy().into_owned()]
     };
@@ -390,7 +390,8 @@ impl Writer {
     }
     /// Appends the file `from` as `path`, `len` bytes; returns its SHA-256.
     fn file(&mut self, path: &str, from: &Path, len: u64, stop: &dyn Fn() -> Option<i32>) -> Result<String, ArchiveError> {
-        let file = std::fs::File::open(from).map_err(|e| ArchiveError::Failed(format!("{}: cannot be read: {e}", from.display())))?;
+        let file =
+            std::fs::File::open(from).map_err(|e| ArchiveError::Failed(format!("{}: cannot be read: {e}", from.display())))?;
         let now = file.metadata().map_err(|e| ArchiveError::Failed(format!("{}: {e}", from.display())))?.len();
         if now != len {
             return Err(ArchiveError::Failed(format!(
@@ -737,13 +738,17 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
         let path = entry.path().map_err(not_ours)?.into_owned();
         let shown = path.display().to_string();
         if !(kind.is_file() || kind.is_dir()) {
-            return Err(bad(format!("{shown}: an entry that is not a file or directory ({kind:?}); gearsweep archives hold none")));
+            return Err(bad(format!(
+                "{shown}: an entry that is not a file or directory ({kind:?}); gearsweep archives hold none"
+            )));
         }
         let parts = entry_parts(&path).map_err(|w| bad(format!("{shown}: {w}")))?;
         match &lay.top {
             None => lay.top = Some(parts[0].clone()),
             Some(t) if *t != parts[0] => {
-                return Err(bad(format!("{shown}: a second folder at the top (the first is {t}/); a gearsweep archive holds one")))
+                return Err(bad(format!(
+                    "{shown}: a second folder at the top (the first is {t}/); a gearsweep archive holds one"
+                )))
             }
             Some(_) => {}
         }
@@ -773,8 +778,8 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
         let mut out = std::fs::File::create(&dest).map_err(|e| disk(file, &dest, e))?;
         let mut left = size;
         let mut data = Vec::new();
-        let keep = rel.len() == 1 && (rel[0] == Manifest::FILE || rel[0] == Study::FILE)
-            || rel.len() == 2 && rel[1] == Manifest::FILE;
+        let keep =
+            rel.len() == 1 && (rel[0] == Manifest::FILE || rel[0] == Study::FILE) || rel.len() == 2 && rel[1] == Manifest::FILE;
         while left > 0 {
             if let Some(s) = stop() {
                 return Err(UnpackError::Interrupted(s));
@@ -845,7 +850,9 @@ fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, Stri
         // the index comes first
         return match name.as_str() {
             Manifest::FILE | Study::FILE => Ok(MAX_INDEX),
-            _ => Err(format!("the archive's first file is {name}, not manifest.json or study.json; not an archive made by gearsweep archive")),
+            _ => Err(format!(
+                "the archive's first file is {name}, not manifest.json or study.json; not an archive made by gearsweep archive"
+            )),
         };
     }
     let (folder, inner): (String, &[String]) = if lay.single {
@@ -855,7 +862,10 @@ fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, Stri
             return Ok(16 << 20);
         }
         if rel[0] == "files" {
-            return lay.files.remove(&name).ok_or_else(|| "a file study.json does not record (or records once); refused".to_string());
+            return lay
+                .files
+                .remove(&name)
+                .ok_or_else(|| "a file study.json does not record (or records once); refused".to_string());
         }
         let st = lay.study.as_ref().expect("a study");
         if !st.directories.iter().any(|d| d.name == rel[0]) || rel.len() < 2 {
@@ -963,7 +973,8 @@ mod tests {
     fn links_several_folders_and_no_manifest_are_refused() {
         let p = archive_with(&[("a/evil", tar::EntryType::Symlink), ("a/manifest.json", tar::EntryType::Regular)]);
         assert!(refused(&p).contains("a/evil: an entry that is not a file or directory"), "{}", refused(&p));
-        let p = archive_with(&[("a", tar::EntryType::Directory), ("b/x", tar::EntryType::Regular), ("c", tar::EntryType::Directory)]);
+        let p =
+            archive_with(&[("a", tar::EntryType::Directory), ("b/x", tar::EntryType::Regular), ("c", tar::EntryType::Directory)]);
         assert!(refused(&p).contains("b/x: a second folder at the top (the first is a/)"), "{}", refused(&p));
         let p = archive_with(&[
             ("a/runs.parquet", tar::EntryType::Regular),
@@ -971,7 +982,11 @@ mod tests {
             ("a/y", tar::EntryType::Regular),
             ("a/z", tar::EntryType::Regular),
         ]);
-        assert!(refused(&p).contains("the archive's first file is runs.parquet, not manifest.json or study.json"), "{}", refused(&p));
+        assert!(
+            refused(&p).contains("the archive's first file is runs.parquet, not manifest.json or study.json"),
+            "{}",
+            refused(&p)
+        );
         let p = archive_with(&[("a/manifest.json", tar::EntryType::Regular)]);
         assert!(refused(&p).contains("a/manifest.json: not a gearsweep manifest"), "{}", refused(&p));
         let _ = std::fs::remove_file(p);

@@ -86,12 +86,9 @@ pub(super) fn verify_study(
             Ok(Ok((n, _))) if n != f.bytes => {
                 problems.push(format!("{}: changed ({n} bytes, study.json records {})", f.path, f.bytes))
             }
-            Ok(Ok((_, sha))) if sha != f.sha256 => problems.push(format!(
-                "{}: changed (SHA-256 {}…, study.json records {}…)",
-                f.path,
-                short(&sha),
-                short(&f.sha256)
-            )),
+            Ok(Ok((_, sha))) if sha != f.sha256 => {
+                problems.push(format!("{}: changed (SHA-256 {}…, study.json records {}…)", f.path, short(&sha), short(&f.sha256)))
+            }
             Ok(Ok(_)) => ok_files += 1,
         }
     }
@@ -105,7 +102,12 @@ pub(super) fn verify_study(
         match (Manifest::read(&dir), hash_file(&dir.join(Manifest::FILE), &stop)) {
             (Ok(Some(m)), Ok(Ok((_, sha)))) => {
                 if sha != d.manifest_sha256 {
-                    problems.push(format!("{}/manifest.json: changed (SHA-256 {}…, study.json records {}…)", d.name, short(&sha), short(&d.manifest_sha256)));
+                    problems.push(format!(
+                        "{}/manifest.json: changed (SHA-256 {}…, study.json records {}…)",
+                        d.name,
+                        short(&sha),
+                        short(&d.manifest_sha256)
+                    ));
                 }
                 manifests.push(m);
             }
@@ -150,11 +152,7 @@ pub(super) fn verify_study(
     }
     out.verified = problems.is_empty() && failed.is_empty();
     if out.verified {
-        say(&format!(
-            "study     verified: all {} directories and {} included files",
-            st.directories.len(),
-            st.files.len()
-        ));
+        say(&format!("study     verified: all {} directories and {} included files", st.directories.len(), st.files.len()));
     } else {
         say(&format!(
             "study     NOT verified: {} problem{} in the study's records; directories not verified: {}",

@@ -78,7 +78,10 @@ fn verify_takes_the_job_set_from_the_plan_issue_23() {
     // one job's runs row deleted, the checksum and the status counts re-stamped
     let d = copy_of("trust-missing-row");
     edit_rows(&d, "runs", true, |b| without_job(b, 5));
-    refused(&d, &["11 of the 12 jobs of the plan have a row; no row for jobs 5", "status_counts ok 12, but runs.parquet holds ok 11"]);
+    refused(
+        &d,
+        &["11 of the 12 jobs of the plan have a row; no row for jobs 5", "status_counts ok 12, but runs.parquet holds ok 11"],
+    );
     recount(&d);
     refused(&d, &["no row for jobs 5", "rows of jobs that have no runs row: 5"]);
 
@@ -122,7 +125,8 @@ fn shards() -> (PathBuf, PathBuf) {
     std::fs::write(&spec, manifest(reference())["spec_toml"].as_str().unwrap()).unwrap();
     let s: Vec<PathBuf> = (0..2).map(|k| d.join(format!("s{k}"))).collect();
     for (k, out) in s.iter().enumerate() {
-        let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--shard", &format!("{k}/2")]);
+        let (c, _, e) =
+            run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--shard", &format!("{k}/2")]);
         assert_eq!(c, 0, "{e}");
     }
     (s[0].clone(), s[1].clone())
@@ -248,9 +252,17 @@ fn unpacking_takes_only_what_the_records_allow_issue_23() {
     // a recorded table bigger than its recorded size
     let mut big = runs.clone();
     big.extend_from_slice(&[0u8; 4096]);
-    try_one("bigger.tar.zst", &[("x/manifest.json", m.clone()), ("x/runs.parquet", big)], "but the archive's records allow at most");
+    try_one(
+        "bigger.tar.zst",
+        &[("x/manifest.json", m.clone()), ("x/runs.parquet", big)],
+        "but the archive's records allow at most",
+    );
     // the index first
-    try_one("order.tar.zst", &[("x/runs.parquet", runs.clone()), ("x/manifest.json", m.clone())], "the archive's first file is runs.parquet");
+    try_one(
+        "order.tar.zst",
+        &[("x/runs.parquet", runs.clone()), ("x/manifest.json", m.clone())],
+        "the archive's first file is runs.parquet",
+    );
     // a decompression bomb: a manifest that records 200 MB of zeros
     let mut mm: serde_json::Value = serde_json::from_slice(&m).unwrap();
     let zeros = vec![0u8; 200 << 20];
@@ -305,9 +317,8 @@ fn signals_stop_archive_and_verify_and_leave_nothing_behind_issue_23() {
     let d = with_big_figure("trust-signals");
     let out = d.parent().unwrap().join("s.tar.zst");
     let parent = d.parent().unwrap().to_path_buf();
-    let tmp_exists = || {
-        std::fs::read_dir(&parent).unwrap().flatten().any(|e| e.file_name().to_string_lossy().starts_with("s.tar.zst.tmp-"))
-    };
+    let tmp_exists =
+        || std::fs::read_dir(&parent).unwrap().flatten().any(|e| e.file_name().to_string_lossy().starts_with("s.tar.zst.tmp-"));
     let code = interrupt(&["archive", d.to_str().unwrap(), "--out", out.to_str().unwrap()], "-TERM", &tmp_exists);
     assert_eq!(code, 143);
     assert!(!out.exists() && !tmp_exists(), "an interrupted archive leaves a file");
@@ -316,7 +327,8 @@ fn signals_stop_archive_and_verify_and_leave_nothing_behind_issue_23() {
     let (c, _, e) = run(&["archive", d.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert_eq!(c, 0, "{e}");
     let tdir = tmp("trust-signals-tmp");
-    let unpacking = || std::fs::read_dir(&tdir).unwrap().flatten().any(|e| e.file_name().to_string_lossy().starts_with("gearsweep-unpack-"));
+    let unpacking =
+        || std::fs::read_dir(&tdir).unwrap().flatten().any(|e| e.file_name().to_string_lossy().starts_with("gearsweep-unpack-"));
     let mut child = bin()
         .args(["verify", out.to_str().unwrap()])
         .env("TMPDIR", &tdir)
@@ -412,8 +424,13 @@ fn a_study_archive_holds_several_directories_and_files_and_verifies_each_issue_2
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 1, "{o}");
     assert!(o.contains("files/notes.md: changed") && o.contains("files/later.txt: not recorded in study.json"), "{o}");
+    // inspect and plot name the directories of a study instead of guessing one
+    let (c, _, e) = run(&["inspect", a.to_str().unwrap()]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("a study archive of 3 results directories (run, s0, s1)"), "{e}");
     // two directories of one name are refused
-    let (c, _, e) = run(&["archive", s0.to_str().unwrap(), s0.to_str().unwrap(), "--out", root.join("twice.tar.zst").to_str().unwrap()]);
+    let (c, _, e) =
+        run(&["archive", s0.to_str().unwrap(), s0.to_str().unwrap(), "--out", root.join("twice.tar.zst").to_str().unwrap()]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("a second directory named \"s0\""), "{e}");
 }
@@ -435,14 +452,16 @@ fn maps_of_both_directions_are_refused_issue_23() {
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("swept both directions") && e.contains("--select direction=up"), "{e}");
     assert!(!png.exists());
-    let (c, _, e) = run(&["plot", out.to_str().unwrap(), "--kind", "map", "--select", "direction=down", "--out", png.to_str().unwrap()]);
+    let (c, _, e) =
+        run(&["plot", out.to_str().unwrap(), "--kind", "map", "--select", "direction=down", "--out", png.to_str().unwrap()]);
     assert_eq!(c, 0, "{e}");
     // a runs column as a map axis is named as such
     let (c, _, e) = run(&["plot", out.to_str().unwrap(), "--kind", "map", "--x", "rms_xh", "--out", png.to_str().unwrap()]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("--x rms_xh: a runs column, not a grid axis"), "{e}");
     // --color does nothing outside a map: refused
-    let (c, _, e) = run(&["plot", out.to_str().unwrap(), "--kind", "bifurcation", "--color", "motion", "--out", png.to_str().unwrap()]);
+    let (c, _, e) =
+        run(&["plot", out.to_str().unwrap(), "--kind", "bifurcation", "--color", "motion", "--out", png.to_str().unwrap()]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("--color motion: only --kind map colours by a column"), "{e}");
 }
@@ -512,7 +531,8 @@ fn smaller_defects_of_the_same_pass_issue_23() {
     let r = copy_of("trust-smaller-plot");
     let blocker = d.join("a-file");
     std::fs::write(&blocker, "x").unwrap();
-    let (c, _, e) = run(&["plot", r.to_str().unwrap(), "--kind", "bifurcation", "--out", blocker.join("x.png").to_str().unwrap()]);
+    let (c, _, e) =
+        run(&["plot", r.to_str().unwrap(), "--kind", "bifurcation", "--out", blocker.join("x.png").to_str().unwrap()]);
     assert_eq!(c, 1, "{e}");
     assert!(e.contains("cannot"), "{e}");
 }
@@ -547,8 +567,12 @@ fn damage() -> impl Strategy<Value = Damage> {
     prop_oneof![
         (t.clone(), any::<usize>(), any::<bool>()).prop_map(|(table, row, fix)| Damage::DropRow { table, row, fix }),
         (t.clone(), any::<usize>(), any::<bool>()).prop_map(|(table, row, fix)| Damage::DuplicateRow { table, row, fix }),
-        (t.clone(), any::<usize>(), any::<usize>(), any::<bool>())
-            .prop_map(|(table, row, column, fix)| Damage::EditValue { table, row, column, fix }),
+        (t.clone(), any::<usize>(), any::<usize>(), any::<bool>()).prop_map(|(table, row, column, fix)| Damage::EditValue {
+            table,
+            row,
+            column,
+            fix
+        }),
         (0..6usize, 0..1000u32, any::<bool>()).prop_map(|(file, permille, fix)| Damage::Truncate { file, permille, fix }),
         (t.clone(), 0..4usize).prop_map(|(table, to)| Damage::Rename { table, to }),
         (0..4usize).prop_map(|which| Damage::AddFile { which }),
@@ -578,13 +602,25 @@ fn edited(col: &ArrayRef, r: usize) -> Option<ArrayRef> {
     }
     if let Some(x) = a.downcast_ref::<UInt32Array>() {
         let v: UInt32Array = (0..x.len())
-            .map(|i| if i == r { Some(if x.is_valid(i) { x.value(i).wrapping_add(1) } else { 0 }) } else { x.is_valid(i).then(|| x.value(i)) })
+            .map(|i| {
+                if i == r {
+                    Some(if x.is_valid(i) { x.value(i).wrapping_add(1) } else { 0 })
+                } else {
+                    x.is_valid(i).then(|| x.value(i))
+                }
+            })
             .collect();
         return Some(Arc::new(v));
     }
     if let Some(x) = a.downcast_ref::<StringArray>() {
         let v: StringArray = (0..x.len())
-            .map(|i| if i == r { Some(format!("{}x", if x.is_valid(i) { x.value(i) } else { "" })) } else { x.is_valid(i).then(|| x.value(i).to_string()) })
+            .map(|i| {
+                if i == r {
+                    Some(format!("{}x", if x.is_valid(i) { x.value(i) } else { "" }))
+                } else {
+                    x.is_valid(i).then(|| x.value(i).to_string())
+                }
+            })
             .collect();
         return Some(Arc::new(v));
     }
@@ -612,8 +648,7 @@ fn apply(dir: &Path, d: &Damage) -> bool {
         Damage::EditValue { table, row, column, fix } => {
             let p = dir.join(format!("{}.parquet", tname(table)));
             let (b, _) = gearsweep::store::read_parquet(&p).unwrap();
-            let cols: Vec<usize> =
-                (0..b.num_columns()).filter(|&i| b.schema().field(i).name() != "elapsed_s").collect();
+            let cols: Vec<usize> = (0..b.num_columns()).filter(|&i| b.schema().field(i).name() != "elapsed_s").collect();
             let c = cols[column % cols.len()];
             let r = row % b.num_rows();
             let Some(new) = edited(b.column(c), r) else { return false };
@@ -639,7 +674,8 @@ fn apply(dir: &Path, d: &Damage) -> bool {
         }
         Damage::AddFile { which } => {
             let (p, body): (&str, &[u8]) =
-                [("notes.txt", &b"x"[..]), ("rounds.parquet", b"PAR1"), ("plots/notes.txt", b"x"), ("slurm", b"not a directory")][which];
+                [("notes.txt", &b"x"[..]), ("rounds.parquet", b"PAR1"), ("plots/notes.txt", b"x"), ("slurm", b"not a directory")]
+                    [which];
             let p = dir.join(p);
             std::fs::create_dir_all(p.parent().unwrap()).unwrap();
             std::fs::write(p, body).unwrap();
@@ -673,12 +709,7 @@ fn apply(dir: &Path, d: &Damage) -> bool {
 }
 
 fn verified(dir: &Path) -> bool {
-    let opts = gearsweep::verify::VerifyOptions {
-        sample: gearsweep::verify::Sample::All,
-        seed: 0,
-        threads: 1,
-        tolerance: None,
-    };
+    let opts = gearsweep::verify::VerifyOptions { sample: gearsweep::verify::Sample::All, seed: 0, threads: 1, tolerance: None };
     matches!(gearsweep::verify::verify(dir, &opts, &mut |_| {}), Ok(o) if o.verified)
 }
 
@@ -743,7 +774,10 @@ fn a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23() {
     std::fs::write(d.join("plots/big.png"), bytes).unwrap();
     let mnt = d.parent().unwrap().join("small");
     std::fs::create_dir_all(&mnt).unwrap();
-    let st = std::process::Command::new("mount").args(["-t", "tmpfs", "-o", "size=2m", "tmpfs", mnt.to_str().unwrap()]).output().unwrap();
+    let st = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=2m", "tmpfs", mnt.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(st.status.success(), "cannot mount a test tmpfs as root: {}", String::from_utf8_lossy(&st.stderr));
     let out = mnt.join("study.tar.zst");
     let (c, _, e) = run(&["archive", d.to_str().unwrap(), "--out", out.to_str().unwrap()]);

@@ -52,7 +52,10 @@ pub fn find_profile(name: &str, start: &Path) -> Result<PathBuf, String> {
             }
             if let Ok(md) = std::fs::metadata(&f) {
                 let what = if md.is_dir() { "a directory" } else { "not a regular file (a FIFO, socket or device)" };
-                return Err(format!("profile {name:?}: {} is {what}; a profile is a TOML file with a [params] table", f.display()));
+                return Err(format!(
+                    "profile {name:?}: {} is {what}; a profile is a TOML file with a [params] table",
+                    f.display()
+                ));
             }
             if let Ok(rd) = std::fs::read_dir(&d) {
                 searched.push(d.display().to_string());
