@@ -3,8 +3,10 @@
 //!
 //! 1. the provenance: the stored engine version, git commit and model version against
 //!    the running binary's, and the stored spec against its hash;
-//! 2. the files: every table file against the size and SHA-256 the manifest records (a
-//!    missing, extra or changed file is named);
+//! 2. completeness and consistency, without re-running ([`crate::sweep::check`]): every
+//!    table file against the size and SHA-256 the manifest records (a missing, extra or
+//!    changed file is named), the plan's job set against the runs rows, every other
+//!    table's jobs, the status counts and every table's metadata against the manifest;
 //! 3. the rows: a reproducible sample of jobs re-run from the spec stored in the
 //!    manifest, every column of every table compared with the stored rows bit for bit
 //!    (all but `elapsed_s`), or within a relative tolerance.
