@@ -8,19 +8,16 @@
 //! under a temporary name and renamed when complete. Entries have fixed owners, modes
 //! and times, so the same inputs always give the same bytes.
 //!
-//! Unpacking (for `verify`, `inspect`, `plot`) is bounded by what the archive's own
-//! records allow: only the entries its manifests and `study.json` record (plus
-//! `spec.toml`, `PROVENANCE.md` and figures under `plots/`), each at most its recorded
-//! size, copied in 1 MiB blocks with a stop check between them.
+//! Reading an archive back is `super::unpack`, re-exported here.
 
-use super::TempDir;
+pub use super::unpack::{unpack, UnpackError, Unpacked};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, shell_quote, FileSum, Manifest};
 use crate::sweep::check::{check_dir, is_figure, CheckError};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::collections::{BTreeMap, BTreeSet};
-use std::io::{Read, Write};
+use std::collections::BTreeSet;
+use std::io::Read;
 use std::path::{Component, Path, PathBuf};
 
 /// What an archive holds.
@@ -85,17 +82,17 @@ impl Study {
 }
 
 /// The largest manifest.json or study.json an unpack accepts.
-const MAX_INDEX: u64 = 64 << 20;
+pub(super) const MAX_INDEX: u64 = 64 << 20;
 /// The largest figure under `plots/`, and all of them together in one directory.
-const MAX_FIGURE: u64 = 256 << 20;
-const MAX_FIGURES: u64 = 2 << 30;
+pub(super) const MAX_FIGURE: u64 = 256 << 20;
+pub(super) const MAX_FIGURES: u64 = 2 << 30;
 /// Entries in one archive.
-const MAX_ENTRIES: usize = 1_000_000;
+pub(super) const MAX_ENTRIES: usize = 1_000_000;
 /// An archive unpacks to at most this many times its own size (or [`MIN_UNPACK`]): its
 /// tables are zstd-compressed Parquet already, which zstd shrinks by a few per cent, so a
 /// far higher ratio is a decompression bomb, not results.
-const MAX_RATIO: u64 = 50;
-const MIN_UNPACK: u64 = 64 << 20;
+pub(super) const MAX_RATIO: u64 = 50;
+pub(super) const MIN_UNPACK: u64 = 64 << 20;
 
 /// Whether `inner` lies inside (or is) `outer`, both made absolute through their nearest
 /// existing ancestor (so a file that does not exist yet is placed correctly).
@@ -322,7 +319,7 @@ fn collect(dir: &Path, rel: &str, out: &mut Vec<Included>) -> Result<(), Archive
     Ok(())
 }
 
-fn header(size: u64, mode: u32, kind: tar::EntryType) -> tar::Header {
+pub(super) fn header(size: u64, mode: u32, kind: tar::EntryType) -> tar::Header {
     let mut h = tar::Header::new_gnu();
     h.set_size(size);
     h.set_mode(mode);
@@ -607,388 +604,4 @@ pub fn study_provenance(st: &Study, manifests: &[Manifest]) -> String {
         );
     }
     s
-}
-
-/// Why an archive could not be unpacked.
-#[derive(Debug)]
-pub enum UnpackError {
-    /// not an archive of gearsweep results, or one whose entries its records do not
-    /// allow (exit 2)
-    Usage(String),
-    /// SIGINT or SIGTERM
-    Interrupted(i32),
-}
-
-/// An archive unpacked into a temporary directory, removed when dropped.
-#[derive(Debug)]
-pub struct Unpacked {
-    _tmp: TempDir,
-    root: PathBuf,
-    study: Option<Study>,
-}
-
-impl Unpacked {
-    /// The results directory inside (of a study: the study's folder).
-    pub fn root(&self) -> &Path {
-        &self.root
-    }
-    /// The study's index, for a study archive.
-    pub fn study(&self) -> Option<&Study> {
-        self.study.as_ref()
-    }
-}
-
-/// What one folder of the archive may still hold: the entries its manifest records.
-#[derive(Default)]
-struct Allowed {
-    /// relative path → the exact size recorded
-    exact: BTreeMap<String, u64>,
-    /// PROVENANCE.md: at most this many bytes
-    provenance: Option<u64>,
-    /// bytes of figures so far
-    figures: u64,
-}
-
-impl Allowed {
-    fn of(m: &Manifest, own_provenance: bool) -> Allowed {
-        let mut exact: BTreeMap<String, u64> = m.files.iter().flatten().map(|f| (f.path.clone(), f.bytes)).collect();
-        exact.insert("spec.toml".into(), m.spec_toml.len() as u64);
-        Allowed { exact, provenance: own_provenance.then(|| (1 << 20) + 4 * m.spec_toml.len() as u64), figures: 0 }
-    }
-}
-
-/// The folders of the archive seen so far: `None` before the index (manifest.json or
-/// study.json), then what each results folder may hold.
-struct Layout {
-    top: Option<String>,
-    study: Option<Study>,
-    /// results folder (relative to the top; "" for a single archive) → its rules, once
-    /// its manifest.json has been read
-    dirs: BTreeMap<String, Allowed>,
-    /// files/… of a study, with their recorded sizes
-    files: BTreeMap<String, u64>,
-    single: bool,
-}
-
-/// The components of an entry path, or why it is refused.
-fn entry_parts(path: &Path) -> Result<Vec<String>, String> {
-    let mut v = Vec::new();
-    for c in path.components() {
-        match c {
-            Component::Normal(n) => match n.to_str() {
-                Some(s) if !s.is_empty() => v.push(s.to_string()),
-                _ => return Err("a path that is not UTF-8".into()),
-            },
-            Component::CurDir => {}
-            _ => return Err("a path outside the archive's folder".into()),
-        }
-    }
-    if v.is_empty() {
-        return Err("an empty path".into());
-    }
-    if v.len() > 16 {
-        return Err("a path more than 16 folders deep".into());
-    }
-    Ok(v)
-}
-
-/// Removes what unpacks of dead processes left in the temporary directory (a `kill -9`
-/// of verify cannot clean up after itself).
-fn remove_stale_unpacks() {
-    let Ok(rd) = std::fs::read_dir(std::env::temp_dir()) else { return };
-    for e in rd.flatten() {
-        let n = e.file_name().to_string_lossy().into_owned();
-        let Some(rest) = n.strip_prefix("gearsweep-unpack-") else { continue };
-        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else { continue };
-        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
-            let _ = std::fs::remove_dir_all(e.path());
-        }
-    }
-}
-
-/// Unpacks a `.tar.zst` archive made by `gearsweep archive` into a temporary directory:
-/// one folder at the top, its first file `manifest.json` (one results directory) or
-/// `study.json` (a study), and then only what those record, each entry at most its
-/// recorded size, copied in 1 MiB blocks with `stop` polled between them.
-pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, UnpackError> {
-    let bad = |why: String| UnpackError::Usage(format!("{}: {why}", file.display()));
-    let f = std::fs::File::open(file).map_err(|e| bad(format!("cannot read: {e}")))?;
-    remove_stale_unpacks();
-    let tmp = TempDir::new("unpack").map_err(|e| bad(format!("cannot create a temporary directory: {e}")))?;
-    let z =
-        zstd::stream::read::Decoder::new(std::io::BufReader::new(f)).map_err(|e| bad(format!("not a .tar.zst archive: {e}")))?;
-    let mut ar = tar::Archive::new(z);
-    let not_ours = |e: std::io::Error| bad(format!("not a .tar.zst archive of gearsweep results ({e})"));
-    let mut lay = Layout { top: None, study: None, dirs: BTreeMap::new(), files: BTreeMap::new(), single: false };
-    let mut entries = 0usize;
-    let mut buf = vec![0u8; 1 << 20];
-    let archive_bytes = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
-    let max_total = archive_bytes.saturating_mul(MAX_RATIO).max(MIN_UNPACK);
-    let mut total = 0u64;
-    for entry in ar.entries().map_err(not_ours)? {
-        if let Some(s) = stop() {
-            return Err(UnpackError::Interrupted(s));
-        }
-        entries += 1;
-        if entries > MAX_ENTRIES {
-            return Err(bad(format!("more than {MAX_ENTRIES} entries; a gearsweep archive holds far fewer")));
-        }
-        let mut entry = entry.map_err(not_ours)?;
-        let kind = entry.header().entry_type();
-        let path = entry.path().map_err(not_ours)?.into_owned();
-        let shown = path.display().to_string();
-        if !(kind.is_file() || kind.is_dir()) {
-            return Err(bad(format!(
-                "{shown}: an entry that is not a file or directory ({kind:?}); gearsweep archives hold none"
-            )));
-        }
-        let parts = entry_parts(&path).map_err(|w| bad(format!("{shown}: {w}")))?;
-        match &lay.top {
-            None => lay.top = Some(parts[0].clone()),
-            Some(t) if *t != parts[0] => {
-                return Err(bad(format!(
-                    "{shown}: a second folder at the top (the first is {t}/); a gearsweep archive holds one"
-                )))
-            }
-            Some(_) => {}
-        }
-        let dest = parts.iter().fold(tmp.path().to_path_buf(), |p, c| p.join(c));
-        if kind.is_dir() {
-            if parts.len() > 1 && !dir_allowed(&lay, &parts[1..]) {
-                return Err(bad(format!("{shown}: a folder the archive's manifest.json does not record; refused")));
-            }
-            std::fs::create_dir_all(&dest).map_err(|e| disk(file, &dest, e))?;
-            continue;
-        }
-        let size = entry.header().size().map_err(not_ours)?;
-        let rel = &parts[1..];
-        let limit = allowed_size(&mut lay, rel, size).map_err(|w| bad(format!("{shown}: {w}")))?;
-        if size > limit {
-            return Err(bad(format!("{shown}: {size} bytes, but the archive's records allow at most {limit}; refused")));
-        }
-        total = total.saturating_add(size);
-        if total > max_total {
-            return Err(bad(format!(
-                "{shown}: the entries so far unpack to {total} bytes, more than {MAX_RATIO} times the archive's {archive_bytes}; gearsweep's Parquet tables hardly compress, so this is refused as a decompression bomb"
-            )));
-        }
-        if let Some(parent) = dest.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| disk(file, parent, e))?;
-        }
-        let mut out = std::fs::File::create(&dest).map_err(|e| disk(file, &dest, e))?;
-        let mut left = size;
-        let mut data = Vec::new();
-        let keep =
-            rel.len() == 1 && (rel[0] == Manifest::FILE || rel[0] == Study::FILE) || rel.len() == 2 && rel[1] == Manifest::FILE;
-        while left > 0 {
-            if let Some(s) = stop() {
-                return Err(UnpackError::Interrupted(s));
-            }
-            let want = buf.len().min(left as usize);
-            let n = match entry.read(&mut buf[..want]) {
-                Ok(0) => return Err(bad(format!("{shown}: cut short ({} of {size} bytes)", size - left))),
-                Ok(n) => n,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(not_ours(e)),
-            };
-            out.write_all(&buf[..n]).map_err(|e| disk(file, &dest, e))?;
-            if keep {
-                data.extend_from_slice(&buf[..n]);
-            }
-            left -= n as u64;
-        }
-        drop(out);
-        if keep {
-            read_index(&mut lay, rel, &data).map_err(|w| bad(format!("{shown}: {w}")))?;
-        }
-    }
-    let Some(top) = lay.top.clone() else { return Err(bad("an empty archive".into())) };
-    if lay.dirs.is_empty() && lay.study.is_none() {
-        return Err(bad("holds no manifest.json; not an archive of a gearsweep results directory".into()));
-    }
-    if let Some(st) = &lay.study {
-        let missing: Vec<&str> =
-            st.directories.iter().filter(|d| !lay.dirs.contains_key(&d.name)).map(|d| d.name.as_str()).collect();
-        if !missing.is_empty() {
-            return Err(bad(format!("study.json lists {} but the archive holds no manifest.json for it", missing.join(", "))));
-        }
-    }
-    Ok(Unpacked { root: tmp.path().join(top), _tmp: tmp, study: lay.study })
-}
-
-/// A failure to write the unpacked copy: the disk, named with its cause.
-fn disk(file: &Path, at: &Path, e: std::io::Error) -> UnpackError {
-    UnpackError::Usage(format!(
-        "{}: cannot unpack into {}: {e}; free space there or point TMPDIR at a larger disk",
-        file.display(),
-        at.display()
-    ))
-}
-
-/// Whether a folder (relative to the top) may exist: a results folder of the study, its
-/// plots/ tree, files/ and its folders.
-fn dir_allowed(lay: &Layout, rel: &[String]) -> bool {
-    if lay.single {
-        return rel[0] == "plots";
-    }
-    let Some(st) = &lay.study else { return false };
-    if rel[0] == "files" {
-        let prefix = rel.join("/");
-        return lay.files.keys().any(|f| f.starts_with(&format!("{prefix}/")));
-    }
-    st.directories.iter().any(|d| d.name == rel[0]) && (rel.len() == 1 || rel[1] == "plots")
-}
-
-/// The largest size the entry at `rel` (relative to the top) may have, or why it may not
-/// be there at all. Recorded files may appear once.
-fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, String> {
-    let name = rel.join("/");
-    if rel.is_empty() {
-        return Err("a file at the top of the archive; a gearsweep archive holds one folder".into());
-    }
-    if lay.top.is_some() && lay.dirs.is_empty() && lay.study.is_none() {
-        // the index comes first
-        return match name.as_str() {
-            Manifest::FILE | Study::FILE => Ok(MAX_INDEX),
-            _ => Err(format!(
-                "the archive's first file is {name}, not manifest.json or study.json; not an archive made by gearsweep archive"
-            )),
-        };
-    }
-    let (folder, inner): (String, &[String]) = if lay.single {
-        (String::new(), rel)
-    } else {
-        if name == "PROVENANCE.md" {
-            return Ok(16 << 20);
-        }
-        if rel[0] == "files" {
-            return lay
-                .files
-                .remove(&name)
-                .ok_or_else(|| "a file study.json does not record (or records once); refused".to_string());
-        }
-        let st = lay.study.as_ref().expect("a study");
-        if !st.directories.iter().any(|d| d.name == rel[0]) || rel.len() < 2 {
-            return Err("not a directory or file study.json records; refused".into());
-        }
-        if !lay.dirs.contains_key(&rel[0]) {
-            return if rel.len() == 2 && rel[1] == Manifest::FILE {
-                Ok(MAX_INDEX)
-            } else {
-                Err(format!("comes before {}/manifest.json, which gearsweep archive writes first", rel[0]))
-            };
-        }
-        (rel[0].clone(), &rel[1..])
-    };
-    let a = lay.dirs.get_mut(&folder).expect("its manifest was read");
-    let inner_name = inner.join("/");
-    if inner[0] == "plots" && inner.len() > 1 && is_figure(inner.last().expect("non-empty")) {
-        a.figures += size;
-        if a.figures > MAX_FIGURES {
-            return Err(format!("the figures under plots/ exceed {} GiB together; refused", MAX_FIGURES >> 30));
-        }
-        return Ok(MAX_FIGURE);
-    }
-    if inner_name == "PROVENANCE.md" {
-        return a.provenance.take().ok_or_else(|| "PROVENANCE.md twice, or in a folder of a study; refused".to_string());
-    }
-    a.exact.remove(&inner_name).ok_or_else(|| {
-        "not recorded in the archive's manifest.json (nor spec.toml, PROVENANCE.md or a figure under plots/), or recorded once and seen before; refused".to_string()
-    })
-}
-
-/// Reads an index as it is unpacked: the single archive's manifest, a study's
-/// study.json, or a study folder's manifest.
-fn read_index(lay: &mut Layout, rel: &[String], data: &[u8]) -> Result<(), String> {
-    let text = std::str::from_utf8(data).map_err(|_| "not UTF-8 text".to_string())?;
-    let manifest = |t: &str| -> Result<Manifest, String> {
-        serde_json::from_str::<Manifest>(t).map_err(|e| format!("not a gearsweep manifest ({e})"))
-    };
-    match (rel.len(), rel[0].as_str()) {
-        (1, Manifest::FILE) if lay.dirs.is_empty() && lay.study.is_none() => {
-            lay.single = true;
-            lay.dirs.insert(String::new(), Allowed::of(&manifest(text)?, true));
-        }
-        (1, Study::FILE) if lay.dirs.is_empty() && lay.study.is_none() => {
-            let st: Study = serde_json::from_str(text).map_err(|e| format!("not a gearsweep study index ({e})"))?;
-            if st.format != Study::FORMAT {
-                return Err(format!("format {:?}; this gearsweep reads {:?}", st.format, Study::FORMAT));
-            }
-            for f in &st.files {
-                let ok = f.path.strip_prefix("files/").is_some_and(|r| entry_parts(Path::new(r)).is_ok_and(|p| p.join("/") == r));
-                if !ok {
-                    return Err(format!("records the file {:?}, which is not a plain path under files/", f.path));
-                }
-                lay.files.insert(f.path.clone(), f.bytes);
-            }
-            for d in &st.directories {
-                if d.name.is_empty() || d.name.contains('/') || d.name == "files" || d.name.starts_with('.') {
-                    return Err(format!("records the directory {:?}, which is not a plain folder name", d.name));
-                }
-            }
-            lay.study = Some(st);
-        }
-        (2, d) if rel[1] == Manifest::FILE && lay.study.is_some() && !lay.dirs.contains_key(d) => {
-            let m = manifest(text)?;
-            let st = lay.study.as_ref().expect("a study");
-            let want = st.directories.iter().find(|x| x.name == d).map(|x| x.manifest_sha256.clone()).unwrap_or_default();
-            if hex(&Sha256::digest(data)) != want {
-                return Err(format!("its SHA-256 is not the one study.json records for {d}/"));
-            }
-            lay.dirs.insert(d.to_string(), Allowed::of(&m, false));
-        }
-        _ => return Err("a second index; refused".into()),
-    }
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn archive_with(entries: &[(&str, tar::EntryType)]) -> PathBuf {
-        let p = std::env::temp_dir().join(format!("gearsweep-archive-test-{}-{}.tar.zst", std::process::id(), entries.len()));
-        let f = std::fs::File::create(&p).unwrap();
-        let mut t = tar::Builder::new(zstd::stream::write::Encoder::new(f, 1).unwrap());
-        for (path, kind) in entries {
-            let mut h = header(0, 0o644, *kind);
-            if kind.is_symlink() {
-                t.append_link(&mut h, path, "/etc/passwd").unwrap();
-            } else {
-                t.append_data(&mut h, path, std::io::empty()).unwrap();
-            }
-        }
-        t.into_inner().unwrap().finish().unwrap();
-        p
-    }
-
-    fn refused(p: &Path) -> String {
-        match unpack(p, &|| None) {
-            Err(UnpackError::Usage(m)) => m,
-            other => panic!("{other:?}"),
-        }
-    }
-
-    #[test]
-    fn links_several_folders_and_no_manifest_are_refused() {
-        let p = archive_with(&[("a/evil", tar::EntryType::Symlink), ("a/manifest.json", tar::EntryType::Regular)]);
-        assert!(refused(&p).contains("a/evil: an entry that is not a file or directory"), "{}", refused(&p));
-        let p =
-            archive_with(&[("a", tar::EntryType::Directory), ("b/x", tar::EntryType::Regular), ("c", tar::EntryType::Directory)]);
-        assert!(refused(&p).contains("b/x: a second folder at the top (the first is a/)"), "{}", refused(&p));
-        let p = archive_with(&[
-            ("a/runs.parquet", tar::EntryType::Regular),
-            ("a/x", tar::EntryType::Regular),
-            ("a/y", tar::EntryType::Regular),
-            ("a/z", tar::EntryType::Regular),
-        ]);
-        assert!(
-            refused(&p).contains("the archive's first file is runs.parquet, not manifest.json or study.json"),
-            "{}",
-            refused(&p)
-        );
-        let p = archive_with(&[("a/manifest.json", tar::EntryType::Regular)]);
-        assert!(refused(&p).contains("a/manifest.json: not a gearsweep manifest"), "{}", refused(&p));
-        let _ = std::fs::remove_file(p);
-    }
 }

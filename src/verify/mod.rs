@@ -14,6 +14,7 @@
 pub mod archive;
 mod rerun;
 mod study;
+pub mod unpack;
 
 pub use crate::sweep::check::completed_manifest;
 

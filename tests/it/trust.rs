@@ -283,20 +283,25 @@ fn unpacking_takes_only_what_the_records_allow_issue_23() {
     assert!(!stale.exists(), "the stale unpack stays");
 }
 
-/// A copy of the reference with a 128 MiB figure of random bytes (it neither compresses
-/// nor hashes in an instant).
-fn with_big_figure(name: &str) -> PathBuf {
-    let d = copy_of(name);
-    std::fs::create_dir_all(d.join("plots")).unwrap();
-    let mut x = 0x9e3779b97f4a7c15u64;
-    let bytes: Vec<u8> = (0..(128usize << 20) / 8)
+/// `n` bytes of xorshift noise from `seed` (neither zstd nor a disk shrinks them).
+fn noise(n: usize, seed: u64) -> Vec<u8> {
+    let mut x = seed;
+    (0..n / 8)
         .flat_map(|_| {
             x ^= x << 13;
             x ^= x >> 7;
             x ^= x << 17;
             x.to_le_bytes()
         })
-        .collect();
+        .collect()
+}
+
+/// A copy of the reference with a 128 MiB figure of random bytes (it neither compresses
+/// nor hashes in an instant).
+fn with_big_figure(name: &str) -> PathBuf {
+    let d = copy_of(name);
+    std::fs::create_dir_all(d.join("plots")).unwrap();
+    let bytes = noise(128 << 20, 0x9e3779b97f4a7c15);
     std::fs::write(d.join("plots/big.png"), bytes).unwrap();
     d
 }
@@ -762,15 +767,7 @@ fn a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23() {
     // an 8 MiB figure of random bytes does not fit a 2 MiB disk, compressed or not
     let d = copy_of("trust-full");
     std::fs::create_dir_all(d.join("plots")).unwrap();
-    let mut x = 0x2545f4914f6cdd1du64;
-    let bytes: Vec<u8> = (0..(8usize << 20) / 8)
-        .flat_map(|_| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x.to_le_bytes()
-        })
-        .collect();
+    let bytes = noise(8 << 20, 0x2545f4914f6cdd1d);
     std::fs::write(d.join("plots/big.png"), bytes).unwrap();
     let mnt = d.parent().unwrap().join("small");
     std::fs::create_dir_all(&mnt).unwrap();
