@@ -90,6 +90,7 @@ fn bench_jobs(c: &mut Criterion) {
         initial: None,
         seed: None,
         direction: None,
+        level: 0,
     };
     let mut g = c.benchmark_group("job");
     g.sample_size(10);
@@ -128,6 +129,7 @@ fn bench_lanes(c: &mut Criterion) {
                 initial: None,
                 seed: None,
                 direction: None,
+                level: 0,
             })
             .collect()
     };

@@ -2,7 +2,7 @@
 
 use super::*;
 use gearsweep::job::System;
-use gearsweep::sweep::execute::{run_sweep, RunOptions};
+use gearsweep::sweep::execute::{run_sweep, LevelRun, RunOptions};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -18,6 +18,12 @@ pub struct Args {
     /// Run only jobs with job_id % N == K.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
+    /// With --shard and --base: run refinement level K's share ([refine] specs).
+    #[arg(long, value_name = "K", requires = "base", requires = "shard")]
+    pub level: Option<u32>,
+    /// The merge of levels 0 … K−1 that --level K is planned from.
+    #[arg(long, value_name = "DIR", requires = "level")]
+    pub base: Option<PathBuf>,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
@@ -36,7 +42,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<ExitCode, UsageError> {
-    let Args { spec, out, threads: t, resume, shard, quiet, lanes, force, profile } = args;
+    let Args { spec, out, threads: t, resume, shard, level, base, quiet, lanes, force, profile } = args;
     let shard_pair = shard.as_deref().map(parse_shard).transpose()?;
     let shard_text = shard_pair.map(|(k, n)| format!("{k}/{n}"));
     // Test hook for the Slurm failure path: this shard fails at once.
@@ -47,10 +53,24 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
         }
     }
     let threads = threads(t)?;
-    let plan = load_plan(&spec, force, profile.as_deref())?;
+    let mut plan = load_plan(&spec, force, profile.as_deref())?;
+    let mut level_run = None;
+    if let (Some(k), Some(base)) = (level, &base) {
+        let signals = gearsweep::signals::Signals::register();
+        match gearsweep::sweep::refine::plan_level(&plan, base, k, &|| signals.raised()) {
+            Ok((p, sha)) => {
+                plan = p;
+                level_run = Some(LevelRun { level: k, base: sha });
+            }
+            Err(e) => return run_error(e),
+        }
+    }
     let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
-    let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, lanes };
-    let hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads), profile.as_deref());
+    let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, lanes, level: level_run };
+    let mut hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads), profile.as_deref());
+    if let (Some(k), Some(b)) = (level, &base) {
+        hint = hint.replace(" --resume", &format!(" --level {k} --base {} --resume", sh(&b.display().to_string())));
+    }
     match run_sweep(&plan, &opts, &CliReport::new(quiet)) {
         Ok(s) => {
             let counts: Vec<String> = s.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
@@ -208,6 +228,11 @@ impl gearsweep::sweep::Report for CliReport {
             let eta = if rate > 0.0 { total.saturating_sub(ran) as f64 / rate } else { f64::NAN };
             eprintln!("progress: {ran}/{total} jobs, {rate:.2} jobs/s, ETA {eta:.0} s, non-ok {non_ok}");
             self.last.set(std::time::Instant::now());
+        }
+    }
+    fn level(&self, level: u32, levels: u32, jobs: u64) {
+        if !self.quiet {
+            eprintln!("level {level} of {levels}: {jobs} jobs{}", if level == 0 { " (the grid)" } else { "" });
         }
     }
     fn finish(&self) {

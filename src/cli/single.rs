@@ -60,7 +60,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let system = System::parse(&system).expect("clap checked the value");
     let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
-    let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, seed: None, direction: None };
+    let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0 };
     // One job fills one lane: at auto it runs scalar (issue 26), which measured 2.8×
     // faster than the job in an 8-lane AVX-512 batch; a fixed width is honoured.
     let kernel = if lanes == Lanes::Auto { None } else { lanes.kernel() };

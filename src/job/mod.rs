@@ -71,6 +71,7 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     let mut res = JobResult::empty(job.job_id, job.system, job.seed.map_or(start, |seed| seed.state));
     res.initial_period = job.seed.map_or(0, |seed| seed.period);
     res.direction = job.direction;
+    res.level = job.level;
     let outcome = match system_i(job, &mut run, &mut res).await {
         Ok(sys1) => {
             if let (System::II | System::III, Some(seed)) = (job.system, job.seed) {

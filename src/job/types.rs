@@ -202,6 +202,8 @@ pub struct JobInput {
     pub seed: Option<Seed>,
     /// the way its seed_from_previous chain walks the first axis (`None` outside chains)
     pub direction: Option<Direction>,
+    /// the `[refine]` level that made the job (0: the grid; issue 24)
+    pub level: u32,
 }
 
 /// Where a `seed_from_previous` job starts: its predecessor's final state, at the mesh
@@ -299,6 +301,8 @@ pub struct JobResult {
     pub initial_state: State,
     /// the way its chain walks the first axis (copied from the input)
     pub direction: Option<Direction>,
+    /// the `[refine]` level that made the job (copied from the input)
+    pub level: u32,
     /// periods completed from the start of the job
     pub periods_done: u64,
     /// the mesh period its continued stage started at: its seed's, else 0
@@ -374,6 +378,7 @@ impl JobResult {
             final_state: s,
             initial_state: s,
             direction: None,
+            level: 0,
             periods_done: 0,
             initial_period: 0,
             final_period: 0,

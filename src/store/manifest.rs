@@ -89,6 +89,16 @@ pub struct Manifest {
     /// `None` in a manifest written before checksums existed (2026-12-15)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub files: Option<Vec<FileSum>>,
+    /// `[refine]` (issue 24): jobs per level, level 0 first, of the levels planned; a
+    /// shard of level k records the counts of levels 0 … k
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub levels: Option<Vec<u64>>,
+    /// `[refine]`: the one level a shard ran (`--shard K/N`, with `--level k`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<u32>,
+    /// `--level k --base DIR`: SHA-256 of the base directory's manifest.json
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<String>,
 }
 
 /// One file of a results directory as the manifest records it.

@@ -75,6 +75,7 @@ impl TableRows {
         // the basin label is computed over the whole sweep when it is compacted
         runs.u32("attractor", None)?;
         runs.str("direction", r.direction.map(|d| d.as_str()))?;
+        runs.u32("level", Some(r.level))?;
         runs.list("initial_state", Some(r.initial_state.to_vec()))?;
         runs.u64("initial_period", r.initial_period)?;
         let m = r.moments;
@@ -177,6 +178,7 @@ mod tests {
             initial: None,
             seed: None,
             direction: None,
+            level: 0,
         };
         let r = run_job(&job);
         let mut rows = TableRows::new();

@@ -137,7 +137,7 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 42] = [
+const RUNS_RESULTS: [Column; 43] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
@@ -166,6 +166,7 @@ const RUNS_RESULTS: [Column; 42] = [
         "attractor",
     ),
     col("direction", Kind::Str, "", "with seed_from_previous: up or down, the way the chain walks the first axis; else null", ""),
+    col("level", Kind::U32, "", "the [refine] level that made the job: 0 for the grid as written, k for the points level k added", "refinement level"),
     col(
         "initial_state",
         Kind::ListF64,

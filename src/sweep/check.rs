@@ -19,7 +19,7 @@
 //! to be there.
 
 use super::plan::Plan;
-use super::shard::ShardChains;
+use super::shard::Units;
 use super::spec::{text_hash, Spec};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, short, Manifest};
@@ -56,6 +56,9 @@ pub struct Checked {
     pub files_checked: usize,
     /// the jobs the plan (or shard) holds
     pub jobs: u64,
+    /// `[refine]`: a merge of the levels so far (`gearsweep slurm` writes them between
+    /// levels): the next level and the jobs the rows plan for it
+    pub pending: Option<(u32, u64)>,
 }
 
 impl Checked {
@@ -116,7 +119,8 @@ pub fn completed_manifest(dir: &Path) -> Result<Manifest, String> {
 /// polled every MiB hashed and every batch read.
 pub fn check_dir(dir: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Checked, CheckError> {
     let m = completed_manifest(dir).map_err(CheckError::Usage)?;
-    let mut c = Checked { manifest: m, plan: None, problems: Vec::new(), lines: Vec::new(), files_checked: 0, jobs: 0 };
+    let mut c =
+        Checked { manifest: m, plan: None, problems: Vec::new(), lines: Vec::new(), files_checked: 0, jobs: 0, pending: None };
     c.plan = stored_plan(&c.manifest, &mut c.problems);
     let shard = match c.manifest.shard.as_deref() {
         None => Some(None),
@@ -130,10 +134,106 @@ pub fn check_dir(dir: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Checked, 
     };
     check_files(dir, &mut c, stop)?;
     if let (Some(plan), Some(shard)) = (c.plan.take(), shard) {
-        check_rows(dir, &plan, shard, &mut c, stop)?;
-        c.plan = Some(plan);
+        let Some((plan, units)) = refined_plan(dir, plan, shard, &mut c) else { return Ok(c) };
+        check_rows(dir, &plan, shard, units, &mut c, stop)?;
+        // a shard of a level after the grid cannot re-plan its points without its base
+        if !matches!(c.manifest.level, Some(k) if k > 0) {
+            c.plan = Some(plan);
+        }
     }
     Ok(c)
+}
+
+/// With `[refine]`: the plan of every level the stored rows plan, checked against the
+/// manifest's `levels` (issue 24), and the jobs the directory must hold. A whole run
+/// re-derives every level from its rows; a shard of level 0 holds the grid's share; a
+/// shard of level k ≥ 1 holds that level's share of the counts it records (its points
+/// are re-derived when it is merged with its base). Without `[refine]`: the plan as is.
+fn refined_plan(dir: &Path, plan: Plan, shard: Option<(u64, u64)>, c: &mut Checked) -> Option<(Plan, Units)> {
+    let m = &c.manifest;
+    let Some(r) = plan.spec.refine.clone() else {
+        if m.levels.is_some() || m.level.is_some() {
+            c.problems.push("manifest.json: records refinement levels, but its spec has no [refine]".into());
+            return None;
+        }
+        let units = Units::new(&plan, 0, shard);
+        return Some((plan, units));
+    };
+    let Some(counts) = m.levels.clone().filter(|v| !v.is_empty() && v[0] == plan.count) else {
+        c.problems.push(format!(
+            "manifest.json: levels = {:?}, but a [refine] run records its jobs per level, level 0 = the grid's {}",
+            m.levels, plan.count
+        ));
+        return None;
+    };
+    if counts.iter().sum::<u64>() != m.jobs || counts.len() > r.levels as usize + 1 {
+        c.problems.push(format!(
+            "manifest.json: levels = {counts:?} (at most {} levels after the grid), but jobs = {}",
+            r.levels, m.jobs
+        ));
+        return None;
+    }
+    let last = counts.len() as u32 - 1;
+    match (shard, m.level) {
+        (Some(_), Some(k)) if k == last => {
+            c.lines.push(format!("refine    a shard of level {k} of {}: levels 0 … {k} hold {counts:?} jobs", r.levels));
+            let units = Units::from_counts(&plan, &counts, k, shard);
+            return Some((plan, units));
+        }
+        (None, None) => {}
+        _ => {
+            c.problems.push(format!(
+                "manifest.json: shard {:?} and level {:?} do not fit levels = {counts:?} (a shard runs the last level it records; a whole run has no level)",
+                m.shard, m.level
+            ));
+            return None;
+        }
+    }
+    let rd = ResultsDir::new(dir);
+    let rows = if rd.runs().exists() {
+        match super::refine::read_table(&rd.runs(), &r.on) {
+            Ok(v) => v,
+            Err(e) => {
+                c.problems.push(format!("runs.parquet: {e}"));
+                return None;
+            }
+        }
+    } else {
+        Default::default()
+    };
+    let derived = match super::refine::derive(&plan, &rows, r.levels) {
+        Ok(d) => d,
+        Err(e) => {
+            c.problems.push(e);
+            return None;
+        }
+    };
+    let mut levels = derived.levels;
+    let planned: Vec<u64> = std::iter::once(plan.count).chain(levels.iter().map(|l| l.points.len() as u64)).collect();
+    let upto = (counts.len() - 1).min(levels.len());
+    if planned[..=upto] != counts[..=upto] || counts.len() > planned.len() {
+        c.problems.push(format!(
+            "manifest.json: levels = {counts:?}, but the stored rows plan {planned:?} (refinement re-derived from runs.parquet)"
+        ));
+    }
+    c.pending = (planned.len() > counts.len()).then(|| (counts.len() as u32, planned[counts.len()]));
+    match c.pending {
+        Some((k, n)) => c.lines.push(format!(
+            "refine    levels 0 … {} re-derived from the rows: {:?} jobs; level {k} would add {n} more (a merge of the levels so far)",
+            counts.len() - 1,
+            &planned[..counts.len()]
+        )),
+        None => c.lines.push(format!(
+            "refine    every level re-derived from the rows: {planned:?} jobs over levels 0 … {} of at most {}{}",
+            planned.len() - 1,
+            r.levels,
+            if (planned.len() as u32) <= r.levels && derived.incomplete.is_none() { " (the last level added no point)" } else { "" }
+        )),
+    }
+    levels.truncate(counts.len() - 1);
+    let plan = plan.with_levels(levels);
+    let units = Units::new(&plan, 0, None);
+    Some((plan, units))
 }
 
 /// The shard `K/N` of a manifest's `shard` field.
@@ -170,7 +270,7 @@ fn stored_plan(m: &Manifest, problems: &mut Vec<String>) -> Option<Plan> {
         problems.push("manifest.json: its description is not its spec's".to_string());
     }
     match Plan::new(spec, true) {
-        Ok(p) if p.count == m.jobs => Some(p),
+        Ok(p) if p.count == m.jobs || p.spec.refine.is_some() => Some(p),
         Ok(p) => {
             problems.push(format!("manifest.json: jobs = {}, but its spec plans {}", m.jobs, p.count));
             None
@@ -410,23 +510,25 @@ fn check_rows(
     dir: &Path,
     plan: &Plan,
     shard: Option<(u64, u64)>,
+    units: Units,
     c: &mut Checked,
     stop: &dyn Fn() -> Option<i32>,
 ) -> Result<(), CheckError> {
     let rd = ResultsDir::new(dir);
-    let chains = ShardChains::new(plan, shard);
-    let chain_len = plan.chain(0).len() as u64;
-    let expected = chains.slots() * chain_len;
+    // a whole run: every level of the plan; a shard: its one level's share
+    let whole = shard.is_none();
+    let expected = if whole { plan.total() } else { units.jobs(plan) };
     c.jobs = expected;
     let of = match shard {
         Some((k, n)) => format!("shard {k}/{n} of the plan"),
         None => "the plan".into(),
     };
-    let in_set = |id: u64| id < plan.count && chains.contains_chain(plan.run_key(id).0);
+    let all = c.manifest.jobs.max(plan.total());
+    let in_set = |id: u64| if whole { id < plan.total() } else { units.contains(plan, id) };
     let mut problems: Vec<String> = Vec::new();
     // one bit per job of the plan (a plan holds at most 10^9 jobs: 125 MB at worst,
     // 1.25 MB for 10^7), not a hash set of ids
-    let mut seen = JobSet::new(plan.count);
+    let mut seen = JobSet::new(all);
     let mut panicked: HashSet<u64> = HashSet::new();
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let (mut outside, mut twice, mut disorder) = (Vec::new(), Vec::new(), None);
@@ -469,7 +571,7 @@ fn check_rows(
     if !outside.is_empty() {
         problems.push(format!(
             "runs.parquet: rows of jobs that are not in {of} (a plan of {} jobs): {}",
-            plan.count,
+            plan.total(),
             list(&outside)
         ));
     }
@@ -483,8 +585,10 @@ fn check_rows(
     if runs_exists && found < expected {
         // name the first missing jobs, in run order
         let mut missing = Vec::new();
-        'outer: for slot in 0..chains.slots() {
-            for id in plan.chain(chains.chain(slot)) {
+        let ids = |slot: u64| if whole { plan.chain(slot) } else { units.ids(plan, slot) };
+        let slots = if whole { plan.chain_count() + plan.total() - plan.count } else { units.slots() };
+        'outer: for slot in 0..slots {
+            for id in ids(slot) {
                 if !seen.contains(id) {
                     missing.push(id);
                     if missing.len() == SHOWN {

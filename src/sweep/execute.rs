@@ -5,7 +5,7 @@
 
 use super::parts::{compaction_groups, flush, scan_parts};
 use super::plan::Plan;
-use super::shard::ShardChains;
+use super::shard::Units;
 use super::tables::{compact_dir, status_counts};
 use super::{Report, RunError};
 use crate::integrate::lanes::{drive, Batch, LaneEngine, LaneTask, Lanes};
@@ -52,6 +52,17 @@ pub struct RunOptions {
     pub shard: Option<(u64, u64)>,
     /// jobs advanced together per thread (issue 14; results do not depend on it)
     pub lanes: Lanes,
+    /// `--level k --base DIR`: run level k's share, planned from the base (issue 24)
+    pub level: Option<LevelRun>,
+}
+
+/// A shard of one `[refine]` level after the grid (`--level k --base DIR`).
+#[derive(Debug, Clone)]
+pub struct LevelRun {
+    /// the level, ≥ 1
+    pub level: u32,
+    /// SHA-256 of the base directory's manifest.json (recorded in the shard's)
+    pub base: String,
 }
 
 /// A completed run.
@@ -108,7 +119,7 @@ fn panic_result(job: &JobInput, e: Box<dyn std::any::Any + Send>) -> JobResult {
 /// take, the stop flag, the jobs already done and the writer's channel.
 struct Worker<'a> {
     plan: &'a Plan,
-    sc: ShardChains,
+    units: Units,
     next: &'a AtomicU64,
     stop: &'a AtomicBool,
     done: &'a HashSet<u64>,
@@ -121,10 +132,10 @@ impl Worker<'_> {
     fn next_chain(&self) -> Option<(u64, Vec<u64>)> {
         loop {
             let slot = self.next.fetch_add(1, Ordering::Relaxed);
-            if slot >= self.sc.slots() || self.stop.load(Ordering::Relaxed) {
+            if slot >= self.units.slots() || self.stop.load(Ordering::Relaxed) {
                 return None;
             }
-            let ids = self.plan.chain(self.sc.chain(slot));
+            let ids = self.units.ids(self.plan, slot);
             if !ids.iter().all(|id| self.done.contains(id)) {
                 return Some((slot, ids));
             }
@@ -222,47 +233,90 @@ impl Worker<'_> {
 /// Runs (or resumes) a plan into `opts.out`, reporting progress and notes to `report`:
 /// open and lock the directory, run the shard's chains on a pool while this thread
 /// writes their results in run order, then compact the parts and write the manifest.
+///
+/// With `[refine]` and no `--shard`, every level runs in turn: once a level's rows are
+/// in `.parts/`, the next level is planned from them ([`refine::derive`]), so a resumed
+/// run re-plans the levels it finished from its parts and goes on where it stopped.
+/// With `--shard` it runs one level's share: level 0's, or with `opts.level` that of a
+/// level `plan` already holds (planned from a base directory, see [`refine::plan_level`]).
 pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<RunSummary, RunError> {
     let started = Instant::now();
     let dir = ResultsDir::new(&opts.out);
-    let me = shard_text(opts.shard);
+    let me = match &opts.level {
+        Some(l) if l.level > 0 => format!("{} --level {}", shard_text(opts.shard), l.level),
+        _ => shard_text(opts.shard),
+    };
     let _lock = match open_output(plan, opts, &dir, &me, report)? {
         Opened::Done(summary) => return Ok(summary),
         Opened::Locked(l) => l,
     };
     let parts = dir.parts();
-    let sc = ShardChains::new(plan, opts.shard);
-    let in_shard = |id: u64| sc.contains_chain(plan.run_key(id).0);
+    // Every level in this process: a [refine] spec without --shard.
+    let all_levels = plan.spec.refine.is_some() && opts.shard.is_none() && opts.level.is_none();
+    let one = Units::new(plan, opts.level.as_ref().map_or(0, |l| l.level), opts.shard);
+    let in_shard = |id: u64| all_levels || one.contains(plan, id);
     let key = |id: u64| plan.run_key(id);
-    let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key, report)?;
-    let chain_len = plan.chain(0).len() as u64;
-    let shard_total: u64 = sc.slots() * chain_len;
-    let skipped = scan.done.len() as u64;
-
     let signals = Signals::register();
     let stop = Arc::new(AtomicBool::new(false));
-    let done = Arc::new(scan.done);
-    let (tx, rx) = mpsc::channel::<((u64, usize), JobResult)>();
-    let worker = spawn_workers(plan, opts, sc, &stop, &done, tx)?;
-    report.start(shard_total - skipped);
-    let mut writer = Writer::new(plan, &dir, scan.next_seq);
-    // a storage failure returns at once: the workers stop when their results have no receiver
-    let signal = writer.write_in_run_order(&rx, sc, &done, &stop, &signals, started, report)?;
-    let _ = worker.join();
-    writer.flush_part()?;
-    report.finish();
-    if let Some(sig) = signal {
-        let flushed = shard_total - writer.unwritten;
-        return Err(RunError::Interrupted { signal: sig, done: flushed, total: shard_total });
+    let mut plan = plan.clone();
+    let (mut ran, mut skipped, mut warnings, mut panics) = (0u64, None, 0u64, Vec::new());
+    loop {
+        let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key, report)?;
+        let units = if all_levels {
+            let derived = derive_from_parts(&plan, &parts)?;
+            plan = plan.with_levels(derived.levels);
+            if let Some(id) = scan.done.iter().find(|&&id| id >= plan.total()) {
+                return Err(RunError::Usage(format!(
+                    "{}: holds job {id}, which the refinement its rows plan does not run; start over with --force",
+                    parts.display()
+                )));
+            }
+            match derived.incomplete {
+                Some(level) => {
+                    let u = Units::new(&plan, level, None);
+                    report.level(level, plan.spec.refine.as_ref().map_or(0, |r| r.levels), u.jobs(&plan));
+                    u
+                }
+                None => break,
+            }
+        } else {
+            one
+        };
+        let level_total = units.jobs(&plan);
+        let level_done = scan.done.iter().filter(|&&id| units.contains(&plan, id)).count() as u64;
+        skipped.get_or_insert(scan.done.len() as u64);
+        let done = Arc::new(scan.done);
+        let (tx, rx) = mpsc::channel::<((u64, usize), JobResult)>();
+        let worker = spawn_workers(&plan, opts, units, &stop, &done, tx)?;
+        report.start(level_total - level_done);
+        let mut writer = Writer::new(&plan, &dir, scan.next_seq);
+        // a storage failure returns at once: the workers stop when their results have no receiver
+        let signal = writer.write_in_run_order(&rx, units, &done, &stop, &signals, started, report)?;
+        let _ = worker.join();
+        writer.flush_part()?;
+        report.finish();
+        ran += writer.ran;
+        warnings += writer.warnings;
+        panics.append(&mut writer.panics);
+        if let Some(sig) = signal {
+            let total = if all_levels { plan.total() } else { level_total };
+            let flushed = (done.len() as u64 + level_total - level_done).saturating_sub(writer.unwritten);
+            return Err(RunError::Interrupted { signal: sig, done: flushed, total });
+        }
+        if !all_levels {
+            break;
+        }
     }
-    // Compaction: every part, in job-id order, into one file per table.
+    let total = if all_levels { plan.total() } else { one.jobs(&plan) };
+    // Compaction: every part, in run order, into one file per table.
     let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key, report)?;
-    if (scan.done.len() as u64) < shard_total {
-        return Err(RunError::Store(StoreError::at(&parts, format!("{} of {shard_total} jobs finished", scan.done.len()))));
+    if (scan.done.len() as u64) < total {
+        return Err(RunError::Store(StoreError::at(&parts, format!("{} of {total} jobs finished", scan.done.len()))));
     }
-    compact_dir(&dir, &writer.meta, &compaction_groups(scan.ranges), &key)?;
+    let meta = super::metadata(&plan.spec);
+    compact_dir(&dir, &meta, &compaction_groups(scan.ranges), &key)?;
     if opts.shard.is_none() {
-        super::basin::label_runs(plan, &dir)?;
+        super::basin::label_runs(&plan, &dir)?;
     }
     let wall = started.elapsed().as_secs_f64();
     let mut all_counts: BTreeMap<String, u64> = BTreeMap::new();
@@ -271,18 +325,26 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
         status_counts(&dir.runs(), &mut all_counts)?;
     }
     let mut manifest =
-        new_manifest(plan, opts.shard.map(|(k, n)| format!("{k}/{n}")), all_counts.clone(), wall, opts.threads, writer.panics);
+        new_manifest(&plan, opts.shard.map(|(k, n)| format!("{k}/{n}")), all_counts.clone(), wall, opts.threads, panics);
+    if let Some(l) = opts.level.as_ref().filter(|l| l.level > 0) {
+        manifest.level = Some(l.level);
+        manifest.base = Some(l.base.clone());
+    } else if plan.spec.refine.is_some() && opts.shard.is_some() {
+        manifest.level = Some(0);
+    }
     manifest.files = Some(dir.table_sums()?);
     write_text(&dir.manifest(), &manifest.to_json())?;
     std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
-    Ok(RunSummary {
-        total: shard_total,
-        ran: writer.ran,
-        skipped,
-        counts: all_counts,
-        wall_s: wall,
-        step_warnings: writer.warnings,
-    })
+    Ok(RunSummary { total, ran, skipped: skipped.unwrap_or(0), counts: all_counts, wall_s: wall, step_warnings: warnings })
+}
+
+/// The refinement the rows in `.parts/` plan: every level as far as they allow.
+fn derive_from_parts(plan: &Plan, parts: &std::path::Path) -> Result<super::refine::Derived, RunError> {
+    let r = plan.spec.refine.as_ref().expect("a [refine] plan");
+    let mut rows = super::refine::Verdicts::new();
+    super::refine::read_verdicts(super::parts::runs_batches(parts)?, &r.on, &mut rows)
+        .map_err(|m| RunError::Store(StoreError::at(parts, m)))?;
+    super::refine::derive(&plan.with_levels(Vec::new()), &rows, r.levels).map_err(RunError::Usage)
 }
 
 /// What opening the results directory found.
@@ -342,7 +404,7 @@ fn open_output(plan: &Plan, opts: &RunOptions, dir: &ResultsDir, me: &str, repor
 fn spawn_workers(
     plan: &Plan,
     opts: &RunOptions,
-    sc: ShardChains,
+    units: Units,
     stop: &Arc<AtomicBool>,
     done: &Arc<HashSet<u64>>,
     tx: mpsc::Sender<((u64, usize), JobResult)>,
@@ -364,7 +426,7 @@ fn spawn_workers(
                 let tx = tx.clone();
                 let (next, plan, stop, done) = (&next, &plan, &*stop, &*done);
                 s.spawn(move |_| {
-                    let w = Worker { plan, sc, next, stop, done, tx, panic_id };
+                    let w = Worker { plan, units, next, stop, done, tx, panic_id };
                     match kernel {
                         None => w.scalar(),
                         Some(k) => w.lanes(k),
@@ -405,7 +467,7 @@ impl<'a> Writer<'a> {
     fn write_in_run_order(
         &mut self,
         rx: &mpsc::Receiver<((u64, usize), JobResult)>,
-        sc: ShardChains,
+        units: Units,
         done: &Arc<HashSet<u64>>,
         stop: &AtomicBool,
         signals: &Signals,
@@ -415,10 +477,11 @@ impl<'a> Writer<'a> {
         let plan = self.plan;
         let parts = self.dir.parts();
         let interrupt_after: Option<u64> = std::env::var(INTERRUPT_ENV).ok().and_then(|v| v.parse().ok());
-        let mut order = (0..sc.slots())
+        let mut order = (0..units.slots())
             .flat_map(|slot| {
                 let done = Arc::clone(done);
-                plan.chain(sc.chain(slot))
+                units
+                    .ids(plan, slot)
                     .into_iter()
                     .enumerate()
                     .filter(move |(_, id)| !done.contains(id))
@@ -500,7 +563,7 @@ pub(super) fn new_manifest(
         spec_toml: plan.spec.text.clone(),
         description: plan.spec.description.clone(),
         system: plan.spec.system.as_str().into(),
-        jobs: plan.count,
+        jobs: plan.total(),
         shard,
         status_counts: counts,
         panics,
@@ -510,5 +573,8 @@ pub(super) fn new_manifest(
         merged_from: None,
         command: Some(crate::store::manifest::command_line()),
         files: None,
+        levels: plan.spec.refine.as_ref().map(|_| plan.level_counts()),
+        level: None,
+        base: None,
     }
 }

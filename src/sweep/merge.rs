@@ -4,7 +4,7 @@
 
 use super::check::{check_dir, CheckError};
 use super::plan::Plan;
-use super::shard::ShardChains;
+use super::shard::Units;
 use super::spec::text_hash;
 use super::tables::{merge_table, status_counts, Verify};
 use super::RunError;
@@ -72,10 +72,47 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
     let spec = super::spec::Spec::parse(Path::new("manifest.json spec_toml"), &m0.spec_toml)
         .map_err(|e| RunError::Usage(format!("{}: {e}", dirs[0].display())))?;
     let plan = Plan::new(spec, true).map_err(|e| RunError::Usage(e.to_string()))?;
-    let chain_len = plan.chain(0).len() as u64;
-    // Which shard each input is; together they must be the whole run.
+    // [refine] (issue 24): the shards of a level after the grid merge with their base,
+    // the merge of the levels before, and the level is planned from the base's rows.
+    let level = manifests.iter().filter_map(|m| m.level).max().unwrap_or(0);
+    let mut base = None;
+    let plan = if level > 0 {
+        let bases: Vec<usize> = (0..dirs.len()).filter(|&i| manifests[i].shard.is_none()).collect();
+        let [b] = bases[..] else {
+            return Err(RunError::Usage(format!(
+                "the shards of refinement level {level} merge with their base, the merge of levels 0 … {}: give it once, with all the level's shards",
+                level - 1
+            )));
+        };
+        let (p, sha) = super::refine::plan_level(&plan, &dirs[b], level, &stop)?;
+        for (i, (d, m)) in dirs.iter().zip(&manifests).enumerate() {
+            if i == b {
+                continue;
+            }
+            if m.level != Some(level) {
+                return Err(RunError::Usage(format!(
+                    "{}: a shard of level {}, not {level}: merge the base with the shards of one level",
+                    d.display(),
+                    m.level.unwrap_or(0)
+                )));
+            }
+            if m.base.as_deref() != Some(sha.as_str()) {
+                return Err(RunError::Usage(format!(
+                    "{}: ran level {level} from another base than {} (its manifest records another base manifest); rerun it with --base {}",
+                    d.display(),
+                    dirs[b].display(),
+                    dirs[b].display()
+                )));
+            }
+        }
+        base = Some(b);
+        p
+    } else {
+        plan
+    };
+    // Which shard each input is; together they must be the whole run (or level).
     let mut shards: Vec<Option<(u64, u64)>> = Vec::new();
-    for (d, m) in dirs.iter().zip(&manifests) {
+    for (i, (d, m)) in dirs.iter().zip(&manifests).enumerate() {
         let sh = match &m.shard {
             None => None,
             Some(s) => Some(
@@ -83,7 +120,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
                     .ok_or_else(|| RunError::Usage(format!("{}: manifest.json shard {s:?} is not K/N", d.display())))?,
             ),
         };
-        let want = ShardChains::new(&plan, sh).slots() * chain_len;
+        let want = if base == Some(i) {
+            plan.total() - plan.level_counts()[level as usize]
+        } else if sh.is_none() {
+            plan.total()
+        } else {
+            Units::new(&plan, level, sh).jobs(&plan)
+        };
         if m.jobs_here() != want {
             return Err(RunError::Usage(format!(
                 "{}: holds {} of the {want} jobs of {}; rerun it with --resume",
@@ -94,6 +137,19 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         }
         shards.push(sh);
     }
+    let roles: Vec<Role> = shards
+        .iter()
+        .enumerate()
+        .map(|(i, sh)| match sh {
+            _ if base == Some(i) => Role::Before(plan.total() - plan.level_counts()[level as usize]),
+            None => Role::Before(plan.total()),
+            Some(_) => Role::Share(Units::new(&plan, level, *sh)),
+        })
+        .collect();
+    let (dirs_all, dirs) =
+        (dirs, &dirs.iter().enumerate().filter(|(i, _)| base != Some(*i)).map(|(_, d)| d.clone()).collect::<Vec<_>>()[..]);
+    let shards_all = shards.clone();
+    let shards: Vec<Option<(u64, u64)>> = shards.iter().enumerate().filter(|(i, _)| base != Some(*i)).map(|(_, s)| *s).collect();
     match shards.iter().find_map(|s| *s) {
         None if dirs.len() > 1 => {
             return Err(RunError::Usage(format!(
@@ -142,6 +198,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
             }
         }
     }
+    let (dirs, _shards) = (dirs_all, shards_all);
     // The target: locked, and nothing there that is not ours to replace.
     for d in dirs {
         if same_dir(d, out) {
@@ -201,7 +258,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         }
         remove_stale_tmp(out);
         std::fs::create_dir_all(stage).map_err(|e| StoreError::at(stage, e))?;
-        let r = merge_into(dirs, stage, &plan, &shards, &|| signals.raised());
+        let r = merge_into(dirs, stage, &plan, &roles, &|| signals.raised());
         let r = r.and_then(|written| {
             // From here the old results go: manifest first (so a crash leaves no claim of
             // completeness), then every table from before, then the new ones move in.
@@ -226,6 +283,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         }
         let mut m = m0;
         m.shard = None;
+        m.jobs = plan.total();
+        m.levels = plan.spec.refine.as_ref().map(|_| plan.level_counts());
+        m.level = None;
+        m.base = None;
         m.status_counts = counts.clone();
         m.panics = manifests.iter().flat_map(|m| m.panics.clone()).collect();
         m.panics.sort_by_key(|p| p.job_id);
@@ -275,12 +336,21 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// What one input of a merge may hold.
+#[derive(Debug, Clone, Copy)]
+enum Role {
+    /// a whole run, or the base of a level: the jobs below this id
+    Before(u64),
+    /// one shard's share of a level
+    Share(Units),
+}
+
 /// Writes the merged tables into `stage`; returns the tables written.
 fn merge_into(
     dirs: &[PathBuf],
     stage: &Path,
     plan: &Plan,
-    shards: &[Option<(u64, u64)>],
+    roles: &[Role],
     stop: &dyn Fn() -> Option<i32>,
 ) -> Result<Vec<&'static str>, RunError> {
     let meta = super::metadata(&plan.spec);
@@ -297,12 +367,19 @@ fn merge_into(
         m.push(("table".into(), t.into()));
         let in_own_shard = |src: usize, id: u64| -> Result<(), RunError> {
             let (i, p) = &inputs[src];
-            if id >= plan.count {
-                return Err(RunError::Usage(format!("{}: job {id} is not a job of the spec ({} jobs)", p.display(), plan.count)));
+            if id >= plan.total() {
+                return Err(RunError::Usage(format!(
+                    "{}: job {id} is not a job of the spec ({} jobs)",
+                    p.display(),
+                    plan.total()
+                )));
             }
-            match shards[*i] {
-                Some((k, n)) if plan.run_key(id).0 % n != k => {
-                    Err(RunError::Usage(format!("{}: holds job {id}, which is not in shard {k}/{n}", p.display())))
+            match roles[*i] {
+                Role::Share(u) if !u.contains(plan, id) => {
+                    Err(RunError::Usage(format!("{}: holds job {id}, which is not in its shard", p.display())))
+                }
+                Role::Before(limit) if id >= limit => {
+                    Err(RunError::Usage(format!("{}: holds job {id}, which belongs to the level being merged", p.display())))
                 }
                 _ => Ok(()),
             }

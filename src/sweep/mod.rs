@@ -7,6 +7,7 @@ pub mod execute;
 pub mod merge;
 mod parts;
 pub mod plan;
+pub mod refine;
 mod shard;
 pub mod slurm;
 pub mod spec;
@@ -47,6 +48,8 @@ pub trait Report {
     fn job_done(&self, _ran: u64, _non_ok: u64, _started: std::time::Instant) {}
     /// Every job is written.
     fn finish(&self) {}
+    /// `[refine]`: level `level` of at most `levels` starts, with `jobs` jobs.
+    fn level(&self, _level: u32, _levels: u32, _jobs: u64) {}
     /// Something the user should know that is not an error (a stale lock taken over, a
     /// broken part dropped).
     fn note(&self, _message: &str) {}

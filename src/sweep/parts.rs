@@ -159,3 +159,21 @@ pub(super) fn flush(dir: &ResultsDir, seq: &mut u64, rows: &mut TableRows, meta:
     *rows = TableRows::new();
     Ok(())
 }
+
+/// The runs tables of the committed parts under `parts`, part by part (refinement plans
+/// its next level from them).
+pub(super) fn runs_batches(
+    parts: &Path,
+) -> Result<impl Iterator<Item = Result<arrow_array::RecordBatch, StoreError>>, StoreError> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(parts)
+        .map_err(|e| StoreError::at(parts, e))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            let n = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+            n.starts_with("part-") && n.ends_with("-runs.parquet")
+        })
+        .collect();
+    files.sort();
+    Ok(files.into_iter().map(|f| read_parquet(&f).map(|(b, _)| b)))
+}

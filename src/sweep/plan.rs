@@ -2,9 +2,11 @@
 //! in that order. Jobs are generated on demand from their id, so a plan of any size
 //! costs nothing to hold.
 
+use super::refine::{Lattice, Level, Point};
 use super::spec::{initial_index, Spec, SpecError};
 use crate::job::{Direction, JobInput};
 use crate::model::{initial_state, Params, State};
+use std::sync::Arc;
 
 /// Plans above this many jobs need `--force`.
 pub const MAX_JOBS_WITHOUT_FORCE: u64 = 10_000_000;
@@ -20,9 +22,11 @@ pub struct Plan {
     lens: Vec<u64>,
     /// jobs of one direction: the product of the axis lengths
     grid: u64,
-    /// number of jobs (twice `grid` with `direction = "both"`: the reversed chains' jobs
-    /// are `grid` … `2·grid − 1`)
+    /// number of jobs of the grid (twice `grid` with `direction = "both"`: the reversed
+    /// chains' jobs are `grid` … `2·grid − 1`); with `[refine]`, of level 0
     pub count: u64,
+    /// `[refine]`: the levels 1, 2, … planned so far from stored rows (issue 24)
+    levels: Arc<Vec<Level>>,
 }
 
 impl Plan {
@@ -45,7 +49,7 @@ impl Plan {
         if count > MAX_JOBS_WITHOUT_FORCE && !force {
             return Err(err(format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway")));
         }
-        let plan = Plan { spec, lens, grid: count / sweeps, count };
+        let plan = Plan { spec, lens, grid: count / sweeps, count, levels: Arc::new(Vec::new()) };
         let is_cross = |a: &super::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
         // Every combination of the axes that set fields checked together (geometry, N_f
         // against γ): the same validation as [params] on each.
@@ -155,6 +159,9 @@ impl Plan {
 
     /// The parameters of job `id`.
     pub fn params(&self, id: u64) -> Params {
+        if let Some(pt) = self.point(id) {
+            return self.point_params(pt);
+        }
         let mut p = self.spec.params.clone();
         for (a, i) in self.indices(id).into_iter().enumerate() {
             self.apply_axis(&mut p, a, i);
@@ -165,6 +172,9 @@ impl Plan {
     /// The start state the initial-condition axes (`x0_*`) give job `id`: section 6's
     /// initial state with the swept entries replaced; `None` without such axes.
     pub fn initial(&self, id: u64, params: &Params) -> Option<State> {
+        if id >= self.count {
+            return None; // [refine] refuses x0_* axes
+        }
         let mut s: Option<State> = None;
         for (a, i) in self.indices(id).into_iter().enumerate() {
             for (name, vals) in &self.spec.axes[a].columns {
@@ -187,7 +197,10 @@ impl Plan {
         let first = self.spec.axes.first().filter(|_| self.spec.seed_from_previous)?;
         let v = &first.columns[0].1;
         let listed_up = v[v.len() - 1] >= v[0];
-        let reversed = id >= self.grid;
+        let reversed = match self.point(id) {
+            Some(pt) => pt.chart >= self.lattice().rest,
+            None => id >= self.grid,
+        };
         Some(if listed_up != reversed { Direction::Up } else { Direction::Down })
     }
 
@@ -198,7 +211,8 @@ impl Plan {
             job_id: id,
             system: self.spec.system,
             initial: self.initial(id, &params),
-            seed: None,
+            seed: self.point(id).and_then(|pt| pt.seed.map(|(_, s)| s)),
+            level: self.level(id),
             params,
             run: self.spec.run.clone(),
             outputs: self.spec.outputs.clone(),
@@ -227,6 +241,10 @@ impl Plan {
 
     /// The job ids of chain `c`, in run order.
     pub fn chain(&self, c: u64) -> Vec<u64> {
+        if c >= self.chain_count() {
+            // a refinement job (see run_key)
+            return vec![self.count + (c - self.chain_count())];
+        }
         if self.chained() {
             let stride = self.grid / self.lens[0];
             let (base, c) = (c / stride * self.grid, c % stride);
@@ -245,6 +263,10 @@ impl Plan {
     /// written in this order (job-id order without `seed_from_previous`), so they do not
     /// depend on threads, shards or interruption.
     pub fn run_key(&self, id: u64) -> (u64, u64) {
+        if id >= self.count {
+            // refinement jobs: each its own chain, after every chain of the grid
+            return (self.chain_count() + (id - self.count), 0);
+        }
         if !self.chained() {
             return (id, 0);
         }
@@ -252,5 +274,94 @@ impl Plan {
         let (half, local) = (id / self.grid, id % self.grid);
         let (chain, i) = (half * stride + local % stride, local / stride);
         (chain, if half > 0 { self.lens[0] - 1 - i } else { i })
+    }
+}
+
+/// `[refine]`: the levels after the grid (issue 24).
+impl Plan {
+    /// The level-0 axis lengths, first slowest.
+    pub fn lens(&self) -> &[u64] {
+        &self.lens
+    }
+
+    /// Jobs of every level planned so far (the grid's alone without `[refine]`).
+    pub fn total(&self) -> u64 {
+        self.count + self.levels.iter().map(|l| l.points.len() as u64).sum::<u64>()
+    }
+
+    /// The refinement levels planned so far (level 1 first).
+    pub fn levels(&self) -> &[Level] {
+        &self.levels
+    }
+
+    /// Job counts per level, level 0 first.
+    pub fn level_counts(&self) -> Vec<u64> {
+        std::iter::once(self.count).chain(self.levels.iter().map(|l| l.points.len() as u64)).collect()
+    }
+
+    /// This plan with `levels` as its refinement levels.
+    pub fn with_levels(&self, levels: Vec<Level>) -> Plan {
+        Plan { levels: Arc::new(levels), ..self.clone() }
+    }
+
+    /// The level that made job `id` (0: the grid).
+    pub fn level(&self, id: u64) -> u32 {
+        if id < self.count {
+            return 0;
+        }
+        self.levels.iter().position(|l| id < l.start + l.points.len() as u64).map_or(self.levels.len() as u32, |k| k as u32 + 1)
+    }
+
+    /// The refinement point of job `id` (`None` for the grid's jobs).
+    pub fn point(&self, id: u64) -> Option<&Point> {
+        if id < self.count {
+            return None;
+        }
+        let k = self.levels.partition_point(|l| l.start + l.points.len() as u64 <= id);
+        let l = self.levels.get(k)?;
+        l.points.get((id - l.start) as usize)
+    }
+
+    /// The lattice of the refined axes (only with `[refine]`).
+    pub fn lattice(&self) -> Lattice {
+        Lattice::of(self, self.spec.refine.as_ref().expect("a [refine] spec"))
+    }
+
+    /// The chart and lattice position of any job of a `[refine]` plan.
+    pub fn position(&self, id: u64) -> (u64, [u64; 2]) {
+        match self.point(id) {
+            Some(pt) => (pt.chart, pt.pos),
+            None => self.lattice().level0(self, id),
+        }
+    }
+
+    /// The value of refined axis `a` at lattice position `pos` (each of its columns
+    /// takes it): the grid's own value on the grid, else the two grid values around it
+    /// interpolated linearly, to 12 significant digits.
+    pub fn lattice_value(&self, a: usize, pos: u64) -> f64 {
+        let scale = self.lattice().scale;
+        let v = &self.spec.axes[a].columns[0].1;
+        let (i, rem) = ((pos / scale) as usize, pos % scale);
+        if rem == 0 {
+            return v[i];
+        }
+        super::spec::tidy(v[i] + (v[i + 1] - v[i]) * (rem as f64 / scale as f64))
+    }
+
+    fn point_params(&self, pt: &Point) -> Params {
+        let lat = self.lattice();
+        let mut p = self.spec.params.clone();
+        let mut r = pt.chart % lat.rest;
+        for a in (lat.dims..self.lens.len()).rev() {
+            self.apply_axis(&mut p, a, (r % self.lens[a]) as usize);
+            r /= self.lens[a];
+        }
+        for a in 0..lat.dims {
+            let x = self.lattice_value(a, pt.pos[a]);
+            for (name, _) in &self.spec.axes[a].columns {
+                p.set(name, x).expect("refined axes were checked settable between their values");
+            }
+        }
+        p
     }
 }

@@ -163,6 +163,17 @@ fn verify_dir(
     }
     out.files_checked = checked.files_checked;
     out.problems.extend(checked.problems.iter().cloned());
+    if let Some((k, n)) = checked.pending {
+        out.problems.push(format!(
+            "the refinement is not finished: its rows plan {n} jobs for level {k} (a merge of the levels before; run level {k} with --level {k} --base DIR, or the whole spec without --shard)"
+        ));
+    }
+    if matches!(m.level, Some(k) if k > 0) {
+        say(&format!(
+            "rows      a shard of refinement level {}: its points are planned from its base's rows; its jobs are re-run when the merged directory is verified",
+            m.level.unwrap_or(0)
+        ));
+    }
     let plan = checked.plan.as_ref();
 
     // 3. The rows.

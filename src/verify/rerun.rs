@@ -96,8 +96,8 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
         let seeds = SeedColumns::of(&b);
         for i in 0..b.num_rows() {
             let id = ids.value(i);
-            if id >= plan.count {
-                return Err(format!("job {id} is not a job of the spec ({} jobs)", plan.count));
+            if id >= plan.total() {
+                return Err(format!("job {id} is not a job of the spec ({} jobs)", plan.total()));
             }
             r.ids.push(id);
             if status.is_null(i) || status.value(i) != Status::Ok.as_str() {
@@ -117,7 +117,17 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
             }
             let key = plan.run_key(id);
             let start = seeds.start(i);
-            if key.1 == 0 {
+            if let Some(seed) = plan.point(id).and_then(|p| p.seed) {
+                // a refinement job starts from the end of the point its plan names (issue 24)
+                r.links += 1;
+                let ok = matches!(&start, Some(s) if same_seed(s, &seed.1));
+                if !ok && r.link_problems.len() < MAX_SHOWN {
+                    r.link_problems.push(format!(
+                        "runs.parquet: refinement job {id}'s initial_state and initial_period are not the final_state and final_period of job {}, its seed",
+                        seed.0
+                    ));
+                }
+            } else if key.1 == 0 {
                 if start.is_some_and(|s| s.period != 0) {
                     r.link_problems.push(format!("runs.parquet: job {id} starts a chain but its initial_period is not 0"));
                 }

@@ -123,6 +123,7 @@ fn tangent_top_exponent_matches_two_trajectory_estimate() {
             initial: None,
             seed: None,
             direction: None,
+            level: 0,
         };
         let r = run_job(&job);
         let tangent = r.top_lyapunov.unwrap();

@@ -18,6 +18,9 @@ pub struct Axis {
     pub label: String,
     /// (parameter name, values), all of the same length
     pub columns: Vec<(String, Vec<f64>)>,
+    /// written as a range (`{ from, to, n }` or `step`), not a list: `[refine]` may
+    /// halve its intervals
+    pub range: bool,
 }
 
 impl Axis {
@@ -85,7 +88,7 @@ pub(super) fn axis_values(ctx: &Ctx, key: &str, v: &Value) -> Result<Vec<f64>, S
 }
 
 /// Rounds a generated grid value to 12 significant digits so that 0.02 + 3·0.01 is 0.05.
-pub(super) fn tidy(x: f64) -> f64 {
+pub fn tidy(x: f64) -> f64 {
     format!("{x:.11e}").parse().unwrap_or(x)
 }
 
@@ -140,7 +143,8 @@ pub(super) fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<
         let names = axis_names(ctx, k, "[grid] ")?;
         let vals = axis_values(ctx, &format!("[grid] {k}"), v)?;
         check_settable(ctx, "[grid] ", &names, &vals)?;
-        axes.push(Axis { label: k.clone(), columns: names.into_iter().map(|n| (n, vals.clone())).collect() });
+        let range = v.is_table();
+        axes.push(Axis { label: k.clone(), columns: names.into_iter().map(|n| (n, vals.clone())).collect(), range });
     }
     if let Some(z) = zip {
         let mut cols = Vec::new();
@@ -164,7 +168,7 @@ pub(super) fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<
             cols.extend(names.into_iter().map(|n| (n, vals.clone())));
         }
         if !cols.is_empty() {
-            axes.push(Axis { label: labels.join("+"), columns: cols });
+            axes.push(Axis { label: labels.join("+"), columns: cols, range: false });
         }
     }
     // An axis must not also be fixed, nor be swept twice.

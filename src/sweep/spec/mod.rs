@@ -4,15 +4,17 @@
 
 mod grid;
 mod profile;
+mod refine;
 
 use crate::job::{Outputs, System};
 use crate::model::params::{did_you_mean, SetError};
 use crate::model::{Params, RunSettings};
 use crate::store::manifest::hex;
-pub use grid::{initial_index, Axis, INITIAL_PREFIX, ZETA_AXIS};
+pub use grid::{initial_index, tidy, Axis, INITIAL_PREFIX, ZETA_AXIS};
 use grid::{is_initial, parse_grid};
 pub use profile::ProfileUse;
 use profile::{check_profile_name, find_profile, read_profile};
+pub use refine::{OnRule, Refine, DEFAULT_ON, MAX_LEVELS};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
@@ -57,9 +59,13 @@ pub struct Spec {
     pub hash: String,
     /// the parameter profile the spec names (`profile = "paper"`), with its values
     pub profile: Option<ProfileUse>,
+    /// `[refine]`: halve intervals or cells of the leading range axes where neighbours
+    /// disagree (issue 24)
+    pub refine: Option<Refine>,
 }
 
-const TOP_KEYS: [&str; 9] = ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs"];
+const TOP_KEYS: [&str; 10] =
+    ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs", "refine"];
 
 /// The top-level key naming a parameter profile: `profile = "paper"` reads
 /// `profiles/paper.toml` (see [`find_profile`]).
@@ -312,6 +318,10 @@ impl Spec {
             }
         }
         let axes = parse_grid(&ctx, &section("grid")?, &ptab)?;
+        let refine = match doc.get("refine") {
+            None => None,
+            Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes)?),
+        };
         if both_directions && !seed_from_previous {
             return Err(ctx.err(
                 "[run] direction = \"both\" runs a seed_from_previous chain up and down the first axis: set [run] seed_from_previous = true (without it both directions are the same jobs)",
@@ -354,6 +364,7 @@ impl Spec {
             text: text.to_string(),
             hash: text_hash(text),
             profile,
+            refine,
         };
         // The fixed part must be valid on its own (an axis may still fix a bad default).
         spec.check_fixed(&ctx)?;
