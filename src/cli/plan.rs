@@ -35,7 +35,32 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     if let Some(p) = &s.profile {
         println!("profile   {} ({}; [params] and [grid] override it)", p.name, p.summary());
     }
-    println!("jobs      {}", plan.count);
+    println!("jobs      {}{}", plan.count, if s.refine.is_some() { " at level 0 (the grid)" } else { "" });
+    if let Some(r) = &s.refine {
+        let lat = plan.lattice();
+        let on: Vec<String> =
+            r.on.iter()
+                .map(|o| match o {
+                    gearsweep::sweep::spec::OnRule::Column(c) => c.clone(),
+                    gearsweep::sweep::spec::OnRule::Above { column, above } => format!("{column} > {above}"),
+                })
+                .collect();
+        let finest: Vec<String> = (0..r.dims)
+            .map(|a| {
+                let v = &s.axes[a].columns[0].1;
+                format!("{} {}", s.axes[a].label, gearsweep::sweep::spec::tidy((v[1] - v[0]).abs() / lat.scale as f64))
+            })
+            .collect();
+        println!(
+            "refine    {} levels on {}: at most {} jobs (every {} halved {} times, to {})",
+            r.levels,
+            on.join(", "),
+            lat.worst_case(),
+            if r.dims == 1 { "interval" } else { "cell" },
+            r.levels,
+            finest.join(" × ")
+        );
+    }
     if s.seed_from_previous {
         let both = if s.both_directions { ", each way (direction = \"both\")" } else { "" };
         println!("chains    {} along the first axis{both}", plan.chain_count());
@@ -69,8 +94,12 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
             System::III => r.discard_rounds as f64 + lyap * (r.rounds - r.discard_rounds) as f64,
         };
     let total = per_period * periods * plan.count as f64 / threads as f64;
+    let worst = s.refine.as_ref().map_or(String::new(), |_| {
+        let w = per_period * periods * plan.lattice().worst_case() as f64 / threads as f64;
+        format!(" for level 0, at most {} for every level", gearsweep::sweep::human_duration(w))
+    });
     println!(
-        "estimate  {:.1} s per job, {} on {threads} threads (from a {cal}-period calibration)",
+        "estimate  {:.1} s per job, {}{worst} on {threads} threads (from a {cal}-period calibration)",
         per_period * periods,
         gearsweep::sweep::human_duration(total)
     );

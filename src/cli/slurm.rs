@@ -47,12 +47,28 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     if let Some(id) = &s.merge_job {
         println!("submitted merge job {id}");
     }
+    for l in &s.levels {
+        println!("level {} array {}", l.level, l.array_script.display());
+        println!("level {} merge {}", l.level, l.merge_script.display());
+        if let (Some(a), Some(m)) = (&l.array_job, &l.merge_job) {
+            println!("submitted level {} array job {a}", l.level);
+            println!("submitted level {} merge job {m}", l.level);
+        }
+    }
     if !submit {
-        println!(
-            "submit with: a=$(sbatch --parsable {}) && sbatch --dependency=afterok:$a {}",
+        let mut c = format!(
+            "a=$(sbatch --parsable {}) && m=$(sbatch --parsable --dependency=afterok:$a {})",
             s.array_script.display(),
             s.merge_script.display()
         );
+        for l in &s.levels {
+            c += &format!(
+                " && a=$(sbatch --parsable --dependency=afterok:$m {}) && m=$(sbatch --parsable --dependency=afterok:$a {})",
+                l.array_script.display(),
+                l.merge_script.display()
+            );
+        }
+        println!("submit with: {c}");
     }
     Ok(ExitCode::SUCCESS)
 }

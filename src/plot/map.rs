@@ -121,10 +121,30 @@ impl Ctx<'_> {
         let (xs, ys) = (sorted(&xn), sorted(&yn));
         let (xe, ye) = (cell_edges(&xs), cell_edges(&ys));
         let at = |v: &[f64], x: f64| v.partition_point(|&a| a < x);
+        // [refine] (issue 24): a job of level L on a refined axis stands for the cell of
+        // the grid's spacing / 2^L around it, so refined runs draw as a quadtree (small
+        // cells along the boundaries, drawn after the coarse ones they cover)
+        let half = |c: &String| -> Option<f64> {
+            let r = self.res.spec.refine.as_ref()?;
+            let a = self.res.spec.axes.iter().position(|a| a.columns[0].0 == *c).filter(|&a| a < r.dims)?;
+            let v = &self.res.spec.axes[a].columns[0].1;
+            Some(0.5 * (v[1] - v[0]).abs())
+        };
+        let (hx, hy) = (half(&xn), half(&yn));
+        let edges = |j: u64, h: Option<f64>, c: &String, v: &[f64], e: &[(f64, f64)]| -> (f64, f64) {
+            let x = self.res.run_value(j, c);
+            match h {
+                Some(h) => {
+                    let h = h / 2f64.powi(self.res.run_value(j, "level").max(0.0) as i32);
+                    (x - h, x + h)
+                }
+                None => e[at(v, x)],
+            }
+        };
         let mut cells = Vec::with_capacity(jobs.len());
         for (j, &v) in jobs.iter().zip(&value) {
-            let (i, k) = (at(&xs, self.res.run_value(*j, &xn)), at(&ys, self.res.run_value(*j, &yn)));
-            cells.push([xe[i].0, xe[i].1, ye[k].0, ye[k].1, v]);
+            let ((x0, x1), (y0, y1)) = (edges(*j, hx, &xn, &xs, &xe), edges(*j, hy, &yn, &ys, &ye));
+            cells.push([x0, x1, y0, y1, v]);
         }
         let scale = if let Some(c) = categories {
             draw::Scale::Categories(c)

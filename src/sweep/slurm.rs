@@ -113,6 +113,30 @@ pub struct SlurmSetup {
     pub array_job: Option<String>,
     /// the merge job's Slurm job id, once submitted
     pub merge_job: Option<String>,
+    /// `[refine]`: the array and merge scripts of levels 1 … K, with their job ids once
+    /// submitted (issue 24)
+    pub levels: Vec<LevelJobs>,
+}
+
+/// The Slurm jobs of one refinement level after the grid.
+#[derive(Debug, Clone)]
+pub struct LevelJobs {
+    /// the level, ≥ 1
+    pub level: u32,
+    /// its job array script: shard K of the level, planned from the previous merge
+    pub array_script: PathBuf,
+    /// its merge script: the previous merge and the level's shards
+    pub merge_script: PathBuf,
+    /// the array's job id, once submitted
+    pub array_job: Option<String>,
+    /// the merge's job id, once submitted
+    pub merge_job: Option<String>,
+}
+
+/// `DIR/slurm/level-L/`: level L's shards (`shards/K`) and, below the last level, the
+/// merge of levels 0 … L (`merged/`) that level L+1 is planned from.
+pub fn level_dir(out: &Path, level: u32) -> PathBuf {
+    ResultsDir::new(out).slurm().join(format!("level-{level}"))
 }
 
 /// Validates the options, writes `DIR/slurm/{array,merge}.sbatch` for the shards not
@@ -212,6 +236,9 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
         shards = sh_quote(&dir.shards()),
     );
     let shards: Vec<String> = (0..n).map(|k| sh_quote(dir.shard(k).path())).collect();
+    let levels = plan.spec.refine.as_ref().map_or(0, |r| r.levels);
+    // [refine]: each level's merge writes slurm/level-L/merged, the last one DIR
+    let merged = |l: u32| if l == levels { out.clone() } else { level_dir(&out, l).join("merged") };
     let merge = format!(
         "{head}#SBATCH --job-name=gearsweep-{name}-merge\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/merge.out\n\
          set -euo pipefail\n\
@@ -221,13 +248,52 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
         logs = dir.slurm_logs().display(),
         exe = sh_quote(&exe),
         shards = shards.join(" "),
-        out = sh_quote(&out),
+        out = sh_quote(&merged(0)),
     );
     let array_script = dir.array_script();
     let merge_script = dir.merge_script();
     std::fs::write(&array_script, array).map_err(|e| format!("{}: {e}", array_script.display()))?;
     std::fs::write(&merge_script, merge).map_err(|e| format!("{}: {e}", merge_script.display()))?;
-    let mut s = SlurmSetup { array_script, merge_script, pending_shards: pending, array_job: None, merge_job: None };
+    let mut s =
+        SlurmSetup { array_script, merge_script, pending_shards: pending, array_job: None, merge_job: None, levels: Vec::new() };
+    // Levels 1 … K: an array planned from the previous merge, then its merge.
+    for l in 1..=levels {
+        let ld = level_dir(&out, l);
+        std::fs::create_dir_all(&ld).map_err(|e| format!("{}: cannot create: {e}", ld.display()))?;
+        let base = sh_quote(&merged(l - 1));
+        let array = format!(
+            "{head}#SBATCH --job-name=gearsweep-{name}-L{l}\n#SBATCH --array=0-{last}\n#SBATCH --cpus-per-task={c}\n#SBATCH --output={logs}/level-{l}-shard-%a.out\n\
+             set -euo pipefail\n\
+             # Refinement level {l}: each task plans the level from the merge of levels 0 … {prev} and runs its share.\n\
+             exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --level {l} --base {base} --out {shards}/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet{force}\n",
+            name = job_name(&plan.spec.name),
+            last = n - 1,
+            prev = l - 1,
+            force = if opts.force { " --force" } else { "" },
+            c = opts.cpus_per_task,
+            logs = dir.slurm_logs().display(),
+            exe = sh_quote(&exe),
+            spec = sh_quote(&spec_copy),
+            shards = sh_quote(&ld.join("shards")),
+        );
+        let shards: Vec<String> = (0..n).map(|k| sh_quote(&ld.join("shards").join(k.to_string()))).collect();
+        let merge = format!(
+            "{head}#SBATCH --job-name=gearsweep-{name}-L{l}-merge\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/level-{l}-merge.out\n\
+             set -euo pipefail\n\
+             # Levels 0 … {prev} and level {l}'s shards, after every task of the level succeeded (afterok).\n\
+             exec {exe} merge {base} {shards} --out {out}\n",
+            name = job_name(&plan.spec.name),
+            prev = l - 1,
+            logs = dir.slurm_logs().display(),
+            exe = sh_quote(&exe),
+            shards = shards.join(" "),
+            out = sh_quote(&merged(l)),
+        );
+        let (a, m) = (ld.join("array.sbatch"), ld.join("merge.sbatch"));
+        std::fs::write(&a, array).map_err(|e| format!("{}: {e}", a.display()))?;
+        std::fs::write(&m, merge).map_err(|e| format!("{}: {e}", m.display()))?;
+        s.levels.push(LevelJobs { level: l, array_script: a, merge_script: m, array_job: None, merge_job: None });
+    }
     if opts.submit {
         let mut dep = None;
         if !s.pending_shards.is_empty() {
@@ -236,7 +302,14 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
             s.array_job = Some(id);
         }
         let args: Vec<&str> = dep.iter().map(|d| d.as_str()).collect();
-        s.merge_job = Some(sbatch(&args, &s.merge_script)?);
+        let mut last = sbatch(&args, &s.merge_script)?;
+        s.merge_job = Some(last.clone());
+        for l in &mut s.levels {
+            let a = sbatch(&[&format!("--dependency=afterok:{last}")], &l.array_script)?;
+            last = sbatch(&[&format!("--dependency=afterok:{a}")], &l.merge_script)?;
+            l.array_job = Some(a);
+            l.merge_job = Some(last.clone());
+        }
     }
     Ok(s)
 }

@@ -22,6 +22,7 @@ mod oracles;
 mod pipeline;
 mod plot;
 mod profiles;
+mod refine;
 mod regimes;
 mod schema;
 mod slurm;

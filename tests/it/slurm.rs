@@ -139,3 +139,52 @@ fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
     drop(cluster);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// Issue 24: a `[refine]` spec runs as one array per level, each planned by the merge
+/// of the levels before (afterok chain), to the tables of a single-process run.
+const REFINED: &str = r#"name = "slurm-refine"
+system = "II"
+[params]
+D = 1.5
+[run]
+sample_period = 60
+transient = 5
+record = 10
+[grid]
+Omega = { from = 0.5, to = 4.0, n = 6 }
+[refine]
+levels = 2
+[outputs]
+lyapunov = false
+poincare = false
+tables = false
+"#;
+
+#[test]
+#[ignore = "needs slurm-wlm and munge; .ci/run runs it"]
+fn refinement_levels_run_as_chained_arrays_issue_24() {
+    let root = std::env::temp_dir().join(format!("gearsweep-slurm-refine-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let cluster = Cluster::start(&root.join("slurm"));
+    let spec = root.join("spec.toml");
+    std::fs::write(&spec, REFINED).unwrap();
+    let s = spec.to_str().unwrap();
+    let whole = root.join("whole");
+    let (c, _, e) = gearsweep(&cluster, &["run", s, "--out", whole.to_str().unwrap(), "--quiet"], &[]);
+    assert_eq!(c, 0, "{e}");
+    let out = root.join("array");
+    let (c, o, e) = gearsweep(&cluster, &["slurm", s, "--shards", "2", "--out", out.to_str().unwrap(), "--submit"], &[]);
+    assert_eq!(c, 0, "{e}");
+    let last = job_id(&o, "level 2 merge");
+    assert_eq!(wait_job(&cluster, &last), "COMPLETED", "{o}");
+    for what in ["array", "merge", "level 1 array", "level 1 merge", "level 2 array"] {
+        assert_eq!(wait_job(&cluster, &job_id(&o, what)), "COMPLETED", "{what}");
+    }
+    assert_eq!(result_tables(&out), result_tables(&whole), "the chained Slurm levels differ from the single-process run");
+    let (c, o, e) = gearsweep(&cluster, &["verify", out.to_str().unwrap()], &[]);
+    assert_eq!(c, 0, "{o}{e}");
+    assert!(o.contains("every level re-derived from the rows"), "{o}");
+    drop(cluster);
+    let _ = std::fs::remove_dir_all(&root);
+}
