@@ -91,6 +91,7 @@ p fig19_22_damping fig22_poincare_omega2.5.png --kind poincare --select Omega=2.
 p fig19_22_damping fig19_21_motion_map.png --kind map --x Omega --y zeta
 p map_omega_D map_omega_D_motion.png --kind map --x Omega --y D
 p map_omega_D map_omega_D_lyapunov.png --kind map --x Omega --y D --color top_lyapunov
+p map_omega_D_refined map_omega_D_refined_motion.png --kind map --x Omega --y D
 
 for v in "" _avg100; do
   "$B" plot "$RES/table1_mean_force$v" --kind table --y mean_force_N --transpose --out "$FIG/table1_mean_force$v.md"

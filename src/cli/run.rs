@@ -222,7 +222,7 @@ impl gearsweep::sweep::Report for CliReport {
             b.set_message(format!("non-ok {non_ok}"));
             return;
         }
-        if !self.quiet && self.last.get().elapsed() >= std::time::Duration::from_secs(5) {
+        if !self.quiet && ran > 0 && self.last.get().elapsed() >= std::time::Duration::from_secs(5) {
             let rate = ran as f64 / started.elapsed().as_secs_f64();
             let total = self.total.get();
             let eta = if rate > 0.0 { total.saturating_sub(ran) as f64 / rate } else { f64::NAN };

@@ -259,13 +259,23 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
     let signals = Signals::register();
     let stop = Arc::new(AtomicBool::new(false));
     let mut plan = plan.clone();
-    let (mut ran, mut skipped, mut warnings, mut panics) = (0u64, None, 0u64, Vec::new());
+    let (mut ran, mut warnings, mut panics) = (0u64, 0u64, Vec::new());
+    // The parts are scanned once; later levels add what the writer wrote, and the
+    // verdicts the refinement plans from are read from the parts added since.
+    let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key, report)?;
+    let skipped = scan.done.len() as u64;
+    let (mut done, mut next_seq) = (scan.done, scan.next_seq);
+    let mut verdicts = super::refine::Verdicts::new();
+    let mut read_from = 0;
     loop {
-        let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key, report)?;
         let units = if all_levels {
-            let derived = derive_from_parts(&plan, &parts)?;
+            let r = plan.spec.refine.clone().expect("a [refine] plan");
+            super::refine::read_verdicts(super::parts::runs_batches(&parts, read_from)?, &r.on, &mut verdicts)
+                .map_err(|m| RunError::Store(StoreError::at(&parts, m)))?;
+            read_from = next_seq;
+            let derived = super::refine::derive(&plan.with_levels(Vec::new()), &verdicts, r.levels).map_err(RunError::Usage)?;
             plan = plan.with_levels(derived.levels);
-            if let Some(id) = scan.done.iter().find(|&&id| id >= plan.total()) {
+            if let Some(id) = done.iter().find(|&&id| id >= plan.total()) {
                 return Err(RunError::Usage(format!(
                     "{}: holds job {id}, which the refinement its rows plan does not run; start over with --force",
                     parts.display()
@@ -274,7 +284,7 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
             match derived.incomplete {
                 Some(level) => {
                     let u = Units::new(&plan, level, None);
-                    report.level(level, plan.spec.refine.as_ref().map_or(0, |r| r.levels), u.jobs(&plan));
+                    report.level(level, r.levels, u.jobs(&plan));
                     u
                 }
                 None => break,
@@ -283,26 +293,28 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
             one
         };
         let level_total = units.jobs(&plan);
-        let level_done = scan.done.iter().filter(|&&id| units.contains(&plan, id)).count() as u64;
-        skipped.get_or_insert(scan.done.len() as u64);
-        let done = Arc::new(scan.done);
+        let level_done = done.iter().filter(|&&id| units.contains(&plan, id)).count() as u64;
+        let done_arc = Arc::new(std::mem::take(&mut done));
         let (tx, rx) = mpsc::channel::<((u64, usize), JobResult)>();
-        let worker = spawn_workers(&plan, opts, units, &stop, &done, tx)?;
+        let worker = spawn_workers(&plan, opts, units, &stop, &done_arc, tx)?;
         report.start(level_total - level_done);
-        let mut writer = Writer::new(&plan, &dir, scan.next_seq);
+        let mut writer = Writer::new(&plan, &dir, next_seq);
         // a storage failure returns at once: the workers stop when their results have no receiver
-        let signal = writer.write_in_run_order(&rx, units, &done, &stop, &signals, started, report)?;
+        let signal = writer.write_in_run_order(&rx, units, &done_arc, &stop, &signals, Instant::now(), report)?;
         let _ = worker.join();
         writer.flush_part()?;
         report.finish();
         ran += writer.ran;
         warnings += writer.warnings;
         panics.append(&mut writer.panics);
+        next_seq = writer.seq;
+        done = Arc::try_unwrap(done_arc).unwrap_or_else(|a| (*a).clone());
         if let Some(sig) = signal {
             let total = if all_levels { plan.total() } else { level_total };
             let flushed = (done.len() as u64 + level_total - level_done).saturating_sub(writer.unwritten);
             return Err(RunError::Interrupted { signal: sig, done: flushed, total });
         }
+        done.extend(writer.written.drain(..));
         if !all_levels {
             break;
         }
@@ -335,16 +347,7 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
     manifest.files = Some(dir.table_sums()?);
     write_text(&dir.manifest(), &manifest.to_json())?;
     std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
-    Ok(RunSummary { total, ran, skipped: skipped.unwrap_or(0), counts: all_counts, wall_s: wall, step_warnings: warnings })
-}
-
-/// The refinement the rows in `.parts/` plan: every level as far as they allow.
-fn derive_from_parts(plan: &Plan, parts: &std::path::Path) -> Result<super::refine::Derived, RunError> {
-    let r = plan.spec.refine.as_ref().expect("a [refine] plan");
-    let mut rows = super::refine::Verdicts::new();
-    super::refine::read_verdicts(super::parts::runs_batches(parts)?, &r.on, &mut rows)
-        .map_err(|m| RunError::Store(StoreError::at(parts, m)))?;
-    super::refine::derive(&plan.with_levels(Vec::new()), &rows, r.levels).map_err(RunError::Usage)
+    Ok(RunSummary { total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings })
 }
 
 /// What opening the results directory found.
@@ -451,12 +454,25 @@ struct Writer<'a> {
     panics: Vec<PanicRow>,
     /// jobs of the run order not yet written when the writer stopped
     unwritten: u64,
+    /// the ids it wrote into rows (flushed once `flush_part` returns)
+    written: Vec<u64>,
 }
 
 impl<'a> Writer<'a> {
     fn new(plan: &'a Plan, dir: &'a ResultsDir, seq: u64) -> Self {
         let meta = super::metadata(&plan.spec);
-        Writer { plan, dir, meta, seq, rows: TableRows::new(), ran: 0, warnings: 0, panics: Vec::new(), unwritten: 0 }
+        Writer {
+            plan,
+            dir,
+            meta,
+            seq,
+            rows: TableRows::new(),
+            ran: 0,
+            warnings: 0,
+            panics: Vec::new(),
+            unwritten: 0,
+            written: Vec::new(),
+        }
     }
 
     /// Receives results until the workers are gone, writing them in run order (every
@@ -507,6 +523,7 @@ impl<'a> Writer<'a> {
                 order.next();
                 let job = plan.job(r.job_id);
                 self.rows.push(&r, &job.params, &job.run).map_err(|e| StoreError::at(&parts, e))?;
+                self.written.push(r.job_id);
                 if r.status != Status::Ok {
                     non_ok += 1;
                 }

@@ -160,10 +160,11 @@ pub(super) fn flush(dir: &ResultsDir, seq: &mut u64, rows: &mut TableRows, meta:
     Ok(())
 }
 
-/// The runs tables of the committed parts under `parts`, part by part (refinement plans
-/// its next level from them).
+/// The runs tables of the committed parts under `parts` numbered `from` or later, part
+/// by part (refinement plans its next level from them).
 pub(super) fn runs_batches(
     parts: &Path,
+    from: u64,
 ) -> Result<impl Iterator<Item = Result<arrow_array::RecordBatch, StoreError>>, StoreError> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(parts)
         .map_err(|e| StoreError::at(parts, e))?
@@ -171,7 +172,8 @@ pub(super) fn runs_batches(
         .map(|e| e.path())
         .filter(|p| {
             let n = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-            n.starts_with("part-") && n.ends_with("-runs.parquet")
+            let seq = n.strip_prefix("part-").and_then(|r| r.strip_suffix("-runs.parquet")).and_then(|s| s.parse::<u64>().ok());
+            seq.is_some_and(|s| s >= from)
         })
         .collect();
     files.sort();
