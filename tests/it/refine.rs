@@ -279,6 +279,32 @@ fn a_refined_map_is_the_same_for_any_threads_lanes_shards_and_interruption_issue
         same(&o, &format!("interrupted after {after} jobs and resumed"));
     }
 
+    // a level-1 shard verifies on its own (its points are re-run once merged), and its
+    // level merges only with its base
+    let root = d.join("shards2");
+    let (c, v, e) = run(&["verify", root.join("L1-0").to_str().unwrap()]);
+    assert_eq!(c, 0, "{v}{e}");
+    assert!(v.contains("a shard of refinement level 1"), "{v}");
+    let (c, _, e) = run(&[
+        "merge",
+        root.join("L1-0").to_str().unwrap(),
+        root.join("L1-1").to_str().unwrap(),
+        "--out",
+        d.join("nobase").to_str().unwrap(),
+    ]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("merge with their base"), "{e}");
+    let (c, _, e) = run(&[
+        "merge",
+        root.join("M1").to_str().unwrap(),
+        root.join("L1-0").to_str().unwrap(),
+        root.join("L1-1").to_str().unwrap(),
+        "--out",
+        d.join("wrongbase").to_str().unwrap(),
+    ]);
+    assert_eq!(c, 2, "{e}");
+    assert!(!d.join("nobase").exists() && !d.join("wrongbase").exists());
+
     // a shard of level 1 interrupted and resumed
     let base = d.join("shards2").join("M0");
     let o = d.join("cut-shard");
