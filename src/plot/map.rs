@@ -124,19 +124,24 @@ impl Ctx<'_> {
         // [refine] (issue 24): a job of level L on a refined axis stands for the cell of
         // the grid's spacing / 2^L around it, so refined runs draw as a quadtree (small
         // cells along the boundaries, drawn after the coarse ones they cover)
-        let half = |c: &String| -> Option<f64> {
+        // (half the grid's spacing, and the chart's edges: half the finest spacing beyond
+        // its first and last values)
+        let half = |c: &String| -> Option<(f64, f64, f64)> {
             let r = self.res.spec.refine.as_ref()?;
             let a = self.res.spec.axes.iter().position(|a| a.columns[0].0 == *c).filter(|&a| a < r.dims)?;
             let v = &self.res.spec.axes[a].columns[0].1;
-            Some(0.5 * (v[1] - v[0]).abs())
+            let h = 0.5 * (v[1] - v[0]).abs();
+            let fine = h / 2f64.powi(r.levels as i32);
+            let (lo, hi) = (v[0].min(v[v.len() - 1]), v[0].max(v[v.len() - 1]));
+            Some((h, lo - fine, hi + fine))
         };
         let (hx, hy) = (half(&xn), half(&yn));
-        let edges = |j: u64, h: Option<f64>, c: &String, v: &[f64], e: &[(f64, f64)]| -> (f64, f64) {
+        let edges = |j: u64, h: Option<(f64, f64, f64)>, c: &String, v: &[f64], e: &[(f64, f64)]| -> (f64, f64) {
             let x = self.res.run_value(j, c);
             match h {
-                Some(h) => {
+                Some((h, lo, hi)) => {
                     let h = h / 2f64.powi(self.res.run_value(j, "level").max(0.0) as i32);
-                    (x - h, x + h)
+                    ((x - h).max(lo), (x + h).min(hi))
                 }
                 None => e[at(v, x)],
             }

@@ -490,16 +490,22 @@ fn the_map_of_a_refined_chart_draws_each_job_as_the_cell_of_its_level_issue_24()
     let text = std::fs::read_to_string(&csv).unwrap();
     let cells: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
     assert_eq!(cells.len(), rs.len());
+    // a cell of the grid's spacing / 2^level around its job, cut at the chart's edges
+    // (half the finest spacing beyond the first and last values)
+    let cut =
+        |x: f64, w: f64, lo: f64, hi: f64, fine: f64| ((x - w / 2.0).max(lo - fine / 2.0), (x + w / 2.0).min(hi + fine / 2.0));
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
     for (c, r) in cells.iter().zip(&rs) {
         let (wx, wy) = (0.5 / f64::powi(2.0, r.level as i32), 0.2 / f64::powi(2.0, r.level as i32));
+        let ((x0, x1), (y0, y1)) = (cut(r.omega, wx, 2.0, 3.5, 0.125), cut(r.d, wy, 1.3, 1.7, 0.05));
         assert!(
-            (c[1] - c[0] - wx).abs() < 1e-9 && (c[3] - c[2] - wy).abs() < 1e-9,
+            close(c[0], x0) && close(c[1], x1) && close(c[2], y0) && close(c[3], y1),
             "job {}: cell {c:?} at level {}",
             r.id,
             r.level
         );
-        assert!(((c[0] + c[1]) / 2.0 - r.omega).abs() < 1e-9 && ((c[2] + c[3]) / 2.0 - r.d).abs() < 1e-9);
     }
+    assert!(cells.iter().zip(&rs).any(|(c, r)| r.level == 2 && close(c[1] - c[0], 0.125)), "no finest cell drawn");
     let png = d.join("map.png");
     ok(&["plot", out.to_str().unwrap(), "--kind", "map", "--out", png.to_str().unwrap()]);
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);
