@@ -284,7 +284,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         let mut m = m0;
         m.shard = None;
         m.jobs = plan.total();
-        m.levels = plan.spec.refine.as_ref().map(|_| plan.level_counts());
+        m.levels = plan.spec.refine.as_ref().map(|_| plan.levels_done());
         m.level = None;
         m.base = None;
         m.status_counts = counts.clone();

@@ -299,6 +299,16 @@ impl Plan {
         std::iter::once(self.count).chain(self.levels.iter().map(|l| l.points.len() as u64)).collect()
     }
 
+    /// [`Plan::level_counts`] without the empty levels at the end: what a whole run or
+    /// merge records (a level that adds nothing ends the refinement).
+    pub fn levels_done(&self) -> Vec<u64> {
+        let mut c = self.level_counts();
+        while c.len() > 1 && c[c.len() - 1] == 0 {
+            c.pop();
+        }
+        c
+    }
+
     /// This plan with `levels` as its refinement levels.
     pub fn with_levels(&self, levels: Vec<Level>) -> Plan {
         Plan { levels: Arc::new(levels), ..self.clone() }

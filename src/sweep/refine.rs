@@ -350,7 +350,10 @@ pub fn plan_level(
         )));
     }
     let have = m.levels.as_ref().map_or(0, |l| l.len() as u32);
-    if m.shard.is_some() || have != level {
+    // levels 0 … k−1, or fewer when the refinement ended before (no level pending): then
+    // level k adds nothing
+    let ended = have > 0 && have < level && checked.pending.is_none();
+    if m.shard.is_some() || !(have == level || ended) {
         return Err(RunError::Usage(format!(
             "--base {}: holds {} (levels 0 … {}); --level {level} needs the merge of levels 0 … {} (gearsweep merge of the base and the level-{} shards)",
             base.display(),
@@ -364,8 +367,8 @@ pub fn plan_level(
         read_table(&ResultsDir::new(base).runs(), &r.on).map_err(|e| RunError::Usage(format!("{}: {e}", base.display())))?;
     let plan0 = plan.with_levels(Vec::new());
     let mut levels = derive(&plan0, &rows, level).map_err(RunError::Usage)?.levels;
-    if levels.len() < level as usize {
-        let start = plan0.with_levels(levels.clone()).total();
+    let start = plan0.with_levels(levels.clone()).total();
+    while levels.len() < level as usize {
         levels.push(Level { start, points: Vec::new() });
     }
     let sha = match hash_file(&base.join(crate::store::manifest::Manifest::FILE), stop) {

@@ -196,6 +196,63 @@ fn check_map_rule(rs: &[Row]) {
     }
 }
 
+/// Runs `spec` as `n` shards per level, each level merged with its base, through level
+/// `levels`, under `root` (`L{level}-{k}` shards, `M{level}` merges); returns the last merge.
+fn sharded(sp: &str, n: u64, levels: u32, root: &Path) -> PathBuf {
+    let shard_dirs = |level: u32| (0..n).map(|k| root.join(format!("L{level}-{k}"))).collect::<Vec<_>>();
+    for (k, o) in shard_dirs(0).iter().enumerate() {
+        ok(&["run", sp, "--shard", &format!("{k}/{n}"), "--out", o.to_str().unwrap(), "--quiet"]);
+    }
+    let mut base = root.join("M0");
+    let mut args: Vec<String> = vec!["merge".into()];
+    args.extend(shard_dirs(0).iter().map(|p| p.display().to_string()));
+    args.extend(["--out".into(), base.display().to_string()]);
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    for level in 1..=levels {
+        for (k, o) in shard_dirs(level).iter().enumerate() {
+            let (shard, l) = (format!("{k}/{n}"), level.to_string());
+            ok(&[
+                "run",
+                sp,
+                "--shard",
+                &shard,
+                "--level",
+                &l,
+                "--base",
+                base.to_str().unwrap(),
+                "--out",
+                o.to_str().unwrap(),
+                "--quiet",
+            ]);
+        }
+        let next = root.join(format!("M{level}"));
+        let mut args: Vec<String> = vec!["merge".into(), base.display().to_string()];
+        args.extend(shard_dirs(level).iter().map(|p| p.display().to_string()));
+        args.extend(["--out".into(), next.display().to_string()]);
+        ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        base = next;
+    }
+    base
+}
+
+#[test]
+fn a_refinement_that_ends_early_merges_through_its_empty_levels_issue_24() {
+    // records too short to resolve anything: every verdict agrees, level 1 adds nothing
+    let d = tmp("refine-empty");
+    let text = LINE.replace("transient = 50", "transient = 5").replace("record = 50", "record = 10");
+    let s = spec(&d, "line", &text);
+    let sp = s.to_str().unwrap();
+    let whole = d.join("whole");
+    ok(&["run", sp, "--out", whole.to_str().unwrap(), "--quiet"]);
+    assert!(rows(&whole).iter().all(|r| r.level == 0), "the test needs a refinement that ends at level 0");
+    let last = sharded(sp, 2, 3, &d.join("shards"));
+    assert!(result_tables(&last) == result_tables(&whole), "merged through empty levels: tables differ");
+    let m = crate::verify::manifest(&last);
+    assert_eq!(m["levels"], crate::verify::manifest(&whole)["levels"], "a whole run and the merge record the same levels");
+    let (c, v, e) = run(&["verify", last.to_str().unwrap()]);
+    assert_eq!(c, 0, "{v}{e}");
+}
+
 #[test]
 fn a_refined_map_is_the_same_for_any_threads_lanes_shards_and_interruption_issue_24() {
     let d = tmp("refine-map");
@@ -221,38 +278,7 @@ fn a_refined_map_is_the_same_for_any_threads_lanes_shards_and_interruption_issue
     // --shard K/N per level, each level merged with its base (2 and 3 shards)
     for n in [2u64, 3] {
         let root = d.join(format!("shards{n}"));
-        let shard_dirs = |level: u32| (0..n).map(|k| root.join(format!("L{level}-{k}"))).collect::<Vec<_>>();
-        for (k, o) in shard_dirs(0).iter().enumerate() {
-            ok(&["run", sp, "--shard", &format!("{k}/{n}"), "--out", o.to_str().unwrap(), "--quiet"]);
-        }
-        let mut base = root.join("M0");
-        let mut args: Vec<String> = vec!["merge".into()];
-        args.extend(shard_dirs(0).iter().map(|p| p.display().to_string()));
-        args.extend(["--out".into(), base.display().to_string()]);
-        ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
-        for level in 1..=2u32 {
-            for (k, o) in shard_dirs(level).iter().enumerate() {
-                ok(&[
-                    "run",
-                    sp,
-                    "--shard",
-                    &format!("{k}/{n}"),
-                    "--level",
-                    &level.to_string(),
-                    "--base",
-                    base.to_str().unwrap(),
-                    "--out",
-                    o.to_str().unwrap(),
-                    "--quiet",
-                ]);
-            }
-            let next = root.join(format!("M{level}"));
-            let mut args: Vec<String> = vec!["merge".into(), base.display().to_string()];
-            args.extend(shard_dirs(level).iter().map(|p| p.display().to_string()));
-            args.extend(["--out".into(), next.display().to_string()]);
-            ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
-            base = next;
-        }
+        let base = sharded(sp, n, 2, &root);
         same(&base, &format!("{n} shards per level, merged"));
         let (c, v, e) = run(&["verify", base.to_str().unwrap()]);
         assert_eq!(c, 0, "{v}{e}");

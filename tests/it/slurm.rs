@@ -8,15 +8,21 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+/// One cluster at a time: the single-node Slurm of `scripts/slurm-local.sh` listens on
+/// fixed ports, so two tests starting one each at once would fight over them.
+static ONE_CLUSTER: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 struct Cluster {
     dir: PathBuf,
+    _one: std::sync::MutexGuard<'static, ()>,
 }
 
 impl Cluster {
     fn start(dir: &Path) -> Cluster {
+        let one = ONE_CLUSTER.lock().unwrap_or_else(|e| e.into_inner());
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm-local.sh");
         let o = Command::new("bash").arg(&script).arg("start").env("SLURM_LOCAL_DIR", dir).output().unwrap();
-        let c = Cluster { dir: dir.to_path_buf() };
+        let c = Cluster { dir: dir.to_path_buf(), _one: one };
         assert!(
             o.status.success(),
             "Slurm did not start:\n{}\n{}",
@@ -148,8 +154,8 @@ system = "II"
 D = 1.5
 [run]
 sample_period = 60
-transient = 5
-record = 10
+transient = 50
+record = 50
 [grid]
 Omega = { from = 0.5, to = 4.0, n = 6 }
 [refine]
