@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// 1-D: 6 grid points over a range with several motion changes, halved up to 3 times;
 /// short records (fast, and noisy verdicts: boundaries at every level).
-const LINE: &str = r#"
+pub(crate) const LINE: &str = r#"
 name = "refine-line"
 system = "II"
 [params]

@@ -148,23 +148,6 @@ fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
 
 /// Issue 24: a `[refine]` spec runs as one array per level, each planned by the merge
 /// of the levels before (afterok chain), to the tables of a single-process run.
-const REFINED: &str = r#"name = "slurm-refine"
-system = "II"
-[params]
-D = 1.5
-[run]
-sample_period = 60
-transient = 50
-record = 50
-[grid]
-Omega = { from = 0.5, to = 4.0, n = 6 }
-[refine]
-levels = 2
-[outputs]
-lyapunov = false
-poincare = false
-tables = false
-"#;
 
 #[test]
 #[ignore = "needs slurm-wlm and munge; .ci/run runs it"]
@@ -174,7 +157,8 @@ fn refinement_levels_run_as_chained_arrays_issue_24() {
     std::fs::create_dir_all(&root).unwrap();
     let cluster = Cluster::start(&root.join("slurm"));
     let spec = root.join("spec.toml");
-    std::fs::write(&spec, REFINED).unwrap();
+    // the refinement tests' line, 2 levels
+    std::fs::write(&spec, crate::refine::LINE.replace("levels = 3", "levels = 2")).unwrap();
     let s = spec.to_str().unwrap();
     let whole = root.join("whole");
     let (c, _, e) = gearsweep(&cluster, &["run", s, "--out", whole.to_str().unwrap(), "--quiet"], &[]);
