@@ -3,6 +3,7 @@
 //! classical RK4 driver [`Rk4`] that advances any such system with its tangent vectors,
 //! and the gear-bearing system itself ([`GearSystem`]).
 
+pub mod floquet;
 pub mod gear;
 pub mod lanes;
 pub mod observer;

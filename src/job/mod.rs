@@ -10,15 +10,17 @@ use crate::integrate::lanes::{drive, Batch, Kernel, LaneEngine, LaneTask};
 use std::cell::RefCell;
 use std::ops::ControlFlow;
 
+use crate::integrate::floquet::{monodromy_with, multipliers, Multiplier};
 use crate::integrate::rk4::{ready, OneJob, StepEngine};
 use crate::integrate::{GearSystem, Rk4, Stop};
 use crate::model::tables::PhaseTable;
 use crate::model::thermal::{flash_at_mean_force, ThermalTables};
 use crate::model::wear::wear_table;
+use crate::model::N_STATE;
 use crate::model::{Model, XH};
 use crate::observe::bins::ForceBins;
 use crate::observe::eccentricity::MaxEccentricity;
-use crate::observe::regime::{classify, Regime, RegimeSettings};
+use crate::observe::regime::{classify_with, spreads, unresolved_reason, Motion, RegimeSettings};
 use crate::observe::stats::CoordStats;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -100,7 +102,10 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
             res.message = Some(format!("{what} is not finite"));
         }
     }
-    res.motion = motion(job, &res);
+    motion(job, &mut res);
+    if job.outputs.floquet && res.status == Status::Ok && res.motion.motion == Motion::Periodic {
+        res.floquet = floquet(&mut run, res.motion.n as u64).await;
+    }
     if !job.outputs.poincare {
         res.poincare = Vec::new();
     }
@@ -255,14 +260,31 @@ async fn system_iii<E: StepEngine<GearSystem> + ?Sized>(
 }
 
 /// The motion of the recorded window from its Poincaré points (all 18 coordinates;
-/// the 0-1 test on Xh) and the top exponent, if computed.
-fn motion(job: &JobInput, res: &JobResult) -> Regime {
+/// the 0-1 test on Xh) and the top exponent, if computed, with the spreads it rests on;
+/// an `ok` row that stays unresolved says why in its message.
+fn motion(job: &JobInput, res: &mut JobResult) {
     let r = &job.run;
     let s = RegimeSettings { max_period: r.max_period as usize, motion_tol: r.motion_tol, lyapunov_tol: r.lyapunov_tol };
     let points: Vec<&[f64]> = res.poincare.iter().map(|p| &p.state[..]).collect();
     let phi: Vec<f64> = res.poincare.iter().map(|p| p.state[XH]).collect();
     let lambda = res.top_lyapunov.or_else(|| res.lyapunov_spectrum.as_ref().and_then(|v| v.first().copied()));
-    classify(&points, &phi, lambda, res.stop_tau.is_some(), &s)
+    let spreads = spreads(&points, s.max_period);
+    let g = classify_with(&spreads, &points, &phi, lambda, res.stop_tau.is_some(), &s);
+    if g.motion == Motion::Unresolved && res.status == Status::Ok && res.message.is_none() {
+        res.message = Some(unresolved_reason(&g, &spreads, points.len(), lambda, &s));
+    }
+    res.motion = g;
+    res.spreads = spreads;
+}
+
+/// The Floquet multipliers of the `n`-period map at the end of the recorded window: the
+/// run continues `n` periods from its final state on a copy (its final state, period and
+/// reductions stay the record's), carrying the 18 columns of the identity through the
+/// job's engine. `None` if the continuation stops or the eigenvalues cannot be had.
+async fn floquet<E: StepEngine<GearSystem> + ?Sized>(run: &mut Run<'_, E>, n: u64) -> Option<Vec<Multiplier>> {
+    let mut cols = vec![[0.0; N_STATE]; N_STATE];
+    monodromy_with(&mut run.rk, run.n, &run.s, n, &mut cols, run.engine).await.ok()?;
+    multipliers(&cols)
 }
 
 /// The first reduction of a result that is infinite or NaN, by column name.

@@ -79,10 +79,10 @@ impl Recorder {
             if k > 0 { random_orthonormal(k, N_STATE, &mut seeded_rng(job.run.lyapunov_seed, job.job_id)) } else { vec![] };
         let lyapunov = (k > 0).then(|| {
             if k == 1 {
-                Lyapunov::new(1, N_STATE, ns, sys.model().d.period)
+                Lyapunov::with_error(1, N_STATE, ns, sys.model().d.period, periods)
             } else {
                 let chunk = ns / sys.bins();
-                Lyapunov::new(k, N_STATE, chunk, chunk as f64 * crate::integrate::System::h(sys))
+                Lyapunov::with_error(k, N_STATE, chunk, chunk as f64 * crate::integrate::System::h(sys), periods * sys.bins())
             }
         });
         let obs = Analyses {
@@ -103,9 +103,11 @@ impl Recorder {
         res.moments = a.stats.moments();
         res.max_h_rho = a.guard.max_h_rho();
         res.step_warning = res.max_h_rho.is_some_and(|x| x > GUARD_LIMIT);
+        let err = a.lyapunov.as_ref().and_then(|l| l.top_error());
         if let Some(ex) = a.lyapunov.and_then(|l| l.exponents()) {
             if job.outputs.lyapunov {
                 res.top_lyapunov = Some(ex[0]);
+                res.top_lyapunov_err = err;
             }
             if job.outputs.lyapunov_spectrum > 0 {
                 res.lyapunov_spectrum = Some(ex);

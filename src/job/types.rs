@@ -105,6 +105,10 @@ pub struct Outputs {
     pub tables: bool,
     /// > 0: that many state samples per period of the recorded window
     pub trajectory: u32,
+    /// Floquet multipliers of the n-period map of a periodic row (issue 25); not written
+    /// to a manifest when off, so specs without it keep their manifests
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub floquet: bool,
 }
 
 impl Default for Outputs {
@@ -117,6 +121,7 @@ impl Default for Outputs {
             spectrum_max: 4.0,
             tables: true,
             trajectory: 0,
+            floquet: false,
         }
     }
 }
@@ -333,10 +338,16 @@ pub struct JobResult {
     pub max_eccentricity: f64,
     /// top Lyapunov exponent of the recorded window (1/τ)
     pub top_lyapunov: Option<f64>,
+    /// the standard error of top_lyapunov by batch means (1/τ)
+    pub top_lyapunov_err: Option<f64>,
     /// the first k exponents, largest first (1/τ)
     pub lyapunov_spectrum: Option<Vec<f64>>,
     /// the motion of the recorded window (issue 13)
     pub motion: Regime,
+    /// spread(n) of the recorded Poincaré points for n = 1 … max_period (issue 25)
+    pub spreads: Vec<f64>,
+    /// the Floquet multipliers of a periodic row's n-period map, largest modulus first
+    pub floquet: Option<Vec<crate::integrate::floquet::Multiplier>>,
     /// moments of the 9 coordinates over the recorded steps
     pub moments: Option<[Moments; 9]>,
     /// largest h·ρ(J) over the recorded period ends
@@ -354,7 +365,7 @@ pub struct JobResult {
     /// (recorded period index k, τ, state)
     pub trajectory: Vec<(u32, f64, State)>,
     /// why the status is not `ok` where a stop τ does not say it (a panic's message,
-    /// the reduction that is not finite)
+    /// the reduction that is not finite), or why an `ok` row's motion is `unresolved`
     pub message: Option<String>,
     /// wall time of the job (s)
     pub elapsed_s: f64,
@@ -394,8 +405,11 @@ impl JobResult {
             wear_dynamic_mean_um: None,
             max_eccentricity: 0.0,
             top_lyapunov: None,
+            top_lyapunov_err: None,
             lyapunov_spectrum: None,
             motion: Regime { motion: Motion::Unresolved, n: 0, spread: None, k: None },
+            spreads: Vec::new(),
+            floquet: None,
             moments: None,
             max_h_rho: None,
             step_warning: false,

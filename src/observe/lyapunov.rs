@@ -38,8 +38,9 @@ pub fn random_orthonormal(k: usize, dim: usize, rng: &mut ChaCha8Rng) -> Vec<Sta
 }
 
 /// Orthonormalises `vectors` in place (Gram–Schmidt order, by QR; one vector is divided
-/// by its norm) and adds ln|R_jj| to `log_sum[j]` when given.
-pub fn orthonormalise(vectors: &mut [State], dim: usize, log_sum: Option<&mut [f64]>) {
+/// by its norm) and adds ln|R_jj| to `log_sum[j]` when given; returns ln|R_00|, the
+/// first vector's stretch.
+pub fn orthonormalise(vectors: &mut [State], dim: usize, log_sum: Option<&mut [f64]>) -> f64 {
     let k = vectors.len();
     if k == 1 {
         let v = &mut vectors[0];
@@ -48,13 +49,14 @@ pub fn orthonormalise(vectors: &mut [State], dim: usize, log_sum: Option<&mut [f
         if let Some(l) = log_sum {
             l[0] += n.ln();
         }
-        return;
+        return n.ln();
     }
     let a = Mat::<f64>::from_fn(dim, k, |i, j| vectors[j][i]);
     let qr = a.as_ref().qr();
     let r = qr.thin_R();
     let q = qr.compute_thin_Q();
     let mut log_sum = log_sum;
+    let first = r[(0, 0)].abs().ln();
     for (j, v) in vectors.iter_mut().enumerate() {
         let d = r[(j, j)];
         let sign = if d < 0.0 { -1.0 } else { 1.0 };
@@ -65,6 +67,7 @@ pub fn orthonormalise(vectors: &mut [State], dim: usize, log_sum: Option<&mut [f
             *x = sign * q[(i, j)];
         }
     }
+    first
 }
 
 /// The renormalisation schedule and the running sums of ln|R_jj|: after every step k with
@@ -79,14 +82,53 @@ pub struct Lyapunov {
     dim: usize,
     log_sum: Vec<f64>,
     time: f64,
+    /// ln|R_00| of every renormalisation, for the error estimate (capacity reserved up
+    /// front: the step allocates nothing)
+    top: Vec<f64>,
 }
+
+/// The number of consecutive batches [`Lyapunov::top_error`] splits the window into.
+pub const ERROR_BATCHES: usize = 10;
 
 impl Lyapunov {
     /// The schedule for `k` vectors of dimension `dim`, renormalised every `every` steps
     /// (a divisor of the steps per period) that span `dt` of time.
     pub fn new(k: usize, dim: usize, every: usize, dt: f64) -> Self {
         assert!(every >= 1 && k >= 1 && dim <= N_STATE);
-        Lyapunov { every, count: 0, dt, dim, log_sum: vec![0.0; k], time: 0.0 }
+        Lyapunov { every, count: 0, dt, dim, log_sum: vec![0.0; k], time: 0.0, top: Vec::new() }
+    }
+
+    /// [`Lyapunov::new`] that keeps the stretch of each of up to `renormalisations`
+    /// renormalisations for [`Lyapunov::top_error`].
+    pub fn with_error(k: usize, dim: usize, every: usize, dt: f64, renormalisations: usize) -> Self {
+        Lyapunov { top: Vec::with_capacity(renormalisations), ..Lyapunov::new(k, dim, every, dt) }
+    }
+
+    /// The standard error of the top exponent by batch means (`top_lyapunov_err`): the
+    /// renormalisations kept are cut into [`ERROR_BATCHES`] consecutive batches of
+    /// (nearly) equal length, λ_b is each batch's own estimate, and the error is their
+    /// standard deviation over √B, s_b/√B. λ1 is the time average of the stretching rate,
+    /// a correlated stationary series; once a batch is longer than the correlation time
+    /// of that series (a few periods for a chaotic response, so batches of 10 or more
+    /// periods with the default record) the batch estimates are nearly independent and
+    /// this is the standard error of their mean (Flyvbjerg & Petersen 1989, J. Chem. Phys.
+    /// 91:461). It measures the statistical scatter of the finite window, not the bias
+    /// of a transient not yet settled. `None` with fewer than 2 renormalisations kept.
+    pub fn top_error(&self) -> Option<f64> {
+        let n = self.top.len();
+        let b = ERROR_BATCHES.min(n);
+        if b < 2 {
+            return None;
+        }
+        let est: Vec<f64> = (0..b)
+            .map(|i| {
+                let (lo, hi) = (i * n / b, (i + 1) * n / b);
+                self.top[lo..hi].iter().sum::<f64>() / ((hi - lo) as f64 * self.dt)
+            })
+            .collect();
+        let mean = est.iter().sum::<f64>() / b as f64;
+        let var = est.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (b - 1) as f64;
+        Some((var / b as f64).sqrt())
     }
 
     /// The exponents so far (per unit time), `None` before the first renormalisation.
@@ -105,7 +147,10 @@ impl<S: System> Observer<S> for Lyapunov {
         self.count += 1;
         if self.count == self.every {
             self.count = 0;
-            orthonormalise(tangents, self.dim, Some(&mut self.log_sum));
+            let first = orthonormalise(tangents, self.dim, Some(&mut self.log_sum));
+            if self.top.len() < self.top.capacity() {
+                self.top.push(first);
+            }
             self.time += self.dt;
         }
     }

@@ -15,3 +15,4 @@ pub mod spectrum;
 pub mod stats;
 pub mod step_guard;
 pub mod trajectory;
+pub mod transitions;

@@ -266,9 +266,31 @@ pub fn same_attractor_at(a: &[&[f64]], res_a: f64, b: &[&[f64]], res_b: f64, tol
 /// observable of the 0-1 test (one coordinate of the same points), `lambda` the top
 /// Lyapunov exponent if computed, and `stopped` when the job ended early.
 pub fn classify(points: &[&[f64]], phi: &[f64], lambda: Option<f64>, stopped: bool, s: &RegimeSettings) -> Regime {
+    classify_with(&spreads(points, s.max_period), points, phi, lambda, stopped, s)
+}
+
+/// `spread(n)` for n = 1 … `max_period`, as far as the record has pairs n apart (so
+/// shorter than `max_period` when it has max_period or fewer points): the `poincare_spreads`
+/// column, from which a user can re-threshold `motion_tol` without re-running. Empty
+/// when a point is not finite.
+pub fn spreads(points: &[&[f64]], max_period: usize) -> Vec<f64> {
+    if points.iter().any(|p| p.iter().any(|x| !x.is_finite())) {
+        return Vec::new();
+    }
+    (1..=max_period).map_while(|n| spread(points, n)).collect()
+}
+
+/// [`classify`] with the sequence's [`spreads`] computed beforehand.
+pub fn classify_with(
+    spreads: &[f64],
+    points: &[&[f64]],
+    phi: &[f64],
+    lambda: Option<f64>,
+    stopped: bool,
+    s: &RegimeSettings,
+) -> Regime {
     let k = test01(phi);
-    // spread(n) for n = 1 ..= max_period, once (None where the record has no pair n apart)
-    let spreads: Vec<Option<f64>> = (1..=s.max_period).map(|n| spread(points, n)).collect();
+    let spreads: Vec<Option<f64>> = (0..s.max_period).map(|i| spreads.get(i).copied()).collect();
     let spread_min = spreads.iter().flatten().copied().min_by(f64::total_cmp);
     if stopped {
         return Regime { motion: Motion::Stopped, n: 0, spread: spread_min, k };
@@ -294,6 +316,40 @@ pub fn classify(points: &[&[f64]], phi: &[f64], lambda: Option<f64>, stopped: bo
     };
     let n = if motion == Motion::QuasiPeriodic { groups(points) } else { 0 };
     Regime { motion, n, spread: spread_min, k }
+}
+
+/// Why a row is `unresolved`, and what would resolve it: the `message` of such a row.
+/// `points` is the number of recorded Poincaré points (one per recorded period),
+/// `lambda` the top exponent if computed.
+pub fn unresolved_reason(g: &Regime, spreads: &[f64], points: usize, lambda: Option<f64>, s: &RegimeSettings) -> String {
+    let closest = spreads
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, d)| format!("the closest is spread({}) = {d:.3e}", i + 1))
+        .unwrap_or_else(|| "no two points are a period apart".into());
+    let no_period = format!("no period n ≤ {} repeats within motion_tol = {} ({closest})", s.max_period, s.motion_tol);
+    let Some(k) = g.k else {
+        if spreads.is_empty() && points > 0 {
+            return "a recorded Poincaré point is not finite".into();
+        }
+        return format!(
+            "{no_period}, and {points} Poincaré points are too few for the 0-1 test (it needs {MIN_POINTS_TEST01}): record at least {MIN_POINTS_TEST01} periods"
+        );
+    };
+    let k_says = if k > K_CHAOS { "chaos" } else { "regular motion" };
+    let (l_says, l) = match lambda {
+        Some(l) if l > s.lyapunov_tol => ("chaos", l),
+        Some(l) => ("regular motion", l),
+        None => ("nothing", f64::NAN),
+    };
+    format!(
+        "the indicators disagree: the 0-1 test says {k_says} (K = {k:.3}; chaos above {K_CHAOS}) and the top Lyapunov exponent \
+         says {l_says} (λ1 = {l:.3e} 1/τ; chaos above lyapunov_tol = {}); {no_period}. A longer record (now {points} periods: \
+         with 200 points the 0-1 test often misses chaos that 1000 points show) may resolve it; a larger max_period or \
+         motion_tol, if the band is a period",
+        s.lyapunov_tol
+    )
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 //! Nothing else in the code base spells these paths.
 
 use super::manifest::{is_hash, short, FileSum, Manifest};
-use super::rows::TABLES;
+use super::rows::FILES;
 use super::StoreError;
 use std::path::{Path, PathBuf};
 
@@ -106,7 +106,7 @@ impl ResultsDir {
     /// The size and SHA-256 of every table file present, in table order (what the
     /// manifest records).
     pub fn table_sums(&self) -> Result<Vec<FileSum>, StoreError> {
-        TABLES.iter().filter(|t| self.table(t).exists()).map(|t| FileSum::of(&self.root, &format!("{t}.parquet"))).collect()
+        FILES.iter().filter(|t| self.table(t).exists()).map(|t| FileSum::of(&self.root, &format!("{t}.parquet"))).collect()
     }
     /// Whether the run is complete (its manifest exists).
     pub fn is_complete(&self) -> bool {
@@ -197,7 +197,7 @@ impl ResultsDir {
         if rest.is_empty() {
             return Found::Nothing;
         }
-        if rest.iter().any(|n| TABLES.iter().any(|t| **n == format!("{t}.parquet"))) {
+        if rest.iter().any(|n| FILES.iter().any(|t| **n == format!("{t}.parquet"))) {
             return Found::Broken(format!(
                 "{}: holds result tables but no manifest.json (an interrupted merge or compaction?), so which spec wrote them is unknown",
                 out.display()
@@ -208,7 +208,7 @@ impl ResultsDir {
 
     /// Removes every table and the manifest (what a new run or merge replaces).
     pub fn remove_tables(&self) -> Result<(), StoreError> {
-        for t in TABLES {
+        for t in FILES {
             let p = self.table(t);
             if p.exists() {
                 std::fs::remove_file(&p).map_err(|e| StoreError::at(&p, e))?;

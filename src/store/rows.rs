@@ -3,12 +3,20 @@
 
 use super::schema::{self, TableSchema};
 use super::{Columns, SchemaError};
+use crate::integrate::floquet::modulus;
 use crate::job::JobResult;
 use crate::model::{Params, RunSettings, State, COORDS, N_COORDS, XH};
+use crate::observe::regime::Motion;
 
 /// The tables of a results directory, in writing order (`runs` last: a part is complete
 /// once its runs file exists).
 pub const TABLES: [&str; 6] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "runs"];
+
+/// The table derived from the runs rows once a run or merge is whole (issue 25).
+pub const DERIVED: &str = "bifurcations";
+
+/// Every table file a results directory may hold: [`TABLES`], then [`DERIVED`].
+pub const FILES: [&str; 7] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "runs", DERIVED];
 
 /// The state columns: 9 positions then 9 velocities `d<coord>`.
 pub fn state_columns() -> Vec<String> {
@@ -67,11 +75,19 @@ impl TableRows {
         runs.str("status", Some(r.status.as_str()))?;
         runs.f64("stop_tau", r.stop_tau)?;
         runs.f64("top_lyapunov", r.top_lyapunov)?;
+        runs.f64("top_lyapunov_err", r.top_lyapunov_err)?;
         runs.list("lyapunov_spectrum", r.lyapunov_spectrum.clone())?;
-        runs.str("motion", Some(r.motion.motion.as_str()))?;
-        runs.u32("motion_n", Some(r.motion.n))?;
+        let m = r.motion.motion;
+        runs.str("motion", Some(m.as_str()))?;
+        runs.u32("motion_n", (m == Motion::Periodic).then_some(r.motion.n))?;
+        runs.u32("motion_groups", (m == Motion::QuasiPeriodic).then_some(r.motion.n))?;
         runs.f64("poincare_spread", r.motion.spread)?;
+        runs.list("poincare_spreads", (!r.spreads.is_empty()).then(|| r.spreads.clone()))?;
         runs.f64("test01_K", r.motion.k)?;
+        let fl = r.floquet.as_ref();
+        runs.list("floquet_re", fl.map(|f| f.iter().map(|m| m.0).collect()))?;
+        runs.list("floquet_im", fl.map(|f| f.iter().map(|m| m.1).collect()))?;
+        runs.f64("floquet_max", fl.and_then(|f| f.first()).map(|&m| modulus(m)))?;
         // the basin label is computed over the whole sweep when it is compacted
         runs.u32("attractor", None)?;
         runs.str("direction", r.direction.map(|d| d.as_str()))?;

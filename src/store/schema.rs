@@ -137,11 +137,17 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 43] = [
+const RUNS_RESULTS: [Column; 49] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
     f("top_lyapunov", "1/τ", "top Lyapunov exponent of the recorded window", "top Lyapunov exponent (1/τ)"),
+    f(
+        "top_lyapunov_err",
+        "1/τ",
+        "standard error of top_lyapunov: the scatter of its estimates over 10 consecutive batches of the window, over √10",
+        "error of the top Lyapunov exponent (1/τ)",
+    ),
     col("lyapunov_spectrum", Kind::ListF64, "1/τ", "the first lyapunov_spectrum exponents, largest first", ""),
     col(
         "motion",
@@ -150,14 +156,31 @@ const RUNS_RESULTS: [Column; 43] = [
         "periodic, quasi_periodic, chaotic, stopped or unresolved (from the recorded Poincaré points)",
         "",
     ),
-    col("motion_n", Kind::U32, "", "periodic: the period n (nT); quasi_periodic: the groups of points; else 0", "motion n"),
+    col("motion_n", Kind::U32, "", "periodic: the period n (nT); null for every other motion", "period n"),
+    col("motion_groups", Kind::U32, "", "quasi_periodic: the groups of Poincaré points visited in turn; else null", "groups of a quasi-periodic row"),
     f(
         "poincare_spread",
         "",
         "largest distance of Poincaré points motion_n periods apart (periodic), else the smallest over n ≤ max_period",
         "Poincaré spread",
     ),
+    col(
+        "poincare_spreads",
+        Kind::ListF64,
+        "",
+        "spread(n), the largest distance of Poincaré points n periods apart, for n = 1 … max_period (as far as the record has pairs): re-threshold motion_tol without re-running",
+        "",
+    ),
     f("test01_K", "", "the 0-1 test for chaos on the Poincaré Xh (≈ 0 regular, ≈ 1 chaotic)", "0-1 test K"),
+    col(
+        "floquet_re",
+        Kind::ListF64,
+        "",
+        "[outputs] floquet: real parts of the 18 multipliers of the motion_n-period map at the record's end, largest modulus first; null unless periodic",
+        "",
+    ),
+    col("floquet_im", Kind::ListF64, "", "imaginary parts of the same multipliers, in the same order (+im first of a pair)", ""),
+    f("floquet_max", "", "the largest multiplier modulus (< 1: the periodic orbit is stable); null unless floquet_re is", "largest Floquet multiplier |μ|"),
     col(
         "attractor",
         Kind::U32,
@@ -208,7 +231,7 @@ const RUNS_RESULTS: [Column; 43] = [
     col("periods_done", Kind::U64, "", "mesh periods completed from the start of the job", ""),
     col("final_period", Kind::U64, "", "the mesh period final_state is at: where the next job of a seed_from_previous chain continues", ""),
     col("final_state", Kind::ListF64, "", "the 18 state entries at the end (or before the failing step)", ""),
-    col("message", Kind::Str, "", "why the status is not ok, where stop_tau does not say it", ""),
+    col("message", Kind::Str, "", "why the status is not ok, where stop_tau does not say it; for an unresolved motion, which indicators disagreed and what would resolve it", ""),
     f("elapsed_s", "s", "wall time of the job (the one column that measures time)", ""),
 ];
 
@@ -283,6 +306,44 @@ fn build() -> [TableSchema; 6] {
 
 static SCHEMAS: LazyLock<[TableSchema; 6]> = LazyLock::new(build);
 
+fn build_bifurcations() -> TableSchema {
+    let s = |name, doc| col(name, Kind::Str, "", doc, "");
+    TableSchema {
+        name: "bifurcations",
+        doc: "one row per transition between neighbouring points of a line of the first axis (issue 25; derived from runs at compaction and merge)",
+        columns: vec![
+            s("axis", "the first axis's parameter: the line runs along it"),
+            s("at", "the other axes' values on this line, as `name = value` (empty for a 1-D sweep)"),
+            col("at_values", Kind::ListF64, "", "the other axes' values, in grid order", ""),
+            s("direction", "up or down (a seed_from_previous chain), both (an end of a hysteresis band), else null"),
+            f("a", "", "the bracket's lower end: the value of the axis at the lower point", ""),
+            f("b", "", "the bracket's upper end", ""),
+            f("width", "", "b − a: how well the transition is located", "bracket width"),
+            f("located", "", "the located value, the bracket's midpoint", ""),
+            col("level", Kind::U32, "", "the finer [refine] level of the two points", ""),
+            s("kind", "period_doubling, fold, neimark_sacker, chaos_onset, chaos_exit or other"),
+            s("reason", "the evidence the kind rests on, or why it is other"),
+            s("side_a", "the verdict at a: periodic nT, quasi_periodic (g groups), chaotic, unresolved, stopped, or the status"),
+            s("side_b", "the verdict at b"),
+            col("job_a", Kind::U64, "", "the job at a (its runs row)", ""),
+            col("job_b", Kind::U64, "", "the job at b", ""),
+            f("lambda_a", "1/τ", "top Lyapunov exponent at a", ""),
+            f("lambda_b", "1/τ", "top Lyapunov exponent at b", ""),
+            f("multiplier_re", "", "the Floquet multiplier the kind rests on (real part), if one does", ""),
+            f("multiplier_im", "", "its imaginary part", ""),
+            f("response_a", "", "the response compared for jumps (rms_xh) at a", ""),
+            f("response_b", "", "the response at b", ""),
+        ],
+    }
+}
+
+static BIFURCATIONS: LazyLock<TableSchema> = LazyLock::new(build_bifurcations);
+
+/// The schema of `bifurcations.parquet`, the one table derived from the others' rows.
+pub fn bifurcations() -> &'static TableSchema {
+    &BIFURCATIONS
+}
+
 /// Every table, in writing order (`runs` last: a part is complete once its runs file exists).
 pub fn tables() -> &'static [TableSchema; 6] {
     &SCHEMAS
@@ -304,7 +365,7 @@ pub fn find_column(name: &str) -> Option<&'static Column> {
 pub fn markdown() -> String {
     let mut out = String::new();
     let settable = Params::NAMES.len() + RunSettings::NAMES.len();
-    for t in tables() {
+    for t in tables().iter().chain(std::iter::once(bifurcations())) {
         out.push_str(&format!("`{}.parquet`: {}.\n\n| column | type | unit | what |\n|---|---|---|---|\n", t.name, t.doc));
         let mut params_written = false;
         let mut state_written = false;

@@ -23,7 +23,7 @@ use super::shard::Units;
 use super::spec::{text_hash, Spec};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, short, Manifest};
-use crate::store::rows::TABLES;
+use crate::store::rows::{FILES, TABLES};
 use crate::store::{job_ids, read_meta};
 use arrow_array::{Array, StringArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -82,7 +82,7 @@ const SHOWN: usize = 10;
 
 /// The table file names a manifest may record.
 fn table_file(name: &str) -> bool {
-    TABLES.iter().any(|t| name == format!("{t}.parquet"))
+    FILES.iter().any(|t| name == format!("{t}.parquet"))
 }
 
 /// Entries of a results directory that no checksum covers, each with what it may be.
@@ -233,7 +233,7 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
             problems.push(format!(
                 "manifest.json: files entry {:?} is not a table file of a results directory (allowed: {}); it was not read",
                 f.path,
-                TABLES.iter().map(|t| format!("{t}.parquet")).collect::<Vec<_>>().join(", ")
+                FILES.iter().map(|t| format!("{t}.parquet")).collect::<Vec<_>>().join(", ")
             ));
             continue;
         }
@@ -578,7 +578,7 @@ fn check_rows(
     }
     // Each table's metadata is the manifest's.
     let m = &c.manifest;
-    for t in TABLES {
+    for t in FILES {
         let path = rd.table(t);
         if !path.is_file() {
             continue;

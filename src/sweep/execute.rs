@@ -329,6 +329,7 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
     compact_dir(&dir, &meta, &compaction_groups(scan.ranges), &key)?;
     if opts.shard.is_none() {
         super::basin::label_runs(&plan, &dir)?;
+        super::bifurcations::write(&plan.spec, &dir, &meta)?;
     }
     let wall = started.elapsed().as_secs_f64();
     let mut all_counts: BTreeMap<String, u64> = BTreeMap::new();

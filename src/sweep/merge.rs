@@ -11,7 +11,7 @@ use super::RunError;
 use crate::signals::Signals;
 use crate::store::dir::{remove_stale_tmp, Found, ResultsDir};
 use crate::store::manifest::Manifest;
-use crate::store::rows::TABLES;
+use crate::store::rows::{DERIVED, TABLES};
 use crate::store::{write_text, StoreError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -393,5 +393,10 @@ fn merge_into(
     }
     // the basin labels compare the jobs of every shard
     super::basin::label_runs(plan, &ResultsDir::new(stage))?;
+    // the transitions run along lines that cross the shards
+    super::bifurcations::write(&plan.spec, &ResultsDir::new(stage), &meta)?;
+    if ResultsDir::new(stage).table(DERIVED).exists() {
+        written.push(DERIVED);
+    }
     Ok(written)
 }

@@ -2,6 +2,7 @@
 //! shards and merge.
 
 pub mod basin;
+pub mod bifurcations;
 pub mod check;
 pub mod execute;
 pub mod merge;

@@ -78,7 +78,8 @@ pub const PROFILE_VALUES: &str = "profile_values";
 
 const PROFILE_FILE_KEYS: [&str; 2] = ["description", "params"];
 
-const OUTPUT_KEYS: [&str; 7] = ["lyapunov", "lyapunov_spectrum", "poincare", "spectrum", "spectrum_max", "tables", "trajectory"];
+const OUTPUT_KEYS: [&str; 8] =
+    ["floquet", "lyapunov", "lyapunov_spectrum", "poincare", "spectrum", "spectrum_max", "tables", "trajectory"];
 
 struct Ctx<'a> {
     file: &'a str,
@@ -305,6 +306,7 @@ impl Spec {
                 "poincare" => outputs.poincare = as_bool()?,
                 "spectrum" => outputs.spectrum = as_bool()?,
                 "tables" => outputs.tables = as_bool()?,
+                "floquet" => outputs.floquet = as_bool()?,
                 "lyapunov_spectrum" => outputs.lyapunov_spectrum = as_count(18)?,
                 "trajectory" => outputs.trajectory = as_count(1 << 16)?,
                 "spectrum_max" => {

@@ -12,8 +12,9 @@ pub const MAX_LEVELS: u32 = 12;
 /// The keys of `[refine]`.
 pub const REFINE_KEYS: [&str; 2] = ["levels", "on"];
 
-/// The default `on`: a boundary is where the motion class or its period changes.
-pub const DEFAULT_ON: [&str; 2] = ["motion", "motion_n"];
+/// The default `on`: a boundary is where the motion class, its period or a quasi-periodic
+/// row's group count changes.
+pub const DEFAULT_ON: [&str; 3] = ["motion", "motion_n", "motion_groups"];
 
 /// One column neighbours must agree on.
 #[derive(Debug, Clone, PartialEq)]
