@@ -23,8 +23,11 @@ enum Command {
     Plan(cli::plan::Args),
     /// Write (and with --submit, submit) a Slurm job array of N shards plus a merge job.
     Slurm(cli::slurm::Args),
-    /// Status counts and ranges of the main columns of a results directory.
+    /// Status counts, motion counts, transitions and ranges of the main columns of a results directory.
     Inspect(cli::inspect::Args),
+    /// The located and typed transitions of a results directory (bifurcations.parquet),
+    /// line by line: period doublings, folds, Neimark–Sacker, chaos onset and exit.
+    Bifurcations(cli::bifurcations::Args),
     /// List the columns of every table the engine writes (name, type, unit, meaning), as Markdown.
     Columns,
     /// Draw a figure (PNG or SVG) or a Markdown table from a results directory.
@@ -55,6 +58,7 @@ fn main() -> ExitCode {
         Command::Plan(a) => cli::plan::run(a),
         Command::Slurm(a) => cli::slurm::run(a),
         Command::Inspect(a) => cli::inspect::run(a),
+        Command::Bifurcations(a) => cli::bifurcations::run(a),
         Command::Columns => cli::columns::run(),
         Command::Plot(a) => cli::plot::run(a),
         Command::Verify(a) => cli::verify::run(a),

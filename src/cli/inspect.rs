@@ -45,22 +45,8 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
             return Ok(ExitCode::SUCCESS);
         }
     }
-    if rd.manifest().exists() {
-        // the counts below come from the rows: first make sure they are the manifest's
-        let signals = gearsweep::signals::Signals::register();
-        match gearsweep::sweep::check::check_dir(dir, &|| signals.raised()) {
-            Err(gearsweep::sweep::check::CheckError::Usage(m)) => return Err(UsageError(m)),
-            Err(gearsweep::sweep::check::CheckError::Interrupted(s)) => return Ok(ExitCode::from(128 + s as u8)),
-            Ok(c) if !c.problems.is_empty() => {
-                eprintln!("error: {}: does not match its manifest, so its counts cannot be trusted:", dir.display());
-                for p in &c.problems {
-                    eprintln!("  {p}");
-                }
-                eprintln!("run gearsweep verify {} for the whole comparison", sh(&dir.display().to_string()));
-                return Ok(ExitCode::from(1));
-            }
-            Ok(_) => {}
-        }
+    if let Some(code) = trusted(dir)? {
+        return Ok(code);
     }
     if !runs.exists() {
         let parts = rd.parts();
@@ -106,6 +92,8 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         }
         println!("status    {counts:?}");
     }
+    motion_counts(&b);
+    transition_counts(&rd);
     let runs_schema = gearsweep::store::schema::table("runs").expect("runs is declared");
     for col in [
         "top_lyapunov",
@@ -131,4 +119,43 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The rows per motion (and period): "periodic 1T 40, periodic 2T 12, chaotic 3, …".
+fn motion_counts(b: &arrow_array::RecordBatch) {
+    use arrow_array::cast::AsArray;
+    use arrow_array::Array;
+    let (Some(m), Some(n)) = (
+        b.column_by_name("motion").and_then(|c| c.as_string_opt::<i32>()),
+        b.column_by_name("motion_n").and_then(|c| c.as_primitive_opt::<arrow_array::types::UInt32Type>()),
+    ) else {
+        return;
+    };
+    let mut counts = std::collections::BTreeMap::<(String, u32), u64>::new();
+    for i in 0..b.num_rows() {
+        let what = if m.is_valid(i) { m.value(i).to_string() } else { "null".into() };
+        *counts.entry((what, if n.is_valid(i) { n.value(i) } else { 0 })).or_default() += 1;
+    }
+    let list: Vec<String> =
+        counts.iter().map(|((m, n), c)| if *n > 0 { format!("{m} {n}T {c}") } else { format!("{m} {c}") }).collect();
+    println!("motion    {}", list.join(", "));
+}
+
+/// The transitions per kind, from bifurcations.parquet.
+fn transition_counts(rd: &gearsweep::store::dir::ResultsDir) {
+    use arrow_array::cast::AsArray;
+    let path = rd.table(gearsweep::store::rows::DERIVED);
+    let Ok((b, _)) = gearsweep::store::read_parquet(&path) else { return };
+    let Some(k) = b.column_by_name("kind").and_then(|c| c.as_string_opt::<i32>()) else { return };
+    let mut counts = std::collections::BTreeMap::<&str, u64>::new();
+    for s in k.iter().flatten() {
+        *counts.entry(s).or_default() += 1;
+    }
+    let list: Vec<String> = counts.iter().map(|(k, c)| format!("{k} {c}")).collect();
+    println!(
+        "transitions {} ({}); gearsweep bifurcations {} lists them",
+        b.num_rows(),
+        if list.is_empty() { "none".to_string() } else { list.join(", ") },
+        sh(&rd.path().display().to_string())
+    );
 }

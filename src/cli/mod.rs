@@ -27,6 +27,7 @@ macro_rules! eprintln {
 }
 
 pub mod archive;
+pub mod bifurcations;
 pub mod columns;
 pub mod inspect;
 pub mod merge;
@@ -128,5 +129,28 @@ fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::archive::Unpack
         }
         Err(UnpackError::Usage(m)) => Err(UsageError(m)),
         Err(UnpackError::Interrupted(s)) => Err(UsageError(format!("{}: unpacking stopped by signal {s}", path.display()))),
+    }
+}
+
+/// For a directory with a manifest: checks it against the manifest first (what is read
+/// from it must be what the run wrote). `Some(code)` when it does not match (printed) or
+/// the check was interrupted; `None` when it matches or has no manifest.
+fn trusted(dir: &Path) -> Result<Option<ExitCode>, UsageError> {
+    if !gearsweep::store::dir::ResultsDir::new(dir).manifest().exists() {
+        return Ok(None);
+    }
+    let signals = gearsweep::signals::Signals::register();
+    match gearsweep::sweep::check::check_dir(dir, &|| signals.raised()) {
+        Err(gearsweep::sweep::check::CheckError::Usage(m)) => Err(UsageError(m)),
+        Err(gearsweep::sweep::check::CheckError::Interrupted(s)) => Ok(Some(ExitCode::from(128 + s as u8))),
+        Ok(c) if !c.problems.is_empty() => {
+            eprintln!("error: {}: does not match its manifest, so its counts cannot be trusted:", dir.display());
+            for p in &c.problems {
+                eprintln!("  {p}");
+            }
+            eprintln!("run gearsweep verify {} for the whole comparison", sh(&dir.display().to_string()));
+            Ok(Some(ExitCode::from(1)))
+        }
+        Ok(_) => Ok(None),
     }
 }

@@ -191,6 +191,9 @@ fn verify_dir(
             if plan.has_initial_axes() && m.shard.is_none() {
                 check_attractors(&rd, plan, &mut out, say);
             }
+            if m.shard.is_none() {
+                check_bifurcations(&rd, plan, &mut out, say);
+            }
         }
     }
     out.verified = out.problems.is_empty();
@@ -225,6 +228,32 @@ fn verify_dir(
         ));
     }
     Ok(out)
+}
+
+/// `bifurcations.parquet` against the table derived again from the stored runs rows
+/// (whose sampled rows are re-run above): the same rows, bit for bit.
+fn check_bifurcations(rd: &ResultsDir, plan: &Plan, out: &mut Outcome, say: &mut dyn FnMut(&str)) {
+    let path = rd.table(crate::store::rows::DERIVED);
+    if !path.exists() {
+        say("bifurcations NOT CHECKED: no bifurcations.parquet (written by a gearsweep from before 2026-12-17); `gearsweep bifurcations DIR` derives it from the runs rows");
+        return;
+    }
+    let again =
+        crate::sweep::bifurcations::derive(&plan.spec, &rd.runs()).and_then(|c| c.batch().map_err(|e| StoreError::at(&path, e)));
+    match (crate::store::read_parquet(&path), again) {
+        (Ok((stored, _)), Ok(again)) => {
+            if stored.columns() == again.columns() && stored.schema().fields() == again.schema().fields() {
+                say(&format!("bifurcations the {} transitions follow from the stored runs rows", stored.num_rows()));
+            } else {
+                out.problems.push(format!(
+                    "bifurcations.parquet: its {} rows differ from the {} transitions the stored runs rows give",
+                    stored.num_rows(),
+                    again.num_rows()
+                ));
+            }
+        }
+        (Err(e), _) | (_, Err(e)) => out.problems.push(format!("bifurcations.parquet: cannot be derived again: {e}")),
+    }
 }
 
 /// A basin map's `attractor` column against the numbers recomputed from the stored

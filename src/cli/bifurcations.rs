@@ -1,0 +1,113 @@
+//! `gearsweep bifurcations`: the located and typed transitions of a results directory
+//! (or an archive of one), line by line: bifurcations.parquet, or for a directory
+//! written before it existed, the same table derived from its runs rows.
+
+use super::*;
+use arrow_array::cast::AsArray;
+use arrow_array::{Array, RecordBatch};
+use gearsweep::observe::transitions::Kind;
+use gearsweep::store::dir::ResultsDir;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// a results directory or an archive of one
+    pub dir: PathBuf,
+    /// only transitions of this kind (period_doubling, fold, neimark_sacker, chaos_onset, chaos_exit, other)
+    #[arg(long)]
+    pub kind: Option<String>,
+    /// print each transition's reason too
+    #[arg(long)]
+    pub reasons: bool,
+}
+
+pub fn run(args: Args) -> Result<ExitCode, UsageError> {
+    if let Some(k) = &args.kind {
+        if !Kind::ALL.iter().any(|x| x.as_str() == k) {
+            let all: Vec<&str> = Kind::ALL.iter().map(|k| k.as_str()).collect();
+            return Err(UsageError(format!("--kind {k}: not a kind; allowed: {}", all.join(", "))));
+        }
+    }
+    let (_unpacked, dir) = open_target(&args.dir)?;
+    let rd = ResultsDir::new(&dir);
+    if !rd.runs().exists() {
+        return Err(UsageError(format!(
+            "{}: no runs.parquet; not a whole results directory (merge its shards first)",
+            dir.display()
+        )));
+    }
+    if let Some(code) = trusted(&dir)? {
+        return Ok(code);
+    }
+    let path = rd.table(gearsweep::store::rows::DERIVED);
+    let b = if path.exists() {
+        gearsweep::store::read_parquet(&path).map_err(|e| UsageError(e.to_string()))?.0
+    } else {
+        let (_, meta) = gearsweep::store::read_parquet(&rd.runs()).map_err(|e| UsageError(e.to_string()))?;
+        let toml = meta.iter().find(|(k, _)| k == "spec_toml").map(|(_, v)| v.clone()).unwrap_or_default();
+        let spec = Spec::parse(Path::new("runs.parquet spec_toml"), &toml).map_err(|e| UsageError(e.to_string()))?;
+        println!("(no bifurcations.parquet: written by a gearsweep from before 2026-12-17; derived from the runs rows)");
+        let cols = gearsweep::sweep::bifurcations::derive(&spec, &rd.runs()).map_err(|e| UsageError(e.to_string()))?;
+        cols.batch().map_err(|e| UsageError(e.to_string()))?
+    };
+    print_table(&b, args.kind.as_deref(), args.reasons);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_table(b: &RecordBatch, kind: Option<&str>, reasons: bool) {
+    let s = |n: &str| b.column_by_name(n).and_then(|c| c.as_string_opt::<i32>()).cloned();
+    let f = |n: &str| b.column_by_name(n).and_then(|c| c.as_primitive_opt::<arrow_array::types::Float64Type>()).cloned();
+    let (Some(axis), Some(at), Some(dir), Some(kinds), Some(sa), Some(sb), Some(reason)) =
+        (s("axis"), s("at"), s("direction"), s("kind"), s("side_a"), s("side_b"), s("reason"))
+    else {
+        println!("bifurcations.parquet has not the declared columns (gearsweep columns lists them)");
+        return;
+    };
+    let (Some(a), Some(bb), Some(width), Some(located), Some(mre), Some(mim)) =
+        (f("a"), f("b"), f("width"), f("located"), f("multiplier_re"), f("multiplier_im"))
+    else {
+        println!("bifurcations.parquet has not the declared columns (gearsweep columns lists them)");
+        return;
+    };
+    let mut shown = 0;
+    let mut line = String::new();
+    for i in 0..b.num_rows() {
+        if kind.is_some_and(|k| k != kinds.value(i)) {
+            continue;
+        }
+        let d = if dir.is_valid(i) { format!(" ({})", dir.value(i)) } else { String::new() };
+        let here = format!(
+            "{}{}{d}",
+            axis.value(i),
+            if at.value(i).is_empty() { String::new() } else { format!(" at {}", at.value(i)) }
+        );
+        if here != line {
+            println!("{here}");
+            line = here;
+        }
+        let mu = if mre.is_valid(i) {
+            if mim.value(i) == 0.0 {
+                format!("  μ = {:.4}", mre.value(i))
+            } else {
+                format!("  μ = {:.4} ± {:.4}i", mre.value(i), mim.value(i).abs())
+            }
+        } else {
+            String::new()
+        };
+        println!(
+            "  {:<16} {:.6} in [{}, {}] (width {:.1e})  {} → {}{mu}",
+            kinds.value(i),
+            located.value(i),
+            a.value(i),
+            bb.value(i),
+            width.value(i),
+            sa.value(i),
+            sb.value(i)
+        );
+        if reasons {
+            println!("      {}", reason.value(i));
+        }
+        shown += 1;
+    }
+    let of = if kind.is_some() { format!(" of {}", b.num_rows()) } else { String::new() };
+    println!("{shown}{of} transitions");
+}
