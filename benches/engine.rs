@@ -100,6 +100,12 @@ fn bench_jobs(c: &mut Criterion) {
     g.bench_function("system_ii_no_lyapunov", |b| b.iter(|| black_box(run_job(&j2))));
     let j2l = mk(System::II, true);
     g.bench_function("system_ii_with_lyapunov", |b| b.iter(|| black_box(run_job(&j2l))));
+    // issue 25: the same job with its Floquet multipliers (its motion is periodic, so
+    // the multipliers are computed: n more periods with 18 tangents)
+    let j2f = JobInput { outputs: Outputs { floquet: true, ..j2l.outputs.clone() }, ..j2l.clone() };
+    let r = run_job(&j2f);
+    assert!(r.floquet.is_some(), "the default System II job is periodic ({:?})", r.motion);
+    g.bench_function("system_ii_with_lyapunov_floquet", |b| b.iter(|| black_box(run_job(&j2f))));
     let j3 = mk(System::III, true);
     g.bench_function("system_iii_with_lyapunov", |b| b.iter(|| black_box(run_job(&j3))));
     g.finish();

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Issue 24's measurement: how a refined chart's verdicts agree with a full grid's.
 
-    scripts/refine-agreement.py FULL[,FULL…] REFINED [--on motion,motion_n] [--x Omega]
+    scripts/refine-agreement.py FULL[,FULL…] REFINED [--on motion,motion_n,motion_groups] [--x Omega]
                                 [--y D] [--json OUT.json]
 
 FULL is a results directory of the full grid (or several, comma-separated, that tile it),
@@ -34,7 +34,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("full")
     ap.add_argument("refined")
-    ap.add_argument("--on", default="motion,motion_n")
+    ap.add_argument("--on", default="motion,motion_n,motion_groups")
     ap.add_argument("--x", default="Omega")
     ap.add_argument("--y", default=None)
     ap.add_argument("--json", default=None)

@@ -76,8 +76,20 @@ def longest_run(flags):
     return best
 
 
+def verdict(row):
+    """(motion, n): the period of a periodic row, the group count of a quasi-periodic
+    one (motion_groups; in tables from before 2026-12-17 motion_n held both), else None.
+    The scorecard's rules "motion_n = k" read this n, so they score as they were frozen."""
+    m = row["motion"]
+    if m == "quasi_periodic":
+        return m, row.get("motion_groups", row.get("motion_n"))
+    if m == "periodic":
+        return m, row["motion_n"]
+    return m, None
+
+
 def motion_of(row):
-    m, n = row["motion"], row["motion_n"]
+    m, n = verdict(row)
     if m == "periodic":
         return f"periodic {n}T"
     if m == "quasi_periodic":
@@ -174,7 +186,7 @@ def system_i(card):
                 continue
             row = row.row(0, named=True)
             card.add(cid + tag, words + f" ({how})", s, motion_of(row), rule,
-                     (row["motion"], row["motion_n"]) == want)
+                     verdict(row) == want)
         # trends over D from runs and tables
         trends = [
             ("F3d", "Figs. 3-5: the amplitude of the mesh force falls with D", "max_force_N", None, "max force (N)"),
@@ -328,7 +340,7 @@ def fig17(card):
         card.na("F17a", claim_a, spec, rule_a, "no run at μm = 0.02")
     else:
         x = lo.row(0, named=True)
-        card.add("F17a", claim_a, spec, motion_of(x), rule_a, (x["motion"], x["motion_n"]) == ("quasi_periodic", 4))
+        card.add("F17a", claim_a, spec, motion_of(x), rule_a, verdict(x) == ("quasi_periodic", 4))
     if lo.height != 1 or hi.height != 1:
         card.na("F17b", claim_b, spec, rule_b, "no runs at μm = 0.02 and 0.1")
     else:
@@ -393,7 +405,7 @@ def damping(card):
     else:
         a, b = lo.row(0, named=True), hi.row(0, named=True)
         card.add("F22", claim_c, spec, f"ζ 0.01: {motion_of(a)}; ζ 0.1: {motion_of(b)}", rule_c,
-                 (a["motion"], a["motion_n"]) == ("quasi_periodic", 4) and (b["motion"], b["motion_n"]) == ("periodic", 1))
+                 verdict(a) == ("quasi_periodic", 4) and verdict(b) == ("periodic", 1))
 
 
 def main():

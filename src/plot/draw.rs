@@ -24,13 +24,15 @@ pub struct Series {
     pub mark: Mark,
     /// palette index; `None` takes the series' position
     pub color: Option<usize>,
+    /// a colour of its own (a motion category), before `color`
+    pub rgb: Option<(u8, u8, u8)>,
     /// point radius in pixels
     pub radius: u32,
 }
 
 impl Series {
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, mark: Mark) -> Self {
-        Series { label: label.into(), points, mark, color: None, radius: 1 }
+        Series { label: label.into(), points, mark, color: None, rgb: None, radius: 1 }
     }
 }
 
@@ -274,7 +276,10 @@ where
     }
     let labelled = p.series.iter().filter(|s| !s.label.is_empty()).count();
     for (i, s) in p.series.iter().enumerate() {
-        let c = color(s.color.unwrap_or(i));
+        let c = match s.rgb {
+            Some((r, g, b)) => RGBColor(r, g, b),
+            None => color(s.color.unwrap_or(i)),
+        };
         let pts = s.points.iter().copied().filter(|q| q.0.is_finite() && q.1.is_finite());
         let r = s.radius;
         let anno = match s.mark {

@@ -167,7 +167,7 @@ impl Ctx<'_> {
 const ATTRACTORS_SHOWN: usize = 10;
 
 /// The motion states of a map, in legend order, with their colours.
-const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
+pub(super) const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
     ("periodic 1T", (31, 119, 180)),
     ("periodic 2T", (44, 160, 44)),
     ("periodic 3T", (188, 189, 34)),
@@ -179,7 +179,7 @@ const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
 ];
 
 /// The index in [`MOTION_CATEGORIES`] of a row's motion and motion_n.
-fn motion_category(motion: Option<&str>, n: f64) -> usize {
+pub(super) fn motion_category(motion: Option<&str>, n: f64) -> usize {
     match motion {
         Some("periodic") if n <= 1.0 => 0,
         Some("periodic") if n <= 2.0 => 1,

@@ -125,11 +125,20 @@ fn parse_size(s: &str) -> PResult<(u32, u32)> {
 /// Runs `gearsweep plot`.
 pub fn plot(args: &PlotArgs) -> Result<PlotOutput, PlotFailure> {
     let usage = |e: PlotError| PlotFailure::Usage(e.0);
-    if let (Some(c), false) = (&args.color, args.kind == Kind::Map) {
-        return Err(PlotFailure::Usage(format!(
-            "--color {c}: only --kind map colours by a column; --kind {} has fixed colours (one per series); drop --color, or draw --kind map",
-            args.kind.name()
-        )));
+    match (&args.color, args.kind) {
+        (None, _) | (Some(_), Kind::Map) => {}
+        (Some(c), Kind::Bifurcation) if c == "motion" => {}
+        (Some(c), Kind::Bifurcation) => {
+            return Err(PlotFailure::Usage(format!(
+                "--color {c}: --kind bifurcation colours its points by motion only (--color motion); drop --color, or draw --kind map"
+            )))
+        }
+        (Some(c), k) => {
+            return Err(PlotFailure::Usage(format!(
+                "--color {c}: only --kind map colours by a column (and --kind bifurcation by motion); --kind {} has fixed colours (one per series); drop --color, or draw --kind map",
+                k.name()
+            )))
+        }
     }
     let size = parse_size(&args.size).map_err(usage)?;
     let sel: Vec<Select> = args.select.iter().map(|s| parse_select(s)).collect::<PResult<_>>().map_err(usage)?;

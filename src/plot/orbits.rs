@@ -4,7 +4,12 @@
 
 use super::data::{axis_label, err, PResult};
 use super::draw::{Figure, Heat, Mark, Panel, Series};
+use super::map::{motion_category, MOTION_CATEGORIES};
 use super::{cell_edges, draw, outputs_fix, Ctx};
+
+/// The marker colours of the transition kinds, in `Kind::ALL` order.
+const TRANSITION_COLORS: [(u8, u8, u8); 6] =
+    [(0, 0, 0), (255, 127, 14), (227, 119, 194), (214, 39, 40), (44, 160, 44), (127, 127, 127)];
 
 impl Ctx<'_> {
     pub(super) fn phase(&self) -> PResult<Figure> {
@@ -36,14 +41,19 @@ impl Ctx<'_> {
         let groups = self.groups(&jobs, &xn);
         let mut top = Vec::new();
         let mut low = Vec::new();
+        if self.args.color.as_deref() == Some("motion") {
+            top = self.by_motion(&jobs, &per, &xs, &ys)?;
+        }
         for (label, members) in &groups {
-            let pts: Vec<(f64, f64)> = members.iter().filter_map(|j| per.get(j)).flatten().map(|&r| (xs[r], ys[r])).collect();
-            let mut s = Series::new(label.clone(), pts, Mark::Points);
-            if label.ends_with("up sweep") {
-                // under the down-sweep's smaller dots, so that both show where they agree
-                s.radius = 2;
+            if top.is_empty() || self.args.color.is_none() {
+                let pts: Vec<(f64, f64)> = members.iter().filter_map(|j| per.get(j)).flatten().map(|&r| (xs[r], ys[r])).collect();
+                let mut s = Series::new(label.clone(), pts, Mark::Points);
+                if label.ends_with("up sweep") {
+                    // under the down-sweep's smaller dots, so that both show where they agree
+                    s.radius = 2;
+                }
+                top.push(s);
             }
-            top.push(s);
             let mut lya: Vec<(f64, f64)> =
                 members.iter().map(|j| (self.res.run_value(*j, &xn), self.res.run_value(*j, "top_lyapunov"))).collect();
             lya.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -53,12 +63,73 @@ impl Ctx<'_> {
                 low.push(s);
             }
         }
+        top.extend(self.transition_marks(&jobs, &xn, &top)?);
         let mut panels =
             vec![Panel { x_label: axis_label(&xn), y_label: format!("Poincaré {}", axis_label(yn)), series: top, h_line: None }];
         if !low.is_empty() {
             panels.push(Panel { x_label: axis_label(&xn), y_label: axis_label("top_lyapunov"), series: low, h_line: Some(0.0) });
         }
         Ok(Figure::Panels { panels, first_share: 0.62 })
+    }
+
+    /// The Poincaré points coloured by their job's motion (the map's categories).
+    fn by_motion(&self, jobs: &[u64], per: &super::PerJob, xs: &[f64], ys: &[f64]) -> PResult<Vec<Series>> {
+        let (Some(m), Some(n)) = (self.res.runs.text.get("motion"), self.res.runs.col("motion_n")) else {
+            return err(format!(
+                "{}: runs has no motion column (written by a gearsweep from before 2026-12-15); run the spec again, or drop --color",
+                self.res.dir.display()
+            ));
+        };
+        let mut cats: Vec<Vec<(f64, f64)>> = vec![Vec::new(); MOTION_CATEGORIES.len()];
+        for j in jobs {
+            let r = self.res.row_of[j];
+            let c = motion_category(m[r].as_deref(), n[r]);
+            cats[c].extend(per.get(j).into_iter().flatten().map(|&q| (xs[q], ys[q])));
+        }
+        Ok(cats
+            .into_iter()
+            .zip(MOTION_CATEGORIES)
+            .filter(|(p, _)| !p.is_empty())
+            .map(|(p, (label, rgb))| {
+                let mut s = Series::new(label, p, Mark::Points);
+                s.rgb = Some(rgb);
+                s
+            })
+            .collect())
+    }
+
+    /// One marker per located transition of bifurcations.parquet between the drawn
+    /// jobs, along the line's x, below the drawn points: a series per kind.
+    fn transition_marks(&self, jobs: &[u64], xn: &str, drawn: &[Series]) -> PResult<Vec<Series>> {
+        use arrow_array::cast::AsArray;
+        let path = self.res.dir.join("bifurcations.parquet");
+        let Ok((b, _)) = crate::store::read_parquet(&path) else { return Ok(Vec::new()) };
+        let axis = b.column_by_name("axis").and_then(|c| c.as_string_opt::<i32>());
+        let kind = b.column_by_name("kind").and_then(|c| c.as_string_opt::<i32>());
+        let loc = b.column_by_name("located").and_then(|c| c.as_primitive_opt::<arrow_array::types::Float64Type>());
+        let ja = b.column_by_name("job_a").and_then(|c| c.as_primitive_opt::<arrow_array::types::UInt64Type>());
+        let (Some(axis), Some(kind), Some(loc), Some(ja)) = (axis, kind, loc, ja) else { return Ok(Vec::new()) };
+        let shown: std::collections::HashSet<u64> = jobs.iter().copied().collect();
+        let (lo, hi) = match super::draw::range(drawn.iter().flat_map(|s| s.points.iter().map(|p| p.1))) {
+            Some(r) => r,
+            None => return Ok(Vec::new()),
+        };
+        let y = lo - 0.04 * (hi - lo).max(1e-12);
+        let mut out = Vec::new();
+        for (i, k) in crate::observe::transitions::Kind::ALL.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = (0..b.num_rows())
+                .filter(|&r| kind.value(r) == k.as_str() && axis.value(r) == xn && shown.contains(&ja.value(r)))
+                .map(|r| (loc.value(r), y))
+                .collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let mut s = Series::new(format!("{} ({})", k.as_str().replace('_', " "), pts.len()), pts, Mark::Points);
+            s.rgb = Some(TRANSITION_COLORS[i]);
+            s.radius = 5;
+            out.push(s);
+        }
+        Ok(out)
     }
 
     pub(super) fn spectrum3d(&self) -> PResult<Figure> {

@@ -27,7 +27,7 @@ const TRANSIENT: u64 = 150;
 const RECORD: u64 = 60;
 
 /// The harmonic-balance amplitudes at ω, smallest first (1 or 3 of them).
-fn harmonic_balance(omega: f64) -> Vec<f64> {
+pub(crate) fn harmonic_balance(omega: f64) -> Vec<f64> {
     let (c, b, f) = HARDENING;
     let g = |a: f64| ((1.0 - omega * omega) * a + 0.75 * b * a.powi(3)).powi(2) + (c * omega * a).powi(2) - f * f;
     // bracket the sign changes of g on a fine grid, then bisect

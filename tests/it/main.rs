@@ -12,6 +12,7 @@ mod continuation;
 mod convergence;
 mod directions;
 mod faults;
+mod floquet;
 mod front_door;
 mod fuzz_spec;
 mod golden;

@@ -172,6 +172,43 @@ fn lorenz_top_exponent_and_spectrum_sum() {
     assert!((full[0] - 0.906).abs() <= 0.03 && full[1].abs() < 0.03, "Lorenz spectrum {full:?}");
 }
 
+/// Issue 25: `top_lyapunov_err`, the batch-means standard error, on the Lorenz system
+/// (λ1 = 0.9056, Sprott 2003): over 20 consecutive windows of 1000 time units the
+/// estimates scatter about the known value as their errors say (about 95 % within two
+/// errors), and the error of a window 4× longer is about half.
+#[test]
+fn lorenz_top_exponent_error_covers_the_known_value() {
+    let mut s = [0.0; N_STATE];
+    s[0] = 1.0;
+    s[1] = 1.0;
+    s[2] = 20.0;
+    let mut rk = Rk4::new(Lorenz { h: 0.01, steps: 100 });
+    for n in 0..20 {
+        rk.period(n, &mut s, &mut [], &mut ()).unwrap();
+    }
+    let mut n0 = 20;
+    let mut window = |periods: u64| -> (f64, f64) {
+        let mut tangents = random_orthonormal(1, 3, &mut seeded_rng(1, n0));
+        let mut lya = Lyapunov::with_error(1, 3, 100, 1.0, periods as usize);
+        for n in n0..n0 + periods {
+            rk.period(n, &mut s, &mut tangents, &mut lya).unwrap();
+        }
+        n0 += periods;
+        (lya.exponents().unwrap()[0], lya.top_error().unwrap())
+    };
+    let runs: Vec<(f64, f64)> = (0..20).map(|_| window(1000)).collect();
+    let within = runs.iter().filter(|(l, e)| (l - 0.9056).abs() <= 2.0 * e).count();
+    let mean_err = runs.iter().map(|r| r.1).sum::<f64>() / 20.0;
+    let scatter = (runs.iter().map(|r| (r.0 - 0.9056).powi(2)).sum::<f64>() / 20.0).sqrt();
+    eprintln!("Lorenz: {within} of 20 windows within 2 errors; mean error {mean_err:.4}, rms deviation {scatter:.4}");
+    assert!(within >= 16, "{runs:?}");
+    // the error estimates the actual scatter (to within the noise of 20 windows)
+    assert!(scatter / mean_err > 0.6 && scatter / mean_err < 1.6, "rms deviation {scatter}, mean error {mean_err}");
+    let long = window(4000);
+    assert!((long.0 - 0.9056).abs() <= 3.0 * long.1, "{long:?}");
+    assert!(mean_err / long.1 > 1.4 && mean_err / long.1 < 2.9, "error {mean_err} over 1000, {} over 4000", long.1);
+}
+
 #[test]
 fn damped_oscillator_exponent() {
     let mut s0 = [0.0; N_STATE];

@@ -46,7 +46,7 @@ D = { from = 1.3, to = 1.7, n = 3 }
 mu_m = [0.05, 0.1]
 [refine]
 levels = 2
-on = ["motion", "motion_n"]
+on = ["motion", "motion_n", "motion_groups"]
 [outputs]
 lyapunov = false
 poincare = false
@@ -73,7 +73,7 @@ struct Row {
     omega: f64,
     d: f64,
     mu: f64,
-    verdict: (String, u32),
+    verdict: (String, Option<u32>, Option<u32>),
     direction: Option<String>,
     start: (Vec<f64>, u64),
     end: (Vec<f64>, u64),
@@ -87,6 +87,7 @@ fn rows(dir: &Path) -> Vec<Row> {
     let s = |n: &str| b.column_by_name(n).unwrap().as_any().downcast_ref::<StringArray>().unwrap().clone();
     let level = b.column_by_name("level").unwrap().as_any().downcast_ref::<UInt32Array>().unwrap().clone();
     let n = b.column_by_name("motion_n").unwrap().as_any().downcast_ref::<UInt32Array>().unwrap().clone();
+    let g = b.column_by_name("motion_groups").unwrap().as_any().downcast_ref::<UInt32Array>().unwrap().clone();
     let (ids, om, d, mu, motion, dir_) = (u("job_id"), f("Omega"), f("D"), f("mu_m"), s("motion"), s("direction"));
     let (is, ip, fs, fp) = (l("initial_state"), u("initial_period"), l("final_state"), u("final_period"));
     let list = |a: &ListArray, i: usize| a.value(i).as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec();
@@ -97,7 +98,7 @@ fn rows(dir: &Path) -> Vec<Row> {
             omega: om.value(i),
             d: d.value(i),
             mu: mu.value(i),
-            verdict: (motion.value(i).to_string(), n.value(i)),
+            verdict: (motion.value(i).to_string(), n.is_valid(i).then(|| n.value(i)), g.is_valid(i).then(|| g.value(i))),
             direction: dir_.is_valid(i).then(|| dir_.value(i).to_string()),
             start: (list(&is, i), ip.value(i)),
             end: (list(&fs, i), fp.value(i)),

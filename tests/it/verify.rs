@@ -80,7 +80,10 @@ fn a_run_verifies_clean_with_every_column_compared() {
     let m = manifest(d);
     let files = m["files"].as_array().expect("the manifest records the files");
     let names: Vec<&str> = files.iter().map(|f| f["path"].as_str().unwrap()).collect();
-    assert_eq!(names, ["poincare.parquet", "spectrum.parquet", "tables.parquet", "trajectory.parquet", "runs.parquet"]);
+    assert_eq!(
+        names,
+        ["poincare.parquet", "spectrum.parquet", "tables.parquet", "trajectory.parquet", "runs.parquet", "bifurcations.parquet"]
+    );
     for f in files {
         let p = d.join(f["path"].as_str().unwrap());
         assert_eq!(std::fs::metadata(&p).unwrap().len(), f["bytes"].as_u64().unwrap());
@@ -90,7 +93,7 @@ fn a_run_verifies_clean_with_every_column_compared() {
 
     let (c, o, e) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 0, "{o}{e}");
-    assert!(o.contains("files     5 of 5 table files match"), "{o}");
+    assert!(o.contains("files     6 of 6 table files match"), "{o}");
     assert!(o.contains("8 of 12 jobs"), "{o}");
     assert!(o.contains("identical bit for bit"), "{o}");
     // every declared column but elapsed_s, of every table the run wrote
@@ -223,7 +226,7 @@ fn one_rewritten_value_fails_naming_the_job_and_column() {
     rewrite_value(&d, "runs", "rms_xh", 0, |x| x * (1.0 + 1e-12), true);
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 1, "{o}");
-    assert!(o.contains("files     5 of 5 table files match"), "{o}");
+    assert!(o.contains("files     6 of 6 table files match"), "{o}");
     assert!(o.contains("DIFFERENT job 0, runs.parquet, column rms_xh: stored "), "{o}");
     // a value of a table of many rows per job names the row within the job
     let d = copy_of("verify-value-poincare");
@@ -251,7 +254,7 @@ fn another_engine_is_named_first_and_still_compared() {
     // another engine wrote the manifest and every table's metadata
     let other = "0123456789abcdef0123456789abcdef01234567";
     edit_manifest(&d, |m| m["git_commit"] = other.into());
-    for t in ["runs", "poincare", "spectrum", "tables", "trajectory"] {
+    for t in ["runs", "poincare", "spectrum", "tables", "trajectory", "bifurcations"] {
         edit_meta(&d, t, "git_commit", other);
     }
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
@@ -309,7 +312,7 @@ fn an_archive_round_trips_and_verifies() {
     let (c, o, e) = verify(&[a.to_str().unwrap()]);
     assert_eq!(c, 0, "{o}{e}");
     assert!(o.contains("unpacked into a temporary directory"), "{o}");
-    assert!(o.contains("files     5 of 5"), "{o}");
+    assert!(o.contains("files     6 of 6"), "{o}");
 
     // unpacked: the same tables, byte for byte, and the provenance
     let u = gearsweep::verify::archive::unpack(&a, &|| None).unwrap();
@@ -385,7 +388,7 @@ fn shards_and_their_merge_verify_and_chain_jobs_rerun_alone_from_their_rows_issu
     let (c, _, e) = run(&["merge", &dirs[0], &dirs[1], "--out", merged.to_str().unwrap()]);
     assert_eq!(c, 0, "{e}");
     let m = manifest(&merged);
-    assert_eq!(m["files"].as_array().unwrap().len(), 5, "{m}");
+    assert_eq!(m["files"].as_array().unwrap().len(), 6, "{m}");
     assert_eq!(m["threads"].as_u64().unwrap(), 2 * manifest(Path::new(&dirs[0]))["threads"].as_u64().unwrap());
     let (c, o, e) = verify(&[merged.to_str().unwrap(), "--jobs", "3"]);
     assert_eq!(c, 0, "{o}{e}");
@@ -441,5 +444,5 @@ fn what_cannot_be_verified_exits_2_and_writes_nothing() {
     let (c, _, e) = run(&["archive", r, "--out", d.to_str().unwrap(), "--force"]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("is a directory"), "{e}");
-    assert_eq!(std::fs::read_dir(reference()).unwrap().count(), 6, "verify wrote into the directory it checked");
+    assert_eq!(std::fs::read_dir(reference()).unwrap().count(), 7, "verify wrote into the directory it checked");
 }

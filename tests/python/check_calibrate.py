@@ -37,7 +37,8 @@ def sh(*args, **kw):
 
 # Columns that read the Lyapunov tangent vector, which MODEL.md section 11 seeds from the
 # job id: a zipped job and the profiled job share everything else bit for bit.
-LYAPUNOV_COLS = {"top_lyapunov", "lyapunov_spectrum", "motion", "motion_n", "attractor"}
+LYAPUNOV_COLS = {"top_lyapunov", "top_lyapunov_err", "lyapunov_spectrum", "motion", "motion_n", "motion_groups",
+                 "floquet_re", "floquet_im", "floquet_max", "message", "attractor"}
 
 
 def check(w, n, k, gearsweep, env, cal):

@@ -1,0 +1,322 @@
+//! Issue 25's oracles for the Floquet multipliers and the transition finder, through the
+//! production `Rk4`, `floquet::monodromy`, the classifier and `transitions::find`:
+//!
+//! - the damped Mathieu equation x'' + 2ζx' + (δ + ε cos t)x = 0: det M = exp(−4πζ)
+//!   (Liouville), converging at RK4's fourth order; at ζ = 0 the edges of the first two
+//!   instability tongues, located along δ by refining the finder's brackets, against
+//!   the expansions δ = 1/4 ∓ ε/2 − ε²/8 (a multiplier through −1, a 2T solution on the
+//!   curve) and δ = 1 − ε²/12, 1 + 5ε²/12 (through +1, a T solution): what is left is
+//!   the expansion's next term (Nayfeh & Mook 1979 §5.2; Abramowitz & Stegun 20.2.25 in
+//!   the variables a = 4δ, q = −2ε);
+//! - the hardening Duffing oscillator of tests/it/hysteresis.rs: the jump of its up
+//!   sweep located as a fold against the harmonic-balance fold, and its multiplier
+//!   going to +1 there;
+//! - the double-well Duffing oscillator: its first period doubling located, typed by a
+//!   multiplier through −1.
+
+use crate::common::oscillator::Oscillator;
+use gearsweep::integrate::floquet::{determinant, modulus, monodromy, multipliers};
+use gearsweep::integrate::{Rk4, StopReason, System};
+use gearsweep::model::scalar::Scalar;
+use gearsweep::model::{State, N_STATE};
+use gearsweep::observe::poincare::Poincare;
+use gearsweep::observe::regime::{classify_with, spreads, Motion, RegimeSettings};
+use gearsweep::observe::transitions::{find, Kind, Sample};
+use std::f64::consts::PI;
+
+/// x'' + 2ζx' + (δ + ε cos t)x = 0, `steps` RK4 steps per period 2π.
+#[derive(Clone)]
+struct Mathieu {
+    zeta: f64,
+    delta: f64,
+    eps: f64,
+    steps: usize,
+    cos: Vec<f64>,
+}
+
+impl Mathieu {
+    fn new(zeta: f64, delta: f64, eps: f64, steps: usize) -> Self {
+        let h = 2.0 * PI / steps as f64;
+        // cos t on the half-steps of any period (2π-periodic)
+        let cos = (0..=2 * steps).map(|i| (i as f64 * 0.5 * h).cos()).collect();
+        Mathieu { zeta, delta, eps, steps, cos }
+    }
+}
+
+impl System for Mathieu {
+    type Eval = ();
+    type Stage<'a> = f64;
+    fn dim(&self) -> usize {
+        2
+    }
+    fn steps_per_period(&self) -> usize {
+        self.steps
+    }
+    fn h(&self) -> f64 {
+        2.0 * PI / self.steps as f64
+    }
+    fn prepare(&mut self, _: u64) {}
+    fn stage(&self, _: usize, i: usize) -> f64 {
+        self.cos[i]
+    }
+    fn eval_at<T: Scalar>(&self, c: f64, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
+        ds[0] = s[1];
+        ds[1] = -(s[1] * (2.0 * self.zeta)) - s[0] * (self.delta + self.eps * c);
+    }
+    fn stop(&self, _: &()) -> Option<StopReason> {
+        None
+    }
+}
+
+fn mathieu_monodromy(zeta: f64, delta: f64, eps: f64, steps: usize) -> Vec<State> {
+    monodromy(&mut Rk4::new(Mathieu::new(zeta, delta, eps, steps)), 0, &[0.0; N_STATE], 1, 2).unwrap()
+}
+
+#[test]
+fn mathieu_det_m_is_exp_minus_4_pi_zeta_at_fourth_order() {
+    for &(zeta, delta, eps) in &[(0.05, 0.3, 0.3), (0.01, 1.0, 0.5), (0.2, 0.7, 1.0), (0.0, 0.25, 0.1)] {
+        let want = (-4.0 * PI * zeta).exp();
+        let err = |steps| (determinant(&mathieu_monodromy(zeta, delta, eps, steps)) - want).abs();
+        let fine = err(4000);
+        assert!(fine < 1e-10, "ζ = {zeta}, δ = {delta}, ε = {eps}: |det M − e^(−4πζ)| = {fine:e}");
+        // halving the step divides the error by 2^4 = 16
+        let (e1, e2) = (err(100), err(200));
+        assert!((e1 / e2 - 16.0).abs() < 2.0, "ζ = {zeta}, δ = {delta}, ε = {eps}: {e1:e} / {e2:e} = {}", e1 / e2);
+    }
+}
+
+/// The sample of the zero solution at δ: periodic 1T, with its multipliers.
+fn mathieu_sample(delta: f64, eps: f64, job: u64) -> Sample {
+    let f = multipliers(&mathieu_monodromy(0.0, delta, eps, 4000)).unwrap();
+    Sample {
+        x: delta,
+        job,
+        level: 0,
+        status: "ok".into(),
+        motion: Motion::Periodic,
+        period: Some(1),
+        groups: None,
+        lambda: None,
+        spreads: vec![0.0],
+        floquet: Some(f),
+        response: None,
+        motion_tol: 1e-9,
+        lyapunov_tol: 0.0,
+    }
+}
+
+/// Refines the finder's brackets (the midpoint of each, `levels` times) on `line`.
+fn refine(mut line: Vec<Sample>, levels: usize, at: impl Fn(f64, u64) -> Sample) -> Vec<Sample> {
+    for _ in 0..levels {
+        let brackets: Vec<(f64, f64)> = find(&line).iter().map(|t| (line[t.a].x, line[t.b].x)).collect();
+        for (a, b) in brackets {
+            let n = line.len() as u64;
+            line.push(at(0.5 * (a + b), n));
+        }
+        line.sort_by(|p, q| p.x.total_cmp(&q.x));
+    }
+    line
+}
+
+/// The Poincaré sequence of the Mathieu equation from `start` over `periods` periods,
+/// classified by the production classifier.
+fn mathieu_motion(delta: f64, eps: f64, start: State, periods: usize) -> (Motion, u32) {
+    let mut rk = Rk4::new(Mathieu::new(0.0, delta, eps, 4000));
+    let mut s = start;
+    let mut p = Poincare::with_capacity(periods);
+    for n in 0..periods as u64 {
+        rk.period(n, &mut s, &mut [], &mut p).unwrap();
+    }
+    let pts: Vec<&[f64]> = p.points.iter().map(|q| &q.state[..2]).collect();
+    let phi: Vec<f64> = p.points.iter().map(|q| q.state[0]).collect();
+    let set = RegimeSettings { max_period: 8, motion_tol: 1e-6, lyapunov_tol: 0.0 };
+    let g = classify_with(&spreads(&pts, 8), &pts, &phi, None, false, &set);
+    (g.motion, g.n)
+}
+
+#[test]
+fn mathieu_tongues_are_located_along_delta_to_the_order_of_their_expansions() {
+    for eps in [0.1, 0.2] {
+        let grid: Vec<Sample> = (0..=1200).map(|i| mathieu_sample(0.1 + 0.001 * i as f64, eps, i)).collect();
+        let line = refine(grid, 30, |d, j| mathieu_sample(d, eps, j));
+        let found = find(&line);
+        let kinds: Vec<Kind> = found.iter().map(|t| t.kind).collect();
+        assert_eq!(kinds, [Kind::PeriodDoubling, Kind::PeriodDoubling, Kind::Fold, Kind::Fold], "ε = {eps}: {found:#?}");
+        let e2 = eps * eps;
+        // (the expansion to the issue's order, its next term)
+        let curves = [
+            (0.25 - eps / 2.0 - e2 / 8.0, eps.powi(3) / 32.0),
+            (0.25 + eps / 2.0 - e2 / 8.0, -eps.powi(3) / 32.0),
+            (1.0 - e2 / 12.0, 5.0 * e2 * e2 / 3456.0),
+            (1.0 + 5.0 * e2 / 12.0, -763.0 * e2 * e2 / 3456.0),
+        ];
+        for (t, (want, next)) in found.iter().zip(curves) {
+            let (a, b) = (&line[t.a], &line[t.b]);
+            assert!(b.x - a.x < 1e-10, "ε = {eps}: bracket [{}, {}]", a.x, b.x);
+            let located = 0.5 * (a.x + b.x);
+            let rest = located - want;
+            assert!(
+                (rest / next - 1.0).abs() < 0.2,
+                "ε = {eps}: δ = {located}, expansion {want}, left {rest:e}, next term {next:e}"
+            );
+            // on the curve: the multiplier at ±1, and a solution of period 2T (first
+            // tongue) or T (second) that the classifier recognises
+            let m = t.multiplier.unwrap();
+            let (target, period) = if t.kind == Kind::PeriodDoubling { (-1.0, 2) } else { (1.0, 1) };
+            assert!((m.0 - target).abs() < 1e-3 && m.1 == 0.0, "ε = {eps}: {m:?}");
+            let cols = mathieu_monodromy(0.0, located, eps, 4000);
+            let mu = multipliers(&cols).unwrap();
+            let mu = mu.iter().min_by(|p, q| (p.0 - target).abs().total_cmp(&(q.0 - target).abs())).unwrap().0;
+            // the eigenvector of M for μ: (M01, μ − M00)
+            let mut v = [0.0; N_STATE];
+            v[0] = cols[1][0];
+            v[1] = mu - cols[0][0];
+            let norm = v[0].hypot(v[1]);
+            v[0] /= norm;
+            v[1] /= norm;
+            assert_eq!(mathieu_motion(located, eps, v, 120), (Motion::Periodic, period), "ε = {eps}, δ = {located}");
+        }
+    }
+}
+
+/// The line of an oscillator's periodic responses along its forcing parameter: each
+/// point from `start` (or the previous point's end, `chain`), its verdict, its
+/// multipliers and its response (the Poincaré x's spread over the record, max − min).
+fn oscillator_sample(sys: Oscillator, x: f64, start: State, job: u64) -> (Sample, State) {
+    oscillator_sample_after(sys, x, start, job, 300)
+}
+
+fn oscillator_sample_after(sys: Oscillator, x: f64, start: State, job: u64, transient: u64) -> (Sample, State) {
+    let mut rk = Rk4::new(sys);
+    let mut s = start;
+    for n in 0..transient {
+        rk.period(n, &mut s, &mut [], &mut ()).unwrap();
+    }
+    let mut p = Poincare::with_capacity(64);
+    for n in transient..transient + 64 {
+        rk.period(n, &mut s, &mut [], &mut p).unwrap();
+    }
+    let pts: Vec<&[f64]> = p.points.iter().map(|q| &q.state[..2]).collect();
+    let phi: Vec<f64> = p.points.iter().map(|q| q.state[0]).collect();
+    let set = RegimeSettings { max_period: 8, motion_tol: 1e-6, lyapunov_tol: 0.0 };
+    let sp = spreads(&pts, 8);
+    let g = classify_with(&sp, &pts, &phi, None, false, &set);
+    let period = (g.motion == Motion::Periodic).then_some(g.n);
+    let end = transient + 64;
+    let floquet = period.map(|n| multipliers(&monodromy(&mut rk, end, &s, n as u64, 2).unwrap()).unwrap());
+    // the amplitude of x over the last period, sampled on its steps
+    let mut y = s;
+    let mut obs = MaxAbs(0.0);
+    rk.period(end, &mut y, &mut [], &mut obs).unwrap();
+    let amp = obs.0;
+    let sample = Sample {
+        x,
+        job,
+        level: 0,
+        status: "ok".into(),
+        motion: g.motion,
+        period,
+        groups: None,
+        lambda: None,
+        spreads: sp,
+        floquet,
+        response: Some(amp),
+        motion_tol: set.motion_tol,
+        lyapunov_tol: 0.0,
+    };
+    (sample, s)
+}
+
+/// The largest |x| over the steps of a period.
+struct MaxAbs(f64);
+impl<S: System> gearsweep::integrate::observer::Observer<S> for MaxAbs {
+    fn step(&mut self, _: &gearsweep::integrate::observer::StepStart<S::Eval>, end: &State, _: &mut [State]) {
+        self.0 = self.0.max(end[0].abs());
+    }
+}
+
+#[test]
+fn the_hardening_duffing_jump_is_a_fold_at_the_harmonic_balance_fold() {
+    use crate::hysteresis::harmonic_balance;
+    // up sweep, each ω from the previous end (the large branch followed to its end)
+    let up = |ws: &[f64]| -> Vec<Sample> {
+        let mut s = [0.0; N_STATE];
+        ws.iter()
+            .enumerate()
+            .map(|(i, &w)| {
+                let (p, end) = oscillator_sample(Oscillator::hardening(w), w, s, i as u64);
+                s = end;
+                p
+            })
+            .collect()
+    };
+    let ws: Vec<f64> = (0..=50).map(|i| 1.0 + 0.02 * i as f64).collect();
+    let line = up(&ws);
+    let folds: Vec<_> = find(&line).into_iter().filter(|t| t.kind == Kind::Fold).collect();
+    assert_eq!(folds.len(), 1, "{:#?}", find(&line));
+    let (lo, hi) = (line[folds[0].a].x, line[folds[0].b].x);
+    // refine the bracket, continuing the large branch from the point below it
+    let mut a = lo;
+    let mut b = hi;
+    let mut end_a = {
+        let mut s = [0.0; N_STATE];
+        for &w in ws.iter().take_while(|&&w| w <= lo) {
+            s = oscillator_sample(Oscillator::hardening(w), w, s, 0).1;
+        }
+        s
+    };
+    let mut last = None;
+    for _ in 0..12 {
+        let m = 0.5 * (a + b);
+        let (pa, _) = oscillator_sample(Oscillator::hardening(a), a, end_a, 0);
+        let (pm, end_m) = oscillator_sample(Oscillator::hardening(m), m, end_a, 1);
+        let t = find(&[pa.clone(), pm.clone()]);
+        if t.iter().any(|t| t.kind == Kind::Fold) {
+            b = m;
+        } else {
+            a = m;
+            end_a = end_m;
+        }
+        last = Some(pa);
+    }
+    // harmonic balance: the top of the band of three responses, where the large one ends
+    let (mut lo3, mut hi3) = (1.2, 2.0);
+    assert_eq!(harmonic_balance(lo3).len(), 3);
+    assert_eq!(harmonic_balance(hi3).len(), 1);
+    for _ in 0..40 {
+        let m = 0.5 * (lo3 + hi3);
+        if harmonic_balance(m).len() == 3 {
+            lo3 = m;
+        } else {
+            hi3 = m;
+        }
+    }
+    let fold = 0.5 * (lo3 + hi3);
+    let located = 0.5 * (a + b);
+    eprintln!("hardening Duffing: fold located at ω = {located:.5}, harmonic balance {fold:.5}");
+    assert!((located - fold).abs() / fold < 0.05, "located {located}, harmonic balance {fold}");
+    // approaching the fold the large branch's multiplier tends to +1
+    let mu = last.unwrap().floquet.unwrap();
+    assert!(mu[0].1.abs() < 1e-12 && (mu[0].0 - 1.0).abs() < 0.1, "{mu:?}");
+}
+
+#[test]
+fn the_double_well_duffings_first_doubling_is_typed_by_a_multiplier_through_minus_one() {
+    // x'' + 0.3x' − x + x³ = γ cos 1.2t: period 1 at γ = 0.20, period 2 by γ = 0.28
+    let at = |g: f64, job: u64| {
+        let mut start = [0.0; N_STATE];
+        start[0] = 1.0;
+        oscillator_sample_after(Oscillator::duffing(g), g, start, job, 3000).0
+    };
+    let grid: Vec<Sample> = (0..=8).map(|i| at(0.20 + 0.01 * i as f64, i)).collect();
+    let line = refine(grid, 14, at);
+    let found = find(&line);
+    let pd: Vec<_> = found.iter().filter(|t| line[t.a].period == Some(1) && line[t.b].period == Some(2)).collect();
+    assert_eq!(pd.len(), 1, "{found:#?}");
+    assert_eq!(pd[0].kind, Kind::PeriodDoubling, "{found:#?}");
+    let m = pd[0].multiplier.unwrap();
+    assert!((m.0 + 1.0).abs() < 0.05 && m.1 == 0.0, "{m:?}");
+    assert!(line[pd[0].b].x - line[pd[0].a].x < 1e-5);
+    // and the 2T orbit past it has its own multipliers inside the unit circle
+    assert!(modulus(line[pd[0].b].floquet.as_ref().unwrap()[0]) < 1.0);
+}
