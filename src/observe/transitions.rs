@@ -12,7 +12,10 @@
 //!   nT orbit split into two clearly separate branches: spread(n) on the 2n side at
 //!   least [`SPLIT`] × motion_tol (a band that only crept over the tolerance is `other`).
 //! - `fold`: a jump in the response (see [`JUMP`]) between neighbours, or a real
-//!   multiplier within [`WINDOW`] of +1 on a side whose period does not change; and
+//!   multiplier within [`WINDOW`] of +1 on a side whose period does not change (or,
+//!   with the period unchanged, the largest multiplier leaving the unit circle by more
+//!   than [`CIRCLE`] through +1; through −1 that is a `period_doubling`, as a pair a
+//!   `neimark_sacker`); and
 //!   where an up and a down sweep part, the two ends of the hysteresis band
 //!   ([`parting`]).
 //! - `neimark_sacker`: periodic on one side, quasi-periodic on the other, with a complex
@@ -36,10 +39,17 @@ pub const WINDOW: f64 = 0.2;
 pub const SPLIT: f64 = 2.0;
 
 /// A change of the response between neighbours is a jump when it exceeds this many
-/// times the line's median rate of change times the pair's spacing (and motion_tol):
-/// smooth changes shrink with the spacing, a jump does not, so every refinement level
-/// sharpens the contrast.
+/// times the line's median rate of change times its largest spacing (the level-0 step
+/// of a refined line), and motion_tol: more than ten typical grid steps' worth of
+/// change in one step. It does not shrink as a bracket does, so the square-root
+/// approach of a response to its fold, steep over a fine bracket but small, is not
+/// one, while the jump off the fold's end stays one at every refinement level.
 pub const JUMP: f64 = 10.0;
+
+/// How far beyond the unit circle the largest multiplier must be to have left it: a
+/// neutral pair (an undamped oscillator) sits on the circle to round-off, 10⁻¹² or so,
+/// on either side.
+pub const CIRCLE: f64 = 1e-6;
 
 /// One point of a line: what its runs row says.
 #[derive(Debug, Clone, PartialEq)]
@@ -185,23 +195,25 @@ fn median_rate(line: &[Sample]) -> Option<f64> {
     Some(rates[rates.len() / 2])
 }
 
-/// The jump of the response between `a` and `b`, if it is one.
-fn jump(a: &Sample, b: &Sample, rate: Option<f64>) -> Option<f64> {
+/// The jump of the response between `a` and `b`, if it is one (`step`: the line's
+/// largest spacing).
+fn jump(a: &Sample, b: &Sample, rate: Option<f64>, step: f64) -> Option<f64> {
     let (ra, rb, rate) = (a.response?, b.response?, rate?);
     let d = (rb - ra).abs();
-    (d.is_finite() && d > JUMP * rate * (b.x - a.x) && d > a.motion_tol.max(b.motion_tol)).then_some(rb - ra)
+    (d.is_finite() && d > JUMP * rate * step && d > a.motion_tol.max(b.motion_tol)).then_some(rb - ra)
 }
 
 /// Every transition of a line sorted by increasing x.
 pub fn find(line: &[Sample]) -> Vec<Transition> {
     let rate = median_rate(line);
+    let step = line.windows(2).map(|w| w[1].x - w[0].x).fold(0.0, f64::max);
     let mut out = Vec::new();
     for i in 0..line.len().saturating_sub(1) {
         let (a, b) = (&line[i], &line[i + 1]);
         let differ = a.verdict() != b.verdict();
-        let j = jump(a, b, rate);
+        let j = jump(a, b, rate, step);
         let fmax = |s: &Sample| s.floquet.as_ref().and_then(|f| f.first()).map(|&m| modulus(m));
-        let crossing = matches!((fmax(a), fmax(b)), (Some(p), Some(q)) if (p - 1.0) * (q - 1.0) < 0.0);
+        let crossing = matches!((fmax(a), fmax(b)), (Some(p), Some(q)) if (p > 1.0 + CIRCLE) != (q > 1.0 + CIRCLE));
         if !(differ || j.is_some() || crossing) {
             continue;
         }
@@ -279,7 +291,7 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
             }
             if na == nb {
                 // a multiplier crossed the unit circle with the period unchanged
-                let side = [a, b].into_iter().find(|s| s.floquet.as_ref().is_some_and(|f| modulus(f[0]) > 1.0));
+                let side = [a, b].into_iter().find(|s| s.floquet.as_ref().is_some_and(|f| modulus(f[0]) > 1.0 + CIRCLE));
                 if let Some(f) = side.and_then(|s| s.floquet.as_ref()) {
                     let m = f[0];
                     let kind = if !is_real(m) {

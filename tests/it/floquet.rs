@@ -79,9 +79,11 @@ fn mathieu_det_m_is_exp_minus_4_pi_zeta_at_fourth_order() {
         let err = |steps| (determinant(&mathieu_monodromy(zeta, delta, eps, steps)) - want).abs();
         let fine = err(4000);
         assert!(fine < 1e-10, "ζ = {zeta}, δ = {delta}, ε = {eps}: |det M − e^(−4πζ)| = {fine:e}");
-        // halving the step divides the error by 2^4 = 16
-        let (e1, e2) = (err(100), err(200));
-        assert!((e1 / e2 - 16.0).abs() < 2.0, "ζ = {zeta}, δ = {delta}, ε = {eps}: {e1:e} / {e2:e} = {}", e1 / e2);
+        // halving the step divides the error by about 2^4 = 16: the observed order
+        let (e1, e2) = (err(400), err(800));
+        let order = (e1 / e2).log2();
+        // (undamped, det M = 1 is kept to a higher order: e2 is at round-off)
+        assert!(e2 < 1e-12 || (order - 4.0).abs() < 0.4, "ζ = {zeta}, δ = {delta}, ε = {eps}: {e1:e} / {e2:e}: order {order}");
     }
 }
 
@@ -129,7 +131,8 @@ fn mathieu_motion(delta: f64, eps: f64, start: State, periods: usize) -> (Motion
     }
     let pts: Vec<&[f64]> = p.points.iter().map(|q| &q.state[..2]).collect();
     let phi: Vec<f64> = p.points.iter().map(|q| q.state[0]).collect();
-    let set = RegimeSettings { max_period: 8, motion_tol: 1e-6, lyapunov_tol: 0.0 };
+    // (the unit solution drifts by about periods·√(distance to the curve) in phase)
+    let set = RegimeSettings { max_period: 8, motion_tol: 1e-4, lyapunov_tol: 0.0 };
     let g = classify_with(&spreads(&pts, 8), &pts, &phi, None, false, &set);
     (g.motion, g.n)
 }
@@ -138,7 +141,7 @@ fn mathieu_motion(delta: f64, eps: f64, start: State, periods: usize) -> (Motion
 fn mathieu_tongues_are_located_along_delta_to_the_order_of_their_expansions() {
     for eps in [0.1, 0.2] {
         let grid: Vec<Sample> = (0..=1200).map(|i| mathieu_sample(0.1 + 0.001 * i as f64, eps, i)).collect();
-        let line = refine(grid, 30, |d, j| mathieu_sample(d, eps, j));
+        let line = refine(grid, 36, |d, j| mathieu_sample(d, eps, j));
         let found = find(&line);
         let kinds: Vec<Kind> = found.iter().map(|t| t.kind).collect();
         assert_eq!(kinds, [Kind::PeriodDoubling, Kind::PeriodDoubling, Kind::Fold, Kind::Fold], "ε = {eps}: {found:#?}");
@@ -152,7 +155,7 @@ fn mathieu_tongues_are_located_along_delta_to_the_order_of_their_expansions() {
         ];
         for (t, (want, next)) in found.iter().zip(curves) {
             let (a, b) = (&line[t.a], &line[t.b]);
-            assert!(b.x - a.x < 1e-10, "ε = {eps}: bracket [{}, {}]", a.x, b.x);
+            assert!(b.x - a.x < 1e-12, "ε = {eps}: bracket [{}, {}]", a.x, b.x);
             let located = 0.5 * (a.x + b.x);
             let rest = located - want;
             assert!(
@@ -174,7 +177,7 @@ fn mathieu_tongues_are_located_along_delta_to_the_order_of_their_expansions() {
             let norm = v[0].hypot(v[1]);
             v[0] /= norm;
             v[1] /= norm;
-            assert_eq!(mathieu_motion(located, eps, v, 120), (Motion::Periodic, period), "ε = {eps}, δ = {located}");
+            assert_eq!(mathieu_motion(located, eps, v, 40), (Motion::Periodic, period), "ε = {eps}, δ = {located}");
         }
     }
 }
@@ -182,10 +185,6 @@ fn mathieu_tongues_are_located_along_delta_to_the_order_of_their_expansions() {
 /// The line of an oscillator's periodic responses along its forcing parameter: each
 /// point from `start` (or the previous point's end, `chain`), its verdict, its
 /// multipliers and its response (the Poincaré x's spread over the record, max − min).
-fn oscillator_sample(sys: Oscillator, x: f64, start: State, job: u64) -> (Sample, State) {
-    oscillator_sample_after(sys, x, start, job, 300)
-}
-
 fn oscillator_sample_after(sys: Oscillator, x: f64, start: State, job: u64, transient: u64) -> (Sample, State) {
     let mut rk = Rk4::new(sys);
     let mut s = start;
@@ -198,7 +197,7 @@ fn oscillator_sample_after(sys: Oscillator, x: f64, start: State, job: u64, tran
     }
     let pts: Vec<&[f64]> = p.points.iter().map(|q| &q.state[..2]).collect();
     let phi: Vec<f64> = p.points.iter().map(|q| q.state[0]).collect();
-    let set = RegimeSettings { max_period: 8, motion_tol: 1e-6, lyapunov_tol: 0.0 };
+    let set = RegimeSettings { max_period: 8, motion_tol: 1e-4, lyapunov_tol: 0.0 };
     let sp = spreads(&pts, 8);
     let g = classify_with(&sp, &pts, &phi, None, false, &set);
     let period = (g.motion == Motion::Periodic).then_some(g.n);
@@ -239,49 +238,43 @@ impl<S: System> gearsweep::integrate::observer::Observer<S> for MaxAbs {
 fn the_hardening_duffing_jump_is_a_fold_at_the_harmonic_balance_fold() {
     use crate::hysteresis::harmonic_balance;
     // up sweep, each ω from the previous end (the large branch followed to its end)
-    let up = |ws: &[f64]| -> Vec<Sample> {
-        let mut s = [0.0; N_STATE];
-        ws.iter()
-            .enumerate()
-            .map(|(i, &w)| {
-                let (p, end) = oscillator_sample(Oscillator::hardening(w), w, s, i as u64);
-                s = end;
-                p
-            })
-            .collect()
+    let mut s = [0.0; N_STATE];
+    let mut line: Vec<(Sample, State)> = (0..=50)
+        .map(|i| {
+            let w = 1.0 + 0.02 * i as f64;
+            let (p, end) = oscillator_sample_after(Oscillator::hardening(w), w, s, i, 1500);
+            s = end;
+            (p, end)
+        })
+        .collect();
+    let samples = |l: &[(Sample, State)]| l.iter().map(|p| p.0.clone()).collect::<Vec<_>>();
+    let coarse = find(&samples(&line));
+    assert_eq!(coarse.len(), 1, "{coarse:#?}");
+    assert_eq!(coarse[0].kind, Kind::Fold, "{coarse:#?}");
+    // the [refine] rule of an up sweep: the midpoint of the bracket, seeded from the
+    // end of its lower point (the neighbour the chain comes from), level after level
+    // (near the fold a point may also see its multiplier at +1 before the jump: a second
+    // fold row beside the jump's, one bracket away)
+    let jump_row = |l: &[(Sample, State)]| {
+        let t = find(&samples(l));
+        assert!(t.iter().all(|t| t.kind == Kind::Fold) && t.len() <= 2, "{t:#?}");
+        let j = t.iter().find(|t| t.reason.contains("jumps")).cloned().unwrap_or_else(|| panic!("no jump: {t:#?}"));
+        assert!(t.iter().all(|u| u.a.abs_diff(j.a) <= 1), "{t:#?}");
+        j
     };
-    let ws: Vec<f64> = (0..=50).map(|i| 1.0 + 0.02 * i as f64).collect();
-    let line = up(&ws);
-    let folds: Vec<_> = find(&line).into_iter().filter(|t| t.kind == Kind::Fold).collect();
-    assert_eq!(folds.len(), 1, "{:#?}", find(&line));
-    let (lo, hi) = (line[folds[0].a].x, line[folds[0].b].x);
-    // refine the bracket, continuing the large branch from the point below it
-    let mut a = lo;
-    let mut b = hi;
-    let mut end_a = {
-        let mut s = [0.0; N_STATE];
-        for &w in ws.iter().take_while(|&&w| w <= lo) {
-            s = oscillator_sample(Oscillator::hardening(w), w, s, 0).1;
-        }
-        s
-    };
-    let mut last = None;
-    for _ in 0..12 {
-        let m = 0.5 * (a + b);
-        let (pa, _) = oscillator_sample(Oscillator::hardening(a), a, end_a, 0);
-        let (pm, end_m) = oscillator_sample(Oscillator::hardening(m), m, end_a, 1);
-        let t = find(&[pa.clone(), pm.clone()]);
-        if t.iter().any(|t| t.kind == Kind::Fold) {
-            b = m;
-        } else {
-            a = m;
-            end_a = end_m;
-        }
-        last = Some(pa);
+    for level in 0..12 {
+        let t = jump_row(&line);
+        let m = 0.5 * (line[t.a].0.x + line[t.b].0.x);
+        let (p, end) = oscillator_sample_after(Oscillator::hardening(m), m, line[t.a].1, 100 + level, 1500);
+        line.insert(t.b, (p, end));
     }
+    let t = [jump_row(&line)];
+    let (a, b) = (line[t[0].a].0.x, line[t[0].b].0.x);
+    assert!(b - a < 1e-5, "bracket [{a}, {b}]");
+    let last = Some(line[t[0].a].0.clone());
     // harmonic balance: the top of the band of three responses, where the large one ends
-    let (mut lo3, mut hi3) = (1.2, 2.0);
-    assert_eq!(harmonic_balance(lo3).len(), 3);
+    let mut lo3 = (0..60).map(|i| 1.2 + 0.01 * i as f64).find(|&w| harmonic_balance(w).len() == 3).unwrap();
+    let mut hi3 = 2.0;
     assert_eq!(harmonic_balance(hi3).len(), 1);
     for _ in 0..40 {
         let m = 0.5 * (lo3 + hi3);
@@ -294,7 +287,7 @@ fn the_hardening_duffing_jump_is_a_fold_at_the_harmonic_balance_fold() {
     let fold = 0.5 * (lo3 + hi3);
     let located = 0.5 * (a + b);
     eprintln!("hardening Duffing: fold located at ω = {located:.5}, harmonic balance {fold:.5}");
-    assert!((located - fold).abs() / fold < 0.05, "located {located}, harmonic balance {fold}");
+    assert!((located - fold).abs() / fold < 0.01, "located {located}, harmonic balance {fold}");
     // approaching the fold the large branch's multiplier tends to +1
     let mu = last.unwrap().floquet.unwrap();
     assert!(mu[0].1.abs() < 1e-12 && (mu[0].0 - 1.0).abs() < 0.1, "{mu:?}");
@@ -315,6 +308,7 @@ fn the_double_well_duffings_first_doubling_is_typed_by_a_multiplier_through_minu
     assert_eq!(pd.len(), 1, "{found:#?}");
     assert_eq!(pd[0].kind, Kind::PeriodDoubling, "{found:#?}");
     let m = pd[0].multiplier.unwrap();
+    eprintln!("double-well Duffing: 1T → 2T at γ = {:.6}, μ = {:.4}", 0.5 * (line[pd[0].a].x + line[pd[0].b].x), m.0);
     assert!((m.0 + 1.0).abs() < 0.05 && m.1 == 0.0, "{m:?}");
     assert!(line[pd[0].b].x - line[pd[0].a].x < 1e-5);
     // and the 2T orbit past it has its own multipliers inside the unit circle
