@@ -22,7 +22,9 @@
 //!   pair within [`WINDOW`] of the unit circle on the periodic side.
 //! - `chaos_onset` / `chaos_exit`: λ1 through lyapunov_tol into / out of chaos, in the
 //!   direction of increasing parameter; both sides need λ1.
-//! - `other`: anything else, with what changed and what evidence is missing.
+//! - `other`: anything else, with what changed and what evidence is missing; in
+//!   particular a band crossing motion_tol ([`band_crossing`]): the label changes
+//!   because one response's band width sits at the tolerance, not because it changed.
 
 use crate::integrate::floquet::{modulus, Multiplier};
 use crate::observe::regime::Motion;
@@ -179,24 +181,50 @@ fn fmt_mu(m: Multiplier) -> String {
     }
 }
 
-/// The median rate of change |Δr|/Δx of the response over the line's neighbours.
-fn median_rate(line: &[Sample]) -> Option<f64> {
-    let mut rates: Vec<f64> = line
-        .windows(2)
-        .filter_map(|w| match (w[0].response, w[1].response) {
+/// How many of the line's largest steps on either side of a pair the rate of change it
+/// is compared with is taken over: the response varies smoothly and slowly where the
+/// motion is regular and wildly inside chaotic bands, so a jump is measured against its
+/// own neighbourhood, not the whole line.
+pub const RATE_WINDOW: f64 = 5.0;
+
+/// The rates of change |Δr|/Δx of the response between neighbours (`None` where a side
+/// has no finite response).
+fn rates(line: &[Sample]) -> Vec<Option<f64>> {
+    line.windows(2)
+        .map(|w| match (w[0].response, w[1].response) {
             (Some(a), Some(b)) if a.is_finite() && b.is_finite() && w[1].x > w[0].x => Some((b - a).abs() / (w[1].x - w[0].x)),
             _ => None,
         })
-        .collect();
-    if rates.is_empty() {
-        return None;
-    }
-    rates.sort_by(f64::total_cmp);
-    Some(rates[rates.len() / 2])
+        .collect()
 }
 
-/// The jump of the response between `a` and `b`, if it is one (`step`: the line's
-/// largest spacing).
+/// The median rate of the pairs within [`RATE_WINDOW`] steps of pair `i`.
+fn local_rate(line: &[Sample], rates: &[Option<f64>], i: usize, step: f64) -> Option<f64> {
+    let (lo, hi) = (line[i].x - RATE_WINDOW * step, line[i + 1].x + RATE_WINDOW * step);
+    let mut near: Vec<f64> =
+        (0..rates.len()).filter(|&j| line[j].x >= lo && line[j + 1].x <= hi).filter_map(|j| rates[j]).collect();
+    if near.is_empty() {
+        return None;
+    }
+    near.sort_by(f64::total_cmp);
+    Some(near[near.len() / 2])
+}
+
+/// Whether the change between `a` and `b` is a band crossing `motion_tol`: the other
+/// side of a periodic side of period n also nearly repeats with period n (its spread(n)
+/// under [`SPLIT`] × motion_tol), so the two are one response whose band width sits at
+/// the tolerance. Returns the n and the other side's spread(n).
+fn band_crossing(a: &Sample, b: &Sample) -> Option<(u32, f64)> {
+    let near = |p: &Sample, q: &Sample| {
+        let n = p.period.filter(|_| p.motion == Motion::Periodic)?;
+        let s = *q.spreads.get(n as usize - 1)?;
+        (s < SPLIT * q.motion_tol).then_some((n, s))
+    };
+    near(a, b).or_else(|| near(b, a))
+}
+
+/// The jump of the response between `a` and `b`, if it is one (`rate`: the local median
+/// rate, `step`: the line's largest spacing).
 fn jump(a: &Sample, b: &Sample, rate: Option<f64>, step: f64) -> Option<f64> {
     let (ra, rb, rate) = (a.response?, b.response?, rate?);
     let d = (rb - ra).abs();
@@ -205,13 +233,13 @@ fn jump(a: &Sample, b: &Sample, rate: Option<f64>, step: f64) -> Option<f64> {
 
 /// Every transition of a line sorted by increasing x.
 pub fn find(line: &[Sample]) -> Vec<Transition> {
-    let rate = median_rate(line);
     let step = line.windows(2).map(|w| w[1].x - w[0].x).fold(0.0, f64::max);
+    let rates = rates(line);
     let mut out = Vec::new();
     for i in 0..line.len().saturating_sub(1) {
         let (a, b) = (&line[i], &line[i + 1]);
         let differ = a.verdict() != b.verdict();
-        let j = jump(a, b, rate, step);
+        let j = jump(a, b, local_rate(line, &rates, i, step), step);
         let fmax = |s: &Sample| s.floquet.as_ref().and_then(|f| f.first()).map(|&m| modulus(m));
         let crossing = matches!((fmax(a), fmax(b)), (Some(p), Some(q)) if (p > 1.0 + CIRCLE) != (q > 1.0 + CIRCLE));
         if !(differ || j.is_some() || crossing) {
@@ -226,6 +254,14 @@ pub fn find(line: &[Sample]) -> Vec<Transition> {
 fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Option<Multiplier>) {
     let change = format!("{} → {}", a.describe(), b.describe());
     let jumped = |what: &str| jump.map(|d| format!("{what}the response jumps by {d:+.4}"));
+    let band = |what: &str| {
+        band_crossing(a, b).map(|(n, s)| {
+            format!(
+                "{change}: {what}the band crossed motion_tol = {}: the other side repeats with period {n} too, to spread({n}) = {s:.4} (one response, its band at the tolerance)",
+                a.motion_tol
+            )
+        })
+    };
     if a.status != "ok" || b.status != "ok" {
         return (Kind::Other, format!("{change}: a point did not run to its end"), None);
     }
@@ -258,6 +294,9 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
                         return (Kind::PeriodDoubling, format!("{change}: the {p}T map has {} near −1", fmt_mu(m)), Some(m));
                     }
                     let near = near_minus_one(f).map(|(m, _)| fmt_mu(m)).unwrap_or_else(|| "no real negative multiplier".into());
+                    if let Some(r) = band(&format!("no multiplier of the {p}T map near −1 (nearest: {near}), and ")) {
+                        return (Kind::Other, r, None);
+                    }
                     if let Some(r) = jumped(&format!("{change}: no multiplier of the {p}T map near −1 (nearest: {near}); ")) {
                         return (Kind::Fold, r, None);
                     }
@@ -281,6 +320,9 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
                     ),
                     None => (Kind::Other, format!("{change}: no spread({p}) on the {}T side", 2 * p), None),
                 };
+            }
+            if let Some(r) = band("") {
+                return (Kind::Other, r, None);
             }
             if let Some(r) = jumped(&format!("{change}: ")) {
                 let plus = [a, b].iter().filter_map(|s| s.floquet.as_deref().and_then(near_plus_one)).find(|&(_, d)| d <= WINDOW);
@@ -315,6 +357,9 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
                     }
                     near => {
                         let near = near.map(|(m, _)| fmt_mu(m)).unwrap_or_else(|| "no complex pair".into());
+                        if let Some(r) = band(&format!("no complex pair near the unit circle (nearest: {near}), and ")) {
+                            return (Kind::Other, r, None);
+                        }
                         match jumped(&format!("{change}: no complex pair near the unit circle (nearest: {near}); ")) {
                             Some(r) => (Kind::Fold, r, None),
                             None => {
@@ -323,15 +368,17 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
                         }
                     }
                 },
-                None => match jumped(&format!("{change}: ")) {
-                    Some(r) => (Kind::Fold, r, None),
-                    None => (Kind::Other, format!("{change}: no multipliers to type it; set [outputs] floquet"), None),
+                None => match (band(""), jumped(&format!("{change}: "))) {
+                    (Some(r), _) => (Kind::Other, r, None),
+                    (None, Some(r)) => (Kind::Fold, r, None),
+                    (None, None) => (Kind::Other, format!("{change}: no multipliers to type it; set [outputs] floquet"), None),
                 },
             }
         }
-        _ => match jumped(&format!("{change}: ")) {
-            Some(r) => (Kind::Fold, r, None),
-            None => (Kind::Other, format!("{change}: none of the kinds' evidence"), None),
+        _ => match (band(""), jumped(&format!("{change}: "))) {
+            (Some(r), _) => (Kind::Other, r, None),
+            (None, Some(r)) => (Kind::Fold, r, None),
+            (None, None) => (Kind::Other, format!("{change}: none of the kinds' evidence"), None),
         },
     }
 }

@@ -314,3 +314,144 @@ fn the_double_well_duffings_first_doubling_is_typed_by_a_multiplier_through_minu
     // and the 2T orbit past it has its own multipliers inside the unit circle
     assert!(modulus(line[pd[0].b].floquet.as_ref().unwrap()[0]) < 1.0);
 }
+
+/// A small gear sweep around the quickstart's first split, with its multipliers and one
+/// refinement level.
+const GEAR: &str = r#"
+name = "floquet-small"
+system = "II"
+[params]
+D = 1.5
+[run]
+sample_period = 60
+transient = 60
+record = 60
+[grid]
+Omega = { from = 1.76, to = 1.90, n = 8 }
+[refine]
+levels = 1
+[outputs]
+lyapunov = true
+poincare = true
+floquet = true
+tables = false
+"#;
+
+fn runs_of(dir: &std::path::Path) -> arrow_array::RecordBatch {
+    gearsweep::store::read_parquet(&dir.join("runs.parquet")).unwrap().0
+}
+
+/// Issue 25 end to end: the columns, the table, the commands, and verify's re-derivation.
+#[test]
+fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_issue_25() {
+    use arrow_array::cast::AsArray;
+    use arrow_array::types::{Float64Type, UInt32Type};
+    use arrow_array::Array;
+    let d = crate::common::tmp("floquet-gear");
+    let spec = d.join("s.toml");
+    std::fs::write(&spec, GEAR).unwrap();
+    let out = d.join("out");
+    let (c, _, e) = crate::common::run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    let b = runs_of(&out);
+    let motion = b.column_by_name("motion").unwrap().as_string::<i32>().clone();
+    let n = b.column_by_name("motion_n").unwrap().as_primitive::<UInt32Type>().clone();
+    let groups = b.column_by_name("motion_groups").unwrap().as_primitive::<UInt32Type>().clone();
+    let fre = b.column_by_name("floquet_re").unwrap().as_list::<i32>().clone();
+    let fmax = b.column_by_name("floquet_max").unwrap().as_primitive::<Float64Type>().clone();
+    let spreads = b.column_by_name("poincare_spreads").unwrap().as_list::<i32>().clone();
+    let err = b.column_by_name("top_lyapunov_err").unwrap().as_primitive::<Float64Type>().clone();
+    let msg = b.column_by_name("message").unwrap().as_string::<i32>().clone();
+    let mut periodic = 0;
+    for i in 0..b.num_rows() {
+        let m = motion.value(i);
+        assert_eq!(n.is_valid(i), m == "periodic", "row {i}: {m}");
+        assert_eq!(groups.is_valid(i), m == "quasi_periodic", "row {i}: {m}");
+        assert_eq!(fre.is_valid(i), m == "periodic", "row {i}: {m}");
+        assert_eq!(msg.is_valid(i), m == "unresolved", "row {i}: {m}");
+        if m == "unresolved" {
+            assert!(msg.value(i).contains("K = ") && msg.value(i).contains("longer record"), "{}", msg.value(i));
+        }
+        // spread(n) for n = 1 … max_period (32) of 60 points
+        assert_eq!(spreads.value(i).len(), 32);
+        assert!(err.value(i) > 0.0 && err.value(i) < 0.05, "row {i}: {}", err.value(i));
+        if m == "periodic" {
+            periodic += 1;
+            let mu = fre.value(i);
+            assert_eq!(mu.len(), 18);
+            // a periodic row found by integrating forward is stable
+            assert!(fmax.value(i) < 1.0 + 1e-6, "row {i}: |μ| = {}", fmax.value(i));
+        }
+    }
+    assert!(periodic >= 4, "{periodic} periodic rows");
+    // two independent estimates of one number: on a periodic orbit λ1 = ln|μ1| / (n·T̄),
+    // λ1 from the recorded window's tangent vector, μ1 from the monodromy after it
+    let omega = b.column_by_name("Omega").unwrap().as_primitive::<Float64Type>().clone();
+    let lambda = b.column_by_name("top_lyapunov").unwrap().as_primitive::<Float64Type>().clone();
+    let agree = (0..b.num_rows())
+        .filter(|&i| fmax.is_valid(i))
+        .filter(|&i| {
+            let t = 2.0 * std::f64::consts::PI / omega.value(i);
+            let from_mu = fmax.value(i).ln() / (n.value(i) as f64 * t);
+            (lambda.value(i) - from_mu).abs() <= 3.0 * err.value(i)
+        })
+        .count();
+    assert!(4 * agree >= 3 * periodic, "{agree} of {periodic} periodic rows have λ1 = ln|μ1|/(nT̄) within 3 errors");
+    // the table: one row per neighbouring pair whose verdicts differ, a kind each
+    let (t, _) = gearsweep::store::read_parquet(&out.join("bifurcations.parquet")).unwrap();
+    assert!(t.num_rows() >= 1);
+    let (c, o, e) = crate::common::run(&["bifurcations", out.to_str().unwrap(), "--reasons"]);
+    assert_eq!(c, 0, "{e}");
+    assert!(o.contains(&format!("{} transitions", t.num_rows())), "{o}");
+    let (c, o, _) = crate::common::run(&["inspect", out.to_str().unwrap()]);
+    assert_eq!(c, 0);
+    assert!(o.contains(&format!("transitions {} (", t.num_rows())) && o.contains("motion    periodic"), "{o}");
+    let (c, o, e) = crate::common::run(&["verify", out.to_str().unwrap()]);
+    assert_eq!(c, 0, "{o}{e}");
+    assert!(o.contains(&format!("bifurcations the {} transitions follow from the stored runs rows", t.num_rows())), "{o}");
+    // the same sweep without floquet: every other column the same
+    let off = d.join("off");
+    std::fs::write(d.join("off.toml"), GEAR.replace("floquet = true\n", "")).unwrap();
+    let (c, _, e) = crate::common::run(&["run", d.join("off.toml").to_str().unwrap(), "--out", off.to_str().unwrap(), "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    let without = runs_of(&off);
+    for f in b.schema().fields() {
+        let name = f.name();
+        let a = b.column_by_name(name).unwrap();
+        let z = without.column_by_name(name).unwrap();
+        if name.starts_with("floquet_") {
+            assert_eq!(z.null_count(), z.len(), "{name} without floquet");
+        } else if name != "elapsed_s" {
+            assert_eq!(a, z, "{name} differs with floquet off");
+        }
+    }
+    // a tampered table with its checksum fixed: verify derives it again and refuses it
+    let p = out.join("bifurcations.parquet");
+    let (tb, meta) = gearsweep::store::read_parquet(&p).unwrap();
+    let k = tb.schema().index_of("kind").unwrap();
+    let kinds: arrow_array::StringArray =
+        (0..tb.num_rows()).map(|i| Some(if i == 0 { "neimark_sacker_x" } else { tb.column(k).as_string::<i32>().value(i) })).collect();
+    let mut cols = tb.columns().to_vec();
+    cols[k] = std::sync::Arc::new(kinds);
+    gearsweep::store::write_parquet(&p, &arrow_array::RecordBatch::try_new(tb.schema(), cols).unwrap(), &meta).unwrap();
+    crate::verify::restamp(&out, "bifurcations");
+    let (c, o, _) = crate::common::run(&["verify", out.to_str().unwrap()]);
+    assert_eq!(c, 1, "{o}");
+    assert!(o.contains("DIFFERENT bifurcations.parquet: its"), "{o}");
+    // mistakes a user can make: exit 2, the allowed values named
+    let (c, _, e) = crate::common::run(&["bifurcations", out.to_str().unwrap(), "--kind", "hopf"]);
+    assert!(c == 2 && e.contains("allowed: period_doubling, fold"), "{e}");
+    let (c, _, e) = crate::common::run(&["plot", off.to_str().unwrap(), "--kind", "bifurcation", "--color", "rms_xh"]);
+    assert!(c == 2 && e.contains("--color motion"), "{e}");
+    std::fs::write(d.join("bad.toml"), GEAR.replace("floquet = true", "floquet = 1")).unwrap();
+    let (c, _, e) = crate::common::run(&["plan", d.join("bad.toml").to_str().unwrap()]);
+    assert!(c == 2 && e.contains("[outputs] floquet = 1: must be true or false"), "{e}");
+    let (c, _, e) = crate::common::run(&["bifurcations", d.to_str().unwrap()]);
+    assert!(c == 2 && e.contains("no runs.parquet"), "{e}");
+    // the figure with its marks and motion colours
+    let png = d.join("bif.png");
+    let (c, _, e) =
+        crate::common::run(&["plot", off.to_str().unwrap(), "--kind", "bifurcation", "--color", "motion", "--out", png.to_str().unwrap()]);
+    assert_eq!(c, 0, "{e}");
+    assert!(png.exists());
+}
