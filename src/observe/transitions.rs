@@ -213,10 +213,14 @@ fn local_rate(line: &[Sample], rates: &[Option<f64>], i: usize, step: f64) -> Op
 /// Whether the change between `a` and `b` is a band crossing `motion_tol`: the other
 /// side of a periodic side of period n also nearly repeats with period n (its spread(n)
 /// under [`SPLIT`] × motion_tol), so the two are one response whose band width sits at
-/// the tolerance. Returns the n and the other side's spread(n).
+/// the tolerance. Returns the n and the other side's spread(n). (An other side whose
+/// own period divides n repeats with period n anyway: that says nothing.)
 fn band_crossing(a: &Sample, b: &Sample) -> Option<(u32, f64)> {
     let near = |p: &Sample, q: &Sample| {
         let n = p.period.filter(|_| p.motion == Motion::Periodic)?;
+        if q.motion == Motion::Periodic && q.period.is_some_and(|m| m > 0 && n % m == 0) {
+            return None;
+        }
         let s = *q.spreads.get(n as usize - 1)?;
         (s < SPLIT * q.motion_tol).then_some((n, s))
     };

@@ -429,8 +429,9 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
     let p = out.join("bifurcations.parquet");
     let (tb, meta) = gearsweep::store::read_parquet(&p).unwrap();
     let k = tb.schema().index_of("kind").unwrap();
-    let kinds: arrow_array::StringArray =
-        (0..tb.num_rows()).map(|i| Some(if i == 0 { "neimark_sacker_x" } else { tb.column(k).as_string::<i32>().value(i) })).collect();
+    let kinds: arrow_array::StringArray = (0..tb.num_rows())
+        .map(|i| Some(if i == 0 { "neimark_sacker_x" } else { tb.column(k).as_string::<i32>().value(i) }))
+        .collect();
     let mut cols = tb.columns().to_vec();
     cols[k] = std::sync::Arc::new(kinds);
     gearsweep::store::write_parquet(&p, &arrow_array::RecordBatch::try_new(tb.schema(), cols).unwrap(), &meta).unwrap();
@@ -450,8 +451,16 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
     assert!(c == 2 && e.contains("no runs.parquet"), "{e}");
     // the figure with its marks and motion colours
     let png = d.join("bif.png");
-    let (c, _, e) =
-        crate::common::run(&["plot", off.to_str().unwrap(), "--kind", "bifurcation", "--color", "motion", "--out", png.to_str().unwrap()]);
+    let (c, _, e) = crate::common::run(&[
+        "plot",
+        off.to_str().unwrap(),
+        "--kind",
+        "bifurcation",
+        "--color",
+        "motion",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
     assert_eq!(c, 0, "{e}");
     assert!(png.exists());
 }
