@@ -18,6 +18,10 @@ pub struct Args {
     /// print each transition's reason too
     #[arg(long)]
     pub reasons: bool,
+    /// derive the table from the runs rows with this gearsweep instead of reading
+    /// bifurcations.parquet (which the run's own gearsweep wrote); nothing is written
+    #[arg(long)]
+    pub derive: bool,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, UsageError> {
@@ -39,13 +43,17 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
         return Ok(code);
     }
     let path = rd.table(gearsweep::store::rows::DERIVED);
-    let b = if path.exists() {
+    let b = if path.exists() && !args.derive {
         gearsweep::store::read_parquet(&path).map_err(|e| UsageError(e.to_string()))?.0
     } else {
         let (_, meta) = gearsweep::store::read_parquet(&rd.runs()).map_err(|e| UsageError(e.to_string()))?;
         let toml = meta.iter().find(|(k, _)| k == "spec_toml").map(|(_, v)| v.clone()).unwrap_or_default();
         let spec = Spec::parse(Path::new("runs.parquet spec_toml"), &toml).map_err(|e| UsageError(e.to_string()))?;
-        println!("(no bifurcations.parquet: written by a gearsweep from before 2026-12-17; derived from the runs rows)");
+        if args.derive {
+            println!("(derived from the runs rows by this gearsweep; bifurcations.parquet not read)");
+        } else {
+            println!("(no bifurcations.parquet: written by a gearsweep from before 2026-12-17; derived from the runs rows)");
+        }
         let cols = gearsweep::sweep::bifurcations::derive(&spec, &rd.runs()).map_err(|e| UsageError(e.to_string()))?;
         cols.batch().map_err(|e| UsageError(e.to_string()))?
     };

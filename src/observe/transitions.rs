@@ -388,9 +388,10 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
 }
 
 /// Where an up and a down sweep of one line part: the points are compared at the values
-/// both have (verdict, and response within motion_tol); each pair of neighbouring common
-/// values at which they agree on one side and not on the other is an end of a
-/// hysteresis band, a `fold`. Returns (x_a, x_b, reason) brackets.
+/// both have; where both are regular and their responses differ by more than
+/// motion_tol, two attractors coexist. Each pair of neighbouring common values with
+/// two attractors on one side and not on the other is an end of a hysteresis band, a
+/// `fold`. Returns (index in `up` of the lower, of the upper value, reason).
 pub fn parting(up: &[Sample], down: &[Sample]) -> Vec<(usize, usize, String)> {
     // (index in up, index in down) of the common values, in increasing x
     let mut common = Vec::new();
@@ -406,14 +407,18 @@ pub fn parting(up: &[Sample], down: &[Sample]) -> Vec<(usize, usize, String)> {
             }
         }
     }
+    // two regular attractors at one parameter: both sweeps periodic or quasi-periodic
+    // and their responses apart by more than motion_tol. A change of label alone (a band
+    // at the tolerance, chaotic against unresolved) is not a second attractor, and the
+    // RMS of a chaotic window scatters by more than the tolerance, so chaotic sides are
+    // left out.
+    let regular = |s: &Sample| s.status == "ok" && matches!(s.motion, Motion::Periodic | Motion::QuasiPeriodic);
     let differ = |&(i, j): &(usize, usize)| {
         let (u, d) = (&up[i], &down[j]);
-        let resp = match (u.response, d.response) {
-            (Some(a), Some(b)) => (a - b).abs() > u.motion_tol.max(d.motion_tol),
-            (None, None) => false,
-            _ => true,
-        };
-        u.verdict() != d.verdict() || resp
+        match (u.response, d.response) {
+            (Some(a), Some(b)) if regular(u) && regular(d) => (a - b).abs() > u.motion_tol.max(d.motion_tol),
+            _ => false,
+        }
     };
     let mut out = Vec::new();
     for w in common.windows(2) {
