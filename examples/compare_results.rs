@@ -4,6 +4,9 @@
 //! directories of spec results below BEFORE and AFTER (one per spec), every pair of
 //! sub-directories of the same name is compared. Exit 0 when every column of BEFORE is
 //! in AFTER with the same bits (columns only AFTER has are listed), else 1.
+//! `--except COL,COL` leaves out columns whose meaning a change redefines on purpose
+//! (issue 25: `motion_n`, null instead of 0 where there is no period, and `message`,
+//! which now says why a row is unresolved); they are compared and counted, not failed.
 use arrow_array::RecordBatch;
 use gearsweep::store::compare::{first_difference, Cell};
 use gearsweep::store::read_parquet;
@@ -11,7 +14,7 @@ use std::path::Path;
 
 use gearsweep::store::rows::TABLES;
 
-fn compare_dir(before: &Path, after: &Path) -> Result<Vec<String>, String> {
+fn compare_dir(before: &Path, after: &Path, except: &[String]) -> Result<Vec<String>, String> {
     let mut notes = vec![];
     for t in TABLES {
         let (pb, pa) = (before.join(format!("{t}.parquet")), after.join(format!("{t}.parquet")));
@@ -35,6 +38,11 @@ fn compare_dir(before: &Path, after: &Path) -> Result<Vec<String>, String> {
                 return Err(format!("{t}.{name}: type {} before, {} after", f.data_type(), ca.data_type()));
             }
             let cb = b.column_by_name(name).expect("a column of its own schema");
+            if except.iter().any(|e| e == name) {
+                let differ = (0..cb.len()).filter(|&i| !Cell::at(cb.as_ref(), i).same_bits(&Cell::at(ca.as_ref(), i))).count();
+                notes.push(format!("{t}.{name} left out: {differ} of {} rows differ", cb.len()));
+                continue;
+            }
             if let Some(i) = first_difference(cb.as_ref(), ca.as_ref()) {
                 return Err(format!(
                     "{t}.{name} row {i}: {} before, {} after",
@@ -54,9 +62,16 @@ fn compare_dir(before: &Path, after: &Path) -> Result<Vec<String>, String> {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut except = vec![];
+    if let Some(i) = args.iter().position(|a| a == "--except") {
+        if i + 1 < args.len() {
+            except = args[i + 1].split(',').map(str::to_string).collect();
+            args.drain(i..i + 2);
+        }
+    }
     let [before, after] = &args[..] else {
-        eprintln!("usage: compare_results BEFORE AFTER");
+        eprintln!("usage: compare_results BEFORE AFTER [--except COL,COL]");
         std::process::exit(2);
     };
     let (before, after) = (Path::new(before), Path::new(after));
@@ -71,7 +86,7 @@ fn main() {
     }
     let mut failed = false;
     for (b, a) in pairs {
-        match compare_dir(&b, &a) {
+        match compare_dir(&b, &a, &except) {
             Ok(notes) => println!("{}: identical ({})", b.display(), notes.join("; ")),
             Err(e) => {
                 failed = true;

@@ -9,7 +9,7 @@ use super::{cell_edges, draw, outputs_fix, Ctx};
 
 /// The marker colours of the transition kinds, in `Kind::ALL` order.
 const TRANSITION_COLORS: [(u8, u8, u8); 6] =
-    [(0, 0, 0), (255, 127, 14), (227, 119, 194), (214, 39, 40), (44, 160, 44), (127, 127, 127)];
+    [(0, 0, 0), (255, 127, 14), (227, 119, 194), (120, 0, 0), (0, 90, 0), (127, 127, 127)];
 
 impl Ctx<'_> {
     pub(super) fn phase(&self) -> PResult<Figure> {
