@@ -271,7 +271,7 @@ fn the_hardening_duffing_jump_is_a_fold_at_the_harmonic_balance_fold() {
     let t = [jump_row(&line)];
     let (a, b) = (line[t[0].a].0.x, line[t[0].b].0.x);
     assert!(b - a < 1e-5, "bracket [{a}, {b}]");
-    let last = Some(line[t[0].a].0.clone());
+    let last = line[t[0].a].0.clone();
     // harmonic balance: the top of the band of three responses, where the large one ends
     let mut lo3 = (0..60).map(|i| 1.2 + 0.01 * i as f64).find(|&w| harmonic_balance(w).len() == 3).unwrap();
     let mut hi3 = 2.0;
@@ -289,7 +289,7 @@ fn the_hardening_duffing_jump_is_a_fold_at_the_harmonic_balance_fold() {
     eprintln!("hardening Duffing: fold located at ω = {located:.5}, harmonic balance {fold:.5}");
     assert!((located - fold).abs() / fold < 0.01, "located {located}, harmonic balance {fold}");
     // approaching the fold the large branch's multiplier tends to +1
-    let mu = last.unwrap().floquet.unwrap();
+    let mu = last.floquet.unwrap();
     assert!(mu[0].1.abs() < 1e-12 && (mu[0].0 - 1.0).abs() < 0.1, "{mu:?}");
 }
 

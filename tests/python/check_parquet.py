@@ -1,5 +1,5 @@
 """Opens every table of the given results directories with pyarrow and polars and
-checks the metadata and the join key (issue 4)."""
+checks the metadata and the join key (issue 4; bifurcations.parquet's are job_a and job_b)."""
 import json
 import pathlib
 import sys
@@ -20,8 +20,15 @@ for d in map(pathlib.Path, sys.argv[1:]):
             assert meta.get(k), f"{f}: metadata {k} missing"
         assert meta["spec_hash"] == manifest["spec_hash"], f"{f}: spec hash differs from the manifest"
         df = pl.read_parquet(f)
-        assert df.height == t.num_rows and "job_id" in df.columns, f
-        assert df["job_id"].is_sorted(), f"{f}: not in job-id order"
+        assert df.height == t.num_rows, f
+        if f.name == "bifurcations.parquet":
+            # derived from runs (issue 25): its join keys are the jobs at a bracket's two ends
+            ids = set(pl.read_parquet(d / "runs.parquet")["job_id"].to_list())
+            assert set(df["job_a"].to_list()) <= ids and set(df["job_b"].to_list()) <= ids, f"{f}: jobs without a runs row"
+            assert (df["a"] < df["b"]).all() and (df["width"] > 0).all(), f"{f}: a bracket is not a < b"
+        else:
+            assert "job_id" in df.columns, f
+            assert df["job_id"].is_sorted(), f"{f}: not in job-id order"
         checked += 1
         print(f"{f}: {df.height} rows, {len(df.columns)} columns (pyarrow and polars)")
 runs = pl.read_parquet(pathlib.Path(sys.argv[1]) / "runs.parquet")
