@@ -80,7 +80,7 @@ fn run_writes_every_table_with_metadata_and_identical_across_threads() {
     assert!(out.contains("10 jobs") && out.contains("ok 10"), "{out}");
     let (ta, tb) = (result_tables(&a), result_tables(&b));
     let names: Vec<&str> = ta.iter().map(|(n, _)| n.as_str()).collect();
-    assert_eq!(names, ["runs", "poincare", "spectrum", "tables", "trajectory"]);
+    assert_eq!(names, ["runs", "poincare", "spectrum", "tables", "trajectory", "bifurcations"]);
     assert_eq!(ta, tb, "tables differ between 1 and 2 threads");
     let (runs, meta) = read_parquet(&a.join("runs.parquet")).unwrap();
     assert_eq!(runs.num_rows(), 10);

@@ -464,11 +464,14 @@ fn maps_of_both_directions_are_refused_issue_23() {
     let (c, _, e) = run(&["plot", out.to_str().unwrap(), "--kind", "map", "--x", "rms_xh", "--out", png.to_str().unwrap()]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("--x rms_xh: a runs column, not a grid axis"), "{e}");
-    // --color does nothing outside a map: refused
-    let (c, _, e) =
-        run(&["plot", out.to_str().unwrap(), "--kind", "bifurcation", "--color", "motion", "--out", png.to_str().unwrap()]);
+    // --color does nothing outside a map and a bifurcation diagram: refused
+    let (c, _, e) = run(&["plot", out.to_str().unwrap(), "--kind", "lines", "--color", "motion", "--out", png.to_str().unwrap()]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("--color motion: only --kind map colours by a column"), "{e}");
+    // ... and a bifurcation diagram colours its points by motion (issue 25)
+    let (c, _, e) =
+        run(&["plot", out.to_str().unwrap(), "--kind", "bifurcation", "--color", "motion", "--out", png.to_str().unwrap()]);
+    assert_eq!(c, 0, "{e}");
 }
 
 #[test]
