@@ -42,6 +42,12 @@ impl Phasor {
     }
 }
 
+/// A fresh table stamp (never 0, which no fill has).
+fn next_stamp() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
 /// The gear-bearing system of one job: the model and its time and phase terms on the
 /// half-step grid of the current period.
 #[derive(Debug, Clone)]
@@ -59,6 +65,10 @@ pub struct GearSystem {
     filled: Option<u64>,
     /// Γ, H̄, c̄_Δ on the half-step grid
     phase: Vec<PhaseTerms>,
+    /// which fill of `time` and of `phase` they hold, unique in the process (so the lane
+    /// engine copies a table into its batch only when it changed)
+    time_stamp: u64,
+    phase_stamp: u64,
     /// fractal phasors (cos, sin) and their half-step rotations, structure of arrays
     fr_c: Vec<f64>,
     fr_s: Vec<f64>,
@@ -110,6 +120,8 @@ impl GearSystem {
             time: vec![TimeTerms::default(); grid],
             filled: None,
             phase: vec![PhaseTerms::default(); grid],
+            time_stamp: 0,
+            phase_stamp: 0,
             fr_c: vec![1.0; nt],
             fr_s: vec![0.0; nt],
             fr_rc,
@@ -137,6 +149,18 @@ impl GearSystem {
             let phi = i as f64 / grid as f64;
             self.phase[i] = PhaseTerms::at(&self.model, phi, wear, compliance);
         }
+        self.phase_stamp = next_stamp();
+    }
+
+    /// The prepared period's time terms and the phase terms on the half-step grid, each
+    /// with the stamp of its fill: equal stamps, equal tables (clones share them).
+    pub fn grid_terms(&self) -> ((u64, &[TimeTerms]), (u64, &[PhaseTerms])) {
+        ((self.time_stamp, &self.time), (self.phase_stamp, &self.phase))
+    }
+
+    /// λ of every step before `half()`: −1; from it on: +1.
+    pub fn half(&self) -> usize {
+        self.half
     }
 
     /// The time terms and phase terms at half-step i of period n.
@@ -204,6 +228,7 @@ impl System for GearSystem {
             self.shaft2.advance();
         }
         self.filled = Some(n);
+        self.time_stamp = next_stamp();
     }
 
     type Stage<'a> = (&'a TimeTerms, &'a PhaseTerms, f64);

@@ -37,9 +37,6 @@ use crate::model::{State, N_STATE};
 use std::cell::{Cell, RefCell};
 use std::ops::ControlFlow;
 
-/// Columns of the batch buffer: the widest kernel's lanes.
-const W: usize = 8;
-
 /// Where a lane's step stands.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 enum Phase {
@@ -54,52 +51,43 @@ enum Phase {
     Retry,
 }
 
-/// The batch buffer: every per-job input and output of a step, one column per lane.
+/// The batch's columns, one per lane: where a running job's numbers live. The job's
+/// coefficients and its stage-term tables are written when they change (once per period
+/// for the time terms, once per table change for the phase terms), its state and
+/// tangent vectors at each period start; a step reads and writes only the columns.
 #[derive(Debug, Clone)]
-struct Soa {
-    rc: RhsCoeffs<F64x<W>>,
-    tt: [TimeTerms<F64x<W>>; 3],
-    pt: [PhaseTerms<F64x<W>>; 3],
-    lambda: F64x<W>,
-    h: F64x<W>,
-    bound: F64x<W>,
-    /// the state in, the end state out
-    s: [F64x<W>; N_STATE],
-    /// the first stage's evaluation out
-    e0: MeshEval<F64x<W>>,
-    /// tangent vectors in and out (rows beyond a lane's count are not its)
-    tangents: Vec<[F64x<W>; N_STATE]>,
+struct Soa<const L: usize> {
+    rc: RhsCoeffs<F64x<L>>,
+    h: F64x<L>,
+    bound: F64x<L>,
+    /// N_s/2 of each lane's job: λ = −1 before it
+    half: [usize; L],
+    /// each lane's time terms on its half-step grid (rows past a lane's 2·N_s + 1 are not its)
+    time: Vec<TimeTerms<F64x<L>>>,
+    /// each lane's phase terms on the same grid
+    phase: Vec<PhaseTerms<F64x<L>>>,
+    /// the state: the start of the next step, the end state after it
+    s: [F64x<L>; N_STATE],
+    /// the first stage's evaluation of the last step
+    e0: MeshEval<F64x<L>>,
+    /// tangent vectors (rows beyond a lane's count are not its)
+    tangents: Vec<[F64x<L>; N_STATE]>,
     /// tangent vectors per lane
-    k: [usize; W],
-    phase: [Phase; W],
-}
-
-/// `L` lanes of a batch column row.
-#[inline(always)]
-fn narrow<const L: usize>(x: &F64x<W>) -> F64x<L> {
-    let mut r = [0.0; L];
-    r.copy_from_slice(&x.0[..L]);
-    F64x(r)
-}
-
-/// Writes `L` lanes into a batch row.
-#[inline(always)]
-fn widen<const L: usize>(dst: &mut F64x<W>, x: &F64x<L>) {
-    dst.0[..L].copy_from_slice(&x.0);
+    k: [usize; L],
+    /// the step index each lane asks
+    step: [usize; L],
+    ask: [Phase; L],
+    /// the kernel's stage states, kept so no step clears them
+    stages: Rk4Stages<F64x<L>>,
 }
 
 macro_rules! soa_columns {
     ($name:ident { $($f:ident),* }) => {
-        impl $name<F64x<W>> {
+        impl<const L: usize> $name<F64x<L>> {
             /// Writes one job's values into column l.
             #[inline(always)]
             fn set_lane(&mut self, l: usize, v: &$name) {
                 $(self.$f.0[l] = v.$f;)*
-            }
-            /// The first `L` lanes.
-            #[inline(always)]
-            fn narrow<const L: usize>(&self) -> $name<F64x<L>> {
-                $name { $($f: narrow(&self.$f)),* }
             }
         }
     };
@@ -130,13 +118,21 @@ soa_columns!(RhsCoeffs {
     wg
 });
 
-impl Default for Soa {
+/// Column values for lanes no job has used yet: a harmless finite model.
+fn unused_time<const L: usize>() -> TimeTerms<F64x<L>> {
+    let z = F64x::splat(0.0);
+    TimeTerms { kh: F64x::splat(1.0), drive: z, unb_px: z, unb_py: z, unb_gx: z, unb_gy: z, z }
+}
+
+fn unused_phase<const L: usize>() -> PhaseTerms<F64x<L>> {
+    let z = F64x::splat(0.0);
+    PhaseTerms { lever: z, wear: z, compliance: z }
+}
+
+impl<const L: usize> Default for Soa<L> {
     fn default() -> Self {
         let z = F64x::splat(0.0);
-        // column values for lanes no job has used yet: a harmless finite model
         let one = F64x::splat(1.0);
-        let tt = TimeTerms { kh: one, drive: z, unb_px: z, unb_py: z, unb_gx: z, unb_gy: z, z };
-        let pt = PhaseTerms { lever: z, wear: z, compliance: z };
         Soa {
             rc: RhsCoeffs {
                 b0: one,
@@ -161,51 +157,84 @@ impl Default for Soa {
                 w2: z,
                 wg: z,
             },
-            tt: [tt; 3],
-            pt: [pt; 3],
-            lambda: one,
             h: z,
             bound: one,
+            half: [0; L],
+            time: Vec::new(),
+            phase: Vec::new(),
             s: [z; N_STATE],
             e0: MeshEval { mesh_force: z, contact_force: z, ecc2: z },
             tangents: Vec::new(),
-            k: [0; W],
-            phase: [Phase::Idle; W],
+            k: [0; L],
+            step: [0; L],
+            ask: [Phase::Idle; L],
+            stages: Rk4Stages { x: [[z; N_STATE]; 4], next: [z; N_STATE] },
         }
     }
 }
 
-/// The lanes of one batch driver (one thread owns it and every job in it).
+/// The `L` lanes of one batch driver (one thread owns it and every job in it).
 #[derive(Debug, Default)]
-pub struct Batch {
-    soa: RefCell<Soa>,
+pub struct Batch<const L: usize> {
+    soa: RefCell<Soa<L>>,
 }
 
-impl Batch {
+impl<const L: usize> Batch<L> {
     /// Lane l has a step asked and not yet taken.
     pub fn asked(&self, l: usize) -> bool {
-        self.soa.borrow().phase[l] == Phase::Asked
+        self.soa.borrow().ask[l] == Phase::Asked
     }
     /// Forgets lane l's step (its job is gone: it panicked).
     pub fn reset(&self, l: usize) {
-        self.soa.borrow_mut().phase[l] = Phase::Idle;
+        self.soa.borrow_mut().ask[l] = Phase::Idle;
     }
 }
 
-/// The engine of one job in lane `lane` of a batch: each step is asked of the batch and
-/// awaited. Made per job, so the job's coefficients are written once, at its first step.
+/// The engine of one job in lane `lane` of a batch: its numbers live in the lane's
+/// column from its period's start to its end, and each step is asked of the batch and
+/// awaited. Made per job.
 #[derive(Debug)]
-pub struct LaneEngine<'a> {
-    batch: &'a Batch,
+pub struct LaneEngine<'a, const L: usize> {
+    batch: &'a Batch<L>,
     lane: usize,
-    fresh: Cell<bool>,
+    /// stamps of the time and phase tables in the column (0: none yet)
+    time: Cell<u64>,
+    phase: Cell<u64>,
+    /// the job's tangent vectors equal the column's
+    synced: Cell<bool>,
 }
 
-impl<'a> LaneEngine<'a> {
+impl<'a, const L: usize> LaneEngine<'a, L> {
     /// The engine of a new job in lane `lane` of `batch`.
-    pub fn new(batch: &'a Batch, lane: usize) -> Self {
-        assert!(lane < W, "at most {W} lanes");
-        LaneEngine { batch, lane, fresh: Cell::new(true) }
+    pub fn new(batch: &'a Batch<L>, lane: usize) -> Self {
+        assert!(lane < L, "at most {L} lanes");
+        LaneEngine { batch, lane, time: Cell::new(0), phase: Cell::new(0), synced: Cell::new(true) }
+    }
+
+    /// The column's tangent vectors into `tangents`.
+    fn take_tangents(&self, b: &Soa<L>, tangents: &mut [State]) {
+        let l = self.lane;
+        for (v, t) in tangents.iter_mut().enumerate() {
+            for j in 0..N_STATE {
+                t[j] = b.tangents[v][j].0[l];
+            }
+        }
+        self.synced.set(true);
+    }
+
+    /// `tangents` into the column.
+    fn give_tangents(&self, b: &mut Soa<L>, tangents: &[State]) {
+        let l = self.lane;
+        while b.tangents.len() < tangents.len() {
+            b.tangents.push([F64x::splat(0.0); N_STATE]);
+        }
+        for (v, t) in tangents.iter().enumerate() {
+            for j in 0..N_STATE {
+                b.tangents[v][j].0[l] = t[j];
+            }
+        }
+        b.k[l] = tangents.len();
+        self.synced.set(true);
     }
 }
 
@@ -225,54 +254,65 @@ impl std::future::Future for Yield {
     }
 }
 
-impl StepEngine<GearSystem> for LaneEngine<'_> {
-    async fn step(&self, sys: &GearSystem, k: usize, s: &State, tangents: &mut [State]) -> StepResult<MeshEval> {
+impl<const L: usize> StepEngine<GearSystem> for LaneEngine<'_, L> {
+    fn begin(&self, sys: &GearSystem, s: &State, tangents: &[State]) {
+        let l = self.lane;
+        let mut b = self.batch.soa.borrow_mut();
+        let ((ts, time), (ps, phase)) = sys.grid_terms();
+        if ts != self.time.get() {
+            b.rc.set_lane(l, &sys.model().rc);
+            b.h.0[l] = sys.h();
+            b.bound.0[l] = sys.bound();
+            b.half[l] = sys.half();
+            if b.time.len() < time.len() {
+                b.time.resize(time.len(), unused_time());
+            }
+            for (c, t) in b.time.iter_mut().zip(time) {
+                c.set_lane(l, t);
+            }
+            self.time.set(ts);
+        }
+        if ps != self.phase.get() {
+            if b.phase.len() < phase.len() {
+                b.phase.resize(phase.len(), unused_phase());
+            }
+            for (c, p) in b.phase.iter_mut().zip(phase) {
+                c.set_lane(l, p);
+            }
+            self.phase.set(ps);
+        }
+        for j in 0..N_STATE {
+            b.s[j].0[l] = s[j];
+        }
+        self.give_tangents(&mut b, tangents);
+    }
+
+    async fn step(&self, sys: &GearSystem, k: usize, s: &State, tangents: &mut [State], lend: bool) -> StepResult<MeshEval> {
         let l = self.lane;
         {
             let mut b = self.batch.soa.borrow_mut();
-            if self.fresh.replace(false) {
-                b.rc.set_lane(l, &sys.model().rc);
-            }
-            let i = 2 * k;
-            for c in 0..3 {
-                let (tt, pt, _) = sys.stage(k, i + c);
-                b.tt[c].set_lane(l, tt);
-                b.pt[c].set_lane(l, pt);
-            }
-            b.lambda.0[l] = sys.stage(k, i).2;
-            b.h.0[l] = sys.h();
-            b.bound.0[l] = sys.bound();
-            for j in 0..N_STATE {
-                b.s[j].0[l] = s[j];
-            }
-            while b.tangents.len() < tangents.len() {
-                b.tangents.push([F64x::splat(0.0); N_STATE]);
-            }
-            for (v, t) in tangents.iter().enumerate() {
-                for j in 0..N_STATE {
-                    b.tangents[v][j].0[l] = t[j];
-                }
-            }
-            b.k[l] = tangents.len();
-            b.phase[l] = Phase::Asked;
+            b.step[l] = k;
+            b.ask[l] = Phase::Asked;
         }
         loop {
             Yield(false).await;
             let mut b = self.batch.soa.borrow_mut();
-            match b.phase[l] {
+            match b.ask[l] {
                 Phase::Done(stop) => {
-                    b.phase[l] = Phase::Idle;
+                    b.ask[l] = Phase::Idle;
                     if let Some(r) = stop {
+                        // the column holds the state and tangents before the step
+                        self.take_tangents(&b, tangents);
                         return Err(r);
                     }
                     let mut next = [0.0; N_STATE];
                     for j in 0..N_STATE {
                         next[j] = b.s[j].0[l];
                     }
-                    for (v, t) in tangents.iter_mut().enumerate() {
-                        for j in 0..N_STATE {
-                            t[j] = b.tangents[v][j].0[l];
-                        }
+                    if lend {
+                        self.take_tangents(&b, tangents);
+                    } else {
+                        self.synced.set(tangents.is_empty());
                     }
                     let e = &b.e0;
                     return Ok((
@@ -281,26 +321,63 @@ impl StepEngine<GearSystem> for LaneEngine<'_> {
                     ));
                 }
                 Phase::Retry => {
-                    b.phase[l] = Phase::Idle;
-                    drop(b);
-                    return scalar_step(sys, k, s, tangents);
+                    b.ask[l] = Phase::Idle;
+                    if !self.synced.get() {
+                        self.take_tangents(&b, tangents);
+                    }
+                    let r = scalar_step(sys, k, s, tangents);
+                    if let Ok((next, _)) = &r {
+                        for j in 0..N_STATE {
+                            b.s[j].0[l] = next[j];
+                        }
+                        self.give_tangents(&mut b, tangents);
+                    }
+                    return r;
                 }
                 // polled before the kernel ran: still asked
                 Phase::Asked | Phase::Idle => {}
             }
         }
     }
+
+    fn put_tangents(&self, tangents: &[State]) {
+        self.give_tangents(&mut self.batch.soa.borrow_mut(), tangents);
+    }
+
+    fn end(&self, tangents: &mut [State]) {
+        if !self.synced.get() {
+            self.take_tangents(&self.batch.soa.borrow(), tangents);
+        }
+    }
 }
 
-/// The batch step of one instruction set and width.
+/// The instruction set a kernel is compiled for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kernel {
-    /// 8 lanes, AVX-512F
-    Avx512x8,
-    /// 4 lanes, AVX2
-    Avx2x4,
-    /// any width on the baseline target (SSE2 / NEON: 2-wide vectors)
-    Baseline(usize),
+pub enum Isa {
+    /// AVX-512F (8 f64 per vector)
+    Avx512,
+    /// AVX2 (4 f64 per vector)
+    Avx2,
+    /// the baseline target: SSE2 on x86_64, NEON on aarch64 (2 f64 per vector)
+    Baseline,
+}
+
+impl Isa {
+    /// This CPU runs it.
+    pub fn available(self) -> bool {
+        match self {
+            Isa::Avx512 => has_avx512(),
+            Isa::Avx2 => has_avx2(),
+            Isa::Baseline => true,
+        }
+    }
+}
+
+/// The batch step: an instruction set and a width (jobs per batch: 2, 4 or 8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kernel {
+    isa: Isa,
+    width: usize,
 }
 
 /// What `--lanes` asks for.
@@ -327,23 +404,36 @@ impl Lanes {
 
     /// The kernel these lanes run on this CPU (`None`: the scalar path).
     pub fn kernel(self) -> Option<Kernel> {
+        let k = |isa, width| Some(Kernel { isa, width });
         match self {
             Lanes::Fixed(1) => None,
-            Lanes::Fixed(8) if has_avx512() => Some(Kernel::Avx512x8),
-            Lanes::Fixed(4) if has_avx2() => Some(Kernel::Avx2x4),
-            Lanes::Fixed(n) => Some(Kernel::Baseline(n)),
-            Lanes::Auto if has_avx512() => Some(Kernel::Avx512x8),
-            Lanes::Auto if has_avx2() => Some(Kernel::Avx2x4),
-            Lanes::Auto => Some(Kernel::Baseline(2)),
+            Lanes::Fixed(8) if has_avx512() => k(Isa::Avx512, 8),
+            Lanes::Fixed(4) if has_avx2() => k(Isa::Avx2, 4),
+            Lanes::Fixed(n) => k(Isa::Baseline, n),
+            Lanes::Auto if has_avx512() => k(Isa::Avx512, 8),
+            Lanes::Auto if has_avx2() => k(Isa::Avx2, 4),
+            Lanes::Auto => k(Isa::Baseline, 2),
         }
+    }
+
+    /// The kernel a run of `jobs` independent jobs (or chains) on `threads` threads takes:
+    /// [`Lanes::kernel`], narrowed so that no thread's batch has more lanes than it has
+    /// jobs ([`Kernel::fit`]); one job per thread runs scalar.
+    pub fn kernel_for(self, jobs: u64, threads: usize) -> Option<Kernel> {
+        self.kernel().and_then(|k| k.fit(jobs.div_ceil(threads.max(1) as u64)))
     }
 
     /// How these lanes run here, for `plan` and the run's report.
     pub fn describe(self) -> String {
-        match self.kernel() {
-            None => "1 (scalar)".into(),
-            Some(k) => format!("{} ({})", k.width(), k.isa()),
-        }
+        describe(self.kernel())
+    }
+}
+
+/// How a kernel (`None`: the scalar path) runs, for `plan` and `single`.
+pub fn describe(k: Option<Kernel>) -> String {
+    match k {
+        None => "1 (scalar)".into(),
+        Some(k) => format!("{} ({})", k.width(), k.isa()),
     }
 }
 
@@ -365,52 +455,72 @@ fn has_avx2() -> bool {
 }
 
 impl Kernel {
+    /// `width` lanes of `isa`, if this CPU runs it and the width is 2, 4 or 8.
+    pub fn new(isa: Isa, width: usize) -> Option<Kernel> {
+        (isa.available() && matches!(width, 2 | 4 | 8)).then_some(Kernel { isa, width })
+    }
+
+    /// `width` lanes on the baseline target (any CPU).
+    pub fn baseline(width: usize) -> Kernel {
+        Kernel::new(Isa::Baseline, width).expect("width 2, 4 or 8")
+    }
+
     /// Jobs per batch.
     pub fn width(self) -> usize {
-        match self {
-            Kernel::Avx512x8 => 8,
-            Kernel::Avx2x4 => 4,
-            Kernel::Baseline(n) => n,
-        }
+        self.width
     }
 
-    /// The instruction set it is compiled for.
+    /// The instruction set, as a name.
     pub fn isa(self) -> &'static str {
-        match self {
-            Kernel::Avx512x8 => "AVX-512F",
-            Kernel::Avx2x4 => "AVX2",
-            Kernel::Baseline(_) if cfg!(target_arch = "aarch64") => "NEON",
-            Kernel::Baseline(_) => "SSE2",
+        match self.isa {
+            Isa::Avx512 => "AVX-512F",
+            Isa::Avx2 => "AVX2",
+            Isa::Baseline if cfg!(target_arch = "aarch64") => "NEON",
+            Isa::Baseline => "SSE2",
         }
     }
 
-    /// Takes the asked steps of the batch's first [`Kernel::width`] lanes at once; lanes
-    /// without a step compute whatever their columns hold, and are ignored. A panic
-    /// inside the kernel leaves every asked step to be taken scalar by its job.
-    pub fn run(self, batch: &Batch) {
+    /// This kernel for `jobs` jobs at once: the narrowest width (2, 4, 8, at most this
+    /// one's) that holds them all, so no lane computes for nothing; `None` (the scalar
+    /// path) for one job. A narrower width keeps the instruction set when its vectors are
+    /// not wider than the lanes (AVX2 for 4 lanes of AVX-512F), else the baseline.
+    pub fn fit(self, jobs: u64) -> Option<Kernel> {
+        let width = [2, 4, 8].into_iter().find(|&w| w as u64 >= jobs).unwrap_or(8).min(self.width);
+        if jobs <= 1 {
+            return None;
+        }
+        if width == self.width {
+            return Some(self);
+        }
+        let isa = match (self.isa, width) {
+            (Isa::Avx512 | Isa::Avx2, 4) => Isa::Avx2,
+            _ => Isa::Baseline,
+        };
+        Kernel::new(isa, width)
+    }
+
+    /// Takes the asked steps of `batch` at once ([`batch_body`]). A panic inside the
+    /// kernel leaves every asked step to be taken scalar by its job.
+    pub fn run<const L: usize>(self, batch: &Batch<L>) {
+        debug_assert_eq!(L, self.width, "a batch of the kernel's width");
         let mut b = batch.soa.borrow_mut();
-        if !b.phase[..self.width()].contains(&Phase::Asked) {
+        if !b.ask.contains(&Phase::Asked) {
             return;
         }
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match self {
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match self.isa {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: chosen only where `is_x86_feature_detected!("avx512f")` holds.
-            Kernel::Avx512x8 => unsafe { batch_avx512(&mut b) },
+            // SAFETY: a Kernel of this ISA is made only where `is_x86_feature_detected!` holds.
+            Isa::Avx512 => unsafe { batch_avx512(&mut b) },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: chosen only where `is_x86_feature_detected!("avx2")` holds.
-            Kernel::Avx2x4 => unsafe { batch_avx2(&mut b) },
-            Kernel::Baseline(2) => batch_baseline::<2>(&mut b),
-            Kernel::Baseline(4) => batch_baseline::<4>(&mut b),
-            _ => batch_baseline::<8>(&mut b),
+            // SAFETY: as above.
+            Isa::Avx2 => unsafe { batch_avx2(&mut b) },
+            _ => batch_baseline(&mut b),
         }));
-        let answer = |ph: &mut Phase, to: Phase| {
-            if *ph == Phase::Asked {
-                *ph = to;
-            }
-        };
         if r.is_err() {
-            for ph in b.phase.iter_mut() {
-                answer(ph, Phase::Retry);
+            for ph in b.ask.iter_mut() {
+                if *ph == Phase::Asked {
+                    *ph = Phase::Retry;
+                }
             }
         }
     }
@@ -419,79 +529,111 @@ impl Kernel {
 /// The body of a batch step in `L` lanes (the `L` in scope where it expands), expanded
 /// inside each kernel function so that every closure in it is compiled for that
 /// kernel's instruction set.
+///
+/// The lanes of a batch step in phase: the kernel takes the latest step index asked, for
+/// every lane that asks it, and the others wait. A job that starts in a lane asks step 0
+/// while the others are mid-period, and joins them when their periods end (a wait of
+/// less than one period per job). So every stage term is one row of the column tables.
+/// Lanes without a step compute whatever their columns hold; nothing of theirs is
+/// written.
 // `!(|x| <= bound)` is true for NaN too: a NaN state diverged.
 macro_rules! batch_body {
     ($b:expr) => {{
-        let b: &mut Soa = $b;
-        let rc = b.rc.narrow::<L>();
-        let tt = [b.tt[0].narrow::<L>(), b.tt[1].narrow::<L>(), b.tt[2].narrow::<L>()];
-        let pt = [b.pt[0].narrow::<L>(), b.pt[1].narrow::<L>(), b.pt[2].narrow::<L>()];
-        let lambda = narrow::<L>(&b.lambda);
-        let h = narrow::<L>(&b.h);
-        let bounds = narrow::<L>(&b.bound);
+        let b: &mut Soa<L> = $b;
+        let mut kk = 0;
+        for l in 0..L {
+            if b.ask[l] == Phase::Asked {
+                kk = kk.max(b.step[l]);
+            }
+        }
+        let mut sel = [false; L];
+        let mut lam = [0.0; L];
+        for l in 0..L {
+            sel[l] = b.ask[l] == Phase::Asked && b.step[l] == kk;
+            lam[l] = if kk < b.half[l] { -1.0 } else { 1.0 };
+        }
+        let i = 2 * kk;
         let zero = F64x::<L>::splat(0.0);
-        let mut s = [zero; N_STATE];
-        crate::each_state!(j => {
-            s[j] = narrow(&b.s[j]);
-        });
-        let mut stages = BatchStages { rc: &rc, tt: &tt, pt: &pt, lambda, e0: MeshEval::zero_lanes(), contact: [false; L] };
-        let mut out = Rk4Stages { x: [[zero; N_STATE]; 4], next: [zero; N_STATE] };
-        rk4_step(&s, h, &mut out, |c, x, dx| stages.eval(c, x, dx));
+        let mut stages = BatchStages {
+            rc: &b.rc,
+            tt: [&b.time[i], &b.time[i + 1], &b.time[i + 2]],
+            pt: [&b.phase[i], &b.phase[i + 1], &b.phase[i + 2]],
+            lambda: F64x(lam),
+            e0: MeshEval { mesh_force: zero, contact_force: zero, ecc2: zero },
+            contact: [false; L],
+        };
+        let h = b.h;
+        let out = &mut b.stages;
+        rk4_step(&b.s, h, out, |c, x, dx| stages.eval(c, x, dx));
+        let mut ok = sel;
         let mut stop = [None; L];
-        for i in 0..L {
-            if stages.contact[i] {
-                stop[i] = Some(StopReason::BearingContact);
+        for l in 0..L {
+            if stages.contact[l] {
+                stop[l] = Some(StopReason::BearingContact);
             }
         }
         for x in out.next.iter() {
-            let m = x.abs().le(bounds);
-            for i in 0..L {
-                if !m[i] && stop[i].is_none() {
-                    stop[i] = Some(StopReason::Diverged);
+            let m = x.abs().le(b.bound);
+            for l in 0..L {
+                if !m[l] && stop[l].is_none() {
+                    stop[l] = Some(StopReason::Diverged);
                 }
             }
         }
-        let kmax = (0..L).filter(|&i| b.phase[i] == Phase::Asked).map(|i| b.k[i]).max().unwrap_or(0);
+        for l in 0..L {
+            ok[l] &= stop[l].is_none();
+        }
+        let mut mask = [0u64; L];
+        for l in 0..L {
+            mask[l] = (ok[l] as u64).wrapping_neg();
+        }
+        // opaque, so the blends stay bit operations and not masked stores
+        let mask = std::hint::black_box(mask);
+        let kmax = (0..L).filter(|&l| sel[l]).map(|l| b.k[l]).max().unwrap_or(0);
         for v in 0..kmax {
-            let mut w = [zero; N_STATE];
-            crate::each_state!(j => {
-                w[j] = narrow(&b.tangents[v][j]);
-            });
+            let mut w = b.tangents[v];
             rk4_tangent(&mut w, h, |c, dv| stages.jvp(c, &out.x[c], dv));
             crate::each_state!(j => {
-                widen(&mut b.tangents[v][j], &w[j]);
+                b.tangents[v][j] = blend(&mask, w[j], b.tangents[v][j]);
             });
         }
         crate::each_state!(j => {
-            widen(&mut b.s[j], &out.next[j]);
+            b.s[j] = blend(&mask, out.next[j], b.s[j]);
         });
-        widen(&mut b.e0.mesh_force, &stages.e0.mesh_force);
-        widen(&mut b.e0.contact_force, &stages.e0.contact_force);
-        widen(&mut b.e0.ecc2, &stages.e0.ecc2);
-        for i in 0..L {
-            if b.phase[i] == Phase::Asked {
-                b.phase[i] = Phase::Done(stop[i]);
+        b.e0 = stages.e0;
+        for l in 0..L {
+            if sel[l] {
+                b.ask[l] = Phase::Done(stop[l]);
             }
         }
     }};
 }
 
+/// `a` where `mask` is all ones, else `b`, by bits: a blend and a whole store (a select
+/// here compiled to masked stores, `vmaskmovpd`, which are microcoded on AMD's cores).
+#[inline(always)]
+fn blend<const L: usize>(mask: &[u64; L], a: F64x<L>, b: F64x<L>) -> F64x<L> {
+    let mut r = [0.0; L];
+    for l in 0..L {
+        r[l] = f64::from_bits((a.0[l].to_bits() & mask[l]) | (b.0[l].to_bits() & !mask[l]));
+    }
+    F64x(r)
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn batch_avx512(b: &mut Soa) {
-    const L: usize = 8;
+unsafe fn batch_avx512<const L: usize>(b: &mut Soa<L>) {
     batch_body!(b)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn batch_avx2(b: &mut Soa) {
-    const L: usize = 4;
+unsafe fn batch_avx2<const L: usize>(b: &mut Soa<L>) {
     batch_body!(b)
 }
 
 /// The batch step in `L` lanes on the baseline target.
-fn batch_baseline<const L: usize>(b: &mut Soa) {
+fn batch_baseline<const L: usize>(b: &mut Soa<L>) {
     batch_body!(b)
 }
 
@@ -499,8 +641,8 @@ fn batch_baseline<const L: usize>(b: &mut Soa) {
 /// with the contact test of each stage kept per lane.
 struct BatchStages<'a, const L: usize> {
     rc: &'a RhsCoeffs<F64x<L>>,
-    tt: &'a [TimeTerms<F64x<L>>; 3],
-    pt: &'a [PhaseTerms<F64x<L>>; 3],
+    tt: [&'a TimeTerms<F64x<L>>; 3],
+    pt: [&'a PhaseTerms<F64x<L>>; 3],
     lambda: F64x<L>,
     e0: MeshEval<F64x<L>>,
     contact: [bool; L],
@@ -510,7 +652,7 @@ impl<const L: usize> BatchStages<'_, L> {
     #[inline(always)]
     fn eval(&mut self, c: usize, x: &[F64x<L>; N_STATE], dx: &mut [F64x<L>; N_STATE]) -> ControlFlow<()> {
         let st = STAGE_HALF_STEP[c];
-        let e = rhs_core(self.rc, &self.tt[st], &self.pt[st], self.lambda, x, dx);
+        let e = rhs_core(self.rc, self.tt[st], self.pt[st], self.lambda, x, dx);
         if c == 0 {
             self.e0 = e;
         }
@@ -531,18 +673,12 @@ impl<const L: usize> BatchStages<'_, L> {
             sd[j] = Dual::new(x[j], v[j]);
         });
         let mut od = sd;
-        rhs_core(self.rc, &self.tt[st], &self.pt[st], self.lambda, &sd, &mut od);
+        rhs_core(self.rc, self.tt[st], self.pt[st], self.lambda, &sd, &mut od);
         let mut r = [zero; N_STATE];
         crate::each_state!(j => {
             r[j] = od[j].du;
         });
         r
-    }
-}
-
-impl<const L: usize> MeshEval<F64x<L>> {
-    fn zero_lanes() -> Self {
-        MeshEval { mesh_force: F64x::splat(0.0), contact_force: F64x::splat(0.0), ecc2: F64x::splat(0.0) }
     }
 }
 
@@ -553,18 +689,18 @@ pub type LaneTask<'t> = std::pin::Pin<Box<dyn std::future::Future<Output = ()> +
 /// none), or stop the whole batch.
 pub type AfterPanic<'t> = ControlFlow<(), Option<LaneTask<'t>>>;
 
-/// The batch driver: keeps a task in every lane of `batch` (the kernel's width) while
-/// `refill(lane)` gives one, polls each task until it waits on a step or ends, takes
-/// every asked step in one [`Kernel::run`], and repeats until no lane has a task. A task
-/// that panics is dropped (its step forgotten) and `on_panic(lane, payload)` says what
-/// follows; the other lanes' tasks are untouched.
-pub fn drive<'t>(
+/// The batch driver: keeps a task in every lane of `batch` while `refill(lane)` gives
+/// one, polls each task until it waits on a step or ends, takes the asked steps in one
+/// [`Kernel::run`], and repeats until no lane has a task. A task that panics is dropped
+/// (its step forgotten) and `on_panic(lane, payload)` says what follows; the other
+/// lanes' tasks are untouched.
+pub fn drive<'t, const L: usize>(
     kernel: Kernel,
-    batch: &Batch,
+    batch: &Batch<L>,
     mut refill: impl FnMut(usize) -> Option<LaneTask<'t>>,
     mut on_panic: impl FnMut(usize, Box<dyn std::any::Any + Send>) -> AfterPanic<'t>,
 ) {
-    let mut tasks: Vec<Option<LaneTask<'t>>> = (0..kernel.width()).map(|_| None).collect();
+    let mut tasks: Vec<Option<LaneTask<'t>>> = (0..L).map(|_| None).collect();
     let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
     loop {
         for (l, t) in tasks.iter_mut().enumerate() {

@@ -45,6 +45,13 @@ pub trait Observer<S: System> {
     /// A completed step: its start and its end state.
     #[inline(always)]
     fn step(&mut self, _start: &StepStart<S::Eval>, _end: &State, _tangents: &mut [State]) {}
+    /// Whether [`Observer::step`] reads or changes the tangent vectors at step k (asked
+    /// before the step; a lane engine hands them out only then). True unless an observer
+    /// says otherwise, so one that forgets is slower, never wrong.
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        true
+    }
     /// The end of period n; `Break` stops the run there.
     #[inline(always)]
     fn period_end(&mut self, _end: &PeriodEnd<S>, _tangents: &mut [State]) -> ControlFlow<StopReason> {
@@ -52,12 +59,21 @@ pub trait Observer<S: System> {
     }
 }
 
-impl<S: System> Observer<S> for () {}
+impl<S: System> Observer<S> for () {
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
+}
 
 impl<S: System, A: Observer<S> + ?Sized> Observer<S> for &mut A {
     #[inline(always)]
     fn step(&mut self, start: &StepStart<S::Eval>, end: &State, tangents: &mut [State]) {
         (**self).step(start, end, tangents);
+    }
+    #[inline(always)]
+    fn wants_tangents(&self, k: usize) -> bool {
+        (**self).wants_tangents(k)
     }
     #[inline(always)]
     fn period_end(&mut self, end: &PeriodEnd<S>, tangents: &mut [State]) -> ControlFlow<StopReason> {
@@ -72,6 +88,10 @@ impl<S: System, A: Observer<S>, B: Observer<S>> Observer<S> for (A, B) {
         self.1.step(start, end, tangents);
     }
     #[inline(always)]
+    fn wants_tangents(&self, k: usize) -> bool {
+        self.0.wants_tangents(k) || self.1.wants_tangents(k)
+    }
+    #[inline(always)]
     fn period_end(&mut self, end: &PeriodEnd<S>, tangents: &mut [State]) -> ControlFlow<StopReason> {
         self.0.period_end(end, tangents)?;
         self.1.period_end(end, tangents)
@@ -84,6 +104,10 @@ impl<S: System, A: Observer<S>> Observer<S> for Option<A> {
         if let Some(a) = self {
             a.step(start, end, tangents);
         }
+    }
+    #[inline(always)]
+    fn wants_tangents(&self, k: usize) -> bool {
+        self.as_ref().is_some_and(|a| a.wants_tangents(k))
     }
     #[inline(always)]
     fn period_end(&mut self, end: &PeriodEnd<S>, tangents: &mut [State]) -> ControlFlow<StopReason> {

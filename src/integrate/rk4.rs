@@ -74,14 +74,20 @@ impl<S: System> Rk4<S> {
         let h = self.sys.h();
         let base = n * ns as u64;
         let sys = &self.sys;
+        engine.begin(sys, s, tangents);
         for k in 0..ns {
             let tau0 = ((base + k as u64) as f64) * h;
-            let (next, e0) = engine.step(sys, k, s, tangents).await.map_err(|reason| Stop { reason, tau: tau0 })?;
+            let lend = obs.wants_tangents(k);
+            let (next, e0) = engine.step(sys, k, s, tangents, lend).await.map_err(|reason| Stop { reason, tau: tau0 })?;
             let tau_end = ((base + k as u64 + 1) as f64) * h;
             let start = StepStart { k, tau: tau0, tau_end, state: s, eval: &e0 };
             obs.step(&start, &next, tangents);
+            if lend {
+                engine.put_tangents(tangents);
+            }
             *s = next;
         }
+        engine.end(tangents);
         let end = PeriodEnd { n, tau: self.sys.period_start(n + 1), state: s, system: &self.sys };
         match obs.period_end(&end, tangents) {
             ControlFlow::Continue(()) => Ok(()),
@@ -95,19 +101,35 @@ impl<S: System> Rk4<S> {
 pub type StepResult<E> = Result<(State, E), StopReason>;
 
 /// Who takes a step of period `n`: the job itself ([`OneJob`]) or a batch of jobs in lanes.
+///
+/// A period is `begin`, its steps, `end`. Between `begin` and `end` an engine may keep the
+/// job's state and tangent vectors itself (a lane engine keeps them in its batch's
+/// columns): `s` is then what the job last saw, and `tangents` is current only after
+/// `end`, after a failed step, and after a step asked with `lend` (the observer reads
+/// them there), whose changes `put_tangents` hands back.
 #[allow(async_fn_in_trait)]
 pub trait StepEngine<S: System> {
-    /// Step k of the prepared period from `s`, the tangents carried along.
-    async fn step(&self, sys: &S, k: usize, s: &State, tangents: &mut [State]) -> StepResult<S::Eval>;
+    /// The period starts from `s` with `tangents` (prepared: its stage terms are current).
+    #[inline(always)]
+    fn begin(&self, _sys: &S, _s: &State, _tangents: &[State]) {}
+    /// Step k of the prepared period from `s`, the tangents carried along; with `lend`,
+    /// `tangents` holds them after it.
+    async fn step(&self, sys: &S, k: usize, s: &State, tangents: &mut [State], lend: bool) -> StepResult<S::Eval>;
+    /// The tangents an observer changed after a step asked with `lend`.
+    #[inline(always)]
+    fn put_tangents(&self, _tangents: &[State]) {}
+    /// The period's steps are done: `tangents` gets their values.
+    #[inline(always)]
+    fn end(&self, _tangents: &mut [State]) {}
 }
 
-/// The scalar engine: the step is computed at once by [`scalar_step`].
+/// The scalar engine: the step is computed at once by [`scalar_step`], in place.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct OneJob;
 
 impl<S: System> StepEngine<S> for OneJob {
     #[inline(always)]
-    async fn step(&self, sys: &S, k: usize, s: &State, tangents: &mut [State]) -> StepResult<S::Eval> {
+    async fn step(&self, sys: &S, k: usize, s: &State, tangents: &mut [State], _lend: bool) -> StepResult<S::Eval> {
         scalar_step(sys, k, s, tangents)
     }
 }
@@ -122,6 +144,7 @@ pub fn ready<F: std::future::Future>(f: F) -> F::Output {
 }
 
 /// The stage states of one RK4 step and its end state.
+#[derive(Debug, Clone)]
 pub struct Rk4Stages<R> {
     /// the states of stages 0–3 (s, s + h/2·k1, s + h/2·k2, s + h·k3)
     pub x: [[R; N_STATE]; 4],

@@ -325,12 +325,20 @@ fn first_non_finite(r: &JobResult) -> Option<&'static str> {
 /// (Here, not in `integrate::lanes`, which runs steps and knows nothing of jobs.)
 pub fn run_jobs(jobs: &[JobInput], kernel: Option<Kernel>) -> Vec<Result<JobResult, String>> {
     let msg = |e: Box<dyn std::any::Any + Send>| panic_message(&*e);
-    let Some(kernel) = kernel else {
-        return jobs.iter().map(|j| std::panic::catch_unwind(|| run_job(j)).map_err(msg)).collect();
-    };
+    match kernel {
+        None => jobs.iter().map(|j| std::panic::catch_unwind(|| run_job(j)).map_err(msg)).collect(),
+        Some(k) if k.width() == 2 => run_lanes::<2>(jobs, k),
+        Some(k) if k.width() == 4 => run_lanes::<4>(jobs, k),
+        Some(k) => run_lanes::<8>(jobs, k),
+    }
+}
+
+/// [`run_jobs`] in one batch of `L` lanes.
+fn run_lanes<const L: usize>(jobs: &[JobInput], kernel: Kernel) -> Vec<Result<JobResult, String>> {
+    let msg = |e: Box<dyn std::any::Any + Send>| panic_message(&*e);
     let out: RefCell<Vec<Option<Result<JobResult, String>>>> = RefCell::new(vec![None; jobs.len()]);
-    let batch = Batch::default();
-    let current = RefCell::new(vec![0usize; kernel.width()]);
+    let batch = Batch::<L>::default();
+    let current = RefCell::new(vec![0usize; L]);
     let mut next = 0;
     let (out_ref, batch_ref, current_ref) = (&out, &batch, &current);
     drive(

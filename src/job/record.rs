@@ -52,6 +52,10 @@ impl Observer<GearSystem> for Analyses {
         Observer::<GearSystem>::step(&mut self.traj, st, end, tangents);
         Observer::<GearSystem>::step(&mut self.lyapunov, st, end, tangents);
     }
+    #[inline(always)]
+    fn wants_tangents(&self, k: usize) -> bool {
+        Observer::<GearSystem>::wants_tangents(&self.lyapunov, k)
+    }
     fn period_end(&mut self, end: &PeriodEnd<GearSystem>, tangents: &mut [State]) -> ControlFlow<StopReason> {
         self.poincare.period_end(end, tangents)?;
         self.guard.period_end(end, tangents)

@@ -68,6 +68,10 @@ impl ForceBins {
 }
 
 impl Observer<GearSystem> for ForceBins {
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
     #[inline]
     fn step(&mut self, st: &StepStart<MeshEval>, _end: &State, _: &mut [State]) {
         let j = PhaseTable::bin_of_step(st.k, self.sum.len(), self.ns);

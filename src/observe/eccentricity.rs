@@ -27,6 +27,10 @@ impl MaxEccentricity {
 
 impl Observer<GearSystem> for MaxEccentricity {
     #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
+    #[inline(always)]
     fn step(&mut self, _: &StepStart<MeshEval>, end: &State, _: &mut [State]) {
         self.max2 = self.max2.max(eccentricity2(self.clearance_ratio, end));
     }

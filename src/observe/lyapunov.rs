@@ -138,6 +138,11 @@ impl Lyapunov {
 }
 
 impl<S: System> Observer<S> for Lyapunov {
+    /// At the steps that renormalise: the same count as [`Observer::step`]'s.
+    #[inline(always)]
+    fn wants_tangents(&self, k: usize) -> bool {
+        (if k == 0 { 0 } else { self.count }) + 1 == self.every
+    }
     #[inline]
     fn step(&mut self, st: &StepStart<S::Eval>, _: &State, tangents: &mut [State]) {
         // (k + 1) a multiple of `every`, counted: `every` divides the steps per period

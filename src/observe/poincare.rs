@@ -32,6 +32,10 @@ impl Poincare {
 }
 
 impl<S: System> Observer<S> for Poincare {
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
     fn period_end(&mut self, end: &PeriodEnd<S>, _: &mut [State]) -> ControlFlow<StopReason> {
         let k = self.points.len() as u32;
         self.points.push(PoincarePoint { k, tau: end.tau, state: *end.state });

@@ -22,6 +22,10 @@ impl XhRecorder {
 }
 
 impl<S: System> Observer<S> for XhRecorder {
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
     #[inline]
     fn step(&mut self, _: &StepStart<S::Eval>, end: &State, _: &mut [State]) {
         self.samples.push(end[XH]);

@@ -50,6 +50,10 @@ impl CoordStats {
 }
 
 impl<S: System> Observer<S> for CoordStats {
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
     #[inline]
     fn step(&mut self, _: &StepStart<S::Eval>, end: &State, _: &mut [State]) {
         self.n += 1;

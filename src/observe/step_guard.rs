@@ -46,6 +46,10 @@ pub fn spectral_radius<S: System>(sys: &S, s: &State) -> f64 {
 }
 
 impl<S: System> Observer<S> for StepGuard {
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
     fn period_end(&mut self, end: &PeriodEnd<S>, _: &mut [State]) -> ControlFlow<StopReason> {
         let rho = spectral_radius(end.system, end.state);
         self.max_h_rho = self.max_h_rho.max(end.system.h() * rho);

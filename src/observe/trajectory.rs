@@ -37,6 +37,10 @@ impl TrajectoryRecorder {
 }
 
 impl<S: System> Observer<S> for TrajectoryRecorder {
+    #[inline(always)]
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
     #[inline]
     fn step(&mut self, st: &StepStart<S::Eval>, end: &State, _: &mut [State]) {
         if self.per_period == 0 {

@@ -8,7 +8,7 @@ use super::plan::Plan;
 use super::shard::Units;
 use super::tables::{compact_dir, status_counts};
 use super::{Report, RunError};
-use crate::integrate::lanes::{drive, Batch, LaneEngine, LaneTask, Lanes};
+use crate::integrate::lanes::{drive, Batch, Kernel, LaneEngine, LaneTask, Lanes};
 use crate::job::Status;
 use crate::job::{run_job_cancellable, run_job_with, JobInput, JobResult, Seed};
 use crate::signals::Signals;
@@ -168,13 +168,13 @@ impl Worker<'_> {
     #[allow(clippy::too_many_arguments)]
     /// The rest of a chain from its job `from`, seeded with `state`, on a lane engine;
     /// `at` holds the job it is on and that job's seed (for a panic's row).
-    async fn chain(
+    async fn chain<const L: usize>(
         &self,
         slot: u64,
         ids: &[u64],
         from: usize,
         mut state: Option<Seed>,
-        batch: &Batch,
+        batch: &Batch<L>,
         lane: usize,
         at: &std::cell::Cell<(usize, Option<Seed>)>,
     ) {
@@ -201,10 +201,19 @@ impl Worker<'_> {
     /// waiting at every step for the batch. A job that panics becomes a `panic` row, as
     /// on the scalar path, and its chain goes on from the next job in the same lane; the
     /// other lanes' jobs are untouched (each is its own future, polled apart).
-    fn lanes(&self, kernel: crate::integrate::lanes::Kernel) {
+    fn lanes(&self, kernel: Kernel) {
+        match kernel.width() {
+            2 => self.lanes_of::<2>(kernel),
+            4 => self.lanes_of::<4>(kernel),
+            _ => self.lanes_of::<8>(kernel),
+        }
+    }
+
+    /// [`Worker::lanes`] in a batch of `L` lanes.
+    fn lanes_of<const L: usize>(&self, kernel: Kernel) {
         type Chain = (u64, std::rc::Rc<Vec<u64>>);
-        let width = kernel.width();
-        let batch = Batch::default();
+        let width = L;
+        let batch = Batch::<L>::default();
         let at: Vec<std::cell::Cell<(usize, Option<Seed>)>> = (0..width).map(|_| std::cell::Cell::new((0, None))).collect();
         let chains: std::cell::RefCell<Vec<Option<Chain>>> = std::cell::RefCell::new(vec![None; width]);
         let (batch_r, at_r, chains_r) = (&batch, &at, &chains);
@@ -422,7 +431,9 @@ fn spawn_workers(
     let stop = Arc::clone(stop);
     let done = Arc::clone(done);
     let threads = opts.threads;
-    let kernel = opts.lanes.kernel();
+    // no batch wider than its thread's share of the chains left (issue 26)
+    let todo = (0..units.slots()).filter(|&slot| !units.ids(&plan, slot).iter().all(|id| done.contains(id))).count();
+    let kernel = opts.lanes.kernel_for(todo as u64, threads);
     Ok(std::thread::spawn(move || {
         let next = AtomicU64::new(0);
         pool.scope(|s| {

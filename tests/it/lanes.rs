@@ -3,7 +3,7 @@
 //! whichever jobs share a batch, stopped and panicking jobs included.
 
 use crate::common::{bin, result_tables, run, tmp};
-use gearsweep::integrate::lanes::{Kernel, Lanes};
+use gearsweep::integrate::lanes::{Isa, Kernel};
 use gearsweep::job::{run_jobs, JobInput, JobResult, Outputs, System};
 use gearsweep::model::scalar::{atan, F64x, Real};
 use gearsweep::model::{Params, RunSettings, XH};
@@ -24,17 +24,17 @@ impl Draws {
     }
 }
 
-/// Every kernel this machine can run, with its name: the baseline widths always, AVX2
-/// and AVX-512F where the CPU has them, and what `auto` picks.
+/// Every kernel this machine can run, with its name: the baseline at widths 2, 4, 8
+/// always, AVX2 and AVX-512F at widths 4 and 8 where the CPU has them.
 fn kernels() -> Vec<(String, Option<Kernel>)> {
     let mut k = vec![("scalar".to_string(), None)];
-    for n in [2, 4, 8] {
-        k.push((format!("baseline x{n}"), Some(Kernel::Baseline(n))));
-    }
-    for l in [Lanes::Fixed(4), Lanes::Fixed(8), Lanes::Auto] {
-        if let Some(kern) = l.kernel() {
-            if !matches!(kern, Kernel::Baseline(_)) {
-                k.push((format!("{kern:?}"), Some(kern)));
+    for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512] {
+        for n in [2, 4, 8] {
+            if isa != Isa::Baseline && n == 2 {
+                continue;
+            }
+            if let Some(kern) = Kernel::new(isa, n) {
+                k.push((format!("{} x{n}", kern.isa()), Some(kern)));
             }
         }
     }
