@@ -1,7 +1,8 @@
 //! `gearsweep plan`: a spec's job count, axes and an estimated run time from a short calibration.
 
 use super::*;
-use gearsweep::job::{run_job, System};
+use gearsweep::integrate::lanes::describe;
+use gearsweep::job::{run_jobs, System};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -69,17 +70,27 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         let v = &a.columns[0].1;
         println!("axis      {:<12} {} values, {} … {}", a.label, v.len(), v[0], v[v.len() - 1]);
     }
-    println!("lanes     {} jobs at once per thread", lanes.describe());
-    // Calibration: time a short System I of job 0 and scale by the periods of one job.
+    let units = plan.chain_count();
+    let kernel = lanes.kernel_for(units, threads);
+    let narrowed = if kernel != lanes.kernel() {
+        format!("; this run {}, for {units} {} on {threads} threads", describe(kernel), if s.seed_from_previous { "chains" } else { "jobs" })
+    } else {
+        String::new()
+    };
+    println!("lanes     {} jobs at once per thread{narrowed}", lanes.describe());
+    // Calibration: time a short System I of job 0 on the path the run takes (a batch of
+    // that many copies in lanes, or one job scalar) and scale by the periods of one job.
     let mut job = plan.job(0);
     let r = &s.run;
     let cal = r.sample_period.min(40);
     job.run.sample_period = cal;
     job.run.sample_average = 1;
     job.system = gearsweep::job::System::I;
+    let copies = kernel.map_or(1, |k| k.width());
+    let jobs = vec![job; copies];
     let t = std::time::Instant::now();
-    let _ = run_job(&job);
-    let per_period = t.elapsed().as_secs_f64() / cal as f64;
+    let _ = run_jobs(&jobs, kernel);
+    let per_period = t.elapsed().as_secs_f64() / (cal as f64 * copies as f64);
     let lyap = if s.outputs.lyapunov_spectrum > 0 {
         2.5 * s.outputs.lyapunov_spectrum as f64
     } else if s.outputs.lyapunov {
@@ -99,8 +110,9 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         format!(" for level 0, at most {} for every level", gearsweep::sweep::human_duration(w))
     });
     println!(
-        "estimate  {:.1} s per job, {}{worst} on {threads} threads (from a {cal}-period calibration)",
+        "estimate  {:.1} s per job, {}{worst} on {threads} threads (from a {cal}-period calibration on {})",
         per_period * periods,
-        gearsweep::sweep::human_duration(total)
+        gearsweep::sweep::human_duration(total),
+        describe(kernel)
     );
 }

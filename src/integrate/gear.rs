@@ -7,10 +7,10 @@
 //! phasor rotation, re-anchored from exact values at every period start; the
 //! mesh-periodic terms from a per-job table) and the phase terms once per table change.
 
-use super::{StopReason, System};
+use super::{LaneSystem, StopReason, System};
 use crate::model::params::RunSettings;
-use crate::model::rhs::{rhs_core, MeshEval, PhaseTerms, TimeTerms};
-use crate::model::scalar::Scalar;
+use crate::model::rhs::{rhs_core, MeshEval, PhaseTerms, RhsCoeffs, TimeTerms};
+use crate::model::scalar::{F64x, Real, Scalar};
 use crate::model::tables::PhaseTable;
 use crate::model::{Model, N_STATE};
 use std::f64::consts::PI;
@@ -251,5 +251,116 @@ impl System for GearSystem {
     #[inline(always)]
     fn stop(&self, e: &MeshEval) -> Option<StopReason> {
         (e.ecc2 >= 1.0).then_some(StopReason::BearingContact)
+    }
+}
+
+// Lane columns of the right-hand side's structs: each field one `F64x<L>`.
+macro_rules! soa_columns {
+    ($name:ident { $($f:ident),* }) => {
+        impl<const L: usize> $name<F64x<L>> {
+            /// Writes one job's values into lane l.
+            #[inline(always)]
+            pub(crate) fn set_lane(&mut self, l: usize, v: &$name) {
+                $(self.$f.0[l] = v.$f;)*
+            }
+        }
+        impl $name {
+            /// These values in every lane.
+            pub(crate) fn splat<const L: usize>(&self) -> $name<F64x<L>> {
+                $name { $($f: F64x::splat(self.$f)),* }
+            }
+        }
+    };
+}
+soa_columns!(TimeTerms { kh, drive, unb_px, unb_py, unb_gx, unb_gy, z });
+soa_columns!(PhaseTerms { lever, wear, compliance });
+soa_columns!(RhsCoeffs {
+    b0,
+    zeta_h,
+    mu,
+    k_i,
+    clearance_ratio,
+    inv_m1,
+    inv_mp,
+    inv_m2,
+    inv_mg,
+    two_z1,
+    two_z2,
+    two_zp,
+    two_zg,
+    vel1,
+    vel2,
+    film1,
+    film2,
+    w1,
+    wp,
+    w2,
+    wg
+});
+
+/// The terms of one half-step in lanes: the period's time terms and the contact point's
+/// phase terms.
+#[derive(Debug, Clone, Copy)]
+pub struct GearTerms<R = f64> {
+    /// the time terms
+    pub tt: TimeTerms<R>,
+    /// the phase terms
+    pub pt: PhaseTerms<R>,
+}
+
+/// The job's constants in lanes: the right-hand side's coefficients and N_s/2 (λ = −1 for
+/// the steps before it).
+#[derive(Debug, Clone, Copy)]
+pub struct GearConsts<R = f64> {
+    /// section 6's coefficients
+    pub rc: RhsCoeffs<R>,
+    /// N_s/2 as a real
+    pub half: R,
+}
+
+impl LaneSystem for GearSystem {
+    type Consts<R: Real> = GearConsts<R>;
+    type Terms<R: Real> = GearTerms<R>;
+    type Learned<R: Real> = MeshEval<R>;
+
+    fn consts(&self) -> GearConsts {
+        GearConsts { rc: self.model.rc, half: self.half as f64 }
+    }
+    fn terms(&self, i: usize) -> GearTerms {
+        GearTerms { tt: self.time[i], pt: self.phase[i] }
+    }
+    fn stamp(&self) -> Option<(u64, u64)> {
+        Some((self.time_stamp, self.phase_stamp))
+    }
+    #[inline(always)]
+    fn eval_terms<T: Scalar>(c: &GearConsts<T::R>, t: &GearTerms<T::R>, k: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> MeshEval<T::R> {
+        // λ of section 3: −1 before the pitch point (k < N_s/2), +1 after; exact either way
+        let before = <T::R as Real>::splat(k as f64).lt(c.half);
+        let lambda = <T::R as Real>::select(before, <T::R as Real>::splat(-1.0), <T::R as Real>::splat(1.0));
+        rhs_core(&c.rc, &t.tt, &t.pt, lambda, s, ds)
+    }
+    #[inline(always)]
+    fn stops<R: Real>(e: &MeshEval<R>) -> R::Mask {
+        e.ecc2.ge(R::splat(1.0))
+    }
+    #[inline(always)]
+    fn learned_lane<const L: usize>(e: &MeshEval<F64x<L>>, l: usize) -> MeshEval {
+        MeshEval { mesh_force: e.mesh_force.0[l], contact_force: e.contact_force.0[l], ecc2: e.ecc2.0[l] }
+    }
+    fn splat_consts<const L: usize>(v: &GearConsts) -> GearConsts<F64x<L>> {
+        GearConsts { rc: v.rc.splat(), half: F64x::splat(v.half) }
+    }
+    fn splat_terms<const L: usize>(v: &GearTerms) -> GearTerms<F64x<L>> {
+        GearTerms { tt: v.tt.splat(), pt: v.pt.splat() }
+    }
+    #[inline(always)]
+    fn set_consts<const L: usize>(dst: &mut GearConsts<F64x<L>>, l: usize, v: &GearConsts) {
+        dst.rc.set_lane(l, &v.rc);
+        dst.half.0[l] = v.half;
+    }
+    #[inline(always)]
+    fn set_terms<const L: usize>(dst: &mut GearTerms<F64x<L>>, l: usize, v: &GearTerms) {
+        dst.tt.set_lane(l, &v.tt);
+        dst.pt.set_lane(l, &v.pt);
     }
 }

@@ -1,37 +1,38 @@
-//! Lanes: `L` gear jobs advanced together, one per SIMD lane (issue 14).
+//! Lanes: `L` jobs of one [`LaneSystem`] advanced together, one per SIMD lane (issues 14
+//! and 26).
 //!
-//! A job's pipeline (`job::run_job_with`) is one `async` function: every RK4 step goes
-//! through a [`StepEngine`]. On the lane engine a step is a request: the job writes its
-//! coefficients (once per job), stage terms, λ, h, state and tangent vectors into its
-//! column of a [`Batch`] (structure of arrays, so the kernel loads whole vectors) and
+//! A job's pipeline (`job::run_job_with`, or any loop of [`super::Rk4::period_with`]) is
+//! one `async` function: every RK4 step goes through a [`StepEngine`]. On the lane engine
+//! the batch owns the running job's numbers. At a period's start the job's constants and
+//! its half-step terms are written into its lane of the batch's columns if they changed
+//! (a stamp says: the gear's time terms once per period, its phase terms once per table
+//! change), and its state and tangent vectors; a step is then a request, and the job
 //! waits. The batch driver [`drive`] polls the jobs of its lanes until each waits on a
-//! step, and [`Kernel::run`] takes all the waiting steps at once with the same generic
-//! code the scalar step runs ([`rk4_step`], [`rhs_core`], [`rk4_tangent`]); each job
-//! then reads its column of the results. Each job's
-//! observers, tables, rounds and statuses are its own scalar code, untouched.
+//! step, and [`Kernel::run`] takes the waiting steps at once with the same generic code
+//! the scalar step runs ([`rk4_step`], [`LaneSystem::eval_terms`], [`rk4_tangent`]),
+//! reading and writing the columns in place. Each job reads back its end state (its
+//! observers see every step) and its tangent vectors only where an observer asks for
+//! them ([`super::observer::Observer::wants_tangents`]) and at the period's end. Each
+//! job's observers, tables, rounds and statuses are its own scalar code, untouched.
 //!
 //! Every lane computes exactly the operations of its job's scalar step (see
 //! `model::scalar`), so a job's results do not depend on the width, on which jobs share
 //! its batch, or on whether it ran in lanes at all.
 //!
-//! Dispatch: one binary; [`Kernel::new`] picks the instruction set at run time
-//! (`is_x86_feature_detected!`): the 8-lane kernel compiled for AVX-512F, the 4-lane one
-//! for AVX2, and otherwise the baseline target (SSE2 on x86_64, NEON on aarch64), which
-//! runs any width with 2-wide vectors.
+//! Dispatch: one binary; [`Lanes::kernel`] picks the instruction set at run time
+//! (`is_x86_feature_detected!`): kernels compiled for AVX-512F and AVX2, and otherwise
+//! the baseline target (SSE2 on x86_64, NEON on aarch64), each at width 2, 4 or 8.
 //!
-//! One file on purpose: the batch's column layout (`Soa`, spelled once by `soa_columns!`),
-//! the engine that fills it, the kernels that read it and the driver are one unit whose
-//! private layout nothing else may see; split, the layout would have to become an
-//! interface. (Issue 26 moves the running jobs' numbers into the batch and will revisit
-//! this.)
+//! One file on purpose: the batch's column layout (`Soa`), the engine that fills it, the
+//! kernels that read it and the driver are one unit whose private layout nothing else
+//! may see.
 
 // Lane and state loops index several arrays in step; index loops say so plainly.
 #![allow(clippy::needless_range_loop)]
 
 use super::rk4::{rk4_step, scalar_step, Rk4Stages, StepEngine, StepResult, STAGE_HALF_STEP};
 use super::tangent::rk4_tangent;
-use super::{GearSystem, StopReason, System};
-use crate::model::rhs::{rhs_core, MeshEval, PhaseTerms, RhsCoeffs, TimeTerms};
+use super::{LaneSystem, StopReason};
 use crate::model::scalar::{Dual, F64x, Real};
 use crate::model::{State, N_STATE};
 use std::cell::{Cell, RefCell};
@@ -51,25 +52,19 @@ enum Phase {
     Retry,
 }
 
-/// The batch's columns, one per lane: where a running job's numbers live. The job's
-/// coefficients and its stage-term tables are written when they change (once per period
-/// for the time terms, once per table change for the phase terms), its state and
-/// tangent vectors at each period start; a step reads and writes only the columns.
-#[derive(Debug, Clone)]
-struct Soa<const L: usize> {
-    rc: RhsCoeffs<F64x<L>>,
+/// The batch's columns, one per lane: where a running job's numbers live. A step reads
+/// and writes only the columns.
+struct Soa<S: LaneSystem, const L: usize> {
+    /// the jobs' constants (`None` until a job begins; unused lanes hold the first job's)
+    consts: Option<S::Consts<F64x<L>>>,
     h: F64x<L>,
     bound: F64x<L>,
-    /// N_s/2 of each lane's job: λ = −1 before it
-    half: [usize; L],
-    /// each lane's time terms on its half-step grid (rows past a lane's 2·N_s + 1 are not its)
-    time: Vec<TimeTerms<F64x<L>>>,
-    /// each lane's phase terms on the same grid
-    phase: Vec<PhaseTerms<F64x<L>>>,
+    /// each lane's terms on its half-step grid (rows past a lane's 2·N_s + 1 are not its)
+    terms: Vec<S::Terms<F64x<L>>>,
     /// the state: the start of the next step, the end state after it
     s: [F64x<L>; N_STATE],
     /// the first stage's evaluation of the last step
-    e0: MeshEval<F64x<L>>,
+    e0: Option<S::Learned<F64x<L>>>,
     /// tangent vectors (rows beyond a lane's count are not its)
     tangents: Vec<[F64x<L>; N_STATE]>,
     /// tangent vectors per lane
@@ -81,89 +76,16 @@ struct Soa<const L: usize> {
     stages: Rk4Stages<F64x<L>>,
 }
 
-macro_rules! soa_columns {
-    ($name:ident { $($f:ident),* }) => {
-        impl<const L: usize> $name<F64x<L>> {
-            /// Writes one job's values into column l.
-            #[inline(always)]
-            fn set_lane(&mut self, l: usize, v: &$name) {
-                $(self.$f.0[l] = v.$f;)*
-            }
-        }
-    };
-}
-soa_columns!(TimeTerms { kh, drive, unb_px, unb_py, unb_gx, unb_gy, z });
-soa_columns!(PhaseTerms { lever, wear, compliance });
-soa_columns!(RhsCoeffs {
-    b0,
-    zeta_h,
-    mu,
-    k_i,
-    clearance_ratio,
-    inv_m1,
-    inv_mp,
-    inv_m2,
-    inv_mg,
-    two_z1,
-    two_z2,
-    two_zp,
-    two_zg,
-    vel1,
-    vel2,
-    film1,
-    film2,
-    w1,
-    wp,
-    w2,
-    wg
-});
-
-/// Column values for lanes no job has used yet: a harmless finite model.
-fn unused_time<const L: usize>() -> TimeTerms<F64x<L>> {
-    let z = F64x::splat(0.0);
-    TimeTerms { kh: F64x::splat(1.0), drive: z, unb_px: z, unb_py: z, unb_gx: z, unb_gy: z, z }
-}
-
-fn unused_phase<const L: usize>() -> PhaseTerms<F64x<L>> {
-    let z = F64x::splat(0.0);
-    PhaseTerms { lever: z, wear: z, compliance: z }
-}
-
-impl<const L: usize> Default for Soa<L> {
+impl<S: LaneSystem, const L: usize> Default for Soa<S, L> {
     fn default() -> Self {
         let z = F64x::splat(0.0);
-        let one = F64x::splat(1.0);
         Soa {
-            rc: RhsCoeffs {
-                b0: one,
-                zeta_h: z,
-                mu: z,
-                k_i: one,
-                clearance_ratio: z,
-                inv_m1: one,
-                inv_mp: one,
-                inv_m2: one,
-                inv_mg: one,
-                two_z1: z,
-                two_z2: z,
-                two_zp: z,
-                two_zg: z,
-                vel1: z,
-                vel2: z,
-                film1: z,
-                film2: z,
-                w1: z,
-                wp: z,
-                w2: z,
-                wg: z,
-            },
+            consts: None,
             h: z,
-            bound: one,
-            half: [0; L],
-            time: Vec::new(),
-            phase: Vec::new(),
+            bound: F64x::splat(1.0),
+            terms: Vec::new(),
             s: [z; N_STATE],
-            e0: MeshEval { mesh_force: z, contact_force: z, ecc2: z },
+            e0: None,
             tangents: Vec::new(),
             k: [0; L],
             step: [0; L],
@@ -174,12 +96,17 @@ impl<const L: usize> Default for Soa<L> {
 }
 
 /// The `L` lanes of one batch driver (one thread owns it and every job in it).
-#[derive(Debug, Default)]
-pub struct Batch<const L: usize> {
-    soa: RefCell<Soa<L>>,
+pub struct Batch<S: LaneSystem, const L: usize> {
+    soa: RefCell<Soa<S, L>>,
 }
 
-impl<const L: usize> Batch<L> {
+impl<S: LaneSystem, const L: usize> Default for Batch<S, L> {
+    fn default() -> Self {
+        Batch { soa: RefCell::new(Soa::default()) }
+    }
+}
+
+impl<S: LaneSystem, const L: usize> Batch<S, L> {
     /// Lane l has a step asked and not yet taken.
     pub fn asked(&self, l: usize) -> bool {
         self.soa.borrow().ask[l] == Phase::Asked
@@ -193,26 +120,24 @@ impl<const L: usize> Batch<L> {
 /// The engine of one job in lane `lane` of a batch: its numbers live in the lane's
 /// column from its period's start to its end, and each step is asked of the batch and
 /// awaited. Made per job.
-#[derive(Debug)]
-pub struct LaneEngine<'a, const L: usize> {
-    batch: &'a Batch<L>,
+pub struct LaneEngine<'a, S: LaneSystem, const L: usize> {
+    batch: &'a Batch<S, L>,
     lane: usize,
-    /// stamps of the time and phase tables in the column (0: none yet)
-    time: Cell<u64>,
-    phase: Cell<u64>,
+    /// the stamp of the constants and terms in the column (`None`: none yet)
+    stamp: Cell<Option<(u64, u64)>>,
     /// the job's tangent vectors equal the column's
     synced: Cell<bool>,
 }
 
-impl<'a, const L: usize> LaneEngine<'a, L> {
+impl<'a, S: LaneSystem, const L: usize> LaneEngine<'a, S, L> {
     /// The engine of a new job in lane `lane` of `batch`.
-    pub fn new(batch: &'a Batch<L>, lane: usize) -> Self {
+    pub fn new(batch: &'a Batch<S, L>, lane: usize) -> Self {
         assert!(lane < L, "at most {L} lanes");
-        LaneEngine { batch, lane, time: Cell::new(0), phase: Cell::new(0), synced: Cell::new(true) }
+        LaneEngine { batch, lane, stamp: Cell::new(None), synced: Cell::new(true) }
     }
 
     /// The column's tangent vectors into `tangents`.
-    fn take_tangents(&self, b: &Soa<L>, tangents: &mut [State]) {
+    fn take_tangents(&self, b: &Soa<S, L>, tangents: &mut [State]) {
         let l = self.lane;
         for (v, t) in tangents.iter_mut().enumerate() {
             for j in 0..N_STATE {
@@ -223,7 +148,7 @@ impl<'a, const L: usize> LaneEngine<'a, L> {
     }
 
     /// `tangents` into the column.
-    fn give_tangents(&self, b: &mut Soa<L>, tangents: &[State]) {
+    fn give_tangents(&self, b: &mut Soa<S, L>, tangents: &[State]) {
         let l = self.lane;
         while b.tangents.len() < tangents.len() {
             b.tangents.push([F64x::splat(0.0); N_STATE]);
@@ -254,32 +179,25 @@ impl std::future::Future for Yield {
     }
 }
 
-impl<const L: usize> StepEngine<GearSystem> for LaneEngine<'_, L> {
-    fn begin(&self, sys: &GearSystem, s: &State, tangents: &[State]) {
+impl<S: LaneSystem, const L: usize> StepEngine<S> for LaneEngine<'_, S, L> {
+    fn begin(&self, sys: &S, s: &State, tangents: &[State]) {
         let l = self.lane;
         let mut b = self.batch.soa.borrow_mut();
-        let ((ts, time), (ps, phase)) = sys.grid_terms();
-        if ts != self.time.get() {
-            b.rc.set_lane(l, &sys.model().rc);
+        let stamp = sys.stamp();
+        if stamp.is_none() || self.stamp.get() != stamp {
+            let c = sys.consts();
+            S::set_consts(b.consts.get_or_insert_with(|| S::splat_consts(&c)), l, &c);
             b.h.0[l] = sys.h();
             b.bound.0[l] = sys.bound();
-            b.half[l] = sys.half();
-            if b.time.len() < time.len() {
-                b.time.resize(time.len(), unused_time());
+            let n = sys.half_steps();
+            for i in 0..n {
+                let t = sys.terms(i);
+                if i == b.terms.len() {
+                    b.terms.push(S::splat_terms(&t));
+                }
+                S::set_terms(&mut b.terms[i], l, &t);
             }
-            for (c, t) in b.time.iter_mut().zip(time) {
-                c.set_lane(l, t);
-            }
-            self.time.set(ts);
-        }
-        if ps != self.phase.get() {
-            if b.phase.len() < phase.len() {
-                b.phase.resize(phase.len(), unused_phase());
-            }
-            for (c, p) in b.phase.iter_mut().zip(phase) {
-                c.set_lane(l, p);
-            }
-            self.phase.set(ps);
+            self.stamp.set(stamp);
         }
         for j in 0..N_STATE {
             b.s[j].0[l] = s[j];
@@ -287,7 +205,7 @@ impl<const L: usize> StepEngine<GearSystem> for LaneEngine<'_, L> {
         self.give_tangents(&mut b, tangents);
     }
 
-    async fn step(&self, sys: &GearSystem, k: usize, s: &State, tangents: &mut [State], lend: bool) -> StepResult<MeshEval> {
+    async fn step(&self, sys: &S, k: usize, s: &State, tangents: &mut [State], lend: bool) -> StepResult<S::Eval> {
         let l = self.lane;
         {
             let mut b = self.batch.soa.borrow_mut();
@@ -314,11 +232,8 @@ impl<const L: usize> StepEngine<GearSystem> for LaneEngine<'_, L> {
                     } else {
                         self.synced.set(tangents.is_empty());
                     }
-                    let e = &b.e0;
-                    return Ok((
-                        next,
-                        MeshEval { mesh_force: e.mesh_force.0[l], contact_force: e.contact_force.0[l], ecc2: e.ecc2.0[l] },
-                    ));
+                    let e = S::learned_lane(b.e0.as_ref().expect("the kernel ran"), l);
+                    return Ok((next, e));
                 }
                 Phase::Retry => {
                     b.ask[l] = Phase::Idle;
@@ -408,7 +323,7 @@ impl Lanes {
         match self {
             Lanes::Fixed(1) => None,
             Lanes::Fixed(8) if has_avx512() => k(Isa::Avx512, 8),
-            Lanes::Fixed(4) if has_avx2() => k(Isa::Avx2, 4),
+            Lanes::Fixed(n @ (4 | 8)) if has_avx2() => k(Isa::Avx2, n),
             Lanes::Fixed(n) => k(Isa::Baseline, n),
             Lanes::Auto if has_avx512() => k(Isa::Avx512, 8),
             Lanes::Auto if has_avx2() => k(Isa::Avx2, 4),
@@ -501,7 +416,7 @@ impl Kernel {
 
     /// Takes the asked steps of `batch` at once ([`batch_body`]). A panic inside the
     /// kernel leaves every asked step to be taken scalar by its job.
-    pub fn run<const L: usize>(self, batch: &Batch<L>) {
+    pub fn run<S: LaneSystem, const L: usize>(self, batch: &Batch<S, L>) {
         debug_assert_eq!(L, self.width, "a batch of the kernel's width");
         let mut b = batch.soa.borrow_mut();
         if !b.ask.contains(&Phase::Asked) {
@@ -539,7 +454,7 @@ impl Kernel {
 // `!(|x| <= bound)` is true for NaN too: a NaN state diverged.
 macro_rules! batch_body {
     ($b:expr) => {{
-        let b: &mut Soa<L> = $b;
+        let b: &mut Soa<S, L> = $b;
         let mut kk = 0;
         for l in 0..L {
             if b.ask[l] == Phase::Asked {
@@ -547,20 +462,16 @@ macro_rules! batch_body {
             }
         }
         let mut sel = [false; L];
-        let mut lam = [0.0; L];
         for l in 0..L {
             sel[l] = b.ask[l] == Phase::Asked && b.step[l] == kk;
-            lam[l] = if kk < b.half[l] { -1.0 } else { 1.0 };
         }
         let i = 2 * kk;
-        let zero = F64x::<L>::splat(0.0);
-        let mut stages = BatchStages {
-            rc: &b.rc,
-            tt: [&b.time[i], &b.time[i + 1], &b.time[i + 2]],
-            pt: [&b.phase[i], &b.phase[i + 1], &b.phase[i + 2]],
-            lambda: F64x(lam),
-            e0: MeshEval { mesh_force: zero, contact_force: zero, ecc2: zero },
-            contact: [false; L],
+        let mut stages = BatchStages::<S, L> {
+            c: b.consts.as_ref().expect("a lane began"),
+            t: [&b.terms[i], &b.terms[i + 1], &b.terms[i + 2]],
+            k: kk,
+            e0: None,
+            stop: [false; L],
         };
         let h = b.h;
         let out = &mut b.stages;
@@ -568,8 +479,8 @@ macro_rules! batch_body {
         let mut ok = sel;
         let mut stop = [None; L];
         for l in 0..L {
-            if stages.contact[l] {
-                stop[l] = Some(StopReason::BearingContact);
+            if stages.stop[l] {
+                stop[l] = Some(S::STOP);
             }
         }
         for x in out.next.iter() {
@@ -622,43 +533,41 @@ fn blend<const L: usize>(mask: &[u64; L], a: F64x<L>, b: F64x<L>) -> F64x<L> {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn batch_avx512<const L: usize>(b: &mut Soa<L>) {
+unsafe fn batch_avx512<S: LaneSystem, const L: usize>(b: &mut Soa<S, L>) {
     batch_body!(b)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn batch_avx2<const L: usize>(b: &mut Soa<L>) {
+unsafe fn batch_avx2<S: LaneSystem, const L: usize>(b: &mut Soa<S, L>) {
     batch_body!(b)
 }
 
 /// The batch step in `L` lanes on the baseline target.
-fn batch_baseline<const L: usize>(b: &mut Soa<L>) {
+fn batch_baseline<S: LaneSystem, const L: usize>(b: &mut Soa<S, L>) {
     batch_body!(b)
 }
 
 /// The stage evaluations of a batch step: the same right-hand side for every lane,
-/// with the contact test of each stage kept per lane.
-struct BatchStages<'a, const L: usize> {
-    rc: &'a RhsCoeffs<F64x<L>>,
-    tt: [&'a TimeTerms<F64x<L>>; 3],
-    pt: [&'a PhaseTerms<F64x<L>>; 3],
-    lambda: F64x<L>,
-    e0: MeshEval<F64x<L>>,
-    contact: [bool; L],
+/// with the stop test of each stage kept per lane.
+struct BatchStages<'a, S: LaneSystem, const L: usize> {
+    c: &'a S::Consts<F64x<L>>,
+    t: [&'a S::Terms<F64x<L>>; 3],
+    k: usize,
+    e0: Option<S::Learned<F64x<L>>>,
+    stop: [bool; L],
 }
 
-impl<const L: usize> BatchStages<'_, L> {
+impl<S: LaneSystem, const L: usize> BatchStages<'_, S, L> {
     #[inline(always)]
     fn eval(&mut self, c: usize, x: &[F64x<L>; N_STATE], dx: &mut [F64x<L>; N_STATE]) -> ControlFlow<()> {
-        let st = STAGE_HALF_STEP[c];
-        let e = rhs_core(self.rc, self.tt[st], self.pt[st], self.lambda, x, dx);
+        let e = S::eval_terms(self.c, self.t[STAGE_HALF_STEP[c]], self.k, x, dx);
         if c == 0 {
-            self.e0 = e;
+            self.e0 = Some(e);
         }
-        let hit = e.ecc2.ge(F64x::splat(1.0));
+        let hit: [bool; L] = S::stops(&e);
         for i in 0..L {
-            self.contact[i] |= hit[i];
+            self.stop[i] |= hit[i];
         }
         ControlFlow::Continue(())
     }
@@ -666,14 +575,13 @@ impl<const L: usize> BatchStages<'_, L> {
     /// J·v at stage c, the stage state `x`, as the dual evaluation of the same code.
     #[inline(always)]
     fn jvp(&self, c: usize, x: &[F64x<L>; N_STATE], v: &[F64x<L>; N_STATE]) -> [F64x<L>; N_STATE] {
-        let st = STAGE_HALF_STEP[c];
         let zero = F64x::splat(0.0);
         let mut sd = [Dual::new(zero, zero); N_STATE];
         crate::each_state!(j => {
             sd[j] = Dual::new(x[j], v[j]);
         });
         let mut od = sd;
-        rhs_core(self.rc, self.tt[st], self.pt[st], self.lambda, &sd, &mut od);
+        S::eval_terms(self.c, self.t[STAGE_HALF_STEP[c]], self.k, &sd, &mut od);
         let mut r = [zero; N_STATE];
         crate::each_state!(j => {
             r[j] = od[j].du;
@@ -694,9 +602,9 @@ pub type AfterPanic<'t> = ControlFlow<(), Option<LaneTask<'t>>>;
 /// [`Kernel::run`], and repeats until no lane has a task. A task that panics is dropped
 /// (its step forgotten) and `on_panic(lane, payload)` says what follows; the other
 /// lanes' tasks are untouched.
-pub fn drive<'t, const L: usize>(
+pub fn drive<'t, S: LaneSystem, const L: usize>(
     kernel: Kernel,
-    batch: &Batch<L>,
+    batch: &Batch<S, L>,
     mut refill: impl FnMut(usize) -> Option<LaneTask<'t>>,
     mut on_panic: impl FnMut(usize, Box<dyn std::any::Any + Send>) -> AfterPanic<'t>,
 ) {

@@ -13,7 +13,7 @@ pub mod tangent;
 pub use gear::{GearSystem, StepCountError};
 pub use rk4::Rk4;
 
-use crate::model::scalar::Scalar;
+use crate::model::scalar::{F64x, Real, Scalar};
 use crate::model::N_STATE;
 
 /// Why an integration stopped (section 10). The integrator knows nothing of panics or of
@@ -85,4 +85,50 @@ pub trait System {
     fn period_start(&self, n: u64) -> f64 {
         ((n * self.steps_per_period() as u64) as f64) * self.h()
     }
+}
+
+/// A [`System`] whose jobs run in lanes (`integrate::lanes`): its right-hand side written
+/// once over any number type, from per-job constants and per-half-step terms that the
+/// lane engine keeps in its batch's columns, one lane per job. Its scalar
+/// [`System::eval_at`] calls the same [`LaneSystem::eval_terms`], so a job gives the same
+/// bits in a lane as alone.
+pub trait LaneSystem: System {
+    /// The job's constants over a real type (the gear: the coefficients of section 6).
+    type Consts<R: Real>: Copy;
+    /// The terms of one half-step over a real type (the gear: its time and phase terms).
+    type Terms<R: Real>: Copy;
+    /// What an evaluation learned, over a real type (the gear: the mesh forces and ε²).
+    type Learned<R: Real>: Copy;
+    /// The stop [`LaneSystem::stops`] stands for.
+    const STOP: StopReason = StopReason::BearingContact;
+
+    /// This job's constants.
+    fn consts(&self) -> Self::Consts<f64>;
+    /// Half-steps of the prepared period's terms (2·N_s + 1).
+    fn half_steps(&self) -> usize {
+        2 * self.steps_per_period() + 1
+    }
+    /// The terms at half-step i of the prepared period.
+    fn terms(&self, i: usize) -> Self::Terms<f64>;
+    /// Which fill of its constants and terms the system holds: equal stamps, equal values,
+    /// so the engine copies them only when this changes. `None`: copied at every period.
+    fn stamp(&self) -> Option<(u64, u64)> {
+        None
+    }
+    /// The right-hand side of step k from constants `c` and half-step terms `t`, over any
+    /// number type (f64 and dual numbers alone; `F64x<L>` and its duals in lanes).
+    fn eval_terms<T: Scalar>(c: &Self::Consts<T::R>, t: &Self::Terms<T::R>, k: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE])
+        -> Self::Learned<T::R>;
+    /// Lanes whose evaluation says stop (with [`LaneSystem::STOP`]).
+    fn stops<R: Real>(e: &Self::Learned<R>) -> R::Mask;
+    /// Lane l of a lane evaluation, as one job's.
+    fn learned_lane<const L: usize>(e: &Self::Learned<F64x<L>>, l: usize) -> Self::Eval;
+    /// Every lane `v` (for lanes no job has used).
+    fn splat_consts<const L: usize>(v: &Self::Consts<f64>) -> Self::Consts<F64x<L>>;
+    /// Every lane `v`.
+    fn splat_terms<const L: usize>(v: &Self::Terms<f64>) -> Self::Terms<F64x<L>>;
+    /// Writes one job's constants into lane l.
+    fn set_consts<const L: usize>(dst: &mut Self::Consts<F64x<L>>, l: usize, v: &Self::Consts<f64>);
+    /// Writes one job's half-step terms into lane l.
+    fn set_terms<const L: usize>(dst: &mut Self::Terms<F64x<L>>, l: usize, v: &Self::Terms<f64>);
 }

@@ -337,7 +337,7 @@ pub fn run_jobs(jobs: &[JobInput], kernel: Option<Kernel>) -> Vec<Result<JobResu
 fn run_lanes<const L: usize>(jobs: &[JobInput], kernel: Kernel) -> Vec<Result<JobResult, String>> {
     let msg = |e: Box<dyn std::any::Any + Send>| panic_message(&*e);
     let out: RefCell<Vec<Option<Result<JobResult, String>>>> = RefCell::new(vec![None; jobs.len()]);
-    let batch = Batch::<L>::default();
+    let batch = Batch::<GearSystem, L>::default();
     let current = RefCell::new(vec![0usize; L]);
     let mut next = 0;
     let (out_ref, batch_ref, current_ref) = (&out, &batch, &current);

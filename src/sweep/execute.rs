@@ -9,6 +9,7 @@ use super::shard::Units;
 use super::tables::{compact_dir, status_counts};
 use super::{Report, RunError};
 use crate::integrate::lanes::{drive, Batch, Kernel, LaneEngine, LaneTask, Lanes};
+use crate::integrate::GearSystem;
 use crate::job::Status;
 use crate::job::{run_job_cancellable, run_job_with, JobInput, JobResult, Seed};
 use crate::signals::Signals;
@@ -174,7 +175,7 @@ impl Worker<'_> {
         ids: &[u64],
         from: usize,
         mut state: Option<Seed>,
-        batch: &Batch<L>,
+        batch: &Batch<GearSystem, L>,
         lane: usize,
         at: &std::cell::Cell<(usize, Option<Seed>)>,
     ) {
@@ -213,7 +214,7 @@ impl Worker<'_> {
     fn lanes_of<const L: usize>(&self, kernel: Kernel) {
         type Chain = (u64, std::rc::Rc<Vec<u64>>);
         let width = L;
-        let batch = Batch::<L>::default();
+        let batch = Batch::<GearSystem, L>::default();
         let at: Vec<std::cell::Cell<(usize, Option<Seed>)>> = (0..width).map(|_| std::cell::Cell::new((0, None))).collect();
         let chains: std::cell::RefCell<Vec<Option<Chain>>> = std::cell::RefCell::new(vec![None; width]);
         let (batch_r, at_r, chains_r) = (&batch, &at, &chains);
