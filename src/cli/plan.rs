@@ -73,7 +73,11 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     let units = plan.chain_count();
     let kernel = lanes.kernel_for(units, threads);
     let narrowed = if kernel != lanes.kernel() {
-        format!("; this run {}, for {units} {} on {threads} threads", describe(kernel), if s.seed_from_previous { "chains" } else { "jobs" })
+        format!(
+            "; this run {}, for {units} {} on {threads} threads",
+            describe(kernel),
+            if s.seed_from_previous { "chains" } else { "jobs" }
+        )
     } else {
         String::new()
     };

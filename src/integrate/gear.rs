@@ -333,7 +333,13 @@ impl LaneSystem for GearSystem {
         Some((self.time_stamp, self.phase_stamp))
     }
     #[inline(always)]
-    fn eval_terms<T: Scalar>(c: &GearConsts<T::R>, t: &GearTerms<T::R>, k: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE]) -> MeshEval<T::R> {
+    fn eval_terms<T: Scalar>(
+        c: &GearConsts<T::R>,
+        t: &GearTerms<T::R>,
+        k: usize,
+        s: &[T; N_STATE],
+        ds: &mut [T; N_STATE],
+    ) -> MeshEval<T::R> {
         // λ of section 3: −1 before the pitch point (k < N_s/2), +1 after; exact either way
         let before = <T::R as Real>::splat(k as f64).lt(c.half);
         let lambda = <T::R as Real>::select(before, <T::R as Real>::splat(-1.0), <T::R as Real>::splat(1.0));

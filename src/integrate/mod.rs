@@ -7,6 +7,7 @@ pub mod floquet;
 pub mod gear;
 pub mod lanes;
 pub mod observer;
+pub mod oracles;
 pub mod rk4;
 pub mod tangent;
 
@@ -117,8 +118,13 @@ pub trait LaneSystem: System {
     }
     /// The right-hand side of step k from constants `c` and half-step terms `t`, over any
     /// number type (f64 and dual numbers alone; `F64x<L>` and its duals in lanes).
-    fn eval_terms<T: Scalar>(c: &Self::Consts<T::R>, t: &Self::Terms<T::R>, k: usize, s: &[T; N_STATE], ds: &mut [T; N_STATE])
-        -> Self::Learned<T::R>;
+    fn eval_terms<T: Scalar>(
+        c: &Self::Consts<T::R>,
+        t: &Self::Terms<T::R>,
+        k: usize,
+        s: &[T; N_STATE],
+        ds: &mut [T; N_STATE],
+    ) -> Self::Learned<T::R>;
     /// Lanes whose evaluation says stop (with [`LaneSystem::STOP`]).
     fn stops<R: Real>(e: &Self::Learned<R>) -> R::Mask;
     /// Lane l of a lane evaluation, as one job's.

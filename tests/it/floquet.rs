@@ -16,57 +16,13 @@
 
 use crate::common::oscillator::Oscillator;
 use gearsweep::integrate::floquet::{determinant, modulus, monodromy, multipliers};
-use gearsweep::integrate::{Rk4, StopReason, System};
-use gearsweep::model::scalar::Scalar;
+use gearsweep::integrate::oracles::Mathieu;
+use gearsweep::integrate::{Rk4, System};
 use gearsweep::model::{State, N_STATE};
 use gearsweep::observe::poincare::Poincare;
 use gearsweep::observe::regime::{classify_with, spreads, Motion, RegimeSettings};
 use gearsweep::observe::transitions::{find, Kind, Sample};
 use std::f64::consts::PI;
-
-/// x'' + 2ζx' + (δ + ε cos t)x = 0, `steps` RK4 steps per period 2π.
-#[derive(Clone)]
-struct Mathieu {
-    zeta: f64,
-    delta: f64,
-    eps: f64,
-    steps: usize,
-    cos: Vec<f64>,
-}
-
-impl Mathieu {
-    fn new(zeta: f64, delta: f64, eps: f64, steps: usize) -> Self {
-        let h = 2.0 * PI / steps as f64;
-        // cos t on the half-steps of any period (2π-periodic)
-        let cos = (0..=2 * steps).map(|i| (i as f64 * 0.5 * h).cos()).collect();
-        Mathieu { zeta, delta, eps, steps, cos }
-    }
-}
-
-impl System for Mathieu {
-    type Eval = ();
-    type Stage<'a> = f64;
-    fn dim(&self) -> usize {
-        2
-    }
-    fn steps_per_period(&self) -> usize {
-        self.steps
-    }
-    fn h(&self) -> f64 {
-        2.0 * PI / self.steps as f64
-    }
-    fn prepare(&mut self, _: u64) {}
-    fn stage(&self, _: usize, i: usize) -> f64 {
-        self.cos[i]
-    }
-    fn eval_at<T: Scalar>(&self, c: f64, s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
-        ds[0] = s[1];
-        ds[1] = -(s[1] * (2.0 * self.zeta)) - s[0] * (self.delta + self.eps * c);
-    }
-    fn stop(&self, _: &()) -> Option<StopReason> {
-        None
-    }
-}
 
 fn mathieu_monodromy(zeta: f64, delta: f64, eps: f64, steps: usize) -> Vec<State> {
     monodromy(&mut Rk4::new(Mathieu::new(zeta, delta, eps, steps)), 0, &[0.0; N_STATE], 1, 2).unwrap()

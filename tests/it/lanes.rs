@@ -3,11 +3,21 @@
 //! whichever jobs share a batch, stopped and panicking jobs included.
 
 use crate::common::{bin, result_tables, run, tmp};
-use gearsweep::integrate::lanes::{Isa, Kernel};
+use gearsweep::integrate::floquet::monodromy_with;
+use gearsweep::integrate::lanes::{drive, Batch, Isa, Kernel, LaneEngine, LaneTask};
+use gearsweep::integrate::oracles::{Lorenz, Mathieu, Oscillator};
+use gearsweep::integrate::rk4::{ready, OneJob, StepEngine};
+use gearsweep::integrate::{LaneSystem, Rk4};
 use gearsweep::job::{run_jobs, JobInput, JobResult, Outputs, System};
 use gearsweep::model::scalar::{atan, F64x, Real};
+use gearsweep::model::State;
 use gearsweep::model::{Params, RunSettings, XH};
+use gearsweep::observe::lyapunov::Lyapunov;
+use gearsweep::observe::poincare::Poincare;
+use std::cell::RefCell;
+use std::future::Future;
 use std::path::Path;
+use std::pin::Pin;
 
 /// A deterministic stream of uniform draws in [0, 1) (xorshift64*).
 struct Draws(u64);
@@ -267,4 +277,156 @@ fn lanes_flag_is_checked_and_shown() {
     let strip = |s: &str| s.lines().filter(|l| !l.starts_with("wall time")).collect::<Vec<_>>().join("\n");
     assert_eq!(strip(&o1), strip(&o8));
     assert!(!d.join("results").exists());
+}
+
+/// Runs `n` integrations in one batch of `L` lanes of `kernel`, job i given its lane's
+/// engine; their outputs in order. A panic in a job is re-raised.
+fn in_lanes<'b, S: LaneSystem, const L: usize, T>(
+    kernel: Kernel,
+    batch: &'b Batch<S, L>,
+    n: usize,
+    job: impl Fn(usize, LaneEngine<'b, S, L>) -> Pin<Box<dyn Future<Output = T> + 'b>>,
+) -> Vec<T> {
+    let out: RefCell<Vec<Option<T>>> = RefCell::new((0..n).map(|_| None).collect());
+    let mut next = 0;
+    let out_ref = &out;
+    drive(
+        kernel,
+        batch,
+        |l| {
+            (next < n).then(|| {
+                let i = next;
+                next += 1;
+                let fut = job(i, LaneEngine::new(batch, l));
+                Box::pin(async move {
+                    let r = fut.await;
+                    out_ref.borrow_mut()[i] = Some(r);
+                }) as LaneTask<'_>
+            })
+        },
+        |_, e| std::panic::resume_unwind(e),
+    );
+    out.into_inner().into_iter().map(|r| r.expect("every job ran")).collect()
+}
+
+/// `$n` runs of `$body` (an async expression of job `$i` on engine `$e`, a `&impl
+/// StepEngine`): scalar for `None`, else in one batch of the kernel's width.
+macro_rules! each_engine {
+    ($k:expr, $sys:ty, $n:expr, |$i:ident, $e:ident| $body:expr) => {
+        match $k {
+            None => (0..$n)
+                .map(|$i| {
+                    let $e = &OneJob;
+                    ready($body)
+                })
+                .collect::<Vec<_>>(),
+            Some(k) => {
+                macro_rules! width {
+                    ($w:literal) => {{
+                        let batch = Batch::<$sys, $w>::default();
+                        in_lanes(k, &batch, $n, |$i, e| {
+                            Box::pin(async move {
+                                let $e = &e;
+                                $body.await
+                            })
+                        })
+                    }};
+                }
+                match k.width() {
+                    2 => width!(2),
+                    4 => width!(4),
+                    _ => width!(8),
+                }
+            }
+        }
+    };
+}
+
+/// Lorenz from `s0`: 20 periods of 100 steps of 0.01, then the top exponent over 300
+/// periods (the production Lyapunov observer), and the end state.
+async fn lorenz_run<E: StepEngine<Lorenz>>(s0: State, e: &E) -> (Vec<f64>, State) {
+    let mut rk = Rk4::new(Lorenz { h: 0.01, steps: 100 });
+    let mut s = s0;
+    for n in 0..20 {
+        rk.period_with(n, &mut s, &mut [], &mut (), e).await.unwrap();
+    }
+    let mut tangents = vec![[0.0; 18]; 1];
+    tangents[0][0] = 1.0;
+    let mut lya = Lyapunov::new(1, 3, 100, 1.0);
+    for n in 20..320 {
+        rk.period_with(n, &mut s, &mut tangents, &mut lya, e).await.unwrap();
+    }
+    (lya.exponents().unwrap(), s)
+}
+
+/// The double-well Duffing oscillator at γ: 200 periods, then 100 Poincaré points.
+async fn duffing_run<E: StepEngine<Oscillator>>(gamma: f64, e: &E) -> Vec<State> {
+    let mut rk = Rk4::new(Oscillator::duffing(gamma));
+    let mut s = [0.0; 18];
+    s[0] = 1.0;
+    for n in 0..200 {
+        rk.period_with(n, &mut s, &mut [], &mut (), e).await.unwrap();
+    }
+    let mut p = Poincare::default();
+    for n in 200..300 {
+        rk.period_with(n, &mut s, &mut [], &mut p, e).await.unwrap();
+    }
+    p.points.iter().map(|q| q.state).collect()
+}
+
+/// The damped Mathieu equation's monodromy (ζ = 0.05, ε = 0.3) at δ, 400 steps per period.
+async fn mathieu_run<E: StepEngine<Mathieu>>(delta: f64, e: &E) -> Vec<State> {
+    let mut rk = Rk4::new(Mathieu::new(0.05, delta, 0.3, 400));
+    let mut cols = vec![[0.0; 18]; 2];
+    monodromy_with(&mut rk, 0, &[0.0; 18], 1, &mut cols, e).await.unwrap();
+    cols
+}
+
+/// Issue 26: the oracle systems run through the lane engine, at every width and
+/// instruction set this CPU has, and give each job its scalar bits: Lorenz's top
+/// exponent and end state, the Duffing oscillator's Poincaré points, the Mathieu
+/// equation's monodromy (whose determinant is e^(−4πζ)). Eight jobs each, so widths 2
+/// and 4 run several batches' worth of jobs through one batch.
+#[test]
+fn oracle_systems_in_lanes_give_their_scalar_bits() {
+    let starts: Vec<State> = (0..8)
+        .map(|i| {
+            let mut s = [0.0; 18];
+            (s[0], s[1], s[2]) = (1.0 + 0.1 * i as f64, 1.0, 20.0 - i as f64);
+            s
+        })
+        .collect();
+    let gammas: Vec<f64> = (0..8).map(|i| 0.2 + 0.02 * i as f64).collect();
+    let deltas: Vec<f64> = (0..8).map(|i| 0.1 + 0.15 * i as f64).collect();
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let (starts, gammas, deltas) = (&starts, &gammas, &deltas);
+    let lorenz = |k: Option<Kernel>| each_engine!(k, Lorenz, 8, |i, e| lorenz_run(starts[i], e));
+    let duffing = |k: Option<Kernel>| each_engine!(k, Oscillator, 8, |i, e| duffing_run(gammas[i], e));
+    let mathieu = |k: Option<Kernel>| each_engine!(k, Mathieu, 8, |i, e| mathieu_run(deltas[i], e));
+    let (l0, d0, m0) = (lorenz(None), duffing(None), mathieu(None));
+    for (lam, _) in &l0 {
+        assert!((lam[0] - 0.906).abs() < 0.15, "Lorenz top exponent over 300 time units: {}", lam[0]);
+    }
+    for m in &m0 {
+        let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        assert!((det - (-4.0 * std::f64::consts::PI * 0.05).exp()).abs() < 1e-8, "det M = {det}");
+    }
+    assert!(d0.iter().all(|p| p.len() == 100));
+    for (name, k) in &kernels()[1..] {
+        let (l, d, m) = (lorenz(*k), duffing(*k), mathieu(*k));
+        for i in 0..8 {
+            assert_eq!(bits(&l[i].0), bits(&l0[i].0), "Lorenz job {i}: exponent on {name}");
+            assert_eq!(bits(&l[i].1), bits(&l0[i].1), "Lorenz job {i}: end state on {name}");
+            assert_eq!(
+                d[i].iter().map(|s| bits(s)).collect::<Vec<_>>(),
+                d0[i].iter().map(|s| bits(s)).collect::<Vec<_>>(),
+                "Duffing job {i} on {name}"
+            );
+            assert_eq!(
+                m[i].iter().map(|s| bits(s)).collect::<Vec<_>>(),
+                m0[i].iter().map(|s| bits(s)).collect::<Vec<_>>(),
+                "Mathieu job {i} on {name}"
+            );
+        }
+    }
 }

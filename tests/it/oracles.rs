@@ -6,10 +6,11 @@
 //! production Poincaré observer, as ChaosTools' tests do.
 
 use crate::common::oscillator::Oscillator;
+use gearsweep::integrate::oracles::Lorenz;
 use gearsweep::integrate::tangent::jvp;
-use gearsweep::integrate::{GearSystem, Rk4, StopReason, System};
+use gearsweep::integrate::{GearSystem, Rk4, System};
 use gearsweep::model::rhs::{rhs, PhaseTerms, RhsAt, TimeTerms};
-use gearsweep::model::scalar::{atan, Scalar};
+use gearsweep::model::scalar::atan;
 use gearsweep::model::tables::PhaseTable;
 use gearsweep::model::{Model, Params, RunSettings, State, N_STATE};
 use gearsweep::observe::lyapunov::{random_orthonormal, seeded_rng, Lyapunov};
@@ -105,36 +106,6 @@ fn jvp_matches_central_difference_at_random_states() {
         // tolerance also covers the grid against TimeTerms::exact.
         assert!(diff <= 1e-6 * size, "state {checked}: |Jv - FD| = {diff:e}, |Jv| = {size:e}");
         checked += 1;
-    }
-}
-
-/// Lorenz (σ = 10, ρ = 28, β = 8/3) on a grid of `steps` steps of size h per "period".
-struct Lorenz {
-    h: f64,
-    steps: usize,
-}
-impl System for Lorenz {
-    type Eval = ();
-    fn dim(&self) -> usize {
-        3
-    }
-    fn steps_per_period(&self) -> usize {
-        self.steps
-    }
-    fn h(&self) -> f64 {
-        self.h
-    }
-    fn prepare(&mut self, _: u64) {}
-    type Stage<'a> = ();
-    fn stage(&self, _: usize, _: usize) {}
-    fn eval_at<T: Scalar>(&self, _: (), s: &[T; N_STATE], ds: &mut [T; N_STATE]) {
-        let (x, y, z) = (s[0], s[1], s[2]);
-        ds[0] = (y - x) * 10.0;
-        ds[1] = x * (-z + 28.0) - y;
-        ds[2] = x * y - z * (8.0 / 3.0);
-    }
-    fn stop(&self, _: &()) -> Option<StopReason> {
-        None
     }
 }
 
