@@ -255,4 +255,57 @@ fn bench_basin(c: &mut Criterion) {
     g.finish();
 }
 criterion_group!(basin, bench_basin);
-criterion_main!(benches, fill, jobs, plot, basin, lanes);
+/// Issue 26: the Lorenz system through the lane engine, 64 jobs of 20 periods of 100 RK4
+/// steps (h = 0.01, no observer), one thread, scalar and at every kernel this CPU runs;
+/// throughput in RK4 steps. `cargo bench --bench engine -- lorenz`.
+fn bench_lorenz(c: &mut Criterion) {
+    use criterion::Throughput;
+    use gearsweep::integrate::lanes::{run_batch, Batch, Isa, Kernel};
+    use gearsweep::integrate::oracles::Lorenz;
+    use gearsweep::integrate::rk4::{ready, OneJob, StepEngine};
+    use gearsweep::model::State;
+    const PERIODS: u64 = 20;
+    async fn lorenz<E: StepEngine<Lorenz>>(s0: State, e: &E) -> State {
+        let mut rk = Rk4::new(Lorenz { h: 0.01, steps: 100 });
+        let mut s = s0;
+        for n in 0..PERIODS {
+            rk.period_with(n, &mut s, &mut [], &mut (), e).await.expect("Lorenz stays bounded");
+        }
+        s
+    }
+    fn lanes<const L: usize>(k: Kernel, starts: &[State]) -> Vec<State> {
+        let batch = Batch::<Lorenz, L>::default();
+        run_batch(k, &batch, starts.len(), |i, e| {
+            Box::pin(async move {
+                let e = &e;
+                lorenz(starts[i], e).await
+            })
+        })
+    }
+    let starts: Vec<State> = (0..64)
+        .map(|i| {
+            let mut s = [0.0; 18];
+            (s[0], s[1], s[2]) = (1.0 + 0.01 * i as f64, 1.0, 20.0);
+            s
+        })
+        .collect();
+    let mut g = c.benchmark_group("lorenz");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(64 * PERIODS * 100));
+    g.bench_function("scalar", |b| b.iter(|| black_box(starts.iter().map(|s| ready(lorenz(*s, &OneJob))).collect::<Vec<_>>())));
+    for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512] {
+        for w in [2, 4, 8] {
+            let Some(k) = Kernel::new(isa, w) else { continue };
+            let run = match w {
+                2 => lanes::<2>,
+                4 => lanes::<4>,
+                _ => lanes::<8>,
+            };
+            g.bench_function(format!("{}x{w}", k.isa()), |b| b.iter(|| black_box(run(k, &starts))));
+        }
+    }
+    g.finish();
+}
+criterion_group!(lorenz_lanes, bench_lorenz);
+
+criterion_main!(benches, fill, jobs, plot, basin, lanes, lorenz_lanes);

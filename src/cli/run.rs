@@ -28,7 +28,7 @@ pub struct Args {
     #[arg(long)]
     pub quiet: bool,
     /// Jobs advanced together per thread, one per SIMD lane: auto (the widest this CPU
-    /// runs: 8 with AVX-512F, 4 with AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
+    /// runs: 8 with AVX-512F or AVX2, else 2), 1 (scalar), 2, 4 or 8. Results do not
     /// depend on it.
     #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
     pub lanes: Lanes,

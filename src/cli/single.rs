@@ -22,9 +22,8 @@ pub struct Args {
     /// List every name --set accepts, with its default, and exit.
     #[arg(long)]
     pub list: bool,
-    /// Jobs advanced together per thread, one per SIMD lane: auto (one job has one lane
-    /// to fill, so the scalar path: a batch would compute copies in the others), 1
-    /// (scalar), 2, 4 or 8 (the lane engine, for comparing). Results do not depend on it.
+    /// Accepted as `run` takes it (auto, 1, 2, 4 or 8); one job has one lane to fill, so
+    /// every width runs the scalar path (a batch would compute for nothing in the others).
     #[arg(long, default_value = "auto", value_parser = Lanes::parse)]
     pub lanes: Lanes,
     /// Start from the parameter profile NAME (profiles/NAME.toml or

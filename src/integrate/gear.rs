@@ -152,12 +152,6 @@ impl GearSystem {
         self.phase_stamp = next_stamp();
     }
 
-    /// The prepared period's time terms and the phase terms on the half-step grid, each
-    /// with the stamp of its fill: equal stamps, equal tables (clones share them).
-    pub fn grid_terms(&self) -> ((u64, &[TimeTerms]), (u64, &[PhaseTerms])) {
-        ((self.time_stamp, &self.time), (self.phase_stamp, &self.phase))
-    }
-
     /// λ of every step before `half()`: −1; from it on: +1.
     pub fn half(&self) -> usize {
         self.half

@@ -326,7 +326,10 @@ impl Lanes {
             Lanes::Fixed(n @ (4 | 8)) if has_avx2() => k(Isa::Avx2, n),
             Lanes::Fixed(n) => k(Isa::Baseline, n),
             Lanes::Auto if has_avx512() => k(Isa::Avx512, 8),
-            Lanes::Auto if has_avx2() => k(Isa::Avx2, 4),
+            // 8 lanes of AVX2 (two vectors per operation, more independent work to hide
+            // division and square-root latency) beat 4: the quickstart on one thread of
+            // an AMD EPYC (Zen 3) in 57.7 s against 64.0 s (PERFORMANCE.md)
+            Lanes::Auto if has_avx2() => k(Isa::Avx2, 8),
             Lanes::Auto => k(Isa::Baseline, 2),
         }
     }
@@ -397,8 +400,8 @@ impl Kernel {
 
     /// This kernel for `jobs` jobs at once: the narrowest width (2, 4, 8, at most this
     /// one's) that holds them all, so no lane computes for nothing; `None` (the scalar
-    /// path) for one job. A narrower width keeps the instruction set when its vectors are
-    /// not wider than the lanes (AVX2 for 4 lanes of AVX-512F), else the baseline.
+    /// path) for one job. A narrower width of AVX-512F or AVX2 runs AVX2 (vectors no wider
+    /// than the lanes), the baseline stays the baseline.
     pub fn fit(self, jobs: u64) -> Option<Kernel> {
         let width = [2, 4, 8].into_iter().find(|&w| w as u64 >= jobs).unwrap_or(8).min(self.width);
         if jobs <= 1 {
@@ -407,9 +410,9 @@ impl Kernel {
         if width == self.width {
             return Some(self);
         }
-        let isa = match (self.isa, width) {
-            (Isa::Avx512 | Isa::Avx2, 4) => Isa::Avx2,
-            _ => Isa::Baseline,
+        let isa = match self.isa {
+            Isa::Avx512 | Isa::Avx2 => Isa::Avx2,
+            Isa::Baseline => Isa::Baseline,
         };
         Kernel::new(isa, width)
     }
@@ -639,4 +642,36 @@ pub fn drive<'t, S: LaneSystem, const L: usize>(
         }
         kernel.run(batch);
     }
+}
+
+/// Runs `n` integrations of any [`LaneSystem`] in one batch of `L` lanes of `kernel` on
+/// this thread, job i given its lane's engine (a future such as a loop of
+/// [`super::Rk4::period_with`]); their outputs in order. A panic in a job is re-raised.
+/// For the oracle tests and the benchmarks.
+pub fn run_batch<'b, S: LaneSystem, const L: usize, T>(
+    kernel: Kernel,
+    batch: &'b Batch<S, L>,
+    n: usize,
+    job: impl Fn(usize, LaneEngine<'b, S, L>) -> std::pin::Pin<Box<dyn std::future::Future<Output = T> + 'b>>,
+) -> Vec<T> {
+    let out: std::cell::RefCell<Vec<Option<T>>> = std::cell::RefCell::new((0..n).map(|_| None).collect());
+    let mut next = 0;
+    let out_ref = &out;
+    drive(
+        kernel,
+        batch,
+        |l| {
+            (next < n).then(|| {
+                let i = next;
+                next += 1;
+                let fut = job(i, LaneEngine::new(batch, l));
+                Box::pin(async move {
+                    let r = fut.await;
+                    out_ref.borrow_mut()[i] = Some(r);
+                }) as LaneTask<'_>
+            })
+        },
+        |_, e| std::panic::resume_unwind(e),
+    );
+    out.into_inner().into_iter().map(|r| r.expect("every job ran")).collect()
 }

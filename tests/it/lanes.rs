@@ -4,20 +4,17 @@
 
 use crate::common::{bin, result_tables, run, tmp};
 use gearsweep::integrate::floquet::monodromy_with;
-use gearsweep::integrate::lanes::{drive, Batch, Isa, Kernel, LaneEngine, LaneTask};
+use gearsweep::integrate::lanes::{run_batch, Batch, Isa, Kernel};
 use gearsweep::integrate::oracles::{Lorenz, Mathieu, Oscillator};
 use gearsweep::integrate::rk4::{ready, OneJob, StepEngine};
-use gearsweep::integrate::{LaneSystem, Rk4};
+use gearsweep::integrate::Rk4;
 use gearsweep::job::{run_jobs, JobInput, JobResult, Outputs, System};
 use gearsweep::model::scalar::{atan, F64x, Real};
 use gearsweep::model::State;
 use gearsweep::model::{Params, RunSettings, XH};
 use gearsweep::observe::lyapunov::Lyapunov;
 use gearsweep::observe::poincare::Poincare;
-use std::cell::RefCell;
-use std::future::Future;
 use std::path::Path;
-use std::pin::Pin;
 
 /// A deterministic stream of uniform draws in [0, 1) (xorshift64*).
 struct Draws(u64);
@@ -279,36 +276,6 @@ fn lanes_flag_is_checked_and_shown() {
     assert!(!d.join("results").exists());
 }
 
-/// Runs `n` integrations in one batch of `L` lanes of `kernel`, job i given its lane's
-/// engine; their outputs in order. A panic in a job is re-raised.
-fn in_lanes<'b, S: LaneSystem, const L: usize, T>(
-    kernel: Kernel,
-    batch: &'b Batch<S, L>,
-    n: usize,
-    job: impl Fn(usize, LaneEngine<'b, S, L>) -> Pin<Box<dyn Future<Output = T> + 'b>>,
-) -> Vec<T> {
-    let out: RefCell<Vec<Option<T>>> = RefCell::new((0..n).map(|_| None).collect());
-    let mut next = 0;
-    let out_ref = &out;
-    drive(
-        kernel,
-        batch,
-        |l| {
-            (next < n).then(|| {
-                let i = next;
-                next += 1;
-                let fut = job(i, LaneEngine::new(batch, l));
-                Box::pin(async move {
-                    let r = fut.await;
-                    out_ref.borrow_mut()[i] = Some(r);
-                }) as LaneTask<'_>
-            })
-        },
-        |_, e| std::panic::resume_unwind(e),
-    );
-    out.into_inner().into_iter().map(|r| r.expect("every job ran")).collect()
-}
-
 /// `$n` runs of `$body` (an async expression of job `$i` on engine `$e`, a `&impl
 /// StepEngine`): scalar for `None`, else in one batch of the kernel's width.
 macro_rules! each_engine {
@@ -324,7 +291,7 @@ macro_rules! each_engine {
                 macro_rules! width {
                     ($w:literal) => {{
                         let batch = Batch::<$sys, $w>::default();
-                        in_lanes(k, &batch, $n, |$i, e| {
+                        run_batch(k, &batch, $n, |$i, e| {
                             Box::pin(async move {
                                 let $e = &e;
                                 $body.await
