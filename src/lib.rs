@@ -13,6 +13,7 @@ pub mod model;
 #[warn(missing_docs)]
 pub mod observe;
 pub mod plot;
+pub mod report;
 #[warn(missing_docs)]
 pub mod signals;
 #[warn(missing_docs)]

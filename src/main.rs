@@ -32,6 +32,11 @@ enum Command {
     Columns,
     /// Draw a figure (PNG or SVG) or a Markdown table from a results directory.
     Plot(gearsweep::plot::PlotArgs),
+    /// Write one self-contained, interactive HTML page of a results directory (or an
+    /// archive of one): the study, its main figure (bifurcation diagram with λ1, state or
+    /// basin map, hysteresis, lines), hover for a job's values, click for its Poincaré
+    /// section, spectrum and the command that re-runs it. No network needed to view it.
+    Report(gearsweep::report::ReportArgs),
     /// Check a results directory (or an archive of one): every table file against the
     /// manifest's SHA-256, then a sample of jobs re-run from the spec stored in it and
     /// every column compared with the stored rows bit for bit (all but elapsed_s).
@@ -45,7 +50,7 @@ enum Command {
     /// start its row records.
     Verify(cli::verify::Args),
     /// Write one .tar.zst file of a completed results directory: the manifest, every
-    /// table, spec.toml, the figures under plots/ and a generated PROVENANCE.md.
+    /// table, spec.toml, the figures under plots/, report.html and a generated PROVENANCE.md.
     Archive(cli::archive::Args),
     /// Merge completed results directories (shards) of one spec.
     Merge(cli::merge::Args),
@@ -61,6 +66,7 @@ fn main() -> ExitCode {
         Command::Bifurcations(a) => cli::bifurcations::run(a),
         Command::Columns => cli::columns::run(),
         Command::Plot(a) => cli::plot::run(a),
+        Command::Report(a) => cli::report::run(a),
         Command::Verify(a) => cli::verify::run(a),
         Command::Archive(a) => cli::archive::run(a),
         Command::Merge(a) => cli::merge::run(a),

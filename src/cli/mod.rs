@@ -33,6 +33,7 @@ pub mod inspect;
 pub mod merge;
 pub mod plan;
 pub mod plot;
+pub mod report;
 pub mod run;
 pub mod single;
 pub mod slurm;

@@ -112,45 +112,8 @@ impl Ctx<'_> {
             };
             jobs.iter().map(|j| c[row(j)]).collect()
         };
-        let sorted = |col: &str| {
-            let mut v: Vec<f64> = jobs.iter().map(|j| self.res.run_value(*j, col)).collect();
-            v.sort_by(f64::total_cmp);
-            v.dedup();
-            v
-        };
-        let (xs, ys) = (sorted(&xn), sorted(&yn));
-        let (xe, ye) = (cell_edges(&xs), cell_edges(&ys));
-        let at = |v: &[f64], x: f64| v.partition_point(|&a| a < x);
-        // [refine] (issue 24): a job of level L on a refined axis stands for the cell of
-        // the grid's spacing / 2^L around it, so refined runs draw as a quadtree (small
-        // cells along the boundaries, drawn after the coarse ones they cover)
-        // (half the grid's spacing, and the chart's edges: half the finest spacing beyond
-        // its first and last values)
-        let half = |c: &String| -> Option<(f64, f64, f64)> {
-            let r = self.res.spec.refine.as_ref()?;
-            let a = self.res.spec.axes.iter().position(|a| a.columns[0].0 == *c).filter(|&a| a < r.dims)?;
-            let v = &self.res.spec.axes[a].columns[0].1;
-            let h = 0.5 * (v[1] - v[0]).abs();
-            let fine = h / 2f64.powi(r.levels as i32);
-            let (lo, hi) = (v[0].min(v[v.len() - 1]), v[0].max(v[v.len() - 1]));
-            Some((h, lo - fine, hi + fine))
-        };
-        let (hx, hy) = (half(&xn), half(&yn));
-        let edges = |j: u64, h: Option<(f64, f64, f64)>, c: &String, v: &[f64], e: &[(f64, f64)]| -> (f64, f64) {
-            let x = self.res.run_value(j, c);
-            match h {
-                Some((h, lo, hi)) => {
-                    let h = h / 2f64.powi(self.res.run_value(j, "level").max(0.0) as i32);
-                    ((x - h).max(lo), (x + h).min(hi))
-                }
-                None => e[at(v, x)],
-            }
-        };
-        let mut cells = Vec::with_capacity(jobs.len());
-        for (j, &v) in jobs.iter().zip(&value) {
-            let ((x0, x1), (y0, y1)) = (edges(*j, hx, &xn, &xs, &xe), edges(*j, hy, &yn, &ys, &ye));
-            cells.push([x0, x1, y0, y1, v]);
-        }
+        let (cx, cy) = (job_cells(self.res, &jobs, &xn), job_cells(self.res, &jobs, &yn));
+        let cells = (0..jobs.len()).map(|i| [cx[i].0, cx[i].1, cy[i].0, cy[i].1, value[i]]).collect();
         let scale = if let Some(c) = categories {
             draw::Scale::Categories(c)
         } else if color.contains("lyapunov") {
@@ -163,11 +126,46 @@ impl Ctx<'_> {
     }
 }
 
+/// The cell of each of `jobs` along the grid column `c`: halfway to its neighbours among
+/// the jobs' values of `c` (as wide on the outer side as on the inner). With `[refine]`
+/// (issue 24), a job of level L on a refined axis stands for the cell of the grid's
+/// spacing / 2^L around it, so refined runs draw as a quadtree (small cells along the
+/// boundaries, drawn after the coarse ones they cover); the chart's edges are half the
+/// finest spacing beyond the axis's first and last values. `gearsweep plot --kind map`
+/// and `gearsweep report` draw these cells.
+pub(crate) fn job_cells(res: &data::Results, jobs: &[u64], c: &str) -> Vec<(f64, f64)> {
+    let mut v: Vec<f64> = jobs.iter().map(|j| res.run_value(*j, c)).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    let e = cell_edges(&v);
+    let at = |x: f64| v.partition_point(|&a| a < x);
+    let refined = res.spec.refine.as_ref().and_then(|r| {
+        let a = res.spec.axes.iter().position(|a| a.columns[0].0 == c).filter(|&a| a < r.dims)?;
+        let v = &res.spec.axes[a].columns[0].1;
+        let h = 0.5 * (v[1] - v[0]).abs();
+        let fine = h / 2f64.powi(r.levels as i32);
+        let (lo, hi) = (v[0].min(v[v.len() - 1]), v[0].max(v[v.len() - 1]));
+        Some((h, lo - fine, hi + fine))
+    });
+    jobs.iter()
+        .map(|&j| {
+            let x = res.run_value(j, c);
+            match refined {
+                Some((h, lo, hi)) => {
+                    let h = h / 2f64.powi(res.run_value(j, "level").max(0.0) as i32);
+                    ((x - h).max(lo), (x + h).min(hi))
+                }
+                None => e.get(at(x)).copied().unwrap_or((f64::NAN, f64::NAN)),
+            }
+        })
+        .collect()
+}
+
 /// Attractors a basin map colours one by one (the palette's size).
 const ATTRACTORS_SHOWN: usize = 10;
 
 /// The motion states of a map, in legend order, with their colours.
-pub(super) const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
+pub(crate) const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
     ("periodic 1T", (31, 119, 180)),
     ("periodic 2T", (44, 160, 44)),
     ("periodic 3T", (188, 189, 34)),
@@ -179,7 +177,7 @@ pub(super) const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
 ];
 
 /// The index in [`MOTION_CATEGORIES`] of a row's motion and motion_n.
-pub(super) fn motion_category(motion: Option<&str>, n: f64) -> usize {
+pub(crate) fn motion_category(motion: Option<&str>, n: f64) -> usize {
     match motion {
         Some("periodic") if n <= 1.0 => 0,
         Some("periodic") if n <= 2.0 => 1,

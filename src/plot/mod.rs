@@ -10,6 +10,8 @@ pub mod draw;
 mod map;
 mod orbits;
 
+pub(crate) use map::{job_cells, MOTION_CATEGORIES};
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

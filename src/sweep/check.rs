@@ -88,9 +88,10 @@ fn table_file(name: &str) -> bool {
 /// Entries of a results directory that no checksum covers, each with what it may be.
 const UNCOVERED_DIRS: [&str; 3] = ["plots", "slurm", "shards"];
 
-/// The figure files `plot` writes into `plots/` (and `archive` packs).
+/// The figure files `plot` writes into `plots/` (and `archive` packs), and the pages of
+/// `report` (`DIR/report.html`, or any `--out` under `plots/`).
 pub fn is_figure(name: &str) -> bool {
-    [".png", ".svg", ".csv"].iter().any(|e| name.len() > e.len() && name.ends_with(e))
+    [".png", ".svg", ".csv", ".html"].iter().any(|e| name.len() > e.len() && name.ends_with(e))
 }
 
 /// The manifest of a completed results directory, or why `dir` is not one.
@@ -289,7 +290,7 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
         }
         let ok_kind = match n {
             ".lock" => ft.is_file(),
-            "PROVENANCE.md" | "spec.toml" => ft.is_file(),
+            "PROVENANCE.md" | "spec.toml" | crate::report::REPORT_FILE => ft.is_file(),
             _ if UNCOVERED_DIRS.contains(&n) => ft.is_dir(),
             _ => false,
         };

@@ -500,6 +500,19 @@ fn append_dir(
             stack.extend(subdirs.into_iter().rev());
         }
     }
+    // The report page, if `gearsweep report` wrote one (issue 28).
+    let page = dir.join(crate::report::REPORT_FILE);
+    if page.is_file() {
+        let len = page.metadata().map_err(|x| ArchiveError::Failed(format!("{}: {x}", page.display())))?.len();
+        if len > MAX_FIGURE {
+            return Err(ArchiveError::Usage(format!(
+                "{}: {len} bytes; an archive holds figures and reports of at most {} MiB",
+                page.display(),
+                MAX_FIGURE >> 20
+            )));
+        }
+        w.file(&format!("{name}/{}", crate::report::REPORT_FILE), &page, len, stop)?;
+    }
     Ok(())
 }
 

@@ -294,6 +294,13 @@ fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, Stri
         }
         return Ok(MAX_FIGURE);
     }
+    if inner_name == crate::report::REPORT_FILE {
+        a.figures += size;
+        if a.figures > MAX_FIGURES {
+            return Err(format!("the figures under plots/ and the report exceed {} GiB together; refused", MAX_FIGURES >> 30));
+        }
+        return Ok(MAX_FIGURE);
+    }
     if inner_name == "PROVENANCE.md" {
         return a.provenance.take().ok_or_else(|| "PROVENANCE.md twice, or in a folder of a study; refused".to_string());
     }

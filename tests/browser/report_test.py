@@ -1,0 +1,134 @@
+"""Issue 28: a report opened in a real browser (Debian's chromium, headless, driven by
+Playwright for Python over the DevTools protocol; no browser is downloaded).
+
+    python tests/browser/report_test.py DIR REPORT.html [--screenshot FILE.png]
+        [--smoke] [--chromium /usr/bin/chromium]
+
+Full mode (a bifurcation or Poincaré report with its poincare table): the number of
+points drawn equals the rows of poincare.parquet; hovering one job's point shows that
+job's runs row (job id, grid values, motion, motion_n, λ1, K, spread, bit for bit);
+clicking it opens a panel whose Poincaré points are exactly that job's (xh, dxh) rows;
+the page made no network request and logged no error; a screenshot is saved. --smoke
+(any report): it opens, draws as many points or cells as its main view holds (the
+poincare rows, or the runs rows of a map), and logs no error nor request.
+Exit 0 when every check holds, 1 with the failures listed.
+"""
+
+import argparse
+import math
+import pathlib
+import sys
+import time
+
+import pyarrow.parquet as pq
+from playwright.sync_api import sync_playwright
+
+FLAGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--disable-dev-shm-usage",
+]
+
+
+def same(a, b):
+    """Equal as the engine wrote them: both missing (None / NaN) or bit-equal floats."""
+    miss = lambda x: x is None or (isinstance(x, float) and math.isnan(x))
+    if miss(a) or miss(b):
+        return miss(a) and miss(b)
+    if isinstance(a, str) or isinstance(b, str):
+        return a == b
+    return float(a) == float(b)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("dir")
+    ap.add_argument("report")
+    ap.add_argument("--screenshot")
+    ap.add_argument("--smoke", action="store_true")
+    ap.add_argument("--chromium", default="/usr/bin/chromium")
+    a = ap.parse_args()
+    d = pathlib.Path(a.dir)
+    page_url = pathlib.Path(a.report).resolve().as_uri()
+    runs = pq.read_table(d / "runs.parquet").to_pylist()
+    by_job = {r["job_id"]: r for r in runs}
+    poincare = pq.read_table(d / "poincare.parquet").to_pylist() if (d / "poincare.parquet").exists() else []
+    failures = []
+    requests, console_errors = [], []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=a.chromium, args=FLAGS, headless=True)
+        page = browser.new_page(viewport={"width": 1500, "height": 1000})
+        page.on("request", lambda r: requests.append(r.url))
+        page.on("console", lambda m: console_errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: console_errors.append(str(e)))
+        t0 = time.monotonic()
+        page.goto(page_url)
+        page.wait_for_function("window.gsReport && (window.gsReport.ready || window.gsReport.errors.length)", timeout=60000)
+        opened = time.monotonic() - t0
+        errors = page.evaluate("window.gsReport.errors")
+        failures += [f"page error: {e}" for e in errors]
+        view = page.evaluate("window.gsReport.main && window.gsReport.main.view")
+        drawn = page.evaluate("window.gsReport.main && window.gsReport.main.drawn")
+        print(f"{a.report}: {view} view, {drawn} drawn, open and drawn in {opened:.2f} s")
+        if view in ("bifurcation", "poincare"):
+            finite = sum(1 for r in poincare if r["xh"] is not None and math.isfinite(r["xh"]))
+            if drawn != len(poincare) or finite != len(poincare):
+                failures.append(f"{drawn} points drawn, poincare.parquet has {len(poincare)} rows ({finite} finite)")
+        elif view == "map":
+            if drawn != len(runs):
+                failures.append(f"{drawn} cells drawn, runs.parquet has {len(runs)} rows")
+        elif view == "lines":
+            if drawn == 0:
+                failures.append("no points drawn")
+        if not a.smoke:
+            if view not in ("bifurcation", "poincare"):
+                failures.append(f"full mode needs a bifurcation or Poincaré report, not {view}")
+            else:
+                # the job in the middle of the line, its first recorded point
+                jobs = sorted(by_job)
+                job = jobs[len(jobs) // 2]
+                px = page.evaluate(f"window.gsReport.main.pointPx({job}, 0)")
+                page.mouse.move(px["x"], px["y"])
+                page.wait_for_function("window.gsReport.hover !== null", timeout=5000)
+                hover = page.evaluate("window.gsReport.hover")
+                shown = page.inner_text("#tip")
+                row = by_job[job]
+                if hover["job"] != job:
+                    failures.append(f"hovered job {job}'s point, the page shows job {hover['job']}")
+                else:
+                    for k, v in hover["values"].items():
+                        if not same(v, row.get(k)):
+                            failures.append(f"hover of job {job}: {k} = {v}, its runs row has {row.get(k)}")
+                    missing = [k for k in ("job_id", "motion", "motion_n", "top_lyapunov", "test01_K", "poincare_spread") if k not in hover["values"]]
+                    if missing:
+                        failures.append(f"hover does not show {missing}")
+                    if str(job) not in shown or (row["motion"] or "–") not in shown:
+                        failures.append(f"the tooltip's text does not name job {job} and its motion: {shown!r}")
+                page.mouse.click(px["x"], px["y"])
+                page.wait_for_function(f"window.gsReport.panel && window.gsReport.panel.job === {job}", timeout=5000)
+                pts = page.evaluate("window.gsReport.panel.points")
+                mine = sorted((r["xh"], r["dxh"]) for r in poincare if r["job_id"] == job)
+                if sorted(tuple(q) for q in pts) != mine:
+                    failures.append(f"the panel of job {job} holds {len(pts)} points, not its {len(mine)} poincare rows (xh, dxh)")
+                pd = page.evaluate("window.gsReport.panel.drawn")
+                if pd != len(mine):
+                    failures.append(f"the panel drew {pd} of job {job}'s {len(mine)} points")
+                cmd = page.inner_text("#rerun")
+                if not cmd.startswith("gearsweep single --system"):
+                    failures.append(f"the panel's command: {cmd!r}")
+                page.mouse.move(px["x"] + 2, px["y"] + 2)
+        if a.screenshot:
+            page.screenshot(path=a.screenshot, full_page=False)
+        browser.close()
+    other = [u for u in requests if u != page_url and not u.startswith("data:") and not u.startswith("blob:")]
+    failures += [f"network request: {u}" for u in other]
+    failures += [f"console error: {e}" for e in console_errors]
+    for f in failures:
+        print("FAIL", f)
+    if failures:
+        sys.exit(1)
+    print(f"{a.report}: ok")
+
+
+if __name__ == "__main__":
+    main()
