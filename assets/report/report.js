@@ -320,8 +320,9 @@
         fill: undefined,
         width: lines ? 1.5 : 0,
         paths: lines ? undefined : () => null,
-        spanGaps: false,
-        points: { show: true, size: size || 3, width: 0, fill: rgb(cats[k][1]), stroke: rgb(cats[k][1]) },
+        spanGaps: true,
+        // the points are drawn below (draw hook), all of them, and counted there
+        points: { show: false },
         show: counts[k] > 0,
       });
     }
@@ -336,17 +337,27 @@
       series: series,
       hooks: {
         draw: [(u) => {
-          // the points uPlot drew: finite, of a shown series, inside both scales
+          // every finite point of a shown series inside both scales, as a square of
+          // `size` CSS pixels; `stat.drawn` counts what was drawn
           let d = 0;
           const [x0, x1, y0, y1] = [u.scales.x.min, u.scales.x.max, u.scales.y.min, u.scales.y.max];
+          const c = u.ctx, px = (size == null ? 3 : size) * devicePixelRatio, h = px / 2;
+          c.save();
+          c.beginPath();
+          c.rect(u.bbox.left, u.bbox.top, u.bbox.width, u.bbox.height);
+          c.clip();
           for (let s = 1; s < u.series.length; s++) {
             if (!u.series[s].show) continue;
+            c.fillStyle = rgb(cats[s - 1][1]);
             const col = u.data[s];
             for (let i = 0; i < n; i++) {
               const y = col[i];
-              if (y != null && y >= y0 && y <= y1 && xs[i] >= x0 && xs[i] <= x1) d++;
+              if (y == null || y < y0 || y > y1 || xs[i] < x0 || xs[i] > x1) continue;
+              d++;
+              if (px > 0) c.fillRect(u.valToPos(xs[i], 'x', true) - h, u.valToPos(y, 'y', true) - h, px, px);
             }
           }
+          c.restore();
           stat.drawn = d;
           if (opts.afterDraw) opts.afterDraw(u);
         }],
@@ -442,13 +453,13 @@
       xs, ys, cat, cats, xLabel: label(state.x), yLabel: `Poincaré ${label(state.y)}`, height: 440,
       size: pts.length > 20000 ? 2 : 3,
       afterDraw: (u) => marks(u, lines),
-      onScale: (u, key) => { if (key === 'x' && lyap && !lyap.syncing) { lyap.syncing = true; lyap.u.setScale('x', { min: u.scales.x.min, max: u.scales.x.max }); lyap.syncing = false; } },
+      onScale: (u, key) => { if (key === 'x' && lyap) follow(u, lyap.u); },
     });
     charts.push(sc.u);
     wheelPan(sc.u, ['x', 'y']);
     interact(sc.u, (l, t) => { const i = sc.nearest(l, t); return i < 0 ? -1 : pts[i][3]; });
     legend(cats, sc.counts);
-    R.main = { view: 'bifurcation', get drawn() { return sc.stat.drawn; }, points: pts.length, u: sc.u,
+    R.main = { view: 'bifurcation', selection: { ...state.sel }, get drawn() { return sc.stat.drawn; }, points: pts.length, u: sc.u,
       pointPx: (job, k) => { const i = pts.findIndex((p) => run('job_id', p[3]) === job && (k == null || T.poincare.k[p[4]] === k)); return i < 0 ? null : pagePx(sc.u, xs[i], ys[i]); } };
     // λ1 beneath, over the same x
     if (T.runs.top_lyapunov && rows.some((r) => finite(run('top_lyapunov', r)))) {
@@ -458,11 +469,19 @@
       const lcats = meta.hysteresis && state.color === 'direction' ? cats : [['λ1', [60, 60, 60]]];
       lyap = scatter($('chart-lyap'), { xs: lx, ys: ly, cat: lc, cats: lcats, xLabel: label(state.x), yLabel: 'λ1 (1/τ)', height: 200, size: 4, lines: true,
         afterDraw: (u) => { zero(u); marks(u, lines, true); },
-        onScale: (u, key) => { if (key === 'x' && !lyap.syncing) { lyap.syncing = true; sc.u.setScale('x', { min: u.scales.x.min, max: u.scales.x.max }); lyap.syncing = false; } } });
+        onScale: (u, key) => { if (key === 'x') follow(u, sc.u); } });
       charts.push(lyap.u);
       interact(lyap.u, (l, t) => { const i = lyap.nearest(l, t); return i < 0 ? -1 : byX[i]; });
     }
     transitionsTable(lines);
+  }
+
+  /// the x range of chart `b` follows chart `a`'s (a no-op once they agree, so the two
+  /// charts' hooks do not call each other forever)
+  function follow(a, b) {
+    const [x0, x1] = [a.scales.x.min, a.scales.x.max];
+    if (!finite(x0) || !finite(x1)) return;
+    if (b.scales.x.min !== x0 || b.scales.x.max !== x1) b.setScale('x', { min: x0, max: x1 });
   }
 
   function zero(u) {
@@ -603,7 +622,7 @@
     } else {
       $('legend').append(`${state.color}: `, el('span', { class: 'sw', style: `background:${rgb(colour(rows.find((r) => value(r) === lo) ?? rows[0]))}` }), `${fmt(lo)} … `, el('span', { class: 'sw', style: `background:${rgb(colour(rows.find((r) => value(r) === hi) ?? rows[0]))}` }), fmt(hi));
     }
-    R.main = { view: 'map', get drawn() { return stat.drawn; }, points: rows.length, u,
+    R.main = { view: 'map', selection: { ...state.sel }, direction: state.dir, get drawn() { return stat.drawn; }, points: rows.length, u,
       pointPx: (job) => { const r = rowOf.get(job); return pagePx(u, 0.5 * (C.x_lo[r] + C.x_hi[r]), 0.5 * (C.y_lo[r] + C.y_hi[r])); } };
   }
 
@@ -619,7 +638,7 @@
     wheelPan(sc.u, ['x', 'y']);
     interact(sc.u, (l, t) => { const i = sc.nearest(l, t); return i < 0 ? -1 : rows[i]; });
     legend(cats, sc.counts);
-    R.main = { view: 'lines', get drawn() { return sc.stat.drawn; }, points: rows.length, u: sc.u,
+    R.main = { view: 'lines', selection: { ...state.sel }, get drawn() { return sc.stat.drawn; }, points: rows.length, u: sc.u,
       pointPx: (job) => { const i = rows.findIndex((r) => run('job_id', r) === job); return i < 0 ? null : pagePx(sc.u, xs[i], ys[i]); } };
   }
 
@@ -636,7 +655,7 @@
     wheelPan(sc.u, ['x', 'y']);
     interact(sc.u, (l, t) => { const i = sc.nearest(l, t); return i < 0 ? -1 : pts[i][3]; });
     legend(cats, sc.counts);
-    R.main = { view: 'poincare', get drawn() { return sc.stat.drawn; }, points: pts.length, u: sc.u,
+    R.main = { view: 'poincare', selection: { ...state.sel }, get drawn() { return sc.stat.drawn; }, points: pts.length, u: sc.u,
       pointPx: (job, k) => { const i = pts.findIndex((p) => run('job_id', p[3]) === job && (k == null || T.poincare.k[p[4]] === k)); return i < 0 ? null : pagePx(sc.u, xs[i], ys[i]); } };
   }
 
@@ -656,7 +675,7 @@
   // ---- the panel of one job -----------------------------------------------------------
   function rerun(r) {
     const rr = meta.rerun;
-    const parts = ['gearsweep single', `--system ${rr.system}`, ...rr.base, ...rr.vary.map((c) => `--set ${c}=${run(c, r)}`), ...rr.flags];
+    const parts = ['gearsweep single', `--system ${rr.system}`, ...rr.base, ...rr.vary.map((c) => `--set ${c}=${run(c, r)}`), ...rr.flags, `--job-id ${run('job_id', r)}`];
     return parts.join(' ');
   }
   const panelState = { x: 'xh', y: 'dxh' };
@@ -702,6 +721,7 @@
     const cmd = rerun(r);
     p.append(el('h2', { text: 'run it alone' }), el('pre', { id: 'rerun', text: cmd }));
     if (meta.rerun.seeded) p.append(el('p', { class: 'hint', text: 'this spec seeds each job from the one before (seed_from_previous): single starts from the default initial state, so its attractor may differ' }));
+    else if (meta.axes.some((a) => a.column.startsWith('x0_'))) p.append(el('p', { class: 'hint', text: 'single starts from the default initial state (MODEL.md section 6), not from this job\'s initial condition' }));
     p.append(el('button', { type: 'button', text: 'copy', onclick: () => navigator.clipboard && navigator.clipboard.writeText(cmd) }));
   }
 
@@ -737,6 +757,7 @@
       draw();
       let t;
       window.addEventListener('resize', () => { clearTimeout(t); t = setTimeout(draw, 200); });
+      R.t = { ready_ms: performance.now() };
       R.ready = true;
     } catch (e) {
       R.errors.push(String(e));

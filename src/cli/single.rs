@@ -30,10 +30,16 @@ pub struct Args {
     /// sweeps/profiles/NAME.toml, found from the current directory upward); --set overrides it.
     #[arg(long, value_name = "NAME")]
     pub profile: Option<String>,
+    /// Run as job N of a sweep (default 0): the job id seeds the Lyapunov tangent
+    /// vectors (with `lyapunov_seed`), so job N of a sweep re-runs alone with the same
+    /// exponent given its parameters and --job-id N (`gearsweep report` shows that
+    /// command for every job).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub job_id: u64,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, UsageError> {
-    let Args { system, set, no_lyapunov, lyapunov_spectrum, list, lanes, profile } = args;
+    let Args { system, set, no_lyapunov, lyapunov_spectrum, list, lanes, profile, job_id } = args;
     if list {
         print_names();
         return Ok(ExitCode::SUCCESS);
@@ -59,7 +65,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let system = System::parse(&system).expect("clap checked the value");
     let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
-    let job = JobInput { job_id: 0, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0 };
+    let job = JobInput { job_id, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0 };
     // One job fills one lane: it runs scalar at every width (issue 26; in an 8-lane
     // AVX-512 batch it took 2.8× longer, the other lanes computing for nothing).
     let kernel = lanes.kernel_for(1, 1);

@@ -17,6 +17,7 @@ Exit 0 when every check holds, 1 with the failures listed.
 import argparse
 import math
 import pathlib
+import subprocess
 import sys
 import time
 
@@ -47,6 +48,7 @@ def main():
     ap.add_argument("--screenshot")
     ap.add_argument("--smoke", action="store_true")
     ap.add_argument("--chromium", default="/usr/bin/chromium")
+    ap.add_argument("--gearsweep", help="the binary: run the panel's command and compare its summary with the runs row")
     a = ap.parse_args()
     d = pathlib.Path(a.dir)
     page_url = pathlib.Path(a.report).resolve().as_uri()
@@ -63,23 +65,31 @@ def main():
         page.on("pageerror", lambda e: console_errors.append(str(e)))
         t0 = time.monotonic()
         page.goto(page_url)
-        page.wait_for_function("window.gsReport && (window.gsReport.ready || window.gsReport.errors.length)", timeout=60000)
+        page.wait_for_function("window.gsReport && (window.gsReport.ready || window.gsReport.errors.length)", timeout=60000, polling=50)
         opened = time.monotonic() - t0
         errors = page.evaluate("window.gsReport.errors")
         failures += [f"page error: {e}" for e in errors]
         view = page.evaluate("window.gsReport.main && window.gsReport.main.view")
         drawn = page.evaluate("window.gsReport.main && window.gsReport.main.drawn")
         print(f"{a.report}: {view} view, {drawn} drawn, open and drawn in {opened:.2f} s")
+        # what the view holds, from the Parquet tables and the selection the page shows
+        # (one value of each other axis, and a direction for a map of both sweeps)
+        sel = page.evaluate("window.gsReport.main.selection || {}")
+        direction = page.evaluate("window.gsReport.main.direction || null")
+        keep = {j for j, r in by_job.items()
+                if all(same(r.get(c), v) for c, v in sel.items()) and (direction is None or r.get("direction") == direction)}
+        print(f"  selection {sel or 'none'}{f', direction {direction}' if direction else ''}: {len(keep)} of {len(runs)} jobs")
         if view in ("bifurcation", "poincare"):
-            finite = sum(1 for r in poincare if r["xh"] is not None and math.isfinite(r["xh"]))
-            if drawn != len(poincare) or finite != len(poincare):
-                failures.append(f"{drawn} points drawn, poincare.parquet has {len(poincare)} rows ({finite} finite)")
+            rows = [r for r in poincare if r["job_id"] in keep]
+            finite = sum(1 for r in rows if r["xh"] is not None and math.isfinite(r["xh"]))
+            if drawn != len(rows) or finite != len(rows):
+                failures.append(f"{drawn} points drawn, poincare.parquet has {len(rows)} rows of the selected jobs ({finite} finite)")
         elif view == "map":
-            if drawn != len(runs):
-                failures.append(f"{drawn} cells drawn, runs.parquet has {len(runs)} rows")
+            if drawn != len(keep):
+                failures.append(f"{drawn} cells drawn, runs.parquet has {len(keep)} rows in the selection")
         elif view == "lines":
-            if drawn == 0:
-                failures.append("no points drawn")
+            if drawn != len(keep):
+                failures.append(f"{drawn} points drawn, runs.parquet has {len(keep)} rows in the selection")
         if not a.smoke:
             if view not in ("bifurcation", "poincare"):
                 failures.append(f"full mode needs a bifurcation or Poincaré report, not {view}")
@@ -89,7 +99,7 @@ def main():
                 job = jobs[len(jobs) // 2]
                 px = page.evaluate(f"window.gsReport.main.pointPx({job}, 0)")
                 page.mouse.move(px["x"], px["y"])
-                page.wait_for_function("window.gsReport.hover !== null", timeout=5000)
+                page.wait_for_function("window.gsReport.hover !== null", timeout=5000, polling=50)
                 hover = page.evaluate("window.gsReport.hover")
                 shown = page.inner_text("#tip")
                 row = by_job[job]
@@ -105,7 +115,7 @@ def main():
                     if str(job) not in shown or (row["motion"] or "–") not in shown:
                         failures.append(f"the tooltip's text does not name job {job} and its motion: {shown!r}")
                 page.mouse.click(px["x"], px["y"])
-                page.wait_for_function(f"window.gsReport.panel && window.gsReport.panel.job === {job}", timeout=5000)
+                page.wait_for_function(f"window.gsReport.panel && window.gsReport.panel.job === {job}", timeout=5000, polling=50)
                 pts = page.evaluate("window.gsReport.panel.points")
                 mine = sorted((r["xh"], r["dxh"]) for r in poincare if r["job_id"] == job)
                 if sorted(tuple(q) for q in pts) != mine:
@@ -116,6 +126,20 @@ def main():
                 cmd = page.inner_text("#rerun")
                 if not cmd.startswith("gearsweep single --system"):
                     failures.append(f"the panel's command: {cmd!r}")
+                elif a.gearsweep:
+                    # the command re-runs the job alone: its summary prints the runs row's
+                    # exponent and RMS (to the summary's 6 decimals)
+                    o = subprocess.run([a.gearsweep] + cmd.split()[1:], capture_output=True, text=True)
+                    out = o.stdout.splitlines()
+                    got = {
+                        "top Lyapunov": next((l.split()[2] for l in out if l.startswith("top Lyapunov")), None),
+                        "RMS of Xh": next((l.split()[6] for l in out if l.startswith("rms / std / mean Xh")), None),
+                    }
+                    want = {"top Lyapunov": f"{row['top_lyapunov']:.6f}", "RMS of Xh": f"{row['rms_xh']:.6f}"}
+                    if o.returncode != 0 or got != want:
+                        failures.append(f"{cmd}: exit {o.returncode}, printed {got}, the runs row has {want}; {o.stderr.strip()}")
+                    else:
+                        print(f"  {cmd}: λ1 and RMS as in the runs row")
                 page.mouse.move(px["x"] + 2, px["y"] + 2)
         if a.screenshot:
             page.screenshot(path=a.screenshot, full_page=False)

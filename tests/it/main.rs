@@ -24,6 +24,7 @@ mod pipeline;
 mod plot;
 mod profiles;
 mod refine;
+mod report;
 mod regimes;
 mod schema;
 mod slurm;

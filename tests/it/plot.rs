@@ -47,7 +47,7 @@ fn quick() -> &'static BTreeMap<String, PathBuf> {
     })
 }
 
-fn dir(name: &str) -> &'static Path {
+pub(crate) fn dir(name: &str) -> &'static Path {
     quick().get(name).unwrap_or_else(|| panic!("no quick spec {name}"))
 }
 
