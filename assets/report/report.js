@@ -340,6 +340,7 @@
           // every finite point of a shown series inside both scales, as a square of
           // `size` CSS pixels; `stat.drawn` counts what was drawn
           let d = 0;
+          const t0 = performance.now();
           const [x0, x1, y0, y1] = [u.scales.x.min, u.scales.x.max, u.scales.y.min, u.scales.y.max];
           const c = u.ctx, px = (size == null ? 3 : size) * devicePixelRatio, h = px / 2;
           c.save();
@@ -359,6 +360,7 @@
           }
           c.restore();
           stat.drawn = d;
+          stat.ms = performance.now() - t0;
           if (opts.afterDraw) opts.afterDraw(u);
         }],
         setScale: [(u, key) => { if (opts.onScale) opts.onScale(u, key); }],
@@ -459,7 +461,7 @@
     wheelPan(sc.u, ['x', 'y']);
     interact(sc.u, (l, t) => { const i = sc.nearest(l, t); return i < 0 ? -1 : pts[i][3]; });
     legend(cats, sc.counts);
-    R.main = { view: 'bifurcation', selection: { ...state.sel }, get drawn() { return sc.stat.drawn; }, points: pts.length, u: sc.u,
+    R.main = { view: 'bifurcation', selection: { ...state.sel }, get drawn() { return sc.stat.drawn; }, get drawMs() { return sc.stat.ms; }, points: pts.length, u: sc.u,
       pointPx: (job, k) => { const i = pts.findIndex((p) => run('job_id', p[3]) === job && (k == null || T.poincare.k[p[4]] === k)); return i < 0 ? null : pagePx(sc.u, xs[i], ys[i]); } };
     // λ1 beneath, over the same x
     if (T.runs.top_lyapunov && rows.some((r) => finite(run('top_lyapunov', r)))) {

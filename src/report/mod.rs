@@ -113,11 +113,7 @@ pub fn report(dir: &Path, out: &Path) -> Result<ReportOutput, PlotFailure> {
     let html = fill(&page.meta, &page.data).map_err(PlotFailure::Storage)?;
     let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     if !parent.is_dir() {
-        return Err(PlotFailure::Usage(format!(
-            "--out {}: the directory {} does not exist",
-            out.display(),
-            parent.display()
-        )));
+        return Err(PlotFailure::Usage(format!("--out {}: the directory {} does not exist", out.display(), parent.display())));
     }
     crate::store::write_text(out, &html).map_err(|e| PlotFailure::Storage(e.to_string()))?;
     Ok(ReportOutput {

@@ -59,7 +59,10 @@ def main():
     requests, console_errors = [], []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=a.chromium, args=FLAGS, headless=True)
-        page = browser.new_page(viewport={"width": 1500, "height": 1000})
+        # bypass_csp: the page's Content-Security-Policy would block a request before it
+        # is made, and this test wants to see any the page tries (and Playwright's polling
+        # evaluates its predicate, which the policy forbids)
+        page = browser.new_page(viewport={"width": 1500, "height": 1000}, bypass_csp=True)
         page.on("request", lambda r: requests.append(r.url))
         page.on("console", lambda m: console_errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: console_errors.append(str(e)))
