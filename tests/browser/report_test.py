@@ -93,6 +93,17 @@ def main():
         elif view == "lines":
             if drawn != len(keep):
                 failures.append(f"{drawn} points drawn, runs.parquet has {len(keep)} rows in the selection")
+        if a.smoke:
+            # every other view the menu offers opens and draws something, without error
+            for v in page.eval_on_selector_all("#sel-view option", "os => os.map(o => o.value)"):
+                if v == view:
+                    continue
+                page.select_option("#sel-view", v)
+                got = page.evaluate("[window.gsReport.main.view, window.gsReport.main.drawn]")
+                print(f"  view {v}: {got[1]} drawn")
+                if got[0] != v or not got[1]:
+                    failures.append(f"view {v}: {got}")
+            page.select_option("#sel-view", view)
         if not a.smoke:
             if view not in ("bifurcation", "poincare"):
                 failures.append(f"full mode needs a bifurcation or Poincaré report, not {view}")
