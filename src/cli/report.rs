@@ -21,12 +21,12 @@ pub fn run(args: gearsweep::report::ReportArgs) -> Result<ExitCode, UsageError> 
     match gearsweep::report::report(&dir, &out) {
         Ok(r) => {
             eprintln!(
-                "{}: {} view of {} jobs ({} {} drawn), {:.1} MB, in {:.2} s; open it in a browser",
+                "{}: {} view of {} jobs ({} {}), {:.1} MB, in {:.2} s; open it in a browser",
                 r.path.display(),
                 r.view,
                 r.jobs,
                 r.points,
-                if r.view == "map" { "cells" } else { "points" },
+                if r.view == "map" { "cells" } else { "Poincaré points" },
                 r.bytes as f64 / 1e6,
                 t.elapsed().as_secs_f64()
             );

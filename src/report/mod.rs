@@ -53,7 +53,7 @@ pub struct ReportOutput {
     /// the main view: bifurcation, map, lines or poincare
     pub view: String,
     pub jobs: usize,
-    /// points (Poincaré rows) or cells the main view draws
+    /// the main view's Poincaré rows (all of its selections), or its cells
     pub points: usize,
 }
 

@@ -46,6 +46,20 @@ fn read_page(path: &Path) -> (Value, std::collections::BTreeMap<(String, String)
     (meta, cols)
 }
 
+/// A copy of a quick spec's results (its files), so that writing a report into it does
+/// not race the plot tests reading the shared directory.
+fn copy_of(name: &str) -> std::path::PathBuf {
+    let to = tmp(&format!("report-{name}"));
+    for e in std::fs::read_dir(dir(name)).unwrap() {
+        let e = e.unwrap();
+        let n = e.file_name();
+        if e.file_type().unwrap().is_file() && !n.to_string_lossy().contains(".tmp-") && n != "report.html" {
+            std::fs::copy(e.path(), to.join(n)).unwrap();
+        }
+    }
+    to
+}
+
 fn frame(d: &Path, table: &str) -> Frame {
     let p = d.join(format!("{table}.parquet"));
     if !p.exists() {
@@ -73,7 +87,7 @@ fn every_quick_spec_reports_its_tables_bit_for_bit() {
         ("table1_mean_force", "bifurcation"),
     ];
     for (name, view) in views {
-        let d = dir(name);
+        let d = &copy_of(name);
         let out = d.join("report.html");
         let _ = std::fs::remove_file(&out);
         let (code, msg) = report(&[d.to_str().unwrap()]);
@@ -119,7 +133,7 @@ fn every_quick_spec_reports_its_tables_bit_for_bit() {
 /// archive, and a report of the archive needs --out (the default would be inside it).
 #[test]
 fn a_report_verifies_archives_and_reports_an_archive() {
-    let d = dir("fig02_bifurcation");
+    let d = &copy_of("fig02_bifurcation");
     let (code, msg) = report(&[d.to_str().unwrap()]);
     assert_eq!(code, 0, "{msg}");
     let o = bin().args(["verify", d.to_str().unwrap(), "--jobs", "2"]).output().unwrap();
@@ -146,14 +160,9 @@ fn a_report_verifies_archives_and_reports_an_archive() {
     assert_eq!(meta["view"], "bifurcation");
     assert_eq!(meta["study"]["name"], "fig02_bifurcation_quick");
     // a directory where the page would go is not a report: verify names it
-    let fake = tmp("report-fake");
-    for e in std::fs::read_dir(d).unwrap() {
-        let e = e.unwrap();
-        if e.file_type().unwrap().is_file() && e.file_name() != "report.html" {
-            std::fs::copy(e.path(), fake.join(e.file_name())).unwrap();
-        }
-    }
-    std::fs::create_dir(fake.join("report.html")).unwrap();
+    std::fs::remove_file(d.join("report.html")).unwrap();
+    std::fs::create_dir(d.join("report.html")).unwrap();
+    let fake = d;
     let o = bin().args(["verify", fake.to_str().unwrap(), "--jobs", "1"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stdout).contains("report.html: not recorded"), "{}", String::from_utf8_lossy(&o.stdout));
