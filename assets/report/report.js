@@ -327,12 +327,29 @@
       });
     }
     const stat = { drawn: 0 };
+    const yRange = (u, dmin, dmax) => {
+      const x0 = finite(u.scales.x.min) ? u.scales.x.min : -Infinity, x1 = finite(u.scales.x.max) ? u.scales.x.max : Infinity;
+      let lo = Infinity, hi = -Infinity;
+      for (let i = 0; i < n; i++) {
+        const y = ys[i];
+        if (!finite(y) || xs[i] < x0 || xs[i] > x1) continue;
+        if (y < lo) lo = y;
+        if (y > hi) hi = y;
+      }
+      if (!(lo <= hi)) { lo = dmin; hi = dmax; }
+      if (!finite(lo) || !finite(hi)) return [0, 1];
+      const pad = hi > lo ? 0.05 * (hi - lo) : Math.abs(hi) * 0.1 || 1;
+      return [lo - pad, hi + pad];
+    };
     const u = new uPlot({
       width: opts.width || width(),
       height: height || 480,
       legend: { show: false },
       cursor: { drag: { x: true, y: true, uni: 30 }, points: { show: false }, focus: { prox: -1 } },
-      scales: { x: { time: false }, y: {} },
+      // y from every finite point inside the x range: uPlot's own range would take the
+      // data of its x window, whose ends stop at the first of equal x values (a
+      // bifurcation diagram has a column of points per x)
+      scales: { x: { time: false }, y: { range: (u, dmin, dmax) => yRange(u, dmin, dmax) } },
       axes: [{ label: xLabel, stroke: '#333', grid: { stroke: '#eee' } }, { label: yLabel, stroke: '#333', grid: { stroke: '#eee' }, size: 70 }],
       series: series,
       hooks: {
