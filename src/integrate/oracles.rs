@@ -12,6 +12,51 @@ use crate::model::scalar::{F64x, Real, Scalar};
 use crate::model::N_STATE;
 use std::f64::consts::PI;
 
+/// A struct of named constants over a real type, with what a lane batch asks of it:
+/// every field splat to all lanes (`splat`), or set in lane l (`set`).
+macro_rules! lane_consts {
+    ($(#[$m:meta])* $name:ident { $($f:ident),+ }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy)]
+        pub struct $name<R> {
+            $($f: R),+
+        }
+        impl $name<f64> {
+            fn splat<const L: usize>(&self) -> $name<F64x<L>> {
+                $name { $($f: F64x::splat(self.$f)),+ }
+            }
+        }
+        impl<const L: usize> $name<F64x<L>> {
+            fn set(&mut self, l: usize, v: &$name<f64>) {
+                $(self.$f.0[l] = v.$f;)+
+            }
+        }
+    };
+}
+
+/// The `LaneSystem` methods of a system with one real term per half-step, nothing
+/// learned and no stop: its `consts` struct is made by [`lane_consts!`].
+macro_rules! one_term_no_stop {
+    ($consts:ident) => {
+        fn stops<R: Real>(_: &()) -> R::Mask {
+            never::<R>()
+        }
+        fn learned_lane<const L: usize>(_: &(), _: usize) {}
+        fn splat_consts<const L: usize>(v: &$consts<f64>) -> $consts<F64x<L>> {
+            v.splat()
+        }
+        fn splat_terms<const L: usize>(v: &f64) -> F64x<L> {
+            F64x::splat(*v)
+        }
+        fn set_consts<const L: usize>(dst: &mut $consts<F64x<L>>, l: usize, v: &$consts<f64>) {
+            dst.set(l, v)
+        }
+        fn set_terms<const L: usize>(dst: &mut F64x<L>, l: usize, v: &f64) {
+            dst.0[l] = *v;
+        }
+    };
+}
+
 /// Lanes of no system stop: the all-false mask.
 #[inline(always)]
 fn never<R: Real>() -> R::Mask {
@@ -91,12 +136,9 @@ impl System for Oscillator {
     }
 }
 
-/// The oscillator's constants (c, a, b) over a real type.
-#[derive(Debug, Clone, Copy)]
-pub struct OscillatorConsts<R> {
-    c: R,
-    a: R,
-    b: R,
+lane_consts! {
+    /// The oscillator's constants (c, a, b) over a real type.
+    OscillatorConsts { c, a, b }
 }
 
 impl LaneSystem for Oscillator {
@@ -114,22 +156,7 @@ impl LaneSystem for Oscillator {
         ds[0] = s[1];
         ds[1] = -(s[1] * c.c) - s[0] * c.a - s[0] * s[0] * s[0] * c.b + *f;
     }
-    fn stops<R: Real>(_: &()) -> R::Mask {
-        never::<R>()
-    }
-    fn learned_lane<const L: usize>(_: &(), _: usize) {}
-    fn splat_consts<const L: usize>(v: &OscillatorConsts<f64>) -> OscillatorConsts<F64x<L>> {
-        OscillatorConsts { c: F64x::splat(v.c), a: F64x::splat(v.a), b: F64x::splat(v.b) }
-    }
-    fn splat_terms<const L: usize>(v: &f64) -> F64x<L> {
-        F64x::splat(*v)
-    }
-    fn set_consts<const L: usize>(dst: &mut OscillatorConsts<F64x<L>>, l: usize, v: &OscillatorConsts<f64>) {
-        (dst.c.0[l], dst.a.0[l], dst.b.0[l]) = (v.c, v.a, v.b);
-    }
-    fn set_terms<const L: usize>(dst: &mut F64x<L>, l: usize, v: &f64) {
-        dst.0[l] = *v;
-    }
+    one_term_no_stop!(OscillatorConsts);
 }
 
 /// The damped Mathieu equation x'' + 2ζx' + (δ + ε cos t)x = 0, `steps` RK4 steps per
@@ -177,12 +204,9 @@ impl System for Mathieu {
     }
 }
 
-/// The Mathieu equation's constants (2ζ, δ, ε) over a real type.
-#[derive(Debug, Clone, Copy)]
-pub struct MathieuConsts<R> {
-    two_zeta: R,
-    delta: R,
-    eps: R,
+lane_consts! {
+    /// The Mathieu equation's constants (2ζ, δ, ε) over a real type.
+    MathieuConsts { two_zeta, delta, eps }
 }
 
 impl LaneSystem for Mathieu {
@@ -204,22 +228,7 @@ impl LaneSystem for Mathieu {
         ds[0] = s[1];
         ds[1] = -(s[1] * c.two_zeta) - s[0] * (c.delta + c.eps * *cos);
     }
-    fn stops<R: Real>(_: &()) -> R::Mask {
-        never::<R>()
-    }
-    fn learned_lane<const L: usize>(_: &(), _: usize) {}
-    fn splat_consts<const L: usize>(v: &MathieuConsts<f64>) -> MathieuConsts<F64x<L>> {
-        MathieuConsts { two_zeta: F64x::splat(v.two_zeta), delta: F64x::splat(v.delta), eps: F64x::splat(v.eps) }
-    }
-    fn splat_terms<const L: usize>(v: &f64) -> F64x<L> {
-        F64x::splat(*v)
-    }
-    fn set_consts<const L: usize>(dst: &mut MathieuConsts<F64x<L>>, l: usize, v: &MathieuConsts<f64>) {
-        (dst.two_zeta.0[l], dst.delta.0[l], dst.eps.0[l]) = (v.two_zeta, v.delta, v.eps);
-    }
-    fn set_terms<const L: usize>(dst: &mut F64x<L>, l: usize, v: &f64) {
-        dst.0[l] = *v;
-    }
+    one_term_no_stop!(MathieuConsts);
 }
 
 /// The Lorenz system (σ = 10, ρ = 28, β = 8/3) on a grid of `steps` steps of size h per
