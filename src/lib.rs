@@ -17,6 +17,8 @@ pub mod report;
 #[warn(missing_docs)]
 pub mod signals;
 #[warn(missing_docs)]
+pub mod spec;
+#[warn(missing_docs)]
 pub mod store;
 #[warn(missing_docs)]
 pub mod sweep;

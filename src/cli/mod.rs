@@ -40,8 +40,8 @@ pub mod slurm;
 pub mod verify;
 
 pub(crate) use gearsweep::integrate::lanes::Lanes;
+pub(crate) use gearsweep::spec::Spec;
 pub(crate) use gearsweep::sweep::plan::Plan;
-pub(crate) use gearsweep::sweep::spec::Spec;
 pub(crate) use gearsweep::sweep::RunError;
 pub(crate) use std::path::{Path, PathBuf};
 pub(crate) use std::process::ExitCode;
@@ -106,11 +106,11 @@ fn run_error(e: RunError) -> Result<ExitCode, UsageError> {
 
 /// A results directory, or an archive of one unpacked into a temporary directory
 /// (removed when the guard is dropped).
-fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::archive::Unpacked>, PathBuf), UsageError> {
+fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::unpack::Unpacked>, PathBuf), UsageError> {
     if !path.is_file() {
         return Ok((None, path.to_path_buf()));
     }
-    use gearsweep::verify::archive::{unpack, UnpackError};
+    use gearsweep::verify::unpack::{unpack, UnpackError};
     match unpack(path, &|| None) {
         Ok(u) => {
             if let Some(st) = u.study() {

@@ -42,14 +42,14 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         let on: Vec<String> =
             r.on.iter()
                 .map(|o| match o {
-                    gearsweep::sweep::spec::OnRule::Column(c) => c.clone(),
-                    gearsweep::sweep::spec::OnRule::Above { column, above } => format!("{column} > {above}"),
+                    gearsweep::spec::OnRule::Column(c) => c.clone(),
+                    gearsweep::spec::OnRule::Above { column, above } => format!("{column} > {above}"),
                 })
                 .collect();
         let finest: Vec<String> = (0..r.dims)
             .map(|a| {
                 let v = &s.axes[a].columns[0].1;
-                format!("{} {}", s.axes[a].label, gearsweep::sweep::spec::tidy((v[1] - v[0]).abs() / lat.scale as f64))
+                format!("{} {}", s.axes[a].label, gearsweep::spec::tidy((v[1] - v[0]).abs() / lat.scale as f64))
             })
             .collect();
         println!(

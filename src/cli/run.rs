@@ -57,7 +57,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let mut level_run = None;
     if let (Some(k), Some(base)) = (level, &base) {
         let signals = gearsweep::signals::Signals::register();
-        match gearsweep::sweep::refine::plan_level(&plan, base, k, &|| signals.raised()) {
+        match gearsweep::sweep::base::plan_level(&plan, base, k, &|| signals.raised()) {
             Ok((p, sha)) => {
                 plan = p;
                 level_run = Some(LevelRun { level: k, base: sha });
@@ -150,7 +150,7 @@ fn main_figure(plan: &Plan, out: &Path) -> String {
     let initial: Vec<&str> = s
         .axes
         .iter()
-        .filter(|a| a.len() > 1 && a.columns.iter().any(|(n, _)| gearsweep::sweep::spec::initial_index(n).is_some()))
+        .filter(|a| a.len() > 1 && a.columns.iter().any(|(n, _)| gearsweep::spec::initial_index(n).is_some()))
         .map(|a| a.label.as_str())
         .collect();
     if initial.len() >= 2 {

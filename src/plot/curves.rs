@@ -1,12 +1,13 @@
 //! Curves and tables: a runs column over an axis (`lines`, `table`), the per-bin tables
 //! over the mesh phase (`mesh`), per-round wear (`wear`) and the fractal backlash.
 
-use super::data::{axis_label, fmt_value, PResult};
+use super::data::{axis_label, PResult};
 use super::draw::{Figure, Mark, Panel, Series};
 use super::{data, outputs_fix, Ctx};
 use crate::model::backlash::{half_backlash, Fractal, FractalInputs};
 use crate::model::mesh::{combined_stiffness, mesh_stiffness};
 use crate::model::Params;
+use crate::store::schema::fmt_value;
 use data::Select;
 use std::collections::BTreeMap;
 

@@ -9,7 +9,8 @@ use arrow_array::types::{Float64Type, UInt32Type, UInt64Type};
 use arrow_array::{Array, RecordBatch};
 use arrow_schema::DataType;
 
-use crate::sweep::spec::Spec;
+use crate::spec::Spec;
+use crate::store::schema::fmt_value;
 
 /// One table, its numeric columns as f64 (NaN where null) and its text columns.
 #[derive(Debug, Default, Clone)]
@@ -176,7 +177,7 @@ impl Results {
 /// names of the initial-condition axes), so that a basin map's axes read like any other.
 fn add_initial_columns(f: &mut Frame, b: &RecordBatch) {
     use crate::model::STATE_NAMES;
-    use crate::sweep::spec::INITIAL_PREFIX;
+    use crate::spec::INITIAL_PREFIX;
     let Some(list) = b.column_by_name("initial_state").and_then(|c| c.as_list_opt::<i32>()) else { return };
     for (k, name) in STATE_NAMES.iter().enumerate() {
         let v = (0..list.len())
@@ -318,27 +319,6 @@ fn describe(s: &Select) -> String {
     }
 }
 
-/// Compact value text: up to 6 significant digits, no trailing zeros.
-pub fn fmt_value(x: f64) -> String {
-    if !x.is_finite() {
-        return if x.is_nan() { "–".into() } else { format!("{x}") };
-    }
-    if x == 0.0 {
-        return "0".into();
-    }
-    let mag = x.abs().log10().floor() as i32;
-    if !(-4..6).contains(&mag) {
-        return format!("{x:.5e}");
-    }
-    let decimals = (5 - mag).max(0) as usize;
-    let s = format!("{x:.decimals$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
-}
-
 /// Short symbol of a column for legends and labels.
 pub fn symbol(col: &str) -> String {
     match col {
@@ -362,8 +342,8 @@ pub fn axis_label(col: &str) -> String {
         "zeta_h" => "damping ratio ζ".into(),
         "stiffness" => "mesh stiffness k̄ = k̄_h/(1 + k̄_h·c̄_Δ)".into(),
         "backlash" => "half backlash b̄0 + z̄(τ) (/ b_c)".into(),
-        c if crate::sweep::spec::initial_index(c).is_some() => {
-            let k = crate::sweep::spec::initial_index(c).expect("an initial-condition column");
+        c if crate::spec::initial_index(c).is_some() => {
+            let k = crate::spec::initial_index(c).expect("an initial-condition column");
             format!("initial {}", axis_label(crate::model::STATE_NAMES[k]))
         }
         c => match crate::store::schema::find_column(c) {

@@ -21,8 +21,8 @@ use serde_json::{json, Value};
 use crate::model::{Params, RunSettings, STATE_NAMES};
 use crate::plot::data::{axis_label, err, symbol, Frame, PResult, PlotError, Results};
 use crate::plot::PlotFailure;
+use crate::spec::initial_index;
 use crate::store::manifest::Manifest;
-use crate::sweep::spec::initial_index;
 
 const TEMPLATE: &str = include_str!("../../assets/report/report.html");
 const APP: &str = include_str!("../../assets/report/report.js");
@@ -34,7 +34,7 @@ pub const UPLOT_VERSION: &str = "1.6.32";
 
 /// The file `report` writes without `--out`, at the top of the results directory
 /// (`verify` accepts it there, `archive` packs it).
-pub const REPORT_FILE: &str = "report.html";
+pub const REPORT_FILE: &str = crate::store::dir::ResultsDir::REPORT;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReportArgs {

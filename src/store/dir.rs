@@ -15,6 +15,18 @@ pub struct ResultsDir {
 }
 
 impl ResultsDir {
+    /// `report.html`, the page `gearsweep report` writes.
+    pub const REPORT: &'static str = "report.html";
+    /// `PROVENANCE.md`, the provenance an archive adds to each directory.
+    pub const PROVENANCE: &'static str = "PROVENANCE.md";
+    /// `spec.toml`, the spec an archive adds to each directory.
+    pub const SPEC: &'static str = "spec.toml";
+    /// `plots/`, where `gearsweep plot` writes a figure without `--out`.
+    pub const PLOTS: &'static str = "plots";
+    /// `slurm/`, the scripts and logs of a Slurm set-up.
+    pub const SLURM: &'static str = "slurm";
+    /// `shards/`, the shard directories of a Slurm run.
+    pub const SHARDS: &'static str = "shards";
     /// The results directory at `root`.
     pub fn new(root: impl Into<PathBuf>) -> Self {
         ResultsDir { root: root.into() }
@@ -61,7 +73,7 @@ impl ResultsDir {
     }
     /// `slurm/`, the scripts and logs of a Slurm set-up.
     pub fn slurm(&self) -> PathBuf {
-        self.root.join("slurm")
+        self.root.join(Self::SLURM)
     }
     /// `slurm/logs/`.
     pub fn slurm_logs(&self) -> PathBuf {
@@ -89,11 +101,11 @@ impl ResultsDir {
     }
     /// `shards/K/`, shard K of a Slurm run.
     pub fn shard(&self, k: u64) -> ResultsDir {
-        ResultsDir::new(self.root.join("shards").join(k.to_string()))
+        ResultsDir::new(self.shards().join(k.to_string()))
     }
     /// `shards/`.
     pub fn shards(&self) -> PathBuf {
-        self.root.join("shards")
+        self.root.join(Self::SHARDS)
     }
     /// The shard count of a Slurm set-up, if this is one.
     pub fn shard_count(&self) -> Option<u64> {
@@ -101,7 +113,15 @@ impl ResultsDir {
     }
     /// `plots/`, where `gearsweep plot` writes a figure without `--out`.
     pub fn plots(&self) -> PathBuf {
-        self.root.join("plots")
+        self.root.join(Self::PLOTS)
+    }
+    /// `report.html`.
+    pub fn report(&self) -> PathBuf {
+        self.root.join(Self::REPORT)
+    }
+    /// `slurm/level-K/`, the Slurm set-up of refinement level K.
+    pub fn slurm_level(&self, level: u32) -> ResultsDir {
+        ResultsDir::new(self.slurm().join(format!("level-{level}")))
     }
     /// The size and SHA-256 of every table file present, in table order (what the
     /// manifest records).

@@ -396,3 +396,24 @@ pub fn markdown() -> String {
     }
     out
 }
+
+/// Compact value text: up to 6 significant digits, no trailing zeros.
+pub fn fmt_value(x: f64) -> String {
+    if !x.is_finite() {
+        return if x.is_nan() { "–".into() } else { format!("{x}") };
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let mag = x.abs().log10().floor() as i32;
+    if !(-4..6).contains(&mag) {
+        return format!("{x:.5e}");
+    }
+    let decimals = (5 - mag).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}

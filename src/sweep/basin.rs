@@ -20,7 +20,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use super::plan::Plan;
-use super::spec::initial_index;
+use crate::spec::initial_index;
 
 /// The status, motion and motion_n of each job of a runs table.
 struct RunInfo {

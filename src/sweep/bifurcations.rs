@@ -16,7 +16,7 @@ use arrow_array::{Array, Float64Array, RecordBatch, StringArray, UInt32Array};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::spec::{initial_index, Spec};
+use crate::spec::{initial_index, Spec};
 
 /// The response compared for jumps and for the parting of up and down sweeps.
 pub const RESPONSE: &str = "rms_xh";
@@ -142,7 +142,7 @@ pub fn derive(spec: &Spec, runs: &Path) -> Result<Columns, StoreError> {
         names[1..]
             .iter()
             .zip(at)
-            .map(|(n, v)| format!("{n} = {}", crate::plot::data::fmt_value(*v)))
+            .map(|(n, v)| format!("{n} = {}", crate::store::schema::fmt_value(*v)))
             .collect::<Vec<_>>()
             .join(", ")
     };

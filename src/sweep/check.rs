@@ -19,8 +19,9 @@
 //! to be there.
 
 use super::plan::Plan;
+use super::refine::{derive, read_table};
 use super::shard::Units;
-use super::spec::{text_hash, Spec};
+use crate::spec::{text_hash, Spec};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, short, Manifest};
 use crate::store::rows::{FILES, TABLES};
@@ -86,7 +87,7 @@ fn table_file(name: &str) -> bool {
 }
 
 /// Entries of a results directory that no checksum covers, each with what it may be.
-const UNCOVERED_DIRS: [&str; 3] = ["plots", "slurm", "shards"];
+const UNCOVERED_DIRS: [&str; 3] = [ResultsDir::PLOTS, ResultsDir::SLURM, ResultsDir::SHARDS];
 
 /// The figure files `plot` writes into `plots/` (and `archive` packs), and the pages of
 /// `report` (`DIR/report.html`, or any `--out` under `plots/`).
@@ -135,7 +136,7 @@ pub fn check_dir(dir: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Checked, 
     };
     check_files(dir, &mut c, stop)?;
     if let (Some(plan), Some(shard)) = (c.plan.take(), shard) {
-        let Some((plan, units)) = super::refine::checked_levels(dir, plan, shard, &mut c) else { return Ok(c) };
+        let Some((plan, units)) = checked_levels(dir, plan, shard, &mut c) else { return Ok(c) };
         check_rows(dir, &plan, shard, units, &mut c, stop)?;
         // a shard of a level after the grid cannot re-plan its points without its base
         if !matches!(c.manifest.level, Some(k) if k > 0) {
@@ -189,6 +190,98 @@ fn stored_plan(m: &Manifest, problems: &mut Vec<String>) -> Option<Plan> {
             None
         }
     }
+}
+
+/// With `[refine]`: the plan of every level the stored rows plan, checked against the
+/// manifest's `levels` (issue 24), and the jobs the directory must hold. A whole run
+/// re-derives every level from its rows; a shard of level 0 holds the grid's share; a
+/// shard of level k ≥ 1 holds that level's share of the counts it records (its points
+/// are re-derived when it is merged with its base). Without `[refine]`: the plan as is.
+pub(super) fn checked_levels(dir: &Path, plan: Plan, shard: Option<(u64, u64)>, c: &mut Checked) -> Option<(Plan, Units)> {
+    let m = &c.manifest;
+    let Some(r) = plan.spec.refine.clone() else {
+        if m.levels.is_some() || m.level.is_some() {
+            c.problems.push("manifest.json: records refinement levels, but its spec has no [refine]".into());
+            return None;
+        }
+        let units = Units::new(&plan, 0, shard);
+        return Some((plan, units));
+    };
+    let Some(counts) = m.levels.clone().filter(|v| !v.is_empty() && v[0] == plan.count) else {
+        c.problems.push(format!(
+            "manifest.json: levels = {:?}, but a [refine] run records its jobs per level, level 0 = the grid's {}",
+            m.levels, plan.count
+        ));
+        return None;
+    };
+    if counts.iter().sum::<u64>() != m.jobs || counts.len() > r.levels as usize + 1 {
+        c.problems.push(format!(
+            "manifest.json: levels = {counts:?} (at most {} levels after the grid), but jobs = {}",
+            r.levels, m.jobs
+        ));
+        return None;
+    }
+    let last = counts.len() as u32 - 1;
+    match (shard, m.level) {
+        (Some(_), Some(k)) if k == last => {
+            c.lines.push(format!("refine    a shard of level {k} of {}: levels 0 … {k} hold {counts:?} jobs", r.levels));
+            let units = Units::from_counts(&plan, &counts, k, shard);
+            return Some((plan, units));
+        }
+        (None, None) => {}
+        _ => {
+            c.problems.push(format!(
+                "manifest.json: shard {:?} and level {:?} do not fit levels = {counts:?} (a shard runs the last level it records; a whole run has no level)",
+                m.shard, m.level
+            ));
+            return None;
+        }
+    }
+    let rd = ResultsDir::new(dir);
+    let rows = if rd.runs().exists() {
+        match read_table(&rd.runs(), &r.on) {
+            Ok(v) => v,
+            Err(e) => {
+                c.problems.push(format!("runs.parquet: {e}"));
+                return None;
+            }
+        }
+    } else {
+        Default::default()
+    };
+    let derived = match derive(&plan, &rows, r.levels) {
+        Ok(d) => d,
+        Err(e) => {
+            c.problems.push(e);
+            return None;
+        }
+    };
+    let mut levels = derived.levels;
+    let planned: Vec<u64> = std::iter::once(plan.count).chain(levels.iter().map(|l| l.points.len() as u64)).collect();
+    let upto = (counts.len() - 1).min(levels.len());
+    if planned[..=upto] != counts[..=upto] || counts.len() > planned.len() {
+        c.problems.push(format!(
+            "manifest.json: levels = {counts:?}, but the stored rows plan {planned:?} (refinement re-derived from runs.parquet)"
+        ));
+    }
+    c.pending = (planned.len() > counts.len()).then(|| (counts.len() as u32, planned[counts.len()]));
+    match c.pending {
+        Some((k, n)) => c.lines.push(format!(
+            "refine    levels 0 … {} re-derived from the rows: {:?} jobs; level {k} would add {n} more (a merge of the levels so far)",
+            counts.len() - 1,
+            &planned[..counts.len()]
+        )),
+        None => c.lines.push(format!(
+            "refine    every level re-derived from the rows: {planned:?} jobs over levels 0 … {} of at most {}{}",
+            planned.len() - 1,
+            r.levels,
+            if (planned.len() as u32) <= r.levels && derived.incomplete.is_none() { " (the last level added no point)" } else { "" }
+        )),
+    }
+    levels.truncate(counts.len() - 1);
+    let plan = plan.with_levels(levels);
+    let units = Units::new(&plan, 0, None);
+    Some((plan, units))
 }
 
 /// The size and SHA-256 of a file, read in 1 MiB blocks with a stop check between them.
@@ -290,7 +383,7 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
         }
         let ok_kind = match n {
             ".lock" => ft.is_file(),
-            "PROVENANCE.md" | "spec.toml" | crate::report::REPORT_FILE => ft.is_file(),
+            ResultsDir::PROVENANCE | ResultsDir::SPEC | ResultsDir::REPORT => ft.is_file(),
             _ if UNCOVERED_DIRS.contains(&n) => ft.is_dir(),
             _ => false,
         };
@@ -298,7 +391,7 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
             problems.push(format!("{n}: not recorded in manifest.json (an extra file)"));
         }
     }
-    let spec_toml = dir.join("spec.toml");
+    let spec_toml = dir.join(ResultsDir::SPEC);
     if spec_toml.is_file() {
         match std::fs::read(&spec_toml) {
             Ok(b) if b == m.spec_toml.as_bytes() => {}
@@ -306,7 +399,7 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
             Err(e) => problems.push(format!("spec.toml: cannot read: {e}")),
         }
     }
-    let prov = dir.join("PROVENANCE.md");
+    let prov = dir.join(ResultsDir::PROVENANCE);
     if prov.is_file() {
         match std::fs::read_to_string(&prov) {
             Ok(t) => {
@@ -328,7 +421,7 @@ fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> R
     }
     let plots = ResultsDir::new(dir).plots();
     if plots.is_dir() {
-        check_plots(&plots, "plots", &mut problems);
+        check_plots(&plots, ResultsDir::PLOTS, &mut problems);
     }
     c.lines.push(format!(
         "files     {ok} of {} table files match the size and SHA-256 in manifest.json ({:.1} MB)",

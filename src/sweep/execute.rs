@@ -248,7 +248,7 @@ impl Worker<'_> {
 /// in `.parts/`, the next level is planned from them ([`refine::derive`]), so a resumed
 /// run re-plans the levels it finished from its parts and goes on where it stopped.
 /// With `--shard` it runs one level's share: level 0's, or with `opts.level` that of a
-/// level `plan` already holds (planned from a base directory, see [`refine::plan_level`]).
+/// level `plan` already holds (planned from a base directory, see [`super::base::plan_level`]).
 pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<RunSummary, RunError> {
     let started = Instant::now();
     let dir = ResultsDir::new(&opts.out);

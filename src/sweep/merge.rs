@@ -5,10 +5,10 @@
 use super::check::{check_dir, CheckError};
 use super::plan::Plan;
 use super::shard::Units;
-use super::spec::text_hash;
 use super::tables::{merge_table, status_counts, Verify};
 use super::RunError;
 use crate::signals::Signals;
+use crate::spec::text_hash;
 use crate::store::dir::{remove_stale_tmp, Found, ResultsDir};
 use crate::store::manifest::Manifest;
 use crate::store::rows::{DERIVED, TABLES};
@@ -69,7 +69,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
         manifests.push(m);
     }
     let m0 = manifests[0].clone();
-    let spec = super::spec::Spec::parse(Path::new("manifest.json spec_toml"), &m0.spec_toml)
+    let spec = crate::spec::Spec::parse(Path::new("manifest.json spec_toml"), &m0.spec_toml)
         .map_err(|e| RunError::Usage(format!("{}: {e}", dirs[0].display())))?;
     let plan = Plan::new(spec, true).map_err(|e| RunError::Usage(e.to_string()))?;
     // [refine] (issue 24): the shards of a level after the grid merge with their base,
@@ -84,7 +84,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
                 level - 1
             )));
         };
-        let (p, sha) = super::refine::plan_level(&plan, &dirs[b], level, &stop)?;
+        let (p, sha) = super::base::plan_level(&plan, &dirs[b], level, &stop)?;
         for (i, (d, m)) in dirs.iter().zip(&manifests).enumerate() {
             if i == b {
                 continue;

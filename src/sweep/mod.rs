@@ -1,17 +1,18 @@
-//! Sweeps: specs (TOML), plans (grid → jobs), the rayon executor with resumable parts,
+//! Sweeps: plans (grid → jobs), the rayon executor with resumable parts,
 //! shards and merge.
 
+pub mod base;
 pub mod basin;
 pub mod bifurcations;
 pub mod check;
 pub mod execute;
+pub mod lattice;
 pub mod merge;
 mod parts;
 pub mod plan;
 pub mod refine;
 mod shard;
 pub mod slurm;
-pub mod spec;
 mod tables;
 
 use crate::store::StoreError;
@@ -65,7 +66,7 @@ impl Report for Silent {}
 pub const MODEL_VERSION: &str = "MODEL.md sections 1-12 (shared/golden as of 2026-12)";
 
 /// Key-value metadata written into every table and the manifest.
-pub fn metadata(spec: &spec::Spec) -> Vec<(String, String)> {
+pub fn metadata(spec: &crate::spec::Spec) -> Vec<(String, String)> {
     vec![
         ("engine_version".into(), env!("CARGO_PKG_VERSION").into()),
         ("git_commit".into(), env!("GEARSWEEP_GIT_COMMIT").into()),

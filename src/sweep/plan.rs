@@ -2,10 +2,10 @@
 //! in that order. Jobs are generated on demand from their id, so a plan of any size
 //! costs nothing to hold.
 
-use super::refine::{Lattice, Level, Point};
-use super::spec::{initial_index, Spec, SpecError};
+use super::lattice::{Lattice, Level, Point};
 use crate::job::{Direction, JobInput};
 use crate::model::{initial_state, Params, State};
+use crate::spec::{initial_index, Spec, SpecError};
 use std::sync::Arc;
 
 /// Plans above this many jobs need `--force`.
@@ -50,7 +50,7 @@ impl Plan {
             return Err(err(format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway")));
         }
         let plan = Plan { spec, lens, grid: count / sweeps, count, levels: Arc::new(Vec::new()) };
-        let is_cross = |a: &super::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
+        let is_cross = |a: &crate::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
         // Every combination of the axes that set fields checked together (geometry, N_f
         // against γ): the same validation as [params] on each.
         let cross: Vec<usize> = (0..plan.spec.axes.len()).filter(|&a| is_cross(&plan.spec.axes[a])).collect();
@@ -334,14 +334,14 @@ impl Plan {
 
     /// The lattice of the refined axes (only with `[refine]`).
     pub fn lattice(&self) -> Lattice {
-        Lattice::of(self, self.spec.refine.as_ref().expect("a [refine] spec"))
+        Lattice::new(self.lens(), self.spec.both_directions, self.spec.refine.as_ref().expect("a [refine] spec"))
     }
 
     /// The chart and lattice position of any job of a `[refine]` plan.
     pub fn position(&self, id: u64) -> (u64, [u64; 2]) {
         match self.point(id) {
             Some(pt) => (pt.chart, pt.pos),
-            None => self.lattice().level0(self, id),
+            None => self.lattice().level0(id),
         }
     }
 
@@ -355,7 +355,7 @@ impl Plan {
         if rem == 0 {
             return v[i];
         }
-        super::spec::tidy(v[i] + (v[i + 1] - v[i]) * (rem as f64 / scale as f64))
+        crate::spec::tidy(v[i] + (v[i + 1] - v[i]) * (rem as f64 / scale as f64))
     }
 
     fn point_params(&self, pt: &Point) -> Params {

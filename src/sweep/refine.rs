@@ -1,4 +1,4 @@
-//! Refinement (issue 24): the jobs of levels 1 … K of a `[refine]` spec, planned from the
+//! Refinement: the jobs of levels 1 … K of a `[refine]` spec, planned from the
 //! stored rows of the levels before them.
 //!
 //! The refined axes (the first one or two, ranges) live on a lattice `scale = 2^K` times
@@ -18,87 +18,15 @@
 //! Everything here is a pure function of the spec and the rows, so it does not depend on
 //! threads, lanes, shards or interruption, and `verify` re-derives it.
 
-use super::check::Checked;
+pub use super::lattice::{Lattice, Level, Point};
 use super::plan::Plan;
-use super::shard::Units;
-use super::spec::{OnRule, Refine};
 use crate::job::Seed;
 use crate::model::N_STATE;
-use crate::store::dir::ResultsDir;
+use crate::spec::OnRule;
 use crate::store::{job_ids, read_batches, StoreError};
 use arrow_array::{Array, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use std::collections::{BTreeSet, HashMap};
 use std::path::Path;
-
-/// One job of a refinement level.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Point {
-    /// the chart: `half · rest + r`, `r` the index of the other axes' combination
-    pub chart: u64,
-    /// lattice position on the refined axes (the second 0 in 1-D)
-    pub pos: [u64; 2],
-    /// the job whose end it starts from (`seed_from_previous`), and that end
-    pub seed: Option<(u64, Seed)>,
-}
-
-/// The jobs one level added, numbered from `start`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Level {
-    /// the first job id of the level
-    pub start: u64,
-    /// its points in job-id order
-    pub points: Vec<Point>,
-}
-
-/// The lattice of a refined plan: sizes only (a pure function of the spec).
-#[derive(Debug, Clone, Copy)]
-pub struct Lattice {
-    /// 1 or 2 refined axes
-    pub dims: usize,
-    /// 2^levels lattice steps per grid step
-    pub scale: u64,
-    /// level-0 lengths of the refined axes (1 for an absent second)
-    pub n: [u64; 2],
-    /// combinations of the other axes
-    pub rest: u64,
-    /// charts: `rest` per sweep direction
-    pub charts: u64,
-}
-
-impl Lattice {
-    /// The lattice of `plan`'s `[refine]`.
-    pub fn of(plan: &Plan, r: &Refine) -> Lattice {
-        let lens = plan.lens();
-        let n = [lens[0], if r.dims == 2 { lens[1] } else { 1 }];
-        let rest: u64 = lens[r.dims..].iter().product();
-        let halves = if plan.spec.both_directions { 2 } else { 1 };
-        Lattice { dims: r.dims, scale: 1 << r.levels, n, rest, charts: rest * halves }
-    }
-    /// Lattice positions along refined axis `a`.
-    pub fn extent(&self, a: usize) -> u64 {
-        (self.n[a] - 1) * self.scale + 1
-    }
-    /// The chart and lattice position of level-0 job `id`.
-    pub fn level0(&self, plan: &Plan, id: u64) -> (u64, [u64; 2]) {
-        let grid = self.n[0] * self.n[1] * self.rest;
-        let (half, local) = (id / grid, id % grid);
-        let (cell, r) = (local / self.rest, local % self.rest);
-        let _ = plan;
-        (half * self.rest + r, [cell / self.n[1] * self.scale, cell % self.n[1] * self.scale])
-    }
-    /// The level-0 job at a chart and a position that is a multiple of `scale`.
-    fn level0_id(&self, chart: u64, pos: [u64; 2]) -> u64 {
-        let grid = self.n[0] * self.n[1] * self.rest;
-        let (half, r) = (chart / self.rest, chart % self.rest);
-        half * grid + ((pos[0] / self.scale) * self.n[1] + pos[1] / self.scale) * self.rest + r
-    }
-    /// The most jobs every level together could add to the grid's (every interval or cell
-    /// halved `levels` times), saturating.
-    pub fn worst_case(&self) -> u128 {
-        let per: u128 = (0..self.dims).map(|a| self.extent(a) as u128).product();
-        per.saturating_mul(self.charts as u128)
-    }
-}
 
 /// A runs column's value as a boundary test sees it.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,11 +136,11 @@ pub struct Derived {
 /// is the level-0 plan. A level that adds nothing ends the refinement.
 pub fn derive(plan: &Plan, rows: &Verdicts, upto: u32) -> Result<Derived, String> {
     let r = plan.spec.refine.as_ref().expect("derive is called for [refine] specs");
-    let lat = Lattice::of(plan, r);
+    let lat = plan.lattice();
     // computed points: (chart, p0, p1) → job id
     let mut at: HashMap<(u64, u64, u64), u64> = HashMap::with_capacity(plan.count as usize * 2);
     for id in 0..plan.count {
-        let (c, p) = lat.level0(plan, id);
+        let (c, p) = lat.level0(id);
         at.insert((c, p[0], p[1]), id);
     }
     let missing = |ids: std::ops::Range<u64>| ids.clone().any(|id| !rows.contains_key(&id));
@@ -304,172 +232,4 @@ pub fn derive(plan: &Plan, rows: &Verdicts, upto: u32) -> Result<Derived, String
         h = g;
     }
     Ok(Derived { levels, incomplete: None })
-}
-
-/// The level-0 id of a lattice position that is on the grid (tests and plots).
-pub fn grid_id(plan: &Plan, chart: u64, pos: [u64; 2]) -> Option<u64> {
-    let r = plan.spec.refine.as_ref()?;
-    let lat = Lattice::of(plan, r);
-    (pos[0] % lat.scale == 0 && pos[1] % lat.scale == 0).then(|| lat.level0_id(chart, pos))
-}
-
-/// `--level k --base DIR`: the plan of level `level` (≥ 1), planned from `base`, a
-/// whole run or merge of the same spec holding levels 0 … k−1 (what the previous level's
-/// merge writes), checked against its manifest first. Returns the plan, holding levels
-/// 1 … k (level k empty when the refinement ended before it), and the SHA-256 of the
-/// base's manifest.json.
-pub fn plan_level(
-    plan: &Plan,
-    base: &Path,
-    level: u32,
-    stop: &dyn Fn() -> Option<i32>,
-) -> Result<(Plan, String), super::RunError> {
-    use super::check::{check_dir, hash_file, CheckError};
-    use super::RunError;
-    let Some(r) = plan.spec.refine.as_ref() else {
-        return Err(RunError::Usage("--level: the spec has no [refine] table; --level runs one refinement level".into()));
-    };
-    if level == 0 || level > r.levels {
-        return Err(RunError::Usage(format!(
-            "--level {level}: the spec's [refine] levels = {}: allowed 1 … {}",
-            r.levels, r.levels
-        )));
-    }
-    let checked = match check_dir(base, stop) {
-        Ok(c) => c,
-        Err(CheckError::Usage(m)) => return Err(RunError::Usage(format!("--base: {m}"))),
-        Err(CheckError::Interrupted(signal)) => return Err(RunError::Interrupted { signal, done: 0, total: 0 }),
-    };
-    if !checked.problems.is_empty() {
-        return Err(RunError::Damaged(checked.refusal(base, "no level was planned from it")));
-    }
-    let m = &checked.manifest;
-    if m.spec_hash != plan.spec.hash {
-        return Err(RunError::Usage(format!(
-            "--base {}: results of another spec (hash {}…)",
-            base.display(),
-            &m.spec_hash[..12.min(m.spec_hash.len())]
-        )));
-    }
-    let have = m.levels.as_ref().map_or(0, |l| l.len() as u32);
-    // levels 0 … k−1, or fewer when the refinement ended before (no level pending): then
-    // level k adds nothing
-    let ended = have > 0 && have < level && checked.pending.is_none();
-    if m.shard.is_some() || !(have == level || ended) {
-        return Err(RunError::Usage(format!(
-            "--base {}: holds {} (levels 0 … {}); --level {level} needs the merge of levels 0 … {} (gearsweep merge of the base and the level-{} shards)",
-            base.display(),
-            if m.shard.is_some() { "one shard" } else { "a whole run" },
-            have.saturating_sub(1),
-            level - 1,
-            level - 1
-        )));
-    }
-    let rows =
-        read_table(&ResultsDir::new(base).runs(), &r.on).map_err(|e| RunError::Usage(format!("{}: {e}", base.display())))?;
-    let plan0 = plan.with_levels(Vec::new());
-    let mut levels = derive(&plan0, &rows, level).map_err(RunError::Usage)?.levels;
-    let start = plan0.with_levels(levels.clone()).total();
-    while levels.len() < level as usize {
-        levels.push(Level { start, points: Vec::new() });
-    }
-    let sha = match hash_file(&base.join(crate::store::manifest::Manifest::FILE), stop) {
-        Ok(Ok((_, h))) => h,
-        Ok(Err(e)) => return Err(RunError::Usage(format!("{}: {e}", base.display()))),
-        Err(CheckError::Interrupted(signal)) => return Err(RunError::Interrupted { signal, done: 0, total: 0 }),
-        Err(CheckError::Usage(m)) => return Err(RunError::Usage(m)),
-    };
-    Ok((plan0.with_levels(levels), sha))
-}
-
-/// With `[refine]`: the plan of every level the stored rows plan, checked against the
-/// manifest's `levels` (issue 24), and the jobs the directory must hold. A whole run
-/// re-derives every level from its rows; a shard of level 0 holds the grid's share; a
-/// shard of level k ≥ 1 holds that level's share of the counts it records (its points
-/// are re-derived when it is merged with its base). Without `[refine]`: the plan as is.
-pub(super) fn checked_levels(dir: &Path, plan: Plan, shard: Option<(u64, u64)>, c: &mut Checked) -> Option<(Plan, Units)> {
-    let m = &c.manifest;
-    let Some(r) = plan.spec.refine.clone() else {
-        if m.levels.is_some() || m.level.is_some() {
-            c.problems.push("manifest.json: records refinement levels, but its spec has no [refine]".into());
-            return None;
-        }
-        let units = Units::new(&plan, 0, shard);
-        return Some((plan, units));
-    };
-    let Some(counts) = m.levels.clone().filter(|v| !v.is_empty() && v[0] == plan.count) else {
-        c.problems.push(format!(
-            "manifest.json: levels = {:?}, but a [refine] run records its jobs per level, level 0 = the grid's {}",
-            m.levels, plan.count
-        ));
-        return None;
-    };
-    if counts.iter().sum::<u64>() != m.jobs || counts.len() > r.levels as usize + 1 {
-        c.problems.push(format!(
-            "manifest.json: levels = {counts:?} (at most {} levels after the grid), but jobs = {}",
-            r.levels, m.jobs
-        ));
-        return None;
-    }
-    let last = counts.len() as u32 - 1;
-    match (shard, m.level) {
-        (Some(_), Some(k)) if k == last => {
-            c.lines.push(format!("refine    a shard of level {k} of {}: levels 0 … {k} hold {counts:?} jobs", r.levels));
-            let units = Units::from_counts(&plan, &counts, k, shard);
-            return Some((plan, units));
-        }
-        (None, None) => {}
-        _ => {
-            c.problems.push(format!(
-                "manifest.json: shard {:?} and level {:?} do not fit levels = {counts:?} (a shard runs the last level it records; a whole run has no level)",
-                m.shard, m.level
-            ));
-            return None;
-        }
-    }
-    let rd = ResultsDir::new(dir);
-    let rows = if rd.runs().exists() {
-        match read_table(&rd.runs(), &r.on) {
-            Ok(v) => v,
-            Err(e) => {
-                c.problems.push(format!("runs.parquet: {e}"));
-                return None;
-            }
-        }
-    } else {
-        Default::default()
-    };
-    let derived = match derive(&plan, &rows, r.levels) {
-        Ok(d) => d,
-        Err(e) => {
-            c.problems.push(e);
-            return None;
-        }
-    };
-    let mut levels = derived.levels;
-    let planned: Vec<u64> = std::iter::once(plan.count).chain(levels.iter().map(|l| l.points.len() as u64)).collect();
-    let upto = (counts.len() - 1).min(levels.len());
-    if planned[..=upto] != counts[..=upto] || counts.len() > planned.len() {
-        c.problems.push(format!(
-            "manifest.json: levels = {counts:?}, but the stored rows plan {planned:?} (refinement re-derived from runs.parquet)"
-        ));
-    }
-    c.pending = (planned.len() > counts.len()).then(|| (counts.len() as u32, planned[counts.len()]));
-    match c.pending {
-        Some((k, n)) => c.lines.push(format!(
-            "refine    levels 0 … {} re-derived from the rows: {:?} jobs; level {k} would add {n} more (a merge of the levels so far)",
-            counts.len() - 1,
-            &planned[..counts.len()]
-        )),
-        None => c.lines.push(format!(
-            "refine    every level re-derived from the rows: {planned:?} jobs over levels 0 … {} of at most {}{}",
-            planned.len() - 1,
-            r.levels,
-            if (planned.len() as u32) <= r.levels && derived.incomplete.is_none() { " (the last level added no point)" } else { "" }
-        )),
-    }
-    levels.truncate(counts.len() - 1);
-    let plan = plan.with_levels(levels);
-    let units = Units::new(&plan, 0, None);
-    Some((plan, units))
 }

@@ -136,7 +136,7 @@ pub struct LevelJobs {
 /// `DIR/slurm/level-L/`: level L's shards (`shards/K`) and, below the last level, the
 /// merge of levels 0 … L (`merged/`) that level L+1 is planned from.
 pub fn level_dir(out: &Path, level: u32) -> PathBuf {
-    ResultsDir::new(out).slurm().join(format!("level-{level}"))
+    ResultsDir::new(out).slurm_level(level).path().to_path_buf()
 }
 
 /// Validates the options, writes `DIR/slurm/{array,merge}.sbatch` for the shards not
@@ -201,7 +201,7 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     let spec_copy = dir.slurm_spec();
     if spec_copy.exists() {
         let old = std::fs::read_to_string(&spec_copy).unwrap_or_default();
-        if super::spec::text_hash(&old) != plan.spec.hash {
+        if crate::spec::text_hash(&old) != plan.spec.hash {
             return Err(format!("{}: set up for a different spec; choose another --out", opts.out.display()));
         }
     } else {
@@ -274,9 +274,9 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
             logs = dir.slurm_logs().display(),
             exe = sh_quote(&exe),
             spec = sh_quote(&spec_copy),
-            shards = sh_quote(&ld.join("shards")),
+            shards = sh_quote(&ld.join(ResultsDir::SHARDS)),
         );
-        let shards: Vec<String> = (0..n).map(|k| sh_quote(&ld.join("shards").join(k.to_string()))).collect();
+        let shards: Vec<String> = (0..n).map(|k| sh_quote(&ld.join(ResultsDir::SHARDS).join(k.to_string()))).collect();
         let merge = format!(
             "{head}#SBATCH --job-name=gearsweep-{name}-L{l}-merge\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/level-{l}-merge.out\n\
              set -euo pipefail\n\

@@ -8,13 +8,12 @@
 //! under a temporary name and renamed when complete. Entries have fixed owners, modes
 //! and times, so the same inputs always give the same bytes.
 //!
-//! Reading an archive back is `super::unpack`, re-exported here.
+//! Reading an archive back is `super::unpack`; the format both share is `super::format`.
 
-pub use super::unpack::{unpack, UnpackError, Unpacked};
+use super::format::{header, Study, StudyDir, MAX_FIGURE, MAX_FIGURES};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, shell_quote, FileSum, Manifest};
 use crate::sweep::check::{check_dir, is_figure, CheckError};
-use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeSet;
 use std::io::Read;
@@ -45,54 +44,6 @@ pub enum ArchiveError {
 /// The zstd level: the tables are zstd-compressed Parquet already, so a fast level
 /// loses almost nothing.
 const LEVEL: i32 = 3;
-
-/// The index of a study archive, `STUDY/study.json`, its first file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Study {
-    /// always [`Study::FORMAT`]
-    pub format: String,
-    /// the study's name (the archive's top folder)
-    pub name: String,
-    /// the results directories, in the order given, each a folder `STUDY/<name>/`
-    pub directories: Vec<StudyDir>,
-    /// the files the user included, under `STUDY/files/`
-    pub files: Vec<FileSum>,
-}
-
-/// One results directory of a study.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StudyDir {
-    /// its folder name in the archive
-    pub name: String,
-    /// the SHA-256 of its manifest.json
-    pub manifest_sha256: String,
-}
-
-impl Study {
-    /// The format string of this version.
-    pub const FORMAT: &'static str = "gearsweep study 1";
-    /// Its file name.
-    pub const FILE: &'static str = "study.json";
-    /// As pretty JSON with a final newline.
-    pub fn to_json(&self) -> String {
-        serde_json::to_string_pretty(self).expect("a study serialises") + "\n"
-    }
-}
-
-/// The largest manifest.json or study.json an unpack accepts.
-pub(super) const MAX_INDEX: u64 = 64 << 20;
-/// The largest figure under `plots/`, and all of them together in one directory.
-pub(super) const MAX_FIGURE: u64 = 256 << 20;
-pub(super) const MAX_FIGURES: u64 = 2 << 30;
-/// Entries in one archive.
-pub(super) const MAX_ENTRIES: usize = 1_000_000;
-/// An archive unpacks to at most this many times its own size (or [`MIN_UNPACK`]): its
-/// tables are zstd-compressed Parquet already, which zstd shrinks by a few per cent, so a
-/// far higher ratio is a decompression bomb, not results.
-pub(super) const MAX_RATIO: u64 = 50;
-pub(super) const MIN_UNPACK: u64 = 64 << 20;
 
 /// Whether `inner` lies inside (or is) `outer`, both made absolute through their nearest
 /// existing ancestor (so a file that does not exist yet is placed correctly).
@@ -237,7 +188,7 @@ fn plan_study(
     let mut directories = Vec::new();
     for (d, m) in dirs.iter().zip(manifests) {
         let name = archive_root(d, m);
-        if name == "files" || !names.insert(name.clone()) {
+        if name == Study::FILES_DIR || !names.insert(name.clone()) {
             return Err(usage(format!(
                 "{}: a second directory named {name:?} in the study (folders are named after their directories; \"files\" holds the included files); rename one",
                 d.display()
@@ -317,17 +268,6 @@ fn collect(dir: &Path, rel: &str, out: &mut Vec<Included>) -> Result<(), Archive
         }
     }
     Ok(())
-}
-
-pub(super) fn header(size: u64, mode: u32, kind: tar::EntryType) -> tar::Header {
-    let mut h = tar::Header::new_gnu();
-    h.set_size(size);
-    h.set_mode(mode);
-    h.set_mtime(0);
-    h.set_uid(0);
-    h.set_gid(0);
-    h.set_entry_type(kind);
-    h
 }
 
 /// A reader that hashes what passes through, checks the stop flag every read, and
@@ -465,7 +405,7 @@ fn append_dir(
     let plots = ResultsDir::new(dir).plots();
     if plots.is_dir() {
         let mut figures = 0u64;
-        let mut stack = vec![PathBuf::from("plots")];
+        let mut stack = vec![PathBuf::from(ResultsDir::PLOTS)];
         while let Some(rel) = stack.pop() {
             if let Some(s) = stop() {
                 return Err(ArchiveError::Interrupted(s));
@@ -501,7 +441,7 @@ fn append_dir(
         }
     }
     // The report page, if `gearsweep report` wrote one (issue 28).
-    let page = dir.join(crate::report::REPORT_FILE);
+    let page = dir.join(ResultsDir::REPORT);
     if page.is_file() {
         let len = page.metadata().map_err(|x| ArchiveError::Failed(format!("{}: {x}", page.display())))?.len();
         if len > MAX_FIGURE {
@@ -511,7 +451,7 @@ fn append_dir(
                 MAX_FIGURE >> 20
             )));
         }
-        w.file(&format!("{name}/{}", crate::report::REPORT_FILE), &page, len, stop)?;
+        w.file(&format!("{name}/{}", ResultsDir::REPORT), &page, len, stop)?;
     }
     Ok(())
 }
@@ -549,7 +489,7 @@ fn append_study(
         let mut made = BTreeSet::new();
         for (f, rec) in include.iter().zip(&st.files) {
             // the folders of the file, once each
-            let mut acc = String::from("files");
+            let mut acc = String::from(Study::FILES_DIR);
             let parts: Vec<&str> = f.to.split('/').collect();
             for p in &parts[..parts.len() - 1] {
                 acc = format!("{acc}/{p}");

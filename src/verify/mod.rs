@@ -12,6 +12,7 @@
 //!    (all but `elapsed_s`), or within a relative tolerance.
 
 pub mod archive;
+pub mod format;
 mod rerun;
 mod study;
 pub mod unpack;
@@ -92,9 +93,9 @@ pub fn verify(target: &Path, opts: &VerifyOptions, say: &mut dyn FnMut(&str)) ->
     let signals = Signals::register();
     if target.is_file() {
         let t = Instant::now();
-        let unpacked = archive::unpack(target, &|| signals.raised()).map_err(|e| match e {
-            archive::UnpackError::Usage(m) => VerifyError::Usage(m),
-            archive::UnpackError::Interrupted(s) => VerifyError::Interrupted(s),
+        let unpacked = unpack::unpack(target, &|| signals.raised()).map_err(|e| match e {
+            unpack::UnpackError::Usage(m) => VerifyError::Usage(m),
+            unpack::UnpackError::Interrupted(s) => VerifyError::Interrupted(s),
         })?;
         say(&format!(
             "archive   {}: unpacked into a temporary directory in {:.1} s (removed afterwards)",
@@ -106,7 +107,7 @@ pub fn verify(target: &Path, opts: &VerifyOptions, say: &mut dyn FnMut(&str)) ->
         }
         return verify_dir(unpacked.root(), &target.display().to_string(), opts, &signals, say);
     }
-    if target.join(archive::Study::FILE).is_file() {
+    if target.join(format::Study::FILE).is_file() {
         return study::verify_study(target, &target.display().to_string(), opts, &signals, say);
     }
     verify_dir(target, &target.display().to_string(), opts, &signals, say)

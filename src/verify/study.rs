@@ -4,9 +4,11 @@
 //! nothing unrecorded), its `PROVENANCE.md` against the one the records give, and then
 //! every results directory verified in full, each reported on its own.
 
-use super::archive::{study_provenance, Study};
+use super::archive::study_provenance;
+use super::format::Study;
 use super::{verify_dir, Outcome, VerifyError, VerifyOptions};
 use crate::signals::Signals;
+use crate::store::dir::ResultsDir;
 use crate::store::manifest::{short, Manifest};
 use crate::sweep::check::{hash_file, CheckError};
 use std::collections::BTreeSet;
@@ -53,8 +55,8 @@ pub(super) fn verify_study(
         .unwrap_or_default();
     for n in &names {
         let known = n == Study::FILE
-            || n == "PROVENANCE.md"
-            || (n == "files" && !st.files.is_empty())
+            || n == ResultsDir::PROVENANCE
+            || (n == Study::FILES_DIR && !st.files.is_empty())
             || st.directories.iter().any(|d| &d.name == n);
         if !known {
             problems.push(format!("{n}: not recorded in study.json (an extra file or directory)"));
@@ -63,7 +65,7 @@ pub(super) fn verify_study(
     // the included files
     let mut present = BTreeSet::new();
     let mut odd = Vec::new();
-    walk(root, &root.join("files"), &mut present, &mut odd);
+    walk(root, &root.join(Study::FILES_DIR), &mut present, &mut odd);
     for o in odd {
         problems.push(format!("{o}: not a regular file"));
     }
@@ -116,7 +118,7 @@ pub(super) fn verify_study(
         }
     }
     if manifests.len() == st.directories.len() {
-        match std::fs::read_to_string(root.join("PROVENANCE.md")) {
+        match std::fs::read_to_string(root.join(ResultsDir::PROVENANCE)) {
             Ok(t) if t == study_provenance(&st, &manifests) => {}
             Ok(_) => problems.push("PROVENANCE.md: differs from the one study.json and the manifests give".into()),
             Err(e) => problems.push(format!("PROVENANCE.md: missing or unreadable ({e})")),

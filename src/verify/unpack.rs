@@ -5,8 +5,9 @@
 //! most its recorded size, copied in 1 MiB blocks with a stop check between them, the
 //! total at most [`MAX_RATIO`] times the archive (issue 23).
 
-use super::archive::{Study, MAX_ENTRIES, MAX_FIGURE, MAX_FIGURES, MAX_INDEX, MAX_RATIO, MIN_UNPACK};
+use super::format::{Study, MAX_ENTRIES, MAX_FIGURE, MAX_FIGURES, MAX_INDEX, MAX_RATIO, MIN_UNPACK};
 use super::TempDir;
+use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, Manifest};
 use crate::sweep::check::is_figure;
 use sha2::{Digest, Sha256};
@@ -57,7 +58,7 @@ struct Allowed {
 impl Allowed {
     fn of(m: &Manifest, own_provenance: bool) -> Allowed {
         let mut exact: BTreeMap<String, u64> = m.files.iter().flatten().map(|f| (f.path.clone(), f.bytes)).collect();
-        exact.insert("spec.toml".into(), m.spec_toml.len() as u64);
+        exact.insert(ResultsDir::SPEC.into(), m.spec_toml.len() as u64);
         Allowed { exact, provenance: own_provenance.then(|| (1 << 20) + 4 * m.spec_toml.len() as u64), figures: 0 }
     }
 }
@@ -234,14 +235,14 @@ fn disk(file: &Path, at: &Path, e: std::io::Error) -> UnpackError {
 /// plots/ tree, files/ and its folders.
 fn dir_allowed(lay: &Layout, rel: &[String]) -> bool {
     if lay.single {
-        return rel[0] == "plots";
+        return rel[0] == ResultsDir::PLOTS;
     }
     let Some(st) = &lay.study else { return false };
-    if rel[0] == "files" {
+    if rel[0] == Study::FILES_DIR {
         let prefix = rel.join("/");
         return lay.files.keys().any(|f| f.starts_with(&format!("{prefix}/")));
     }
-    st.directories.iter().any(|d| d.name == rel[0]) && (rel.len() == 1 || rel[1] == "plots")
+    st.directories.iter().any(|d| d.name == rel[0]) && (rel.len() == 1 || rel[1] == ResultsDir::PLOTS)
 }
 
 /// The largest size the entry at `rel` (relative to the top) may have, or why it may not
@@ -263,10 +264,10 @@ fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, Stri
     let (folder, inner): (String, &[String]) = if lay.single {
         (String::new(), rel)
     } else {
-        if name == "PROVENANCE.md" {
+        if name == ResultsDir::PROVENANCE {
             return Ok(16 << 20);
         }
-        if rel[0] == "files" {
+        if rel[0] == Study::FILES_DIR {
             return lay
                 .files
                 .remove(&name)
@@ -287,21 +288,21 @@ fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, Stri
     };
     let a = lay.dirs.get_mut(&folder).expect("its manifest was read");
     let inner_name = inner.join("/");
-    if inner[0] == "plots" && inner.len() > 1 && is_figure(inner.last().expect("non-empty")) {
+    if inner[0] == ResultsDir::PLOTS && inner.len() > 1 && is_figure(inner.last().expect("non-empty")) {
         a.figures += size;
         if a.figures > MAX_FIGURES {
             return Err(format!("the figures under plots/ exceed {} GiB together; refused", MAX_FIGURES >> 30));
         }
         return Ok(MAX_FIGURE);
     }
-    if inner_name == crate::report::REPORT_FILE {
+    if inner_name == ResultsDir::REPORT {
         a.figures += size;
         if a.figures > MAX_FIGURES {
             return Err(format!("the figures under plots/ and the report exceed {} GiB together; refused", MAX_FIGURES >> 30));
         }
         return Ok(MAX_FIGURE);
     }
-    if inner_name == "PROVENANCE.md" {
+    if inner_name == ResultsDir::PROVENANCE {
         return a.provenance.take().ok_or_else(|| "PROVENANCE.md twice, or in a folder of a study; refused".to_string());
     }
     a.exact.remove(&inner_name).ok_or_else(|| {
@@ -334,7 +335,7 @@ fn read_index(lay: &mut Layout, rel: &[String], data: &[u8]) -> Result<(), Strin
                 lay.files.insert(f.path.clone(), f.bytes);
             }
             for d in &st.directories {
-                if d.name.is_empty() || d.name.contains('/') || d.name == "files" || d.name.starts_with('.') {
+                if d.name.is_empty() || d.name.contains('/') || d.name == Study::FILES_DIR || d.name.starts_with('.') {
                     return Err(format!("records the directory {:?}, which is not a plain folder name", d.name));
                 }
             }
@@ -357,7 +358,7 @@ fn read_index(lay: &mut Layout, rel: &[String], data: &[u8]) -> Result<(), Strin
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::verify::archive::header;
+    use crate::verify::format::header;
 
     fn archive_with(entries: &[(&str, tar::EntryType)]) -> PathBuf {
         let p = std::env::temp_dir().join(format!("gearsweep-archive-test-{}-{}.tar.zst", std::process::id(), entries.len()));

@@ -6,8 +6,8 @@
 use crate::common::{result_tables, run, tmp};
 use arrow_array::{Array, Float64Array, ListArray, RecordBatch, StringArray, UInt64Array};
 use gearsweep::job::{run_job, Outputs, System};
+use gearsweep::spec::Spec;
 use gearsweep::sweep::plan::Plan;
-use gearsweep::sweep::spec::Spec;
 use std::path::Path;
 
 fn runs(dir: &Path) -> RecordBatch {

@@ -393,7 +393,7 @@ fn resume_checks_the_spec_and_the_shard_of_what_it_continues() {
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("has no spec.toml") && e.contains("--force"), "{e}");
     // …and with both spec files of the other spec written in: the parts' own hash says no.
-    let oh = gearsweep::sweep::spec::text_hash(&std::fs::read_to_string(&other).unwrap());
+    let oh = gearsweep::spec::text_hash(&std::fs::read_to_string(&other).unwrap());
     std::fs::write(out.join(".parts/spec.toml"), std::fs::read_to_string(&other).unwrap()).unwrap();
     std::fs::write(out.join(".parts/spec_hash"), &oh).unwrap();
     let (c, _, e) = run(&["run", s(&other), "--out", s(&out), "--resume", "--quiet"]);

@@ -2,8 +2,8 @@
 //! never panic and either plan or give a message; random valid grids give the product
 //! of their axis lengths as job count, with stable ids that decode one to one.
 
+use gearsweep::spec::Spec;
 use gearsweep::sweep::plan::Plan;
-use gearsweep::sweep::spec::Spec;
 use proptest::prelude::*;
 use std::collections::HashSet;
 use std::path::Path;

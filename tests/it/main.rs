@@ -29,5 +29,6 @@ mod report;
 mod schema;
 mod slurm;
 mod sweep;
+mod tidy;
 mod trust;
 mod verify;

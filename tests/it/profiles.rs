@@ -5,7 +5,7 @@
 
 use crate::common::{run, tmp};
 use gearsweep::model::Params;
-use gearsweep::sweep::spec::Spec;
+use gearsweep::spec::Spec;
 use std::path::{Path, PathBuf};
 
 const PROFILE: &str = "description = \"a test profile\"\n[params]\nkappa = 0.3 # a comment\nc_b = 4e-5\nN_f = 6\nmu_m = 0.02\n";

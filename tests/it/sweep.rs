@@ -3,9 +3,9 @@
 
 use crate::common::result_tables;
 use crate::common::{bin, run, tmp};
+use gearsweep::spec::Spec;
 use gearsweep::store::read_parquet;
 use gearsweep::sweep::plan::Plan;
-use gearsweep::sweep::spec::Spec;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -357,7 +357,7 @@ fn what_verify_never_compared_is_compared_issue_23() {
     let (c, _, e) = run(&["archive", reference().to_str().unwrap(), "--out", a.to_str().unwrap()]);
     assert_eq!(c, 0, "{e}");
     let unpacked = |name: &str| {
-        let u = gearsweep::verify::archive::unpack(&a, &|| None).unwrap();
+        let u = gearsweep::verify::unpack::unpack(&a, &|| None).unwrap();
         let d = tmp(name).join("copy");
         copy_dir(u.root(), &d);
         d
@@ -413,7 +413,7 @@ fn a_study_archive_holds_several_directories_and_files_and_verifies_each_issue_2
     ] {
         assert!(o.contains(want), "verify does not say {want:?}:\n{o}");
     }
-    let u = gearsweep::verify::archive::unpack(&a, &|| None).unwrap();
+    let u = gearsweep::verify::unpack::unpack(&a, &|| None).unwrap();
     let prov = std::fs::read_to_string(u.root().join("PROVENANCE.md")).unwrap();
     for want in ["`run/`", "`s0/`", "`s1/`", "files/notes.md", "files/scripts/fig.py"] {
         assert!(prov.contains(want), "PROVENANCE.md lacks {want}:\n{prov}");

@@ -315,7 +315,7 @@ fn an_archive_round_trips_and_verifies() {
     assert!(o.contains("files     6 of 6"), "{o}");
 
     // unpacked: the same tables, byte for byte, and the provenance
-    let u = gearsweep::verify::archive::unpack(&a, &|| None).unwrap();
+    let u = gearsweep::verify::unpack::unpack(&a, &|| None).unwrap();
     for t in ["runs", "poincare", "spectrum", "tables", "trajectory"] {
         let f = format!("{t}.parquet");
         assert_eq!(std::fs::read(u.root().join(&f)).unwrap(), std::fs::read(d.join(&f)).unwrap(), "{f}");
