@@ -518,118 +518,215 @@ fn check_rows(
 ) -> Result<(), CheckError> {
     let rd = ResultsDir::new(dir);
     // a whole run: every level of the plan; a shard: its one level's share
-    let whole = shard.is_none();
-    let expected = if whole { plan.total() } else { units.jobs(plan) };
-    c.jobs = expected;
-    let of = match shard {
-        Some((k, n)) => format!("shard {k}/{n} of the plan"),
-        None => "the plan".into(),
-    };
-    let all = c.manifest.jobs.max(plan.total());
-    let in_set = |id: u64| if whole { id < plan.total() } else { units.contains(plan, id) };
+    let want = Expected::new(plan, shard, units);
+    c.jobs = want.jobs;
     let mut problems: Vec<String> = Vec::new();
-    // one bit per job of the plan (a plan holds at most 10^9 jobs: 125 MB at worst,
-    // 1.25 MB for 10^7), not a hash set of ids
-    let mut seen = JobSet::new(all);
-    let mut panicked: HashSet<u64> = HashSet::new();
-    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    let (mut outside, mut twice, mut disorder) = (Vec::new(), Vec::new(), None);
-    let mut last_key: Option<(u64, u64)> = None;
     let runs_exists = rd.runs().exists();
-    if runs_exists {
-        let r = scan_ids(&rd.runs(), true, stop, &mut |id, status| {
-            if !in_set(id) {
-                outside.push(id);
-                return;
+    let runs = if runs_exists {
+        match scan_runs(&rd, &want, c.manifest.jobs, stop)? {
+            Ok(r) => r,
+            Err(e) => {
+                c.problems.push(format!("runs.parquet: {e}"));
+                return Ok(());
             }
-            if !seen.insert(id) {
-                twice.push(id);
-                return;
-            }
-            let key = plan.run_key(id);
-            if disorder.is_none() && last_key.is_some_and(|k| k >= key) {
-                disorder = Some(id);
-            }
-            last_key = Some(key);
-            if status == Some("panic") {
-                panicked.insert(id);
-            }
-            *counts.entry(status.unwrap_or("(null)").to_string()).or_default() += 1;
-        })?;
-        if let Err(e) = r {
-            c.problems.push(format!("runs.parquet: {e}"));
-            return Ok(());
         }
-    } else if expected > 0 {
-        problems.push(format!("runs.parquet: missing, but {of} has {expected} jobs"));
-    }
-    let list = |v: &[u64]| {
-        let mut s: Vec<String> = v.iter().take(SHOWN).map(u64::to_string).collect();
-        if v.len() > SHOWN {
-            s.push(format!("… ({} in all)", v.len()));
+    } else {
+        if want.jobs > 0 {
+            problems.push(format!("runs.parquet: missing, but {} has {} jobs", want.of, want.jobs));
         }
-        s.join(", ")
+        RunsScan::new(c.manifest.jobs.max(plan.total()))
     };
-    if !outside.is_empty() {
-        problems.push(format!(
-            "runs.parquet: rows of jobs that are not in {of} (a plan of {} jobs): {}",
-            plan.total(),
-            list(&outside)
+    if runs_exists {
+        runs.problems(&want, &mut problems);
+    }
+    check_manifest_counts(&c.manifest, runs_exists.then_some(&runs), &mut problems);
+    let tables = check_other_tables(&rd, &want, &runs.seen, runs_exists, stop, &mut problems)?;
+    check_metadata(&rd, &c.manifest, &mut problems);
+    if problems.is_empty() {
+        c.lines.push(format!(
+            "complete  all {} jobs of {} have exactly one runs row, in run order; the rows of {tables} other table{} belong to them; status counts and the metadata of every table match manifest.json",
+            want.jobs,
+            want.of,
+            if tables == 1 { "" } else { "s" }
         ));
     }
-    if !twice.is_empty() {
-        problems.push(format!("runs.parquet: more than one row for jobs {}", list(&twice)));
+    c.problems.extend(problems);
+    Ok(())
+}
+
+/// The jobs a directory must hold: a whole run's plan, or one shard's share of a level.
+struct Expected<'a> {
+    plan: &'a Plan,
+    units: Units,
+    whole: bool,
+    /// how the set is named in a message
+    of: String,
+    jobs: u64,
+}
+
+impl<'a> Expected<'a> {
+    fn new(plan: &'a Plan, shard: Option<(u64, u64)>, units: Units) -> Expected<'a> {
+        let whole = shard.is_none();
+        let of = match shard {
+            Some((k, n)) => format!("shard {k}/{n} of the plan"),
+            None => "the plan".into(),
+        };
+        Expected { plan, units, whole, of, jobs: if whole { plan.total() } else { units.jobs(plan) } }
     }
-    if let Some(id) = disorder {
-        problems.push(format!("runs.parquet: rows not in run order (from job {id}); gearsweep writes them in run order"));
+    fn contains(&self, id: u64) -> bool {
+        if self.whole {
+            id < self.plan.total()
+        } else {
+            self.units.contains(self.plan, id)
+        }
     }
-    let found = seen.len();
-    if runs_exists && found < expected {
-        // name the first missing jobs, in run order
+    /// The first jobs (at most [`SHOWN`]) without a row, in run order.
+    fn first_missing(&self, seen: &JobSet) -> Vec<u64> {
+        let plan = self.plan;
+        let ids = |slot: u64| if self.whole { plan.chain(slot) } else { self.units.ids(plan, slot) };
+        let slots = if self.whole { plan.chain_count() + plan.total() - plan.count } else { self.units.slots() };
         let mut missing = Vec::new();
-        let ids = |slot: u64| if whole { plan.chain(slot) } else { units.ids(plan, slot) };
-        let slots = if whole { plan.chain_count() + plan.total() - plan.count } else { units.slots() };
-        'outer: for slot in 0..slots {
+        for slot in 0..slots {
             for id in ids(slot) {
                 if !seen.contains(id) {
                     missing.push(id);
                     if missing.len() == SHOWN {
-                        break 'outer;
+                        return missing;
                     }
                 }
             }
         }
-        let more =
-            if expected - found > missing.len() as u64 { format!(" … ({} in all)", expected - found) } else { String::new() };
-        problems.push(format!(
-            "runs.parquet: {found} of the {expected} jobs of {of} have a row; no row for jobs {}{more}",
-            missing.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
-        ));
+        missing
     }
-    if runs_exists && counts != c.manifest.status_counts {
+}
+
+/// What one pass over the runs rows found.
+struct RunsScan {
+    /// one bit per job of the plan (a plan holds at most 10^9 jobs: 125 MB at worst,
+    /// 1.25 MB for 10^7), not a hash set of ids
+    seen: JobSet,
+    panicked: HashSet<u64>,
+    counts: BTreeMap<String, u64>,
+    outside: Vec<u64>,
+    twice: Vec<u64>,
+    disorder: Option<u64>,
+}
+
+impl RunsScan {
+    fn new(all: u64) -> RunsScan {
+        RunsScan {
+            seen: JobSet::new(all),
+            panicked: HashSet::new(),
+            counts: BTreeMap::new(),
+            outside: Vec::new(),
+            twice: Vec::new(),
+            disorder: None,
+        }
+    }
+
+    /// Rows outside the set, twice, out of run order, or missing.
+    fn problems(&self, want: &Expected, problems: &mut Vec<String>) {
+        let of = &want.of;
+        if !self.outside.is_empty() {
+            problems.push(format!(
+                "runs.parquet: rows of jobs that are not in {of} (a plan of {} jobs): {}",
+                want.plan.total(),
+                list(&self.outside)
+            ));
+        }
+        if !self.twice.is_empty() {
+            problems.push(format!("runs.parquet: more than one row for jobs {}", list(&self.twice)));
+        }
+        if let Some(id) = self.disorder {
+            problems.push(format!("runs.parquet: rows not in run order (from job {id}); gearsweep writes them in run order"));
+        }
+        let (found, expected) = (self.seen.len(), want.jobs);
+        if found < expected {
+            let missing = want.first_missing(&self.seen);
+            let more = if expected - found > missing.len() as u64 {
+                format!(" … ({} in all)", expected - found)
+            } else {
+                String::new()
+            };
+            problems.push(format!(
+                "runs.parquet: {found} of the {expected} jobs of {of} have a row; no row for jobs {}{more}",
+                missing.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
+            ));
+        }
+    }
+}
+
+/// One pass over `runs.parquet`: which jobs have rows, their statuses, and what is odd.
+fn scan_runs(
+    rd: &ResultsDir,
+    want: &Expected,
+    manifest_jobs: u64,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<Result<RunsScan, String>, CheckError> {
+    let mut s = RunsScan::new(manifest_jobs.max(want.plan.total()));
+    let mut last_key: Option<(u64, u64)> = None;
+    let r = scan_ids(&rd.runs(), true, stop, &mut |id, status| {
+        if !want.contains(id) {
+            s.outside.push(id);
+            return;
+        }
+        if !s.seen.insert(id) {
+            s.twice.push(id);
+            return;
+        }
+        let key = want.plan.run_key(id);
+        if s.disorder.is_none() && last_key.is_some_and(|k| k >= key) {
+            s.disorder = Some(id);
+        }
+        last_key = Some(key);
+        if status == Some("panic") {
+            s.panicked.insert(id);
+        }
+        *s.counts.entry(status.unwrap_or("(null)").to_string()).or_default() += 1;
+    })?;
+    Ok(r.map(|()| s))
+}
+
+/// The manifest's status counts and panics against the runs rows (`None`: no runs table).
+fn check_manifest_counts(m: &Manifest, runs: Option<&RunsScan>, problems: &mut Vec<String>) {
+    let Some(runs) = runs else {
+        if m.jobs_here() != 0 {
+            problems
+                .push(format!("manifest.json: status_counts {}, but there is no runs.parquet", show_counts(&m.status_counts)));
+        }
+        return;
+    };
+    if runs.counts != m.status_counts {
         problems.push(format!(
             "manifest.json: status_counts {}, but runs.parquet holds {}",
-            show_counts(&c.manifest.status_counts),
-            show_counts(&counts)
-        ));
-    } else if !runs_exists && c.manifest.jobs_here() != 0 {
-        problems.push(format!(
-            "manifest.json: status_counts {}, but there is no runs.parquet",
-            show_counts(&c.manifest.status_counts)
+            show_counts(&m.status_counts),
+            show_counts(&runs.counts)
         ));
     }
-    let named: HashSet<u64> = c.manifest.panics.iter().map(|p| p.job_id).collect();
-    if runs_exists && named != panicked {
-        let mut odd: Vec<u64> = named.symmetric_difference(&panicked).copied().collect();
+    let named: HashSet<u64> = m.panics.iter().map(|p| p.job_id).collect();
+    if named != runs.panicked {
+        let mut odd: Vec<u64> = named.symmetric_difference(&runs.panicked).copied().collect();
         odd.sort_unstable();
         problems.push(format!(
             "manifest.json: panics names jobs {:?}, but the runs rows with status panic are jobs {:?} (they differ in {})",
             sorted(&named),
-            sorted(&panicked),
+            sorted(&runs.panicked),
             list(&odd)
         ));
     }
-    // Every other table's rows belong to jobs with a runs row, in run order.
+}
+
+/// Every other table's rows belong to jobs with a runs row, in run order; the number of
+/// other tables.
+fn check_other_tables(
+    rd: &ResultsDir,
+    want: &Expected,
+    seen: &JobSet,
+    runs_exists: bool,
+    stop: &dyn Fn() -> Option<i32>,
+    problems: &mut Vec<String>,
+) -> Result<usize, CheckError> {
+    let of = &want.of;
     let mut tables = 0usize;
     for t in TABLES.iter().filter(|t| **t != "runs") {
         let path = rd.table(t);
@@ -640,7 +737,7 @@ fn check_rows(
         let (mut foreign, mut orphan, mut disorder) = (Vec::new(), Vec::new(), None);
         let mut last: Option<(u64, u64)> = None;
         let r = scan_ids(&path, false, stop, &mut |id, _| {
-            if !in_set(id) {
+            if !want.contains(id) {
                 if foreign.last() != Some(&id) {
                     foreign.push(id);
                 }
@@ -649,7 +746,7 @@ fn check_rows(
             if !seen.contains(id) && orphan.last() != Some(&id) {
                 orphan.push(id);
             }
-            let key = plan.run_key(id);
+            let key = want.plan.run_key(id);
             if disorder.is_none() && last.is_some_and(|k| k > key) {
                 disorder = Some(id);
             }
@@ -670,8 +767,11 @@ fn check_rows(
             }
         }
     }
-    // Each table's metadata is the manifest's.
-    let m = &c.manifest;
+    Ok(tables)
+}
+
+/// Each table's metadata is the manifest's.
+fn check_metadata(rd: &ResultsDir, m: &Manifest, problems: &mut Vec<String>) {
     for t in FILES {
         let path = rd.table(t);
         if !path.is_file() {
@@ -705,14 +805,15 @@ fn check_rows(
             }
         }
     }
-    if problems.is_empty() {
-        c.lines.push(format!(
-            "complete  all {expected} jobs of {of} have exactly one runs row, in run order; the rows of {tables} other table{} belong to them; status counts and the metadata of every table match manifest.json",
-            if tables == 1 { "" } else { "s" }
-        ));
+}
+
+/// Up to [`SHOWN`] ids, and how many in all when there are more.
+fn list(v: &[u64]) -> String {
+    let mut s: Vec<String> = v.iter().take(SHOWN).map(u64::to_string).collect();
+    if v.len() > SHOWN {
+        s.push(format!("… ({} in all)", v.len()));
     }
-    c.problems.extend(problems);
-    Ok(())
+    s.join(", ")
 }
 
 /// A set of job ids below a plan's count, one bit each.

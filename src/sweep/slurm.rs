@@ -52,11 +52,6 @@ impl ShardState {
     }
 }
 
-/// `out/shards/K`, shard K of a Slurm run.
-pub fn shard_dir(out: &Path, k: u64) -> PathBuf {
-    ResultsDir::new(out).shard(k).path().to_path_buf()
-}
-
 /// Complete (manifest written), partial (parts or files but no manifest) or missing.
 pub fn shard_state(out: &Path, k: u64) -> ShardState {
     let d = ResultsDir::new(out).shard(k);
@@ -140,8 +135,49 @@ pub fn level_dir(out: &Path, level: u32) -> PathBuf {
 }
 
 /// Validates the options, writes `DIR/slurm/{array,merge}.sbatch` for the shards not
-/// yet complete, and submits them with `--submit`.
+/// yet complete (and, with `[refine]`, each level's pair under `slurm/level-L/`), and
+/// submits them with `--submit`.
 pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
+    let n = opts.shards;
+    check_options(plan, opts)?;
+    let (out, spec_copy) = prepare_dir(plan, opts)?;
+    let dir = ResultsDir::new(&out);
+    let exe = std::env::current_exe().map_err(|e| format!("cannot locate the gearsweep binary: {e}"))?;
+    let scripts = Scripts::new(plan, opts, &dir, &exe, &spec_copy);
+    let pending: Vec<u64> = (0..n).filter(|&k| shard_state(&out, k) != ShardState::Complete).collect();
+    let levels = plan.spec.refine.as_ref().map_or(0, |r| r.levels);
+    // [refine]: each level's merge writes slurm/level-L/merged, the last one DIR
+    let merged = |l: u32| if l == levels { out.clone() } else { level_dir(&out, l).join("merged") };
+    let tasks =
+        if pending.is_empty() { "0".to_string() } else { pending.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",") };
+    let shards: Vec<String> = (0..n).map(|k| sh_quote(dir.shard(k).path())).collect();
+    let array_script = dir.array_script();
+    let merge_script = dir.merge_script();
+    write_script(&array_script, &scripts.array(0, &tasks, None, &dir.shards()))?;
+    write_script(&merge_script, &scripts.merge(0, &shards.join(" "), &merged(0)))?;
+    let mut s =
+        SlurmSetup { array_script, merge_script, pending_shards: pending, array_job: None, merge_job: None, levels: Vec::new() };
+    // Levels 1 … K: an array planned from the previous merge, then its merge.
+    for l in 1..=levels {
+        let ld = level_dir(&out, l);
+        std::fs::create_dir_all(&ld).map_err(|e| format!("{}: cannot create: {e}", ld.display()))?;
+        let base = sh_quote(&merged(l - 1));
+        let level_shards = ld.join(ResultsDir::SHARDS);
+        let inputs: Vec<String> =
+            std::iter::once(base.clone()).chain((0..n).map(|k| sh_quote(&level_shards.join(k.to_string())))).collect();
+        let (a, m) = (ld.join("array.sbatch"), ld.join("merge.sbatch"));
+        write_script(&a, &scripts.array(l, &format!("0-{}", n - 1), Some(&base), &level_shards))?;
+        write_script(&m, &scripts.merge(l, &inputs.join(" "), &merged(l)))?;
+        s.levels.push(LevelJobs { level: l, array_script: a, merge_script: m, array_job: None, merge_job: None });
+    }
+    if opts.submit {
+        submit(&mut s)?;
+    }
+    Ok(s)
+}
+
+/// The options, before anything is created.
+fn check_options(plan: &Plan, opts: &SlurmOptions) -> Result<(), String> {
     let n = opts.shards;
     if n == 0 || n > plan.chain_count().max(1) {
         return Err(format!("--shards {n}: must lie in [1, {}] (the number of independent jobs or chains)", plan.chain_count()));
@@ -186,6 +222,13 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
             ));
         }
     }
+    Ok(())
+}
+
+/// Makes `DIR/slurm/logs/`, copies the spec the shards run (so later edits of the
+/// original cannot mix runs) and records the shard count: the directory's full path and
+/// the copy.
+fn prepare_dir(plan: &Plan, opts: &SlurmOptions) -> Result<(PathBuf, PathBuf), String> {
     let slurm = ResultsDir::new(&opts.out).slurm_logs();
     std::fs::create_dir_all(&slurm).map_err(|e| format!("{}: cannot create: {e}", slurm.display()))?;
     let out = std::fs::canonicalize(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
@@ -196,7 +239,6 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
             out.display().to_string().escape_debug().to_string()
         ));
     }
-    // The spec the shards run: a copy, so later edits of the original cannot mix runs.
     let dir = ResultsDir::new(&out);
     let spec_copy = dir.slurm_spec();
     if spec_copy.exists() {
@@ -207,111 +249,128 @@ pub fn setup(plan: &Plan, opts: &SlurmOptions) -> Result<SlurmSetup, String> {
     } else {
         std::fs::write(&spec_copy, &plan.spec.text).map_err(|e| format!("{}: {e}", spec_copy.display()))?;
     }
-    std::fs::write(dir.shard_count_file(), format!("{n}\n")).map_err(|e| e.to_string())?;
-    let exe = std::env::current_exe().map_err(|e| format!("cannot locate the gearsweep binary: {e}"))?;
-    let pending: Vec<u64> = (0..n).filter(|&k| shard_state(&out, k) != ShardState::Complete).collect();
-    let mut head = String::from("#!/bin/bash\n");
-    if let Some(p) = &opts.partition {
-        head += &format!("#SBATCH --partition={p}\n");
-    }
-    if let Some(t) = &opts.time {
-        head += &format!("#SBATCH --time={t}\n");
-    }
-    if let Some(m) = &opts.mem {
-        head += &format!("#SBATCH --mem={m}\n");
-    }
-    let array_list =
-        if pending.is_empty() { "0".to_string() } else { pending.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",") };
-    let array = format!(
-        "{head}#SBATCH --job-name=gearsweep-{name}\n#SBATCH --array={array_list}\n#SBATCH --cpus-per-task={c}\n#SBATCH --output={logs}/shard-%a.out\n\
-         set -euo pipefail\n\
-         # Each task runs one shard into its own directory and resumes from its parts.\n\
-         exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --out {shards}/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet{force}\n",
-        name = job_name(&plan.spec.name),
-        force = if opts.force { " --force" } else { "" },
-        c = opts.cpus_per_task,
-        logs = dir.slurm_logs().display(),
-        exe = sh_quote(&exe),
-        spec = sh_quote(&spec_copy),
-        shards = sh_quote(&dir.shards()),
-    );
-    let shards: Vec<String> = (0..n).map(|k| sh_quote(dir.shard(k).path())).collect();
-    let levels = plan.spec.refine.as_ref().map_or(0, |r| r.levels);
-    // [refine]: each level's merge writes slurm/level-L/merged, the last one DIR
-    let merged = |l: u32| if l == levels { out.clone() } else { level_dir(&out, l).join("merged") };
-    let merge = format!(
-        "{head}#SBATCH --job-name=gearsweep-{name}-merge\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/merge.out\n\
-         set -euo pipefail\n\
-         # Runs after every array task succeeded (afterok); the same tables as an unsharded run.\n\
-         exec {exe} merge {shards} --out {out}\n",
-        name = job_name(&plan.spec.name),
-        logs = dir.slurm_logs().display(),
-        exe = sh_quote(&exe),
-        shards = shards.join(" "),
-        out = sh_quote(&merged(0)),
-    );
-    let array_script = dir.array_script();
-    let merge_script = dir.merge_script();
-    std::fs::write(&array_script, array).map_err(|e| format!("{}: {e}", array_script.display()))?;
-    std::fs::write(&merge_script, merge).map_err(|e| format!("{}: {e}", merge_script.display()))?;
-    let mut s =
-        SlurmSetup { array_script, merge_script, pending_shards: pending, array_job: None, merge_job: None, levels: Vec::new() };
-    // Levels 1 … K: an array planned from the previous merge, then its merge.
-    for l in 1..=levels {
-        let ld = level_dir(&out, l);
-        std::fs::create_dir_all(&ld).map_err(|e| format!("{}: cannot create: {e}", ld.display()))?;
-        let base = sh_quote(&merged(l - 1));
-        let array = format!(
-            "{head}#SBATCH --job-name=gearsweep-{name}-L{l}\n#SBATCH --array=0-{last}\n#SBATCH --cpus-per-task={c}\n#SBATCH --output={logs}/level-{l}-shard-%a.out\n\
-             set -euo pipefail\n\
-             # Refinement level {l}: each task plans the level from the merge of levels 0 … {prev} and runs its share.\n\
-             exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\" --level {l} --base {base} --out {shards}/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet{force}\n",
-            name = job_name(&plan.spec.name),
-            last = n - 1,
-            prev = l - 1,
-            force = if opts.force { " --force" } else { "" },
-            c = opts.cpus_per_task,
-            logs = dir.slurm_logs().display(),
-            exe = sh_quote(&exe),
-            spec = sh_quote(&spec_copy),
-            shards = sh_quote(&ld.join(ResultsDir::SHARDS)),
-        );
-        let shards: Vec<String> = (0..n).map(|k| sh_quote(&ld.join(ResultsDir::SHARDS).join(k.to_string()))).collect();
-        let merge = format!(
-            "{head}#SBATCH --job-name=gearsweep-{name}-L{l}-merge\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/level-{l}-merge.out\n\
-             set -euo pipefail\n\
-             # Levels 0 … {prev} and level {l}'s shards, after every task of the level succeeded (afterok).\n\
-             exec {exe} merge {base} {shards} --out {out}\n",
-            name = job_name(&plan.spec.name),
-            prev = l - 1,
-            logs = dir.slurm_logs().display(),
-            exe = sh_quote(&exe),
-            shards = shards.join(" "),
-            out = sh_quote(&merged(l)),
-        );
-        let (a, m) = (ld.join("array.sbatch"), ld.join("merge.sbatch"));
-        std::fs::write(&a, array).map_err(|e| format!("{}: {e}", a.display()))?;
-        std::fs::write(&m, merge).map_err(|e| format!("{}: {e}", m.display()))?;
-        s.levels.push(LevelJobs { level: l, array_script: a, merge_script: m, array_job: None, merge_job: None });
-    }
-    if opts.submit {
-        let mut dep = None;
-        if !s.pending_shards.is_empty() {
-            let id = sbatch(&[], &s.array_script)?;
-            dep = Some(format!("--dependency=afterok:{id}"));
-            s.array_job = Some(id);
+    std::fs::write(dir.shard_count_file(), format!("{}\n", opts.shards)).map_err(|e| e.to_string())?;
+    Ok((out, spec_copy))
+}
+
+fn write_script(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// What every script of one set-up shares, and the two it renders: a job array and a merge.
+struct Scripts {
+    head: String,
+    name: String,
+    cpus: u32,
+    logs: String,
+    exe: String,
+    spec: String,
+    shards: u64,
+    force: &'static str,
+}
+
+impl Scripts {
+    fn new(plan: &Plan, opts: &SlurmOptions, dir: &ResultsDir, exe: &Path, spec_copy: &Path) -> Scripts {
+        let mut head = String::from("#!/bin/bash\n");
+        if let Some(p) = &opts.partition {
+            head += &format!("#SBATCH --partition={p}\n");
         }
-        let args: Vec<&str> = dep.iter().map(|d| d.as_str()).collect();
-        let mut last = sbatch(&args, &s.merge_script)?;
-        s.merge_job = Some(last.clone());
-        for l in &mut s.levels {
-            let a = sbatch(&[&format!("--dependency=afterok:{last}")], &l.array_script)?;
-            last = sbatch(&[&format!("--dependency=afterok:{a}")], &l.merge_script)?;
-            l.array_job = Some(a);
-            l.merge_job = Some(last.clone());
+        if let Some(t) = &opts.time {
+            head += &format!("#SBATCH --time={t}\n");
+        }
+        if let Some(m) = &opts.mem {
+            head += &format!("#SBATCH --mem={m}\n");
+        }
+        Scripts {
+            head,
+            name: job_name(&plan.spec.name),
+            cpus: opts.cpus_per_task,
+            logs: dir.slurm_logs().display().to_string(),
+            exe: sh_quote(exe),
+            spec: sh_quote(spec_copy),
+            shards: opts.shards,
+            force: if opts.force { " --force" } else { "" },
         }
     }
-    Ok(s)
+
+    /// The array of level `level` (0: the grid) over `tasks`, each task a shard under
+    /// `shards/`; a level after the grid is planned from `base`.
+    fn array(&self, level: u32, tasks: &str, base: Option<&str>, shards: &Path) -> String {
+        let Scripts { head, name, cpus, logs, exe, spec, shards: n, force } = self;
+        let (suffix, log, comment, from) = match base {
+            None => (
+                String::new(),
+                "shard-%a".to_string(),
+                "Each task runs one shard into its own directory and resumes from its parts.".to_string(),
+                String::new(),
+            ),
+            Some(base) => (
+                format!("-L{level}"),
+                format!("level-{level}-shard-%a"),
+                format!(
+                    "Refinement level {level}: each task plans the level from the merge of levels 0 … {} and runs its share.",
+                    level - 1
+                ),
+                format!(" --level {level} --base {base}"),
+            ),
+        };
+        format!(
+            "{head}#SBATCH --job-name=gearsweep-{name}{suffix}\n#SBATCH --array={tasks}\n#SBATCH --cpus-per-task={cpus}\n#SBATCH --output={logs}/{log}.out\n\
+             set -euo pipefail\n\
+             # {comment}\n\
+             exec {exe} run {spec} --shard \"$SLURM_ARRAY_TASK_ID/{n}\"{from} --out {shards}/\"$SLURM_ARRAY_TASK_ID\" \\\n    --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --resume --quiet{force}\n",
+            shards = sh_quote(shards),
+        )
+    }
+
+    /// The merge of level `level` of `inputs` (quoted, space-separated) into `out`.
+    fn merge(&self, level: u32, inputs: &str, out: &Path) -> String {
+        let Scripts { head, name, logs, exe, .. } = self;
+        let (suffix, log, comment) = if level == 0 {
+            (
+                "-merge".to_string(),
+                "merge".to_string(),
+                "Runs after every array task succeeded (afterok); the same tables as an unsharded run.".to_string(),
+            )
+        } else {
+            (
+                format!("-L{level}-merge"),
+                format!("level-{level}-merge"),
+                format!(
+                    "Levels 0 … {} and level {level}'s shards, after every task of the level succeeded (afterok).",
+                    level - 1
+                ),
+            )
+        };
+        format!(
+            "{head}#SBATCH --job-name=gearsweep-{name}{suffix}\n#SBATCH --cpus-per-task=1\n#SBATCH --output={logs}/{log}.out\n\
+             set -euo pipefail\n\
+             # {comment}\n\
+             exec {exe} merge {inputs} --out {out}\n",
+            out = sh_quote(out),
+        )
+    }
+}
+
+/// `--submit`: the array, its merge after it (`afterok`), then each level's array and
+/// merge after the merge before.
+fn submit(s: &mut SlurmSetup) -> Result<(), String> {
+    let mut dep = None;
+    if !s.pending_shards.is_empty() {
+        let id = sbatch(&[], &s.array_script)?;
+        dep = Some(format!("--dependency=afterok:{id}"));
+        s.array_job = Some(id);
+    }
+    let args: Vec<&str> = dep.iter().map(|d| d.as_str()).collect();
+    let mut last = sbatch(&args, &s.merge_script)?;
+    s.merge_job = Some(last.clone());
+    for l in &mut s.levels {
+        let a = sbatch(&[&format!("--dependency=afterok:{last}")], &l.array_script)?;
+        last = sbatch(&[&format!("--dependency=afterok:{a}")], &l.merge_script)?;
+        l.array_job = Some(a);
+        l.merge_job = Some(last.clone());
+    }
+    Ok(())
 }
 
 fn sbatch(args: &[&str], script: &Path) -> Result<String, String> {
