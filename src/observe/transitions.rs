@@ -255,6 +255,9 @@ pub fn find(line: &[Sample]) -> Vec<Transition> {
     out
 }
 
+/// The kind of one pair whose verdicts differ, whose response jumps or whose leading
+/// multiplier crosses the circle. One unit: the kinds are tried in order and the first
+/// that fits wins, so the order is the rule; split up, it would be spread over functions.
 fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Option<Multiplier>) {
     let change = format!("{} → {}", a.describe(), b.describe());
     let jumped = |what: &str| jump.map(|d| format!("{what}the response jumps by {d:+.4}"));

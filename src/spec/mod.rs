@@ -111,6 +111,113 @@ impl Ctx<'_> {
 /// (v1, before 2026-12-13, took them in alphabetical order).
 pub const PLAN_ORDER: &str = "gearsweep plan order v2: axes in file order, first slowest";
 
+/// `name`, `system` and `description`.
+fn parse_header(ctx: &Ctx, doc: &Table) -> Result<(String, System, Option<String>), SpecError> {
+    let name = match doc.get("name") {
+            Some(Value::String(s))
+                if !s.is_empty()
+                    && s.len() <= 200
+                    && !s.contains(['/', '\\'])
+                    && !s.chars().any(char::is_control)
+                    && s != "."
+                    && s != ".." =>
+            {
+                s.clone()
+            }
+            Some(v) => {
+                return Err(ctx.err(format!(
+                    "name = {}: must be a non-empty string of at most 200 characters without '/', '\\' or control characters (it names results/<name>/)",
+                    match v {
+                        Value::String(s) => format!("{s:?}"),
+                        other => other.to_string(),
+                    }
+                )))
+            }
+            None => return Err(ctx.err("missing key name (the results directory results/<name>/)")),
+        };
+    let system = match doc.get("system") {
+        Some(Value::String(s)) => {
+            System::parse(s).ok_or_else(|| ctx.err(format!("system = {s:?}: allowed: \"I\", \"II\", \"III\"")))?
+        }
+        Some(v) => return Err(ctx.err(format!("system = {v}: allowed: \"I\", \"II\", \"III\""))),
+        None => return Err(ctx.err("missing key system (\"I\", \"II\" or \"III\")")),
+    };
+    let description = match doc.get("description") {
+        Some(Value::String(s)) => Some(s.clone()),
+        Some(v) => return Err(ctx.err(format!("description = {v}: must be a string"))),
+        None => None,
+    };
+    Ok((name, system, description))
+}
+
+/// `[run]`: the run settings (into `params` and `run`), `seed_from_previous` and `direction`.
+fn parse_run(ctx: &Ctx, rtab: &Table, params: &mut Params, run: &mut RunSettings) -> Result<(bool, bool), SpecError> {
+    let mut seed_from_previous = false;
+    let mut both_directions = false;
+    let mut run_keys: Vec<&str> = RunSettings::NAMES.to_vec();
+    run_keys.extend(["seed_from_previous", "direction"]);
+    for (k, v) in rtab {
+        if k == "seed_from_previous" {
+            seed_from_previous =
+                v.as_bool().ok_or_else(|| ctx.err(format!("[run] seed_from_previous = {v}: must be true or false")))?;
+            continue;
+        }
+        if k == "direction" {
+            both_directions = match v.as_str() {
+                Some("listed") => false,
+                Some("both") => true,
+                _ => {
+                    return Err(ctx.err(format!(
+                        "[run] direction = {v}: allowed: \"listed\" (the first axis in its order) or \"both\" \
+                             (as listed, then reversed); for a down-sweep alone write a descending axis \
+                             {{ from = 4.0, to = 0.5, step = -0.01 }}"
+                    )))
+                }
+            };
+            continue;
+        }
+        if !RunSettings::NAMES.contains(&k.as_str()) {
+            return Err(ctx.unknown("[run] ", k, &run_keys));
+        }
+        let x = ctx.number(&format!("[run] {k}"), v)?;
+        set_param(ctx, params, run, "[run] ", k, x)?;
+    }
+    Ok((seed_from_previous, both_directions))
+}
+
+/// `[outputs]`.
+fn parse_outputs(ctx: &Ctx, tab: &Table) -> Result<Outputs, SpecError> {
+    let mut outputs = Outputs::default();
+    for (k, v) in tab {
+        let key = format!("[outputs] {k}");
+        let as_bool = || v.as_bool().ok_or_else(|| ctx.err(format!("{key} = {v}: must be true or false")));
+        let as_count = |max: u32| -> Result<u32, SpecError> {
+            match v {
+                Value::Integer(i) if *i >= 0 && *i <= max as i64 => Ok(*i as u32),
+                _ => Err(ctx.err(format!("{key} = {v}: must be a whole number in [0, {max}]"))),
+            }
+        };
+        match k.as_str() {
+            "lyapunov" => outputs.lyapunov = as_bool()?,
+            "poincare" => outputs.poincare = as_bool()?,
+            "spectrum" => outputs.spectrum = as_bool()?,
+            "tables" => outputs.tables = as_bool()?,
+            "floquet" => outputs.floquet = as_bool()?,
+            "lyapunov_spectrum" => outputs.lyapunov_spectrum = as_count(18)?,
+            "trajectory" => outputs.trajectory = as_count(1 << 16)?,
+            "spectrum_max" => {
+                let x = ctx.number(&key, v)?;
+                if x <= 0.0 {
+                    return Err(ctx.err(format!("{key} = {x}: must be > 0")));
+                }
+                outputs.spectrum_max = x;
+            }
+            _ => return Err(ctx.unknown("[outputs] ", k, &OUTPUT_KEYS)),
+        }
+    }
+    Ok(outputs)
+}
+
 /// The spec hash: SHA-256 (hex) of [`PLAN_ORDER`], a newline and the spec text.
 pub fn text_hash(text: &str) -> String {
     let mut h = Sha256::new();
@@ -196,40 +303,7 @@ impl Spec {
                 )))
             }
         };
-        let name = match doc.get("name") {
-            Some(Value::String(s))
-                if !s.is_empty()
-                    && s.len() <= 200
-                    && !s.contains(['/', '\\'])
-                    && !s.chars().any(char::is_control)
-                    && s != "."
-                    && s != ".." =>
-            {
-                s.clone()
-            }
-            Some(v) => {
-                return Err(ctx.err(format!(
-                    "name = {}: must be a non-empty string of at most 200 characters without '/', '\\' or control characters (it names results/<name>/)",
-                    match v {
-                        Value::String(s) => format!("{s:?}"),
-                        other => other.to_string(),
-                    }
-                )))
-            }
-            None => return Err(ctx.err("missing key name (the results directory results/<name>/)")),
-        };
-        let system = match doc.get("system") {
-            Some(Value::String(s)) => {
-                System::parse(s).ok_or_else(|| ctx.err(format!("system = {s:?}: allowed: \"I\", \"II\", \"III\"")))?
-            }
-            Some(v) => return Err(ctx.err(format!("system = {v}: allowed: \"I\", \"II\", \"III\""))),
-            None => return Err(ctx.err("missing key system (\"I\", \"II\" or \"III\")")),
-        };
-        let description = match doc.get("description") {
-            Some(Value::String(s)) => Some(s.clone()),
-            Some(v) => return Err(ctx.err(format!("description = {v}: must be a string"))),
-            None => None,
-        };
+        let (name, system, description) = parse_header(&ctx, &doc)?;
         let section = |key: &str| -> Result<Table, SpecError> {
             match doc.get(key) {
                 None => Ok(Table::new()),
@@ -260,70 +334,40 @@ impl Spec {
             let x = ctx.number(&format!("[params] {k}"), v)?;
             set_param(&ctx, &mut params, &mut run, "[params] ", k, x)?;
         }
-        let mut seed_from_previous = false;
-        let mut both_directions = false;
-        let rtab = section("run")?;
-        let mut run_keys: Vec<&str> = RunSettings::NAMES.to_vec();
-        run_keys.extend(["seed_from_previous", "direction"]);
-        for (k, v) in &rtab {
-            if k == "seed_from_previous" {
-                seed_from_previous =
-                    v.as_bool().ok_or_else(|| ctx.err(format!("[run] seed_from_previous = {v}: must be true or false")))?;
-                continue;
-            }
-            if k == "direction" {
-                both_directions = match v.as_str() {
-                    Some("listed") => false,
-                    Some("both") => true,
-                    _ => {
-                        return Err(ctx.err(format!(
-                            "[run] direction = {v}: allowed: \"listed\" (the first axis in its order) or \"both\" \
-                             (as listed, then reversed); for a down-sweep alone write a descending axis \
-                             {{ from = 4.0, to = 0.5, step = -0.01 }}"
-                        )))
-                    }
-                };
-                continue;
-            }
-            if !RunSettings::NAMES.contains(&k.as_str()) {
-                return Err(ctx.unknown("[run] ", k, &run_keys));
-            }
-            let x = ctx.number(&format!("[run] {k}"), v)?;
-            set_param(&ctx, &mut params, &mut run, "[run] ", k, x)?;
-        }
-        let mut outputs = Outputs::default();
-        for (k, v) in &section("outputs")? {
-            let key = format!("[outputs] {k}");
-            let as_bool = || v.as_bool().ok_or_else(|| ctx.err(format!("{key} = {v}: must be true or false")));
-            let as_count = |max: u32| -> Result<u32, SpecError> {
-                match v {
-                    Value::Integer(i) if *i >= 0 && *i <= max as i64 => Ok(*i as u32),
-                    _ => Err(ctx.err(format!("{key} = {v}: must be a whole number in [0, {max}]"))),
-                }
-            };
-            match k.as_str() {
-                "lyapunov" => outputs.lyapunov = as_bool()?,
-                "poincare" => outputs.poincare = as_bool()?,
-                "spectrum" => outputs.spectrum = as_bool()?,
-                "tables" => outputs.tables = as_bool()?,
-                "floquet" => outputs.floquet = as_bool()?,
-                "lyapunov_spectrum" => outputs.lyapunov_spectrum = as_count(18)?,
-                "trajectory" => outputs.trajectory = as_count(1 << 16)?,
-                "spectrum_max" => {
-                    let x = ctx.number(&key, v)?;
-                    if x <= 0.0 {
-                        return Err(ctx.err(format!("{key} = {x}: must be > 0")));
-                    }
-                    outputs.spectrum_max = x;
-                }
-                _ => return Err(ctx.unknown("[outputs] ", k, &OUTPUT_KEYS)),
-            }
-        }
+        let (seed_from_previous, both_directions) = parse_run(&ctx, &section("run")?, &mut params, &mut run)?;
+        let outputs = parse_outputs(&ctx, &section("outputs")?)?;
         let axes = parse_grid(&ctx, &section("grid")?, &ptab)?;
         let refine = match doc.get("refine") {
             None => None,
             Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes)?),
         };
+        let spec = Spec {
+            path: path.to_path_buf(),
+            name,
+            system,
+            description,
+            params,
+            run,
+            seed_from_previous,
+            both_directions,
+            axes,
+            outputs,
+            text: text.to_string(),
+            hash: text_hash(text),
+            profile,
+            refine,
+        };
+        spec.check_together(&ctx)?;
+        // The fixed part must be valid on its own (an axis may still fix a bad default).
+        spec.check_fixed(&ctx)?;
+        Ok(spec)
+    }
+
+    /// What the tables allow only together: a chain's direction, initial-condition axes,
+    /// the trajectory against the step count.
+    fn check_together(&self, ctx: &Ctx) -> Result<(), SpecError> {
+        let Spec { both_directions, seed_from_previous, axes, outputs, run, .. } = self;
+        let (both_directions, seed_from_previous) = (*both_directions, *seed_from_previous);
         if both_directions && !seed_from_previous {
             return Err(ctx.err(
                 "[run] direction = \"both\" runs a seed_from_previous chain up and down the first axis: set [run] seed_from_previous = true (without it both directions are the same jobs)",
@@ -352,25 +396,7 @@ impl Spec {
                 outputs.trajectory, run.steps_per_period
             )));
         }
-        let spec = Spec {
-            path: path.to_path_buf(),
-            name,
-            system,
-            description,
-            params,
-            run,
-            seed_from_previous,
-            both_directions,
-            axes,
-            outputs,
-            text: text.to_string(),
-            hash: text_hash(text),
-            profile,
-            refine,
-        };
-        // The fixed part must be valid on its own (an axis may still fix a bad default).
-        spec.check_fixed(&ctx)?;
-        Ok(spec)
+        Ok(())
     }
 
     fn check_fixed(&self, ctx: &Ctx) -> Result<(), SpecError> {

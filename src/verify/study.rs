@@ -97,33 +97,7 @@ pub(super) fn verify_study(
     for extra in present {
         problems.push(format!("{extra}: not recorded in study.json (an extra file)"));
     }
-    // each directory's manifest, then the provenance they give
-    let mut manifests = Vec::new();
-    for d in &st.directories {
-        let dir = root.join(&d.name);
-        match (Manifest::read(&dir), hash_file(&dir.join(Manifest::FILE), &stop)) {
-            (Ok(Some(m)), Ok(Ok((_, sha)))) => {
-                if sha != d.manifest_sha256 {
-                    problems.push(format!(
-                        "{}/manifest.json: changed (SHA-256 {}…, study.json records {}…)",
-                        d.name,
-                        short(&sha),
-                        short(&d.manifest_sha256)
-                    ));
-                }
-                manifests.push(m);
-            }
-            (Err(e), _) => problems.push(format!("{}/: {e}", d.name)),
-            _ => problems.push(format!("{}/: no manifest.json, but study.json lists the directory", d.name)),
-        }
-    }
-    if manifests.len() == st.directories.len() {
-        match std::fs::read_to_string(root.join(ResultsDir::PROVENANCE)) {
-            Ok(t) if t == study_provenance(&st, &manifests) => {}
-            Ok(_) => problems.push("PROVENANCE.md: differs from the one study.json and the manifests give".into()),
-            Err(e) => problems.push(format!("PROVENANCE.md: missing or unreadable ({e})")),
-        }
-    }
+    let manifests = check_manifests(root, &st, &stop, &mut problems);
     say(&format!(
         "study     {ok_files} of {} included files match study.json; {} directory manifests checked",
         st.files.len(),
@@ -164,4 +138,36 @@ pub(super) fn verify_study(
         ));
     }
     Ok(out)
+}
+
+/// Each directory's manifest against the SHA-256 study.json records, then the study's
+/// PROVENANCE.md against the one they give: the manifests read.
+fn check_manifests(root: &Path, st: &Study, stop: &dyn Fn() -> Option<i32>, problems: &mut Vec<String>) -> Vec<Manifest> {
+    let mut manifests = Vec::new();
+    for d in &st.directories {
+        let dir = root.join(&d.name);
+        match (Manifest::read(&dir), hash_file(&dir.join(Manifest::FILE), stop)) {
+            (Ok(Some(m)), Ok(Ok((_, sha)))) => {
+                if sha != d.manifest_sha256 {
+                    problems.push(format!(
+                        "{}/manifest.json: changed (SHA-256 {}…, study.json records {}…)",
+                        d.name,
+                        short(&sha),
+                        short(&d.manifest_sha256)
+                    ));
+                }
+                manifests.push(m);
+            }
+            (Err(e), _) => problems.push(format!("{}/: {e}", d.name)),
+            _ => problems.push(format!("{}/: no manifest.json, but study.json lists the directory", d.name)),
+        }
+    }
+    if manifests.len() == st.directories.len() {
+        match std::fs::read_to_string(root.join(ResultsDir::PROVENANCE)) {
+            Ok(t) if t == study_provenance(st, &manifests) => {}
+            Ok(_) => problems.push("PROVENANCE.md: differs from the one study.json and the manifests give".into()),
+            Err(e) => problems.push(format!("PROVENANCE.md: missing or unreadable ({e})")),
+        }
+    }
+    manifests
 }
