@@ -3,8 +3,8 @@
 //! backlash, tooth friction, flash temperature and wear). `../shared/MODEL.md` is the
 //! specification; every function names the section it implements.
 
-// Every public item of these rooms has a doc comment; `model` and `plot` are not yet
-// (issue 12's closing note lists what is left).
+// Every public item of these rooms has a doc comment; `model`, `plot` and `report` are
+// not documented item by item yet.
 #[warn(missing_docs)]
 pub mod integrate;
 #[warn(missing_docs)]

@@ -66,7 +66,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
     let job = JobInput { job_id, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0 };
-    // One job fills one lane: it runs scalar at every width (issue 26; in an 8-lane
+    // One job fills one lane: it runs scalar at every width (in an 8-lane
     // AVX-512 batch it took 2.8× longer, the other lanes computing for nothing).
     let kernel = lanes.kernel_for(1, 1);
     let r = match run_jobs(std::slice::from_ref(&job), kernel).pop().expect("one job") {

@@ -1,4 +1,4 @@
-//! Floquet multipliers of an n-period map (issue 25): the monodromy matrix M = ∂Pⁿ/∂s
+//! Floquet multipliers of an n-period map: the monodromy matrix M = ∂Pⁿ/∂s
 //! of the Poincaré map P (one forcing period, τ → τ + T̄) iterated n times from a state
 //! on the section, and its eigenvalues. M's columns are the tangent vectors e_1 … e_d
 //! carried over the n periods by the production [`Rk4`] with the exact Jacobian–vector

@@ -1,5 +1,4 @@
-//! Lanes: `L` jobs of one [`LaneSystem`] advanced together, one per SIMD lane (issues 14
-//! and 26).
+//! Lanes: `L` jobs of one [`LaneSystem`] advanced together, one per SIMD lane.
 //!
 //! A job's pipeline (`job::run_job_with`, or any loop of [`super::Rk4::period_with`]) is
 //! one `async` function: every RK4 step goes through a [`StepEngine`]. On the lane engine

@@ -64,7 +64,7 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     let start = job.initial.unwrap_or_else(|| model.initial_state());
     // A seeded System I job continues its predecessor in System I; a seeded System II or
     // III job runs its System I from its own start (for its tables) and continues its
-    // predecessor in System II or III (issue 29).
+    // predecessor in System II or III.
     let (s, n0) = match (job.system, job.seed) {
         (System::I, Some(seed)) => (seed.state, seed.period),
         _ => (start, 0),

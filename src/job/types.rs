@@ -105,7 +105,7 @@ pub struct Outputs {
     pub tables: bool,
     /// > 0: that many state samples per period of the recorded window
     pub trajectory: u32,
-    /// Floquet multipliers of the n-period map of a periodic row (issue 25); not written
+    /// Floquet multipliers of the n-period map of a periodic row; not written
     /// to a manifest when off, so specs without it keep their manifests
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub floquet: bool,
@@ -200,19 +200,19 @@ pub struct JobInput {
     pub outputs: Outputs,
     /// System I's start state instead of section 6's initial state (the x0_* axes)
     pub initial: Option<State>,
-    /// with seed_from_previous: where the job continues its predecessor (issue 29). The
+    /// with seed_from_previous: where the job continues its predecessor. The
     /// continued stage (System II or III; System I in a System I job) starts from the
     /// predecessor's final state at the mesh period the predecessor ended at; a System II
     /// or III job's System I still runs from `initial` at period 0, for its tables.
     pub seed: Option<Seed>,
     /// the way its seed_from_previous chain walks the first axis (`None` outside chains)
     pub direction: Option<Direction>,
-    /// the `[refine]` level that made the job (0: the grid; issue 24)
+    /// the `[refine]` level that made the job (0: the grid)
     pub level: u32,
 }
 
 /// Where a `seed_from_previous` job starts: its predecessor's final state, at the mesh
-/// period its predecessor ended at (issue 29). Every non-autonomous term of the model is
+/// period its predecessor ended at. Every non-autonomous term of the model is
 /// a function of the mesh cycle count τ/T̄ = n + (k + c)/N_s (sections 4, 6 and 10: the
 /// mesh phase Ω·τ, the fractal cosines 2π·γⁿ·τ/T̄, the shaft angles Ω1·τ and Ω2·τ), so
 /// starting at the predecessor's period count continues its forcing where it ended, even
@@ -342,9 +342,9 @@ pub struct JobResult {
     pub top_lyapunov_err: Option<f64>,
     /// the first k exponents, largest first (1/τ)
     pub lyapunov_spectrum: Option<Vec<f64>>,
-    /// the motion of the recorded window (issue 13)
+    /// the motion of the recorded window
     pub motion: Regime,
-    /// spread(n) of the recorded Poincaré points for n = 1 … max_period (issue 25)
+    /// spread(n) of the recorded Poincaré points for n = 1 … max_period
     pub spreads: Vec<f64>,
     /// the Floquet multipliers of a periodic row's n-period map, largest modulus first
     pub floquet: Option<Vec<crate::integrate::floquet::Multiplier>>,

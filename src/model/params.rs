@@ -239,7 +239,7 @@ named_struct! {
         N_w: u32 = 64,
         /// seed of the Lyapunov tangent vector generator (section 11)
         lyapunov_seed: u64 = 1,
-        /// largest period n the motion classifier looks for (issue 13)
+        /// largest period n the motion classifier looks for
         max_period: u32 = 32,
         /// largest distance between Poincaré points n periods apart of an nT-periodic response (state units: b_c, c_b, per τ)
         motion_tol: f64 = MOTION_TOL,

@@ -2,7 +2,7 @@
 //!
 //! - [`Real`]: a real number or a batch of them, the type of every parameter, time term
 //!   and phase term: `f64` for one job, [`F64x`] for `L` jobs advanced together (one per
-//!   SIMD lane, issue 14).
+//!   SIMD lane).
 //! - [`Scalar`]: what the state is made of: a [`Real`] itself for the trajectory, or a
 //!   [`Dual`] over it for the exact Jacobian–vector product (section 11's tangent).
 //!

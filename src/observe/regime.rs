@@ -1,4 +1,4 @@
-//! Motion-state classification of a recorded Poincaré sequence (issue 13): which motion
+//! Motion-state classification of a recorded Poincaré sequence: which motion
 //! a job settled on — nT-periodic (and which n), quasi-periodic (quasi-n-periodic),
 //! chaotic — from three indicators that do not need each other:
 //!

@@ -1,4 +1,4 @@
-//! The transition finder (issue 25): along one line of a parameter, every pair of
+//! The transition finder: along one line of a parameter, every pair of
 //! neighbouring points whose motion verdicts differ, whose response jumps, or between
 //! which a Floquet multiplier crosses the unit circle is one transition, bracketed by
 //! the pair and typed by the evidence the two points carry. It is a pure function of
@@ -487,7 +487,7 @@ mod tests {
         }
     }
 
-    /// Issue 25: the period doublings of the logistic map, located by refining the
+    /// The period doublings of the logistic map, located by refining the
     /// brackets the finder reports (the 1-D rule of `[refine]`: the midpoint of every
     /// pair that differs, level after level) and typed by their multiplier through −1:
     /// r₁ = 3, r₂ = 1 + √6, r₃ = 3.544090, r₄ = 3.564407, r₅ = 3.568759, and the ratio of

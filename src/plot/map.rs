@@ -128,7 +128,7 @@ impl Ctx<'_> {
 
 /// The cell of each of `jobs` along the grid column `c`: halfway to its neighbours among
 /// the jobs' values of `c` (as wide on the outer side as on the inner). With `[refine]`
-/// (issue 24), a job of level L on a refined axis stands for the cell of the grid's
+///, a job of level L on a refined axis stands for the cell of the grid's
 /// spacing / 2^L around it, so refined runs draw as a quadtree (small cells along the
 /// boundaries, drawn after the coarse ones they cover); the chart's edges are half the
 /// finest spacing beyond the axis's first and last values. `gearsweep plot --kind map`

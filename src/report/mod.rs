@@ -1,5 +1,5 @@
 //! `gearsweep report DIR`: one self-contained, interactive HTML page of a results
-//! directory (issue 28). This module writes data and a template, nothing more: the page
+//! directory. This module writes data and a template, nothing more: the page
 //! (`assets/report/report.js`) draws with uPlot, vendored under `assets/report/uplot/`
 //! with its licence, and every script, style and datum is inline, so the file opens
 //! anywhere without a network.

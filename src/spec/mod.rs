@@ -60,7 +60,7 @@ pub struct Spec {
     /// the parameter profile the spec names (`profile = "paper"`), with its values
     pub profile: Option<ProfileUse>,
     /// `[refine]`: halve intervals or cells of the leading range axes where neighbours
-    /// disagree (issue 24)
+    /// disagree
     pub refine: Option<Refine>,
 }
 
@@ -410,11 +410,6 @@ impl Spec {
             }
         }
         Ok(())
-    }
-
-    /// Number of jobs: the product of the axis lengths (1 without axes).
-    pub fn job_count(&self) -> u64 {
-        self.axes.iter().map(|a| a.len() as u64).product()
     }
 }
 

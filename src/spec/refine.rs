@@ -1,4 +1,4 @@
-//! The `[refine]` table of a spec (issue 24): how many times the intervals (1-D) or
+//! The `[refine]` table of a spec: how many times the intervals (1-D) or
 //! cells (2-D) of the leading range axes may be halved where neighbours disagree, and
 //! on which runs columns they must agree.
 

@@ -89,7 +89,7 @@ pub struct Manifest {
     /// `None` in a manifest written before checksums existed (2026-12-15)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub files: Option<Vec<FileSum>>,
-    /// `[refine]` (issue 24): jobs per level, level 0 first, of the levels planned; a
+    /// `[refine]`: jobs per level, level 0 first, of the levels planned; a
     /// shard of level k records the counts of levels 0 … k
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub levels: Option<Vec<u64>>,

@@ -12,7 +12,7 @@ use crate::observe::regime::Motion;
 /// once its runs file exists).
 pub const TABLES: [&str; 6] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "runs"];
 
-/// The table derived from the runs rows once a run or merge is whole (issue 25).
+/// The table derived from the runs rows once a run or merge is whole.
 pub const DERIVED: &str = "bifurcations";
 
 /// Every table file a results directory may hold: [`TABLES`], then [`DERIVED`].

@@ -201,7 +201,7 @@ const RUNS_RESULTS: [Column; 49] = [
         "initial_period",
         Kind::U64,
         "",
-        "the mesh period the job's trajectory started at: 0, or with seed_from_previous its predecessor's final_period (System II or III, or a System I job, continue there; issue 29)",
+        "the mesh period the job's trajectory started at: 0, or with seed_from_previous its predecessor's final_period (System II or III, or a System I job, continue there)",
         "",
     ),
     f("rms_xh", "", "RMS of Xh over the recorded steps", "RMS of Xh"),
@@ -310,7 +310,7 @@ fn build_bifurcations() -> TableSchema {
     let s = |name, doc| col(name, Kind::Str, "", doc, "");
     TableSchema {
         name: "bifurcations",
-        doc: "one row per transition between neighbouring points of a line of the first axis (issue 25; derived from runs at compaction and merge)",
+        doc: "one row per transition between neighbouring points of a line of the first axis (derived from runs at compaction and merge)",
         columns: vec![
             s("axis", "the first axis's parameter: the line runs along it"),
             s("at", "the other axes' values on this line, as `name = value` (empty for a 1-D sweep)"),

@@ -1,4 +1,4 @@
-//! `bifurcations.parquet` (issue 25): the transitions of a whole run, derived from its
+//! `bifurcations.parquet`: the transitions of a whole run, derived from its
 //! runs rows alone when it is compacted or merged. The lines are the runs of the first
 //! axis at each value of the other axes and each direction, with every point a
 //! refinement added; [`crate::observe::transitions`] finds and types the transitions

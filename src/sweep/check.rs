@@ -1,5 +1,5 @@
 //! The completeness and consistency of a results directory, checked without re-running
-//! anything (issue 23). One function, [`check_dir`], that `verify` runs first, `merge`
+//! anything. One function, [`check_dir`], that `verify` runs first, `merge`
 //! runs on every input before it reads a row, `archive` runs before it packs and
 //! `inspect` runs before it counts:
 //!
@@ -193,7 +193,7 @@ fn stored_plan(m: &Manifest, problems: &mut Vec<String>) -> Option<Plan> {
 }
 
 /// With `[refine]`: the plan of every level the stored rows plan, checked against the
-/// manifest's `levels` (issue 24), and the jobs the directory must hold. A whole run
+/// manifest's `levels`, and the jobs the directory must hold. A whole run
 /// re-derives every level from its rows; a shard of level 0 holds the grid's share; a
 /// shard of level k ≥ 1 holds that level's share of the counts it records (its points
 /// are re-derived when it is merged with its base). Without `[refine]`: the plan as is.

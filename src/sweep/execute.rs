@@ -51,9 +51,9 @@ pub struct RunOptions {
     pub force: bool,
     /// (K, N): run the jobs with job_id % N == K (chains with seed_from_previous)
     pub shard: Option<(u64, u64)>,
-    /// jobs advanced together per thread (issue 14; results do not depend on it)
+    /// jobs advanced together per thread (results do not depend on it)
     pub lanes: Lanes,
-    /// `--level k --base DIR`: run level k's share, planned from the base (issue 24)
+    /// `--level k --base DIR`: run level k's share, planned from the base
     pub level: Option<LevelRun>,
 }
 
@@ -432,7 +432,7 @@ fn spawn_workers(
     let stop = Arc::clone(stop);
     let done = Arc::clone(done);
     let threads = opts.threads;
-    // no batch wider than its thread's share of the chains left (issue 26)
+    // no batch wider than its thread's share of the chains left
     let todo = (0..units.slots()).filter(|&slot| !units.ids(&plan, slot).iter().all(|id| done.contains(id))).count();
     let kernel = opts.lanes.kernel_for(todo as u64, threads);
     Ok(std::thread::spawn(move || {

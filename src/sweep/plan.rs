@@ -25,7 +25,7 @@ pub struct Plan {
     /// number of jobs of the grid (twice `grid` with `direction = "both"`: the reversed
     /// chains' jobs are `grid` … `2·grid − 1`); with `[refine]`, of level 0
     pub count: u64,
-    /// `[refine]`: the levels 1, 2, … planned so far from stored rows (issue 24)
+    /// `[refine]`: the levels 1, 2, … planned so far from stored rows
     levels: Arc<Vec<Level>>,
 }
 
@@ -277,7 +277,7 @@ impl Plan {
     }
 }
 
-/// `[refine]`: the levels after the grid (issue 24).
+/// `[refine]`: the levels after the grid.
 impl Plan {
     /// The level-0 axis lengths, first slowest.
     pub fn lens(&self) -> &[u64] {

@@ -109,7 +109,7 @@ pub struct SlurmSetup {
     /// the merge job's Slurm job id, once submitted
     pub merge_job: Option<String>,
     /// `[refine]`: the array and merge scripts of levels 1 … K, with their job ids once
-    /// submitted (issue 24)
+    /// submitted
     pub levels: Vec<LevelJobs>,
 }
 

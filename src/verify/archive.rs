@@ -2,7 +2,7 @@
 //! manifest, every table it records, the spec as `spec.toml`, the figures under
 //! `plots/` and a generated `PROVENANCE.md` — or of a whole study: several results
 //! directories and the files a user names (scripts, notes), with one `study.json` index
-//! and one `PROVENANCE.md` (issue 23). Streamed (one 1 MiB block in memory); every
+//! and one `PROVENANCE.md`. Streamed (one 1 MiB block in memory); every
 //! directory is checked for completeness and consistency ([`check_dir`]) before anything
 //! is written, and every table against its recorded SHA-256 again on the way in; written
 //! under a temporary name and renamed when complete. Entries have fixed owners, modes
@@ -440,7 +440,7 @@ fn append_dir(
             stack.extend(subdirs.into_iter().rev());
         }
     }
-    // The report page, if `gearsweep report` wrote one (issue 28).
+    // The report page, if `gearsweep report` wrote one.
     let page = dir.join(ResultsDir::REPORT);
     if page.is_file() {
         let len = page.metadata().map_err(|x| ArchiveError::Failed(format!("{}: {x}", page.display())))?.len();

@@ -27,7 +27,7 @@ pub(super) struct StoredRuns {
     pub(super) ids: Vec<u64>,
     pub(super) not_ok: Vec<u64>,
     pub(super) elapsed: HashMap<u64, f64>,
-    /// links of consecutive chain jobs checked (issue 29)
+    /// links of consecutive chain jobs checked
     pub(super) links: u64,
     /// links whose seed is not the predecessor's end
     pub(super) link_problems: Vec<String>,
@@ -110,7 +110,7 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
             if seeds.period.is_none() || seeds.last_period.is_none() {
                 if r.link_problems.is_empty() {
                     r.link_problems.push(
-                        "runs.parquet: no initial_period or final_period column (a table from before issue 29): the chains' links cannot be checked".into(),
+                        "runs.parquet: no initial_period or final_period column (a table of an older gearsweep): the chains' links cannot be checked".into(),
                     );
                 }
                 continue;
@@ -118,7 +118,7 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
             let key = plan.run_key(id);
             let start = seeds.start(i);
             if let Some(seed) = plan.point(id).and_then(|p| p.seed) {
-                // a refinement job starts from the end of the point its plan names (issue 24)
+                // a refinement job starts from the end of the point its plan names
                 r.links += 1;
                 let ok = matches!(&start, Some(s) if same_seed(s, &seed.1));
                 if !ok && r.link_problems.len() < MAX_SHOWN {
@@ -147,7 +147,7 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
 }
 
 /// The stored start of every picked job that is not the first of its chain: what its
-/// re-run starts from (its row's `initial_state` and `initial_period`; issue 29).
+/// re-run starts from (its row's `initial_state` and `initial_period`).
 fn stored_seeds(path: &Path, plan: &Plan, picked: &BTreeSet<u64>) -> Result<HashMap<u64, Seed>, String> {
     let mut out = HashMap::new();
     if !plan.spec.seed_from_previous {

@@ -1,4 +1,4 @@
-//! `verify` of a study (issue 23): an archive made by `gearsweep archive DIR… --out
+//! `verify` of a study: an archive made by `gearsweep archive DIR… --out
 //! study.tar.zst`, or its unpacked folder. Its `study.json` against what the folder
 //! holds (each directory's manifest by SHA-256, each included file by size and SHA-256,
 //! nothing unrecorded), its `PROVENANCE.md` against the one the records give, and then

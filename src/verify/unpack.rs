@@ -3,7 +3,7 @@
 //! (one results directory) or `study.json` (a study), and after it only the entries
 //! those record (plus `spec.toml`, `PROVENANCE.md` and figures under `plots/`), each at
 //! most its recorded size, copied in 1 MiB blocks with a stop check between them, the
-//! total at most [`MAX_RATIO`] times the archive (issue 23).
+//! total at most [`MAX_RATIO`] times the archive.
 
 use super::format::{Study, MAX_ENTRIES, MAX_FIGURE, MAX_FIGURES, MAX_INDEX, MAX_RATIO, MIN_UNPACK};
 use super::TempDir;
