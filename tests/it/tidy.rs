@@ -274,11 +274,50 @@ fn no_function_runs_past_120_lines_without_saying_why() {
                 let x = x.trim_start();
                 x.starts_with("//") || x.starts_with("#[")
             });
-            if !above.into_iter().any(|x| x.contains(ONE_UNIT)) {
+            if !above.into_iter().any(|x| x.to_lowercase().contains(ONE_UNIT)) {
                 let name: String = name.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
                 long.push(format!("{}:{} fn {name}: {} lines", path.strip_prefix(src()).unwrap().display(), i + 1, len + 1));
             }
         }
     }
     assert!(long.is_empty(), "functions over {MAX_FN_LINES} lines with no `{ONE_UNIT}` comment above them: {long:#?}");
+}
+
+#[test]
+fn the_guide_lists_every_section_it_has() {
+    let guide = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/GUIDE.md")).unwrap();
+    // GitHub's anchor of a heading: lower case, spaces to '-', punctuation but '-' and '_' dropped
+    let anchor = |h: &str| -> String {
+        h.trim()
+            .to_lowercase()
+            .chars()
+            .filter(|c| c.is_alphanumeric() || *c == ' ' || *c == '-' || *c == '_')
+            .map(|c| if c == ' ' { '-' } else { c })
+            .collect()
+    };
+    let sections: Vec<String> = guide.lines().filter_map(|l| l.strip_prefix("## ")).map(anchor).collect();
+    let listed: Vec<String> = guide
+        .lines()
+        .filter(|l| l.starts_with("- ["))
+        .filter_map(|l| l.split("](#").nth(1))
+        .map(|r| r.trim_end_matches(')').to_string())
+        .collect();
+    assert_eq!(listed, sections, "docs/GUIDE.md's contents must list its ## sections, in order");
+}
+
+#[test]
+fn reliability_lists_the_top_level_keys_the_parser_allows() {
+    let dir = crate::common::tmp("tidy_keys");
+    let spec = dir.join("bad.toml");
+    std::fs::write(&spec, "name = \"k\"\nsystem = \"II\"\ngrdi = 1\n").unwrap();
+    let (code, _, err) = crate::common::run(&["plan", spec.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    let allowed = |t: &str| {
+        t.split("allowed: ").nth(1).map(|s| s.split([' ', '`']).filter(|w| !w.is_empty()).collect::<Vec<_>>().join(" "))
+    };
+    let from_code = allowed(err.lines().find(|l| l.contains("unknown key grdi")).expect("the parser names the key")).unwrap();
+    let rel = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/RELIABILITY.md")).unwrap();
+    let line = rel.lines().find(|l| l.starts_with("| unknown top-level key")).expect("RELIABILITY.md has the unknown-key row");
+    let doc = allowed(line.split(" | ").nth(2).unwrap()).unwrap();
+    assert_eq!(doc, from_code, "docs/RELIABILITY.md's list of top-level keys must be the parser's");
 }
