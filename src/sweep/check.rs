@@ -313,11 +313,22 @@ pub fn hash_file(path: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Result<(
     Ok(Ok((n, hex(&h.finalize()))))
 }
 
+/// A manifest without checksums: an engine before 1.0 wrote none, and without them no
+/// table can be vouched for, so it is refused with the command that re-runs it.
+fn no_checksums(m: &Manifest, dir: &Path) -> String {
+    format!(
+        "manifest.json: records no checksums (an older gearsweep, {} at commit {}, or an edit), so no table can be checked; re-run it with this gearsweep: gearsweep run SPEC --out {} --force",
+        m.engine_version,
+        short(&m.git_commit),
+        crate::store::manifest::shell_quote(&dir.display().to_string())
+    )
+}
+
 fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option<i32>) -> Result<(), CheckError> {
     let m = &c.manifest;
     let mut problems = Vec::new();
     let Some(files) = &m.files else {
-        c.lines.push("files     NOT CHECKED: manifest.json records no checksums (written by a gearsweep from before 2026-12-15); the rows are still re-derived".into());
+        c.problems.push(no_checksums(m, dir));
         return Ok(());
     };
     let (mut ok, mut bytes) = (0usize, 0u64);

@@ -82,13 +82,7 @@ fn check_inputs(dirs: &[PathBuf], stop: &dyn Fn() -> Option<i32>) -> Result<Vec<
         let m = checked.manifest.clone();
         if m.spec_hash != text_hash(&m.spec_toml) {
             return Err(RunError::Usage(format!(
-                "{}: its spec hash does not match its spec under this engine's plan order; rerun it with this gearsweep",
-                d.display()
-            )));
-        }
-        if m.files.is_none() {
-            return Err(RunError::Usage(format!(
-                "{}: manifest.json records no checksums, so its tables cannot be checked before they are merged; rerun it with this gearsweep",
+                "{}: its spec hash does not match its spec under this engine's plan order (an older gearsweep took grid axes in alphabetical order); rerun it with this gearsweep",
                 d.display()
             )));
         }

@@ -113,12 +113,6 @@ pub fn write_archive(
             CheckError::Usage(m) => ArchiveError::Usage(m),
             CheckError::Interrupted(s) => ArchiveError::Interrupted(s),
         })?;
-        if c.manifest.files.is_none() {
-            return Err(ArchiveError::Usage(format!(
-                "{}: manifest.json records no checksums (written by a gearsweep from before 2026-12-15); rerun the spec with this gearsweep, or merge the shards again, before archiving",
-                d.display()
-            )));
-        }
         if !c.problems.is_empty() {
             return Err(ArchiveError::Failed(c.refusal(d, "nothing was archived")));
         }

@@ -267,7 +267,7 @@ fn no_function_runs_past_120_lines_without_saying_why() {
             let Some(name) = t.strip_prefix("fn ") else { continue };
             let close = format!("{indent}}}");
             let Some(len) = lines[i..].iter().position(|x| x.starts_with(&close) && x.len() == close.len()) else { continue };
-            if len + 1 <= MAX_FN_LINES {
+            if len < MAX_FN_LINES {
                 continue;
             }
             let above = lines[..i].iter().rev().take_while(|x| {

@@ -270,23 +270,23 @@ fn another_engine_is_named_first_and_still_compared() {
 }
 
 #[test]
-fn a_manifest_from_before_checksums_says_so_and_is_still_rederived() {
+fn a_manifest_without_checksums_is_refused_with_the_command_that_reruns_it() {
     let d = copy_of("verify-old");
     edit_manifest(&d, |m| {
         m.as_object_mut().unwrap().remove("files");
         m.as_object_mut().unwrap().remove("command");
     });
     let (c, o, _) = verify(&[d.to_str().unwrap()]);
-    assert_eq!(c, 0, "{o}");
-    assert!(o.contains("files     NOT CHECKED: manifest.json records no checksums"), "{o}");
-    assert!(o.contains("identical bit for bit"), "{o}");
-    rewrite_value(&d, "runs", "rms_xh", 0, |x| -x, false);
-    let (c, o, _) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 1, "{o}");
-    assert!(o.contains("job 0, runs.parquet, column rms_xh"), "{o}");
-    // and such a directory is not archived: its tables cannot be vouched for
+    assert!(o.contains("DIFFERENT manifest.json: records no checksums"), "{o}");
+    assert!(o.contains("gearsweep run SPEC --out"), "{o}");
+    // such a directory is neither archived nor merged: its tables cannot be vouched for
     let (c, _, e) = run(&["archive", d.to_str().unwrap(), "--out", d.with_extension("tar.zst").to_str().unwrap()]);
-    assert_eq!(c, 2, "{e}");
+    assert_eq!(c, 1, "{e}");
+    assert!(e.contains("records no checksums"), "{e}");
+    assert!(!d.with_extension("tar.zst").exists());
+    let (c, _, e) = run(&["merge", d.to_str().unwrap(), "--out", d.with_extension("merged").to_str().unwrap()]);
+    assert_eq!(c, 1, "{e}");
     assert!(e.contains("records no checksums"), "{e}");
 }
 
