@@ -3,7 +3,6 @@
 //! written before it existed, the same table derived from its runs rows.
 
 use super::*;
-use arrow_array::cast::AsArray;
 use arrow_array::{Array, RecordBatch};
 use gearsweep::observe::transitions::Kind;
 use gearsweep::store::dir::ResultsDir;
@@ -62,8 +61,9 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
 }
 
 fn print_table(b: &RecordBatch, kind: Option<&str>, reasons: bool) {
-    let s = |n: &str| b.column_by_name(n).and_then(|c| c.as_string_opt::<i32>()).cloned();
-    let f = |n: &str| b.column_by_name(n).and_then(|c| c.as_primitive_opt::<arrow_array::types::Float64Type>()).cloned();
+    let view = gearsweep::store::view::View::new("bifurcations", b);
+    let s = |n: &str| view.str_opt(n).cloned();
+    let f = |n: &str| view.f64_opt(n).cloned();
     let (Some(axis), Some(at), Some(dir), Some(kinds), Some(sa), Some(sb), Some(reason)) =
         (s("axis"), s("at"), s("direction"), s("kind"), s("side_a"), s("side_b"), s("reason"))
     else {

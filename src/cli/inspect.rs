@@ -1,6 +1,7 @@
 //! `gearsweep inspect`: status counts and the ranges of the main columns of a results directory, or the state of a sharded run.
 
 use super::*;
+use gearsweep::store::view::View;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -14,7 +15,6 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
 }
 
 fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
-    use arrow_array::{Array, Float64Array, StringArray};
     use gearsweep::sweep::slurm::{shard_count, shard_state, ShardState};
     let rd = gearsweep::store::dir::ResultsDir::new(dir);
     let runs = rd.runs();
@@ -85,7 +85,8 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     if let Some(p) = stored.as_ref().and_then(|s| s.profile.as_ref()) {
         println!("profile   {} ({})", p.name, p.summary());
     }
-    if let Some(st) = b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()) {
+    let view = View::runs(&b);
+    if let Some(st) = view.str_opt("status") {
         let mut counts = std::collections::BTreeMap::<&str, u64>::new();
         for s in st.iter().flatten() {
             *counts.entry(s).or_default() += 1;
@@ -108,7 +109,7 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
         "elapsed_s",
     ] {
         let unit = runs_schema.column(col).map(|c| c.unit).unwrap_or("");
-        if let Some(a) = b.column_by_name(col).and_then(|c| c.as_any().downcast_ref::<Float64Array>()) {
+        if let Some(a) = view.f64_opt(col) {
             let v: Vec<f64> = a.iter().flatten().filter(|x| x.is_finite()).collect();
             if v.is_empty() {
                 println!("{col:<22} (none)");
@@ -123,12 +124,9 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
 
 /// The rows per motion (and period): "periodic 1T 40, periodic 2T 12, chaotic 3, …".
 fn motion_counts(b: &arrow_array::RecordBatch) {
-    use arrow_array::cast::AsArray;
     use arrow_array::Array;
-    let (Some(m), Some(n)) = (
-        b.column_by_name("motion").and_then(|c| c.as_string_opt::<i32>()),
-        b.column_by_name("motion_n").and_then(|c| c.as_primitive_opt::<arrow_array::types::UInt32Type>()),
-    ) else {
+    let view = View::runs(b);
+    let (Some(m), Some(n)) = (view.str_opt("motion"), view.u32_opt("motion_n")) else {
         return;
     };
     let mut counts = std::collections::BTreeMap::<(String, u32), u64>::new();
@@ -143,10 +141,9 @@ fn motion_counts(b: &arrow_array::RecordBatch) {
 
 /// The transitions per kind, from bifurcations.parquet.
 fn transition_counts(rd: &gearsweep::store::dir::ResultsDir) {
-    use arrow_array::cast::AsArray;
     let path = rd.table(gearsweep::store::rows::DERIVED);
     let Ok((b, _)) = gearsweep::store::read_parquet(&path) else { return };
-    let Some(k) = b.column_by_name("kind").and_then(|c| c.as_string_opt::<i32>()) else { return };
+    let Some(k) = View::new(gearsweep::store::rows::DERIVED, &b).str_opt("kind") else { return };
     let mut counts = std::collections::BTreeMap::<&str, u64>::new();
     for s in k.iter().flatten() {
         *counts.entry(s).or_default() += 1;

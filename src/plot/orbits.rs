@@ -101,13 +101,11 @@ impl Ctx<'_> {
     /// One marker per located transition of bifurcations.parquet between the drawn
     /// jobs, along the line's x, below the drawn points: a series per kind.
     fn transition_marks(&self, jobs: &[u64], xn: &str, drawn: &[Series]) -> PResult<Vec<Series>> {
-        use arrow_array::cast::AsArray;
-        let path = self.res.dir.join("bifurcations.parquet");
+        use crate::store::rows::DERIVED;
+        let path = crate::store::dir::ResultsDir::new(&self.res.dir).table(DERIVED);
         let Ok((b, _)) = crate::store::read_parquet(&path) else { return Ok(Vec::new()) };
-        let axis = b.column_by_name("axis").and_then(|c| c.as_string_opt::<i32>());
-        let kind = b.column_by_name("kind").and_then(|c| c.as_string_opt::<i32>());
-        let loc = b.column_by_name("located").and_then(|c| c.as_primitive_opt::<arrow_array::types::Float64Type>());
-        let ja = b.column_by_name("job_a").and_then(|c| c.as_primitive_opt::<arrow_array::types::UInt64Type>());
+        let v = crate::store::view::View::new(DERIVED, &b);
+        let (axis, kind, loc, ja) = (v.str_opt("axis"), v.str_opt("kind"), v.f64_opt("located"), v.u64_opt("job_a"));
         let (Some(axis), Some(kind), Some(loc), Some(ja)) = (axis, kind, loc, ja) else { return Ok(Vec::new()) };
         let shown: std::collections::HashSet<u64> = jobs.iter().copied().collect();
         let (lo, hi) = match super::draw::range(drawn.iter().flat_map(|s| s.points.iter().map(|p| p.1))) {

@@ -6,6 +6,7 @@ pub mod dir;
 pub mod manifest;
 pub mod rows;
 pub mod schema;
+pub mod view;
 
 use arrow_array::builder::{Float64Builder, ListBuilder};
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};

@@ -13,8 +13,9 @@
 use crate::model::STATE_NAMES;
 use crate::observe::regime::{resolution, same_attractor_at};
 use crate::store::dir::ResultsDir;
-use crate::store::{job_ids, read_batches, StoreError, TableWriter};
-use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array};
+use crate::store::view::View;
+use crate::store::{read_batches, StoreError, TableWriter};
+use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, UInt32Array};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
@@ -29,23 +30,18 @@ struct RunInfo {
     n: Option<u32>,
 }
 
-fn str_col<'a>(b: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a StringArray, StoreError> {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<StringArray>())
-        .ok_or_else(|| StoreError::at(path, format!("no string column {name}")))
-}
-
 fn read_runs(path: &Path) -> Result<BTreeMap<u64, RunInfo>, StoreError> {
     let mut out = BTreeMap::new();
     for b in read_batches(path, 8192)? {
         let b = b?;
-        let ids = job_ids(&b).map_err(|m| StoreError::at(path, m))?;
-        let status = str_col(&b, "status", path)?;
-        let motion = str_col(&b, "motion", path)?;
-        let n = b
-            .column_by_name("motion_n")
-            .and_then(|c| c.as_any().downcast_ref::<UInt32Array>())
-            .ok_or_else(|| StoreError::at(path, "no u32 column motion_n"))?;
+        let v = View::runs(&b);
+        let at = |m: String| StoreError::at(path, m);
+        let (ids, status, motion, n) = (
+            v.u64("job_id").map_err(at)?,
+            v.str("status").map_err(at)?,
+            v.str("motion").map_err(at)?,
+            v.u32("motion_n").map_err(at)?,
+        );
         for i in 0..b.num_rows() {
             let info = RunInfo {
                 ok: status.is_valid(i) && status.value(i) == "ok",
@@ -66,15 +62,10 @@ fn read_points(path: &Path) -> Result<BTreeMap<u64, Vec<[f64; 18]>>, StoreError>
     }
     for b in read_batches(path, 8192)? {
         let b = b?;
-        let ids = job_ids(&b).map_err(|m| StoreError::at(path, m))?;
-        let cols: Vec<&Float64Array> = STATE_NAMES
-            .iter()
-            .map(|n| {
-                b.column_by_name(n)
-                    .and_then(|c| c.as_any().downcast_ref::<Float64Array>())
-                    .ok_or_else(|| StoreError::at(path, format!("no f64 column {n}")))
-            })
-            .collect::<Result<_, _>>()?;
+        let v = View::new("poincare", &b);
+        let ids = v.u64("job_id").map_err(|m| StoreError::at(path, m))?;
+        let cols: Vec<&Float64Array> =
+            STATE_NAMES.iter().map(|n| v.f64(n).map_err(|m| StoreError::at(path, m))).collect::<Result<_, _>>()?;
         for i in 0..b.num_rows() {
             let mut p = [0.0; 18];
             for (k, c) in cols.iter().enumerate() {
@@ -164,7 +155,7 @@ pub(super) fn label_runs(plan: &Plan, dir: &ResultsDir) -> Result<(), StoreError
     let mut w = TableWriter::new(&runs, &meta);
     for b in read_batches(&runs, 8192)? {
         let b = b?;
-        let ids = job_ids(&b).map_err(|m| StoreError::at(&runs, m))?;
+        let ids = View::runs(&b).u64("job_id").map_err(|m| StoreError::at(&runs, m))?;
         let col: UInt32Array = (0..b.num_rows()).map(|i| labels.get(&ids.value(i)).copied().flatten()).collect();
         let at = b.schema().index_of("attractor").map_err(|e| StoreError::at(&runs, e))?;
         let mut cols: Vec<ArrayRef> = b.columns().to_vec();

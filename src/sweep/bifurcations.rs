@@ -10,9 +10,10 @@ use crate::observe::regime::Motion;
 use crate::observe::transitions::{find, parting, Kind, Sample};
 use crate::store::dir::ResultsDir;
 use crate::store::schema::bifurcations;
-use crate::store::{job_ids, read_batches, write_parquet, Columns, StoreError};
+use crate::store::view::View;
+use crate::store::{read_batches, write_parquet, Columns, StoreError};
 use arrow_array::cast::AsArray;
-use arrow_array::{Array, Float64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_array::{Array, Float64Array, RecordBatch};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -63,18 +64,12 @@ fn read_lines(spec: &Spec, runs: &Path) -> Result<BTreeMap<LineKey, Line>, Store
     let e = |m: String| StoreError::at(runs, m);
     for b in read_batches(runs, 8192)? {
         let b: RecordBatch = b?;
-        let f64s = |n: &str| -> Result<&Float64Array, StoreError> {
-            b.column_by_name(n).and_then(|c| c.as_primitive_opt()).ok_or_else(|| e(format!("no f64 column {n}")))
-        };
-        let strs = |n: &str| -> Result<&StringArray, StoreError> {
-            b.column_by_name(n).and_then(|c| c.as_string_opt()).ok_or_else(|| e(format!("no string column {n}")))
-        };
-        let u32s = |n: &str| -> Result<&UInt32Array, StoreError> {
-            b.column_by_name(n).and_then(|c| c.as_primitive_opt()).ok_or_else(|| e(format!("no u32 column {n}")))
-        };
-        let list =
-            |n: &str| b.column_by_name(n).and_then(|c| c.as_list_opt::<i32>()).ok_or_else(|| e(format!("no list column {n}")));
-        let ids = job_ids(&b).map_err(e)?;
+        let v = View::runs(&b);
+        let f64s = |n: &str| v.f64(n).map_err(e);
+        let strs = |n: &str| v.str(n).map_err(e);
+        let u32s = |n: &str| v.u32(n).map_err(e);
+        let list = |n: &str| v.list(n).map_err(e);
+        let ids = v.u64("job_id").map_err(e)?;
         let initial = list("initial_state")?;
         let value = |name: &str, i: usize| -> Result<f64, StoreError> {
             match initial_index(name) {
@@ -86,9 +81,7 @@ fn read_lines(spec: &Spec, runs: &Path) -> Result<BTreeMap<LineKey, Line>, Store
         let (period, groups, level) = (u32s("motion_n")?, u32s("motion_groups")?, u32s("level")?);
         let (lambda, response, mtol, ltol) = (f64s("top_lyapunov")?, f64s(RESPONSE)?, f64s("motion_tol")?, f64s("lyapunov_tol")?);
         let (spreads, fre, fim) = (list("poincare_spreads")?, list("floquet_re")?, list("floquet_im")?);
-        let floats = |l: &arrow_array::ListArray, i: usize| -> Option<Vec<f64>> {
-            l.is_valid(i).then(|| l.value(i).as_primitive::<arrow_array::types::Float64Type>().values().to_vec())
-        };
+        let floats = |l: &arrow_array::ListArray, i: usize| View::list_values(l, i);
         let opt = |a: &Float64Array, i: usize| a.is_valid(i).then(|| a.value(i));
         for i in 0..b.num_rows() {
             let x = value(&names[0], i)?;

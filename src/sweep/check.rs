@@ -25,8 +25,9 @@ use crate::spec::{text_hash, Spec};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, short, Manifest};
 use crate::store::rows::{FILES, TABLES};
+use crate::store::view::View;
 use crate::store::{job_ids, read_meta};
-use arrow_array::{Array, StringArray};
+use arrow_array::Array;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ProjectionMask;
 use std::collections::{BTreeMap, HashSet};
@@ -505,7 +506,7 @@ fn scan_ids(
             Ok(i) => i,
             Err(e) => return Ok(Err(e)),
         };
-        let status = batch.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>());
+        let status = if with_status { View::runs(&batch).str_opt("status") } else { None };
         if with_status && status.is_none() {
             return Ok(Err("its status column is not text".into()));
         }

@@ -23,8 +23,9 @@ use super::plan::Plan;
 use crate::job::Seed;
 use crate::model::N_STATE;
 use crate::spec::OnRule;
-use crate::store::{job_ids, read_batches, StoreError};
-use arrow_array::{Array, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array};
+use crate::store::view::View;
+use crate::store::{read_batches, StoreError};
+use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array};
 use std::collections::{BTreeSet, HashMap};
 use std::path::Path;
 
@@ -61,15 +62,16 @@ pub fn read_verdicts(
 ) -> Result<(), String> {
     for b in batches {
         let b = b.map_err(|e| e.message)?;
-        let ids = job_ids(&b)?;
+        let v = View::runs(&b);
+        let ids = v.u64("job_id")?;
         let cols: Vec<_> = on
             .iter()
             .map(|r| {
                 b.column_by_name(r.column()).ok_or_else(|| format!("runs table: no column {} (named by [refine] on)", r.column()))
             })
             .collect::<Result<_, _>>()?;
-        let fin = b.column_by_name("final_state").and_then(|c| c.as_any().downcast_ref::<ListArray>());
-        let fin_p = b.column_by_name("final_period").and_then(|c| c.as_any().downcast_ref::<UInt64Array>());
+        let fin = v.list_opt("final_state");
+        let fin_p = v.u64_opt("final_period");
         for i in 0..b.num_rows() {
             let key = on.iter().zip(&cols).map(|(r, c)| cell(r, c.as_ref(), i)).collect();
             let end = match (fin, fin_p) {

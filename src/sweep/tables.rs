@@ -5,6 +5,7 @@
 use super::RunError;
 use crate::store::dir::ResultsDir;
 use crate::store::rows::TABLES;
+use crate::store::view::View;
 use crate::store::{job_ids, read_batches, read_parquet, StoreError, TableWriter};
 use arrow_array::RecordBatch;
 use std::collections::BTreeMap;
@@ -169,10 +170,7 @@ fn merge_sources(
 /// Adds the status counts of a runs table.
 pub fn status_counts(runs: &Path, counts: &mut BTreeMap<String, u64>) -> Result<(), StoreError> {
     let (b, _) = read_parquet(runs)?;
-    let col = b
-        .column_by_name("status")
-        .and_then(|c| c.as_any().downcast_ref::<arrow_array::StringArray>())
-        .ok_or_else(|| StoreError::at(runs, "no status column"))?;
+    let col = View::runs(&b).str("status").map_err(|m| StoreError::at(runs, m))?;
     for s in col.iter().flatten() {
         *counts.entry(s.to_string()).or_default() += 1;
     }

@@ -25,7 +25,8 @@ use rerun::{read_runs, rerun_and_compare};
 use crate::signals::Signals;
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::short;
-use crate::store::{job_ids, read_batches, StoreError};
+use crate::store::view::View;
+use crate::store::{read_batches, StoreError};
 use crate::sweep::plan::Plan;
 use arrow_array::Array;
 use std::path::{Path, PathBuf};
@@ -264,11 +265,9 @@ fn check_attractors(rd: &ResultsDir, plan: &Plan, out: &mut Outcome, say: &mut d
         let mut v = Vec::new();
         for b in read_batches(&rd.runs(), 8192)? {
             let b = b?;
-            let ids = job_ids(&b).map_err(|m| StoreError::at(&rd.runs(), m))?;
-            let a = b
-                .column_by_name("attractor")
-                .and_then(|c| c.as_any().downcast_ref::<arrow_array::UInt32Array>())
-                .ok_or_else(|| StoreError::at(&rd.runs(), "no u32 column attractor"))?;
+            let view = View::runs(&b);
+            let ids = view.u64("job_id").map_err(|m| StoreError::at(&rd.runs(), m))?;
+            let a = view.u32("attractor").map_err(|m| StoreError::at(&rd.runs(), m))?;
             v.extend((0..b.num_rows()).map(|i| (ids.value(i), a.is_valid(i).then(|| a.value(i)))));
         }
         Ok(v)

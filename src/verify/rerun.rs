@@ -8,10 +8,11 @@ use crate::store::compare::Cell;
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{short, Manifest};
 use crate::store::rows::TableRows;
+use crate::store::view::View;
 use crate::store::{job_ids, read_batches};
 use crate::sweep::execute::run_one;
 use crate::sweep::plan::Plan;
-use arrow_array::{Array, BooleanArray, Float64Array, ListArray, RecordBatch, StringArray, UInt64Array};
+use arrow_array::{Array, BooleanArray, Float64Array, ListArray, RecordBatch, UInt64Array};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::path::Path;
@@ -44,13 +45,12 @@ struct SeedColumns<'a> {
 
 impl<'a> SeedColumns<'a> {
     fn of(b: &'a RecordBatch) -> Self {
-        let list = |n: &str| b.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<ListArray>());
-        let u64s = |n: &str| b.column_by_name(n).and_then(|c| c.as_any().downcast_ref::<UInt64Array>());
+        let v = View::runs(b);
         SeedColumns {
-            initial: list("initial_state"),
-            period: u64s("initial_period"),
-            last: list("final_state"),
-            last_period: u64s("final_period"),
+            initial: v.list_opt("initial_state"),
+            period: v.u64_opt("initial_period"),
+            last: v.list_opt("final_state"),
+            last_period: v.u64_opt("final_period"),
         }
     }
     /// The 18 entries of a state list at row `i`.
@@ -89,10 +89,10 @@ pub(super) fn read_runs(path: &Path, plan: &Plan) -> Result<StoredRuns, String> 
     let mut prev: Option<((u64, u64), Option<Seed>)> = None;
     for b in read_batches(path, 65_536).map_err(|e| e.message)? {
         let b = b.map_err(|e| e.message)?;
-        let ids = job_ids(&b)?;
-        let status =
-            b.column_by_name("status").and_then(|c| c.as_any().downcast_ref::<StringArray>()).ok_or("no status column")?;
-        let el = b.column_by_name("elapsed_s").and_then(|c| c.as_any().downcast_ref::<Float64Array>());
+        let v = View::runs(&b);
+        let ids = v.u64("job_id")?;
+        let status = v.str("status")?;
+        let el = v.f64_opt("elapsed_s");
         let seeds = SeedColumns::of(&b);
         for i in 0..b.num_rows() {
             let id = ids.value(i);

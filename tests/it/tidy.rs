@@ -321,3 +321,38 @@ fn reliability_lists_the_top_level_keys_the_parser_allows() {
     let doc = allowed(line.split(" | ").nth(2).unwrap()).unwrap();
     assert_eq!(doc, from_code, "docs/RELIABILITY.md's list of top-level keys must be the parser's");
 }
+
+/// The readers that take columns by name without the typed view, each table-agnostic:
+/// they read whatever columns a table has, so no declared schema names them.
+const UNTYPED_READERS: [(&str, &str); 4] = [
+    ("store/mod.rs", "job_ids: the key column every table has"),
+    ("verify/rerun.rs", "every column of any table, compared with a re-run's bit for bit"),
+    ("sweep/refine.rs", "the columns a spec's [refine] on names, read by their stored type"),
+    ("plot/data.rs", "every numeric column of any table, for --select and the axes"),
+];
+
+#[test]
+fn tables_are_read_through_the_typed_view_of_their_declared_schema() {
+    let mut found = Vec::new();
+    for (module, path) in library_files() {
+        let rel = path.strip_prefix(src()).unwrap().to_string_lossy().into_owned();
+        if rel == "store/view.rs" || UNTYPED_READERS.iter().any(|(f, _)| *f == rel) {
+            continue;
+        }
+        let text = code(&std::fs::read_to_string(&path).unwrap());
+        if text.contains("column_by_name(") {
+            found.push(format!("{} ({rel})", module.join("::")));
+        }
+    }
+    let mut cli = std::fs::read_dir(src().join("cli")).unwrap().map(|e| e.unwrap().path()).collect::<Vec<_>>();
+    cli.sort();
+    for p in cli {
+        if code(&std::fs::read_to_string(&p).unwrap()).contains("column_by_name(") {
+            found.push(p.strip_prefix(src()).unwrap().display().to_string());
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "read a stored table through store::view::View (its declared schema), not by column_by_name: {found:#?}"
+    );
+}
