@@ -196,33 +196,31 @@
   }
 
   // ---- colours ----------------------------------------------------------------------
-  function motionCategory(r) {
-    const m = txt('motion', r), n = run('motion_n', r);
-    if (m === 'periodic') return n <= 1 ? 0 : n <= 2 ? 1 : n <= 3 ? 2 : 3;
-    return { quasi_periodic: 4, chaotic: 5, stopped: 6 }[m] ?? 7;
-  }
+  // the vocabulary is gearsweep's (src/plot/style.rs), the same as its figures'
+  const motionCategory = (r) => meta.motion_category[r];
+  const GREY = meta.none_colours;
   /// [categories [label, colour]], category of a runs row
   function categories(kind, rows) {
     if (kind === 'motion') return [meta.motion_categories, motionCategory];
-    if (kind === 'direction') return [[['up sweep', meta.palette[0]], ['down sweep', meta.palette[1]], ['no direction', [120, 120, 120]]], (r) => ({ up: 0, down: 1 })[txt('direction', r)] ?? 2];
+    if (kind === 'direction') return [[['up sweep', meta.palette[0]], ['down sweep', meta.palette[1]], ['no direction', GREY.no_direction]], (r) => ({ up: 0, down: 1 })[txt('direction', r)] ?? 2];
     if (kind === 'level') {
       const levels = uniq('level', rows).filter(finite);
-      return [levels.map((l, i) => [`level ${l}`, meta.palette[i % 10]]), (r) => levels.indexOf(run('level', r))];
+      return [levels.map((l, i) => [`level ${l}`, meta.palette[i % meta.palette.length]]), (r) => levels.indexOf(run('level', r))];
     }
     if (kind === 'attractor') {
       const a = T.runs.attractor;
       let count = 0;
       for (const r of rows) if (finite(a[r])) count = Math.max(count, a[r] + 1);
-      const shown = count > 10 ? 9 : count;
+      const shown = count > meta.palette.length ? meta.palette.length - 1 : count;
       const cats = [];
       for (let i = 0; i < shown; i++) {
         const first = rows.find((r) => a[r] === i);
         const m = first == null ? '' : txt('motion', first) === 'periodic' ? `: periodic ${run('motion_n', first)}T` : `: ${(txt('motion', first) || '').replace('_', '-')}`;
         cats.push([`attractor ${i}${m}`, meta.palette[i]]);
       }
-      if (shown < count) cats.push([`attractors ${shown} to ${count - 1}`, [200, 200, 200]]);
+      if (shown < count) cats.push([`attractors ${shown} to ${count - 1}`, GREY.rest]);
       const none = cats.length;
-      cats.push(['no record (not ok)', [40, 40, 40]]);
+      cats.push(['no record (not ok)', GREY.none]);
       return [cats, (r) => (finite(a[r]) ? Math.min(a[r], shown) : none)];
     }
     return null;
@@ -517,7 +515,7 @@
     c.restore();
   }
 
-  const KIND_COLOURS = { period_doubling: [214, 39, 40], fold: [255, 127, 14], neimark_sacker: [23, 190, 207], chaos_onset: [148, 103, 189], chaos_exit: [140, 86, 75], other: [127, 127, 127] };
+  const KIND_COLOURS = meta.kind_colours;
   /// the located transitions on the line the view shows
   function transitionsFor(rows) {
     const on = new Set(rows.map((r) => run('job_id', r)));

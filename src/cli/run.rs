@@ -3,6 +3,7 @@
 use super::*;
 use gearsweep::job::System;
 use gearsweep::sweep::execute::{run_sweep, LevelRun, RunOptions};
+use gearsweep::sweep::test_hooks;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -45,12 +46,9 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let Args { spec, out, threads: t, resume, shard, level, base, quiet, lanes, force, profile } = args;
     let shard_pair = shard.as_deref().map(parse_shard).transpose()?;
     let shard_text = shard_pair.map(|(k, n)| format!("{k}/{n}"));
-    // Test hook for the Slurm failure path: this shard fails at once.
-    if let (Some((k, _)), Ok(v)) = (shard_pair, std::env::var("GEARSWEEP_TEST_FAIL_SHARD")) {
-        if v.trim() == k.to_string() {
-            eprintln!("error: shard {k} fails on purpose (GEARSWEEP_TEST_FAIL_SHARD={v})");
-            return Ok(ExitCode::from(1));
-        }
+    if let Some((k, _)) = shard_pair.filter(|&(k, _)| test_hooks::fails_shard(k)) {
+        eprintln!("error: shard {k} fails on purpose ({}={k})", test_hooks::FAIL_SHARD_ENV);
+        return Ok(ExitCode::from(1));
     }
     let threads = threads(t)?;
     let mut plan = load_plan(&spec, force, profile.as_deref())?;

@@ -93,29 +93,12 @@ pub enum Figure {
 /// A legend entry of a categorical scale: its label and colour.
 pub type Category = (String, (u8, u8, u8));
 
-/// Tableau-10 colours.
-const PALETTE: [(u8, u8, u8); 10] = [
-    (31, 119, 180),
-    (255, 127, 14),
-    (44, 160, 44),
-    (214, 39, 40),
-    (148, 103, 189),
-    (140, 86, 75),
-    (227, 119, 194),
-    (127, 127, 127),
-    (188, 189, 34),
-    (23, 190, 207),
-];
-
 pub fn color(i: usize) -> RGBColor {
     let (r, g, b) = palette(i);
     RGBColor(r, g, b)
 }
 
-/// The i-th colour of the categorical palette (Tableau-10, repeating).
-pub fn palette(i: usize) -> (u8, u8, u8) {
-    PALETTE[i % PALETTE.len()]
-}
+pub use super::style::palette;
 
 /// The red of Poincaré points over a phase portrait.
 pub const POINCARE_COLOR: usize = 3;

@@ -3,6 +3,7 @@
 
 use super::data::{axis_label, err, PResult};
 use super::draw::{Figure, Heat};
+use super::style::{self, motion_category, MOTION_CATEGORIES};
 use super::{cell_edges, data, draw, Ctx};
 use data::PlotError;
 
@@ -62,7 +63,7 @@ impl Ctx<'_> {
         let value: Vec<f64> = if color == "motion" {
             let (Some(m), Some(n)) = (self.res.runs.text.get("motion"), self.res.runs.col("motion_n")) else {
                 return err(format!(
-                    "{}: runs has no motion column (written by a gearsweep from before 2026-12-15); run the spec again, or --color a runs column",
+                    "{}: runs has no motion column (this gearsweep writes one in every run); run the spec again, or --color a runs column",
                     self.res.dir.display()
                 ));
             };
@@ -81,7 +82,7 @@ impl Ctx<'_> {
             // jobs without a record last
             let count = a.iter().filter(|x| x.is_finite()).fold(0.0f64, |m, &x| m.max(x)) as usize + 1;
             // ten colours tell attractors apart; beyond them one category holds the rest
-            let shown = if count > ATTRACTORS_SHOWN { ATTRACTORS_SHOWN - 1 } else { count };
+            let shown = if count > style::PALETTE_LEN { style::PALETTE_LEN - 1 } else { count };
             let motion = self.res.runs.text.get("motion");
             let n = self.res.runs.col("motion_n");
             let mut cats: Vec<draw::Category> = (0..shown)
@@ -99,10 +100,10 @@ impl Ctx<'_> {
                 })
                 .collect();
             if shown < count {
-                cats.push((format!("attractors {shown} to {}", count - 1), (200, 200, 200)));
+                cats.push((format!("attractors {shown} to {}", count - 1), style::REST));
             }
             let none = cats.len() as f64;
-            cats.push(("no record (not ok)".into(), (40, 40, 40)));
+            cats.push(("no record (not ok)".into(), style::NONE));
             categories = Some(cats);
             a.iter().map(|&x| if x.is_finite() { x.min(shown as f64) } else { none }).collect()
         } else {
@@ -159,33 +160,4 @@ pub(crate) fn job_cells(res: &data::Results, jobs: &[u64], c: &str) -> Vec<(f64,
             }
         })
         .collect()
-}
-
-/// Attractors a basin map colours one by one (the palette's size).
-const ATTRACTORS_SHOWN: usize = 10;
-
-/// The motion states of a map, in legend order, with their colours.
-pub(crate) const MOTION_CATEGORIES: [(&str, (u8, u8, u8)); 8] = [
-    ("periodic 1T", (31, 119, 180)),
-    ("periodic 2T", (44, 160, 44)),
-    ("periodic 3T", (188, 189, 34)),
-    ("periodic 4T+", (148, 103, 189)),
-    ("quasi-periodic", (23, 190, 207)),
-    ("chaotic", (214, 39, 40)),
-    ("stopped", (40, 40, 40)),
-    ("unresolved", (200, 200, 200)),
-];
-
-/// The index in [`MOTION_CATEGORIES`] of a row's motion and motion_n.
-pub(crate) fn motion_category(motion: Option<&str>, n: f64) -> usize {
-    match motion {
-        Some("periodic") if n <= 1.0 => 0,
-        Some("periodic") if n <= 2.0 => 1,
-        Some("periodic") if n <= 3.0 => 2,
-        Some("periodic") => 3,
-        Some("quasi_periodic") => 4,
-        Some("chaotic") => 5,
-        Some("stopped") => 6,
-        _ => 7,
-    }
 }

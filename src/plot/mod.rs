@@ -2,15 +2,16 @@
 //! (PNG, or SVG by extension) and Markdown tables of a runs column. This module parses
 //! the request and hands it to the kind's module (`orbits`: phase, Poincaré, bifurcation,
 //! 3-D spectrum; `map`: state maps; `curves`: lines, tables, mesh, wear, backlash), which
-//! read the tables through `data` and draw through `draw`.
+//! read the tables through `data` and draw through `draw` in the colours of `style`.
 
 mod curves;
 pub mod data;
 pub mod draw;
 mod map;
 mod orbits;
+pub mod style;
 
-pub(crate) use map::{job_cells, MOTION_CATEGORIES};
+pub(crate) use map::job_cells;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

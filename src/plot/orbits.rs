@@ -4,12 +4,8 @@
 
 use super::data::{axis_label, err, PResult};
 use super::draw::{Figure, Heat, Mark, Panel, Series};
-use super::map::{motion_category, MOTION_CATEGORIES};
+use super::style::{kind_color, motion_category, MOTION_CATEGORIES};
 use super::{cell_edges, draw, outputs_fix, Ctx};
-
-/// The marker colours of the transition kinds, in `Kind::ALL` order.
-const TRANSITION_COLORS: [(u8, u8, u8); 6] =
-    [(0, 0, 0), (255, 127, 14), (227, 119, 194), (120, 0, 0), (0, 90, 0), (127, 127, 127)];
 
 impl Ctx<'_> {
     pub(super) fn phase(&self) -> PResult<Figure> {
@@ -76,7 +72,7 @@ impl Ctx<'_> {
     fn by_motion(&self, jobs: &[u64], per: &super::PerJob, xs: &[f64], ys: &[f64]) -> PResult<Vec<Series>> {
         let (Some(m), Some(n)) = (self.res.runs.text.get("motion"), self.res.runs.col("motion_n")) else {
             return err(format!(
-                "{}: runs has no motion column (written by a gearsweep from before 2026-12-15); run the spec again, or drop --color",
+                "{}: runs has no motion column (this gearsweep writes one in every run); run the spec again, or drop --color",
                 self.res.dir.display()
             ));
         };
@@ -114,7 +110,7 @@ impl Ctx<'_> {
         };
         let y = lo - 0.04 * (hi - lo).max(1e-12);
         let mut out = Vec::new();
-        for (i, k) in crate::observe::transitions::Kind::ALL.iter().enumerate() {
+        for k in crate::observe::transitions::Kind::ALL {
             let pts: Vec<(f64, f64)> = (0..b.num_rows())
                 .filter(|&r| kind.value(r) == k.as_str() && axis.value(r) == xn && shown.contains(&ja.value(r)))
                 .map(|r| (loc.value(r), y))
@@ -123,7 +119,7 @@ impl Ctx<'_> {
                 continue;
             }
             let mut s = Series::new(format!("{} ({})", k.as_str().replace('_', " "), pts.len()), pts, Mark::Points);
-            s.rgb = Some(TRANSITION_COLORS[i]);
+            s.rgb = Some(kind_color(k));
             s.radius = 5;
             out.push(s);
         }

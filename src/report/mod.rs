@@ -16,11 +16,13 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
-use serde_json::{json, Value};
+use serde::Serialize;
+use serde_json::Value;
 
 use crate::model::{Params, RunSettings, STATE_NAMES};
+use crate::observe::transitions::Kind;
 use crate::plot::data::{axis_label, err, symbol, Frame, PResult, PlotError, Results};
-use crate::plot::PlotFailure;
+use crate::plot::{style, PlotFailure};
 use crate::spec::initial_index;
 use crate::store::manifest::Manifest;
 
@@ -61,20 +63,29 @@ pub struct ReportOutput {
 #[derive(Default)]
 struct Blob {
     bytes: Vec<u8>,
-    index: Vec<Value>,
+    index: Vec<ColumnAt>,
+}
+
+/// Where one column lies in the blob (in f64s).
+#[derive(Serialize)]
+struct ColumnAt {
+    table: &'static str,
+    name: String,
+    offset: usize,
+    len: usize,
 }
 
 impl Blob {
-    fn push(&mut self, table: &str, name: &str, v: &[f64]) {
+    fn push(&mut self, table: &'static str, name: &str, v: &[f64]) {
         let offset = self.bytes.len() / 8;
         self.bytes.reserve(v.len() * 8);
         for x in v {
             self.bytes.extend_from_slice(&x.to_le_bytes());
         }
-        self.index.push(json!({ "table": table, "name": name, "offset": offset, "len": v.len() }));
+        self.index.push(ColumnAt { table, name: name.to_string(), offset, len: v.len() });
     }
 
-    fn frame(&mut self, table: &str, f: &Frame, skip: &[&str]) {
+    fn frame(&mut self, table: &'static str, f: &Frame, skip: &[&str]) {
         for (name, v) in &f.num {
             if !skip.contains(&name.as_str()) {
                 self.push(table, name, v);
@@ -93,11 +104,116 @@ impl Blob {
 
 /// A number as JSON: null where not finite.
 fn num(x: f64) -> Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        Value::Null
-    }
+    finite(x).map_or(Value::Null, Value::from)
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn rgb(c: style::Rgb) -> [u8; 3] {
+    [c.0, c.1, c.2]
+}
+
+/// The page's metadata: everything `assets/report/report.js` reads as `meta`, so the
+/// contract between this module and the page is this type (the numbers are in the blob).
+#[derive(Serialize)]
+struct Meta<'a> {
+    format: u32,
+    study: Study<'a>,
+    profile: Option<&'a str>,
+    /// the main view: map, bifurcation, poincare, lines or table
+    view: &'a str,
+    map_axes: Option<[&'a str; 2]>,
+    /// the runs hold an up and a down sweep
+    hysteresis: bool,
+    refined: bool,
+    axes: Vec<Axis<'a>>,
+    /// where each numeric column lies in the blob
+    columns: &'a [ColumnAt],
+    rows: Rows,
+    /// the text columns of runs
+    text: BTreeMap<&'a str, &'a Vec<Option<String>>>,
+    labels: BTreeMap<String, Label>,
+    state: &'a [&'a str],
+    /// the motion categories in legend order, and each runs row's category
+    motion_categories: Vec<(&'a str, [u8; 3])>,
+    motion_category: Vec<usize>,
+    /// the marker colour of each transition kind
+    kind_colours: BTreeMap<&'a str, [u8; 3]>,
+    palette: Vec<[u8; 3]>,
+    none_colours: NoneColours,
+    /// the rows of bifurcations.parquet
+    bifurcations: Vec<Value>,
+    rerun: Rerun<'a>,
+    uplot: &'a str,
+    generator: String,
+}
+
+/// The study: from the manifest, or from the spec where there is none.
+#[derive(Serialize)]
+struct Study<'a> {
+    name: &'a str,
+    description: Option<&'a str>,
+    system: &'a str,
+    spec_toml: &'a str,
+    spec_hash: &'a str,
+    jobs: u64,
+    #[serde(flatten)]
+    run: Option<RunFacts<'a>>,
+}
+
+/// What only a manifest knows.
+#[derive(Serialize)]
+struct RunFacts<'a> {
+    engine_version: &'a str,
+    git_commit: &'a str,
+    model_version: &'a str,
+    shard: Option<&'a str>,
+    status_counts: &'a BTreeMap<String, u64>,
+    wall_time_s: f64,
+    threads: usize,
+    command: Option<&'a str>,
+}
+
+#[derive(Serialize)]
+struct Axis<'a> {
+    label: &'a str,
+    column: &'a str,
+    columns: Vec<&'a str>,
+    values: Vec<Option<f64>>,
+    varies: bool,
+}
+
+#[derive(Serialize)]
+struct Rows {
+    runs: usize,
+    poincare: usize,
+    spectrum: usize,
+}
+
+#[derive(Serialize)]
+struct Label {
+    symbol: String,
+    label: String,
+}
+
+/// The greys of categories without a colour of their own.
+#[derive(Serialize)]
+struct NoneColours {
+    rest: [u8; 3],
+    none: [u8; 3],
+    no_direction: [u8; 3],
+}
+
+/// What re-runs one job alone (see [`rerun`]).
+#[derive(Serialize)]
+struct Rerun<'a> {
+    system: &'a str,
+    base: Vec<String>,
+    vary: Vec<&'static str>,
+    flags: Vec<String>,
+    seeded: bool,
 }
 
 /// Writes the report of the results directory `dir` to `out`.
@@ -173,20 +289,7 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
     let both = |d: &str| direction.is_some_and(|v| v.iter().any(|x| x.as_deref() == Some(d)));
     let hysteresis = both("up") && both("down");
     let has_poincare = poincare.rows > 0;
-    // the main view: the choice `run` prints as "draw it"
-    let (view, map_axes): (&str, Option<(String, String)>) = if initial.len() >= 2 {
-        ("map", Some((initial[0].clone(), initial[1].clone())))
-    } else if varying.len() >= 2 && !has_poincare {
-        ("map", Some((varying[0].clone(), varying[1].clone())))
-    } else if has_poincare && !varying.is_empty() {
-        ("bifurcation", (varying.len() >= 2).then(|| (varying[0].clone(), varying[1].clone())))
-    } else if has_poincare {
-        ("poincare", None)
-    } else if !varying.is_empty() {
-        ("lines", (varying.len() >= 2).then(|| (varying[0].clone(), varying[1].clone())))
-    } else {
-        ("table", None)
-    };
+    let (view, map_axes) = main_view(&varying, &initial, has_poincare);
     let mut blob = Blob::default();
     blob.frame("runs", &res.runs, &[]);
     if let Some((x, y)) = &map_axes {
@@ -201,77 +304,117 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
     blob.frame("spectrum", &spectrum, &[]);
     let data = blob.encode().map_err(|e| PlotError(format!("the report's data: {e}")))?;
 
-    let mut labels = BTreeMap::new();
-    for name in res.runs.num.keys().chain(poincare.num.keys()).chain(spectrum.num.keys()) {
-        labels.insert(name.clone(), json!({ "symbol": symbol(name), "label": axis_label(name) }));
-    }
+    let labels = res
+        .runs
+        .num
+        .keys()
+        .chain(poincare.num.keys())
+        .chain(spectrum.num.keys())
+        .map(|name| (name.clone(), Label { symbol: symbol(name), label: axis_label(name) }))
+        .collect();
     let text: BTreeMap<&str, &Vec<Option<String>>> = ["motion", "status", "direction", "message", "system"]
         .into_iter()
         .filter_map(|c| res.runs.text.get(c).map(|v| (c, v)))
         .collect();
-    let axes: Vec<Value> = spec
+    let axes = spec
         .axes
         .iter()
-        .map(|a| {
-            json!({
-                "label": a.label,
-                "column": a.columns[0].0,
-                "columns": a.columns.iter().map(|(n, _)| n).collect::<Vec<_>>(),
-                "values": a.columns[0].1.iter().map(|&x| num(x)).collect::<Vec<_>>(),
-                "varies": varying.contains(&a.columns[0].0),
-            })
+        .map(|a| Axis {
+            label: &a.label,
+            column: &a.columns[0].0,
+            columns: a.columns.iter().map(|(n, _)| n.as_str()).collect(),
+            values: a.columns[0].1.iter().map(|&x| finite(x)).collect(),
+            varies: varying.contains(&a.columns[0].0),
         })
         .collect();
-    let study = match manifest {
-        Some(m) => json!({
-            "name": m.spec_name,
-            "description": m.description,
-            "system": m.system,
-            "spec_toml": m.spec_toml,
-            "spec_hash": m.spec_hash,
-            "engine_version": m.engine_version,
-            "git_commit": m.git_commit,
-            "model_version": m.model_version,
-            "jobs": m.jobs,
-            "shard": m.shard,
-            "status_counts": m.status_counts,
-            "wall_time_s": m.wall_time_s,
-            "threads": m.threads,
-            "command": m.command,
-        }),
-        None => json!({
-            "name": spec.name, "description": spec.description, "system": spec.system.as_str(),
-            "spec_toml": spec.text, "spec_hash": spec.hash, "jobs": res.runs.rows,
-        }),
-    };
-    let profile = spec.profile.as_ref().map(|p| p.name.clone());
+    let study = study(res, manifest);
     let points = match view {
         "map" => res.runs.rows,
         "bifurcation" | "poincare" => poincare.rows,
         _ => res.runs.rows,
     };
-    let meta = json!({
-        "format": 1,
-        "study": study,
-        "profile": profile,
-        "view": view,
-        "map_axes": map_axes.as_ref().map(|(x, y)| [x, y]),
-        "hysteresis": hysteresis,
-        "refined": spec.refine.is_some(),
-        "axes": axes,
-        "columns": blob.index,
-        "rows": { "runs": res.runs.rows, "poincare": poincare.rows, "spectrum": spectrum.rows },
-        "text": text,
-        "labels": labels,
-        "state": STATE_NAMES,
-        "motion_categories": crate::plot::MOTION_CATEGORIES.iter().map(|(l, c)| json!([l, [c.0, c.1, c.2]])).collect::<Vec<_>>(),
-        "palette": (0..10).map(|i| { let c = crate::plot::draw::palette(i); json!([c.0, c.1, c.2]) }).collect::<Vec<_>>(),
-        "bifurcations": frame_rows(&bif),
-        "rerun": rerun(res),
-        "uplot": UPLOT_VERSION,
-        "generator": format!("gearsweep {}", env!("CARGO_PKG_VERSION")),
-    });
+    let motion_n = res.runs.col("motion_n");
+    let motion = res.runs.text.get("motion");
+    let meta = Meta {
+        format: 1,
+        study,
+        profile: spec.profile.as_ref().map(|p| p.name.as_str()),
+        view,
+        map_axes: map_axes.as_ref().map(|(x, y)| [x.as_str(), y.as_str()]),
+        hysteresis,
+        refined: spec.refine.is_some(),
+        axes,
+        columns: &blob.index,
+        rows: Rows { runs: res.runs.rows, poincare: poincare.rows, spectrum: spectrum.rows },
+        text,
+        labels,
+        state: &STATE_NAMES,
+        motion_categories: style::MOTION_CATEGORIES.iter().map(|&(l, c)| (l, rgb(c))).collect(),
+        motion_category: (0..res.runs.rows)
+            .map(|r| style::motion_category(motion.and_then(|m| m[r].as_deref()), motion_n.map_or(f64::NAN, |n| n[r])))
+            .collect(),
+        kind_colours: Kind::ALL.iter().map(|&k| (k.as_str(), rgb(style::kind_color(k)))).collect(),
+        palette: (0..style::PALETTE_LEN).map(|i| rgb(style::palette(i))).collect(),
+        none_colours: NoneColours { rest: rgb(style::REST), none: rgb(style::NONE), no_direction: rgb(style::NO_DIRECTION) },
+        bifurcations: frame_rows(&bif),
+        rerun: rerun(res),
+        uplot: UPLOT_VERSION,
+        generator: format!("gearsweep {}", env!("CARGO_PKG_VERSION")),
+    };
+    let meta = serde_json::to_value(&meta).map_err(|e| PlotError(format!("the report's metadata: {e}")))?;
     Ok(Page { meta, data, view: view.to_string(), points })
+}
+
+/// The main view (the choice `run` prints as "draw it") and the axes of its map.
+fn main_view(varying: &[String], initial: &[String], has_poincare: bool) -> (&'static str, Option<(String, String)>) {
+    let pair = |v: &[String]| (v[0].clone(), v[1].clone());
+    if initial.len() >= 2 {
+        ("map", Some(pair(initial)))
+    } else if varying.len() >= 2 && !has_poincare {
+        ("map", Some(pair(varying)))
+    } else if has_poincare && !varying.is_empty() {
+        ("bifurcation", (varying.len() >= 2).then(|| pair(varying)))
+    } else if has_poincare {
+        ("poincare", None)
+    } else if !varying.is_empty() {
+        ("lines", (varying.len() >= 2).then(|| pair(varying)))
+    } else {
+        ("table", None)
+    }
+}
+
+/// The study: from the manifest, or from the spec where there is none.
+fn study<'a>(res: &'a Results, manifest: Option<&'a Manifest>) -> Study<'a> {
+    let spec = &res.spec;
+    match manifest {
+        Some(m) => Study {
+            name: &m.spec_name,
+            description: m.description.as_deref(),
+            system: &m.system,
+            spec_toml: &m.spec_toml,
+            spec_hash: &m.spec_hash,
+            jobs: m.jobs,
+            run: Some(RunFacts {
+                engine_version: &m.engine_version,
+                git_commit: &m.git_commit,
+                model_version: &m.model_version,
+                shard: m.shard.as_deref(),
+                status_counts: &m.status_counts,
+                wall_time_s: m.wall_time_s,
+                threads: m.threads,
+                command: m.command.as_deref(),
+            }),
+        },
+        None => Study {
+            name: &spec.name,
+            description: spec.description.as_deref(),
+            system: spec.system.as_str(),
+            spec_toml: &spec.text,
+            spec_hash: &spec.hash,
+            jobs: res.runs.rows as u64,
+            run: None,
+        },
+    }
 }
 
 /// A small table as a list of row objects (numbers null where not finite).
@@ -294,7 +437,7 @@ fn frame_rows(f: &Frame) -> Vec<Value> {
 /// for every parameter and run setting that differs from the built-in default, those
 /// equal in every job (`base`) and those that vary (`vary`, whose values the page reads
 /// from the job's runs row), and the spec's output flags.
-fn rerun(res: &Results) -> Value {
+fn rerun(res: &Results) -> Rerun<'_> {
     let p = Params::default();
     let r = RunSettings::default();
     let mut base = Vec::new();
@@ -319,11 +462,5 @@ fn rerun(res: &Results) -> Value {
     if o.lyapunov_spectrum > 0 {
         flags.push(format!("--lyapunov-spectrum {}", o.lyapunov_spectrum));
     }
-    json!({
-        "system": res.spec.system.as_str(),
-        "base": base,
-        "vary": vary,
-        "flags": flags,
-        "seeded": res.spec.seed_from_previous,
-    })
+    Rerun { system: res.spec.system.as_str(), base, vary, flags, seeded: res.spec.seed_from_previous }
 }

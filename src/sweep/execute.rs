@@ -7,6 +7,7 @@ use super::parts::{compaction_groups, flush, scan_parts};
 use super::plan::Plan;
 use super::shard::Units;
 use super::tables::{compact_dir, status_counts};
+use super::test_hooks;
 use super::{Report, RunError};
 use crate::integrate::lanes::{drive, Batch, Kernel, LaneEngine, LaneTask, Lanes};
 use crate::integrate::GearSystem;
@@ -30,13 +31,6 @@ pub const FLUSH_INTERVAL: Duration = Duration::from_secs(30);
 
 /// …or after this many finished jobs.
 pub const FLUSH_JOBS: usize = 64;
-
-/// Test hook: the job with this id panics (to test that a panic is a row, not a crash).
-pub const PANIC_ENV: &str = "GEARSWEEP_TEST_PANIC_JOB";
-
-/// Test hook: after this many jobs are written to rows the run behaves as if SIGINT
-/// arrived (to leave parts behind deterministically, for the truncation property).
-pub const INTERRUPT_ENV: &str = "GEARSWEEP_TEST_INTERRUPT_AFTER";
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -91,19 +85,12 @@ pub(crate) fn run_one(plan: &Plan, id: u64, seed: Option<Seed>, panic_id: Option
     // plan's (section 6's, or the x0_* axes', at period 0)
     let job = plan.job(id).seeded(seed);
     let r = std::panic::catch_unwind(|| {
-        test_panic(panic_id, id);
+        test_hooks::maybe_panic(panic_id, id);
         run_job_cancellable(&job, stop)
     });
     match r {
         Ok(result) => result,
         Err(e) => Some(panic_result(&job, e)),
-    }
-}
-
-/// The test hook of [`PANIC_ENV`].
-fn test_panic(panic_id: Option<u64>, id: u64) {
-    if panic_id == Some(id) {
-        panic!("test panic requested by {PANIC_ENV} for job {id}");
     }
 }
 
@@ -184,7 +171,7 @@ impl Worker<'_> {
                 return;
             }
             at.set((i, state));
-            test_panic(self.panic_id, id);
+            test_hooks::maybe_panic(self.panic_id, id);
             let r = run_job_with(&self.job(id, state), Some(self.stop), &LaneEngine::new(batch, lane)).await;
             if r.status == Status::Interrupted || !self.send(slot, i, id, r, &mut state) {
                 return;
@@ -423,7 +410,7 @@ fn spawn_workers(
     done: &Arc<HashSet<u64>>,
     tx: mpsc::Sender<((u64, usize), JobResult)>,
 ) -> Result<std::thread::JoinHandle<()>, RunError> {
-    let panic_id: Option<u64> = std::env::var(PANIC_ENV).ok().and_then(|v| v.parse().ok());
+    let panic_id = test_hooks::panic_job();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads)
         .build()
@@ -505,7 +492,7 @@ impl<'a> Writer<'a> {
     ) -> Result<Option<i32>, RunError> {
         let plan = self.plan;
         let parts = self.dir.parts();
-        let interrupt_after: Option<u64> = std::env::var(INTERRUPT_ENV).ok().and_then(|v| v.parse().ok());
+        let interrupt_after = test_hooks::interrupt_after();
         let mut order = (0..units.slots())
             .flat_map(|slot| {
                 let done = Arc::clone(done);

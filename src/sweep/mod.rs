@@ -14,6 +14,7 @@ pub mod refine;
 mod shard;
 pub mod slurm;
 mod tables;
+pub mod test_hooks;
 
 use crate::store::StoreError;
 

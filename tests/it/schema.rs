@@ -68,7 +68,7 @@ fn resume_refuses_parts_of_another_schema() {
     let out = dir.join("out");
     let o = crate::common::bin()
         .args(["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
-        .env(gearsweep::sweep::execute::INTERRUPT_ENV, "1")
+        .env(gearsweep::sweep::test_hooks::INTERRUPT_ENV, "1")
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));

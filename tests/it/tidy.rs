@@ -356,3 +356,20 @@ fn tables_are_read_through_the_typed_view_of_their_declared_schema() {
         "read a stored table through store::view::View (its declared schema), not by column_by_name: {found:#?}"
     );
 }
+
+#[test]
+fn only_the_test_hooks_read_the_environment() {
+    let mut files: Vec<PathBuf> = library_files().into_values().collect();
+    files.extend(std::fs::read_dir(src().join("cli")).unwrap().map(|e| e.unwrap().path()));
+    files.push(src().join("main.rs"));
+    let found: Vec<String> = files
+        .iter()
+        .filter(|p| !p.ends_with("sweep/test_hooks.rs"))
+        .filter(|p| {
+            let t = code(&std::fs::read_to_string(p).unwrap());
+            t.contains("env::var(") || t.contains("env::var_os(") || t.contains("GEARSWEEP_TEST_")
+        })
+        .map(|p| p.strip_prefix(src()).unwrap().display().to_string())
+        .collect();
+    assert!(found.is_empty(), "a test's environment is read in sweep/test_hooks.rs only: {found:#?}");
+}
