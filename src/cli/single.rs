@@ -36,10 +36,14 @@ pub struct Args {
     /// command for every job).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub job_id: u64,
+    /// Also compute a periodic response's Floquet multipliers: the orbit's own, over its
+    /// period lcm(n, T̄_F) (or the backlash's exact part, see `floquet_periods`).
+    #[arg(long)]
+    pub floquet: bool,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, UsageError> {
-    let Args { system, set, no_lyapunov, lyapunov_spectrum, list, lanes, profile, job_id } = args;
+    let Args { system, set, no_lyapunov, lyapunov_spectrum, list, lanes, profile, job_id, floquet } = args;
     if list {
         print_names();
         return Ok(ExitCode::SUCCESS);
@@ -63,7 +67,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
         )));
     }
     let system = System::parse(&system).expect("clap checked the value");
-    let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, ..Outputs::default() };
+    let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, floquet, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
     let job = JobInput { job_id, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0 };
     // One job fills one lane: it runs scalar at every width (in an 8-lane
@@ -98,6 +102,46 @@ fn print_names() {
     }
 }
 
+/// The verdict and what it rests on; with --floquet the orbit's multipliers.
+fn print_motion(r: &gearsweep::job::JobResult) {
+    use gearsweep::observe::regime::Motion;
+    let m = &r.motion;
+    let what = match m.motion {
+        Motion::Periodic => format!("periodic {}T", m.n),
+        Motion::QuasiPeriodic => format!("quasi_periodic ({} groups)", m.n),
+        other => other.as_str().to_string(),
+    };
+    let spread = m.spread.map_or("-".into(), |s| format!("{s:.3e}"));
+    let k = m.k.map_or("-".into(), |k| format!("{k:.3}"));
+    println!("motion            {what} (spread {spread}, 0-1 test K {k})");
+    match (r.settled, &r.settle_note) {
+        (Some(true), _) => println!("settled           yes (the record's two halves agree)"),
+        (Some(false), Some(n)) => println!("settled           no: {n}"),
+        (_, Some(n)) => println!("settled           {n}"),
+        _ => {}
+    }
+    match r.forcing_period {
+        Some(f) => println!("forcing period    {f} mesh periods (MODEL.md section 6)"),
+        None => println!("forcing period    none: quasi-periodic"),
+    }
+    if let Some(mu) = &r.floquet {
+        let w = r.floquet_window.map_or("-".into(), |w| w.to_string());
+        let err = r.floquet_err.map_or(" (the orbit's whole period)".into(), |e| format!(", error {e:.1e} from the next window"));
+        println!("multipliers       of the {w}-period map, per {}T{err}:", m.n);
+        for x in mu.iter().take(6) {
+            let modulus = x.0.hypot(x.1);
+            if x.1 == 0.0 {
+                println!("                  {:+.6}  (|μ| {modulus:.6})", x.0);
+            } else {
+                println!("                  {:+.6} {:+.6}i  (|μ| {modulus:.6})", x.0, x.1);
+            }
+        }
+    }
+    if let Some(msg) = &r.message {
+        println!("message           {msg}");
+    }
+}
+
 fn opt(v: Option<f64>, unit: &str) -> String {
     match v {
         Some(x) => format!("{x:.6} {unit}").trim_end().to_string(),
@@ -129,6 +173,10 @@ fn print_summary(job: &JobInput, r: &gearsweep::job::JobResult) {
         println!("rms / std / mean Xh  {:.6} / {:.6} / {:.6}", m[XH].rms, m[XH].std, m[XH].mean);
     }
     println!("top Lyapunov      {}", opt(r.top_lyapunov, "per unit tau"));
+    if let Some(e) = r.top_lyapunov_err {
+        println!("top Lyapunov err  {e:.6} per unit tau (standard error, batch means)");
+    }
+    print_motion(r);
     if let Some(s) = &r.lyapunov_spectrum {
         let v: Vec<String> = s.iter().map(|x| format!("{x:.5}")).collect();
         println!("Lyapunov spectrum [{}] (sum {:.6})", v.join(", "), s.iter().sum::<f64>());

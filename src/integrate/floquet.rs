@@ -78,3 +78,91 @@ pub fn determinant(cols: &[State]) -> f64 {
     let d = cols.len();
     faer::Mat::<f64>::from_fn(d, d, |i, j| cols[j][i]).as_ref().determinant()
 }
+
+/// Columns larger than 2^±[`RESCALE`] are brought back to 1 by an exact power of two.
+const RESCALE: i32 = 64;
+
+/// [`monodromy_with`] over a long window: after every period the columns are scaled by
+/// one power of two (exact in binary floating point, so the columns are bit for bit
+/// those of the unscaled product times 2^−e wherever that is representable) whenever
+/// their largest entry leaves 2^±64. Returns e: M = 2^e·A with A the columns. The
+/// product of 10⁴ periods neither overflows nor underflows in its leading directions;
+/// directions that contract faster than the leading one by more than the 53 bits of a
+/// double are lost to round-off, as they are in any product of the period maps.
+pub async fn scaled_monodromy_with<S: System, E: StepEngine<S> + ?Sized>(
+    rk: &mut Rk4<S>,
+    n0: u64,
+    s: &State,
+    periods: u64,
+    cols: &mut [State],
+    engine: &E,
+) -> Result<i64, Stop> {
+    let d = cols.len();
+    for (j, c) in cols.iter_mut().enumerate() {
+        *c = [0.0; N_STATE];
+        c[j] = 1.0;
+    }
+    let mut x = *s;
+    let mut e: i64 = 0;
+    for n in n0..n0 + periods {
+        rk.period_with(n, &mut x, cols, &mut (), engine).await?;
+        let big = cols.iter().flat_map(|c| c[..d].iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+        if !big.is_finite() || big == 0.0 {
+            break;
+        }
+        let k = big.log2().floor() as i32;
+        if k.abs() > RESCALE {
+            let f = 2f64.powi(-k);
+            for c in cols.iter_mut() {
+                for v in &mut c[..d] {
+                    *v *= f;
+                }
+            }
+            e += k as i64;
+        }
+    }
+    Ok(e)
+}
+
+/// Multipliers of the scaled product `cols` (M = 2^e·A) no smaller than this fraction
+/// of the largest are resolved; below it an eigenvalue of A is round-off of its
+/// largest entries (a double's 53 bits, less the conditioning of the eigenproblem).
+pub const RESOLVED: f64 = 1e-9;
+
+/// The multipliers of an orbit of `window` mesh periods, reported per `per` mesh
+/// periods: μ_per = |μ|^(per/window)·e^(i·arg μ), the modulus the map over `per`
+/// periods would have if the orbit contracted evenly, the sign and phase those of the
+/// orbit's own map over its whole period (a real −1 stays −1, a real +1 stays +1, a
+/// complex pair stays a pair). ln|μ_per|/(per·T̄) is the orbit's exponent. Largest
+/// modulus first; only the resolved ones ([`RESOLVED`]); `None` when the eigenvalues
+/// cannot be had.
+pub fn orbit_multipliers(cols: &[State], e: i64, window: u64, per: u64) -> Option<Vec<Multiplier>> {
+    let raw = multipliers(cols)?;
+    let top = modulus(*raw.first()?);
+    if !(top > 0.0) {
+        return None;
+    }
+    let scale = per as f64 / window as f64;
+    Some(
+        raw.into_iter()
+            .filter(|&m| modulus(m) >= RESOLVED * top)
+            .map(|m| {
+                let ln = (modulus(m).ln() + e as f64 * std::f64::consts::LN_2) * scale;
+                let r = ln.exp();
+                if m.1 == 0.0 {
+                    (r.copysign(m.0), 0.0)
+                } else {
+                    let th = m.1.atan2(m.0);
+                    (r * th.cos(), r * th.sin())
+                }
+            })
+            .collect(),
+    )
+}
+
+/// ln|μ| of the largest multiplier of the scaled product (`None` as for
+/// [`multipliers`]), per mesh period of a `window`-period map.
+pub fn leading_exponent(cols: &[State], e: i64, window: u64) -> Option<f64> {
+    let top = modulus(*multipliers(cols)?.first()?);
+    (top > 0.0).then(|| (top.ln() + e as f64 * std::f64::consts::LN_2) / window as f64)
+}

@@ -10,7 +10,8 @@ use crate::integrate::lanes::{drive, Batch, Kernel, LaneEngine, LaneTask};
 use std::cell::RefCell;
 use std::ops::ControlFlow;
 
-use crate::integrate::floquet::{monodromy_with, multipliers, Multiplier};
+use crate::integrate::floquet::{modulus, orbit_multipliers, scaled_monodromy_with, Multiplier};
+use crate::model::period::{orbit_period, ForcingPeriod};
 use crate::integrate::rk4::{ready, OneJob, StepEngine};
 use crate::integrate::{GearSystem, Rk4, Stop};
 use crate::model::tables::PhaseTable;
@@ -20,7 +21,12 @@ use crate::model::N_STATE;
 use crate::model::{Model, XH};
 use crate::observe::bins::ForceBins;
 use crate::observe::eccentricity::MaxEccentricity;
-use crate::observe::regime::{classify_with, spreads, unresolved_reason, Motion, RegimeSettings};
+use crate::observe::regime::{classify_with, spreads, unresolved_reason, Motion, RegimeSettings, MIN_POINTS_TEST01};
+
+/// How many standard errors of their difference the λ1 of a record's two halves may
+/// differ by in a settled row: a 3σ test per row flags about one settled row in 370 by
+/// chance.
+pub const SETTLE_SIGMAS: f64 = 3.0;
 use crate::observe::stats::CoordStats;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -103,8 +109,10 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
         }
     }
     motion(job, &mut res);
+    let forcing = ForcingPeriod::of(&job.params);
+    res.forcing_period = forcing.full;
     if job.outputs.floquet && res.status == Status::Ok && res.motion.motion == Motion::Periodic {
-        res.floquet = floquet(&mut run, res.motion.n as u64).await;
+        floquet(&mut run, job, forcing, &mut res).await;
     }
     if !job.outputs.poincare {
         res.poincare = Vec::new();
@@ -275,16 +283,123 @@ fn motion(job: &JobInput, res: &mut JobResult) {
     }
     res.motion = g;
     res.spreads = spreads;
+    if res.status == Status::Ok {
+        settle(res, &s);
+    }
 }
 
-/// The Floquet multipliers of the `n`-period map at the end of the recorded window: the
-/// run continues `n` periods from its final state on a copy (its final state, period and
-/// reductions stay the record's), carrying the 18 columns of the identity through the
-/// job's engine. `None` if the continuation stops or the eigenvalues cannot be had.
-async fn floquet<E: StepEngine<GearSystem> + ?Sized>(run: &mut Run<'_, E>, n: u64) -> Option<Vec<Multiplier>> {
+/// Judges an `ok` row's verdict on the two halves of its record: settled when both
+/// halves have the whole record's motion (and period), and their λ1 differ by at most
+/// [`SETTLE_SIGMAS`] standard errors of the difference; a half too short for the
+/// classifier's tests (the 0-1 test needs [`MIN_POINTS_TEST01`] points) is not judged.
+fn settle(res: &mut JobResult, s: &RegimeSettings) {
+    let all: Vec<&[f64]> = res.poincare.iter().map(|p| &p.state[..]).collect();
+    let h = all.len() / 2;
+    if h < MIN_POINTS_TEST01 {
+        res.settle_note = Some(format!(
+            "not judged: each half of the record has {h} Poincaré points, the classifier needs {MIN_POINTS_TEST01}; record at least {} periods",
+            2 * MIN_POINTS_TEST01
+        ));
+        return;
+    }
+    let lam = res.lyapunov_halves;
+    let verdict = |pts: &[&[f64]], l: Option<f64>| {
+        let phi: Vec<f64> = pts.iter().map(|p| p[XH]).collect();
+        classify_with(&spreads(pts, s.max_period), pts, &phi, l, false, s)
+    };
+    let (a, b) = (verdict(&all[..h], lam.map(|l| l[0].0)), verdict(&all[all.len() - h..], lam.map(|l| l[1].0)));
+    let say = |g: &crate::observe::regime::Regime| match g.motion {
+        Motion::Periodic => format!("periodic {}T", g.n),
+        m => m.as_str().to_string(),
+    };
+    let key = |g: &crate::observe::regime::Regime| (g.motion, if g.motion == Motion::Periodic { g.n } else { 0 });
+    if key(&a) != key(&b) {
+        res.settled = Some(false);
+        res.settle_note = Some(format!("the record's halves differ: {} then {}", say(&a), say(&b)));
+        return;
+    }
+    if let Some([(la, ea), (lb, eb)]) = lam {
+        let sigma = ea.hypot(eb);
+        if (la - lb).abs() > SETTLE_SIGMAS * sigma {
+            res.settled = Some(false);
+            res.settle_note = Some(format!(
+                "λ1 of the record's halves differ: {la:.4} then {lb:.4} 1/τ (more than {SETTLE_SIGMAS} standard errors, {sigma:.1e})"
+            ));
+            return;
+        }
+    }
+    res.settled = Some(true);
+}
+
+/// The multipliers of a periodic row's orbit (MODEL.md section 6): the map over the
+/// orbit's period lcm(n, T̄_F) from the end of the record, when that is at most
+/// `floquet_periods`; else over the backlash's exact part lcm(n, q^N_f), twice in a row,
+/// the distance of the two windows' leading multipliers its error (the unbalances'
+/// slow terms are what differs); else none, and the message says why. Reported per
+/// n periods (see [`orbit_multipliers`]). The run continues on a copy: its final state,
+/// period and reductions stay the record's.
+async fn floquet<E: StepEngine<GearSystem> + ?Sized>(
+    run: &mut Run<'_, E>,
+    job: &JobInput,
+    forcing: ForcingPeriod,
+    res: &mut JobResult,
+) {
+    let n = res.motion.n.max(1) as u64;
+    let cap = job.run.floquet_periods as u64;
+    let whole = forcing.full.and_then(|f| orbit_period(n, f)).filter(|&w| w <= cap);
+    let part = forcing.backlash.and_then(|b| orbit_period(n, b)).filter(|&w| w <= cap);
     let mut cols = vec![[0.0; N_STATE]; N_STATE];
-    monodromy_with(&mut run.rk, run.n, &run.s, n, &mut cols, run.engine).await.ok()?;
-    multipliers(&cols)
+    let n0 = run.n;
+    match (whole, part) {
+        (Some(w), _) => {
+            res.floquet = orbit_window(run, n0, &run.s.clone(), w, n, &mut cols).await;
+            res.floquet_window = res.floquet.is_some().then_some(w);
+        }
+        (None, Some(w)) => {
+            let first = orbit_window(run, n0, &run.s.clone(), w, n, &mut cols).await;
+            // the second window starts where the first ended: the orbit's own next lap
+            let mut x = run.s;
+            let mut ok = true;
+            for k in n0..n0 + w {
+                if run.rk.period_with(k, &mut x, &mut [], &mut (), run.engine).await.is_err() {
+                    ok = false;
+                    break;
+                }
+            }
+            let second = if ok { orbit_window(run, n0 + w, &x, w, n, &mut cols).await } else { None };
+            if let (Some(f), Some(g)) = (&first, &second) {
+                let (a, b) = (f[0], g[0]);
+                res.floquet_err = Some(modulus((a.0 - b.0, a.1 - b.1)));
+            }
+            res.floquet_window = first.is_some().then_some(w);
+            res.floquet = first;
+        }
+        (None, None) => {
+            let why = match (forcing.full, forcing.backlash) {
+                (_, None) => "the forcing is quasi-periodic (γ is not a fraction p/q with q^N_f a usable period)".to_string(),
+                (full, Some(b)) => format!(
+                    "the orbit's period lcm({n}, {}) and the backlash's lcm({n}, {b}) mesh periods exceed floquet_periods = {cap}",
+                    full.map_or("T̄_F".to_string(), |f| f.to_string())
+                ),
+            };
+            if res.message.is_none() {
+                res.message = Some(format!("no multipliers: {why}"));
+            }
+        }
+    }
+}
+
+/// The multipliers of the `w`-period map from `s` at period `n0`, per `n` periods.
+async fn orbit_window<E: StepEngine<GearSystem> + ?Sized>(
+    run: &mut Run<'_, E>,
+    n0: u64,
+    s: &crate::model::State,
+    w: u64,
+    n: u64,
+    cols: &mut [crate::model::State],
+) -> Option<Vec<Multiplier>> {
+    let e = scaled_monodromy_with(&mut run.rk, n0, s, w, cols, run.engine).await.ok()?;
+    orbit_multipliers(cols, e, w, n)
 }
 
 /// The first reduction of a result that is infinite or NaN, by column name.

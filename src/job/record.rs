@@ -108,6 +108,9 @@ impl Recorder {
         res.max_h_rho = a.guard.max_h_rho();
         res.step_warning = res.max_h_rho.is_some_and(|x| x > GUARD_LIMIT);
         let err = a.lyapunov.as_ref().and_then(|l| l.top_error());
+        if job.outputs.lyapunov {
+            res.lyapunov_halves = a.lyapunov.as_ref().and_then(|l| l.top_halves());
+        }
         if let Some(ex) = a.lyapunov.and_then(|l| l.exponents()) {
             if job.outputs.lyapunov {
                 res.top_lyapunov = Some(ex[0]);

@@ -346,8 +346,24 @@ pub struct JobResult {
     pub motion: Regime,
     /// spread(n) of the recorded Poincaré points for n = 1 … max_period
     pub spreads: Vec<f64>,
-    /// the Floquet multipliers of a periodic row's n-period map, largest modulus first
+    /// the multipliers of a periodic row's orbit (its map over `floquet_window` mesh
+    /// periods), per motion_n periods, largest modulus first, the resolved ones only
     pub floquet: Option<Vec<crate::integrate::floquet::Multiplier>>,
+    /// the mesh periods of the map the multipliers are of (the orbit's period, or the
+    /// backlash's exact part of it)
+    pub floquet_window: Option<u64>,
+    /// with the backlash's window: how far the leading multiplier of the next window is
+    /// from this one's (null for the orbit's whole period, which is exact)
+    pub floquet_err: Option<f64>,
+    /// T̄_F / T̄, the forcing's period in mesh periods (null: quasi-periodic forcing)
+    pub forcing_period: Option<u64>,
+    /// λ1 and its error over the first and the second half of the record (1/τ)
+    pub lyapunov_halves: Option<[(f64, f64); 2]>,
+    /// the verdict judged on the two halves of the record: `Some(true)` when they
+    /// agree, `Some(false)` when not (the note says how), `None` when not judged
+    pub settled: Option<bool>,
+    /// why a row is unsettled, or why it was not judged
+    pub settle_note: Option<String>,
     /// moments of the 9 coordinates over the recorded steps
     pub moments: Option<[Moments; 9]>,
     /// largest h·ρ(J) over the recorded period ends
@@ -410,6 +426,12 @@ impl JobResult {
             motion: Regime { motion: Motion::Unresolved, n: 0, spread: None, k: None },
             spreads: Vec::new(),
             floquet: None,
+            floquet_window: None,
+            floquet_err: None,
+            forcing_period: None,
+            lyapunov_halves: None,
+            settled: None,
+            settle_note: None,
             moments: None,
             max_h_rho: None,
             step_warning: false,

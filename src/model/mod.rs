@@ -7,6 +7,7 @@ pub mod derived;
 pub mod geometry;
 pub mod mesh;
 pub mod params;
+pub mod period;
 pub mod rhs;
 pub mod scalar;
 pub mod tables;

@@ -245,6 +245,8 @@ named_struct! {
         motion_tol: f64 = MOTION_TOL,
         /// top Lyapunov exponent above which a response counts as chaotic (1/τ)
         lyapunov_tol: f64 = LYAPUNOV_TOL,
+        /// [outputs] floquet: the longest orbit map (mesh periods) taken whole; a longer orbit gets the backlash's exact part, checked on a second window (section 6)
+        floquet_periods: u32 = 1024,
     }
 }
 
@@ -405,6 +407,7 @@ impl RunSettings {
         check("max_period", r.max_period as f64, (1..=1024).contains(&r.max_period), "must lie in [1, 1024]")?;
         check("motion_tol", r.motion_tol, r.motion_tol >= 0.0, "must be >= 0")?;
         check("lyapunov_tol", r.lyapunov_tol, r.lyapunov_tol >= 0.0, "must be >= 0")?;
+        check("floquet_periods", r.floquet_periods as f64, (1..=1 << 24).contains(&r.floquet_periods), "must lie in [1, 2^24]")?;
         check("rounds", r.rounds as f64, r.rounds >= 1, "must be >= 1")?;
         check("discard_rounds", r.discard_rounds as f64, r.discard_rounds < r.rounds, "must be < rounds")?;
         // Section 4: the fastest fractal cosine makes γ^N_f cycles per period; give it >= 8 steps.

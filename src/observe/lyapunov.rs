@@ -131,6 +131,28 @@ impl Lyapunov {
         Some((var / b as f64).sqrt())
     }
 
+    /// The top exponent over the first and the second half of the renormalisations
+    /// (1/τ), each with its batch-means standard error (over half the batches): the two
+    /// windows a settled verdict compares. `None` without an error record or with
+    /// fewer than 2·[`ERROR_BATCHES`] renormalisations.
+    pub fn top_halves(&self) -> Option<[(f64, f64); 2]> {
+        let n = self.top.len();
+        if n < 2 * ERROR_BATCHES {
+            return None;
+        }
+        let half = |v: &[f64]| {
+            let b = ERROR_BATCHES / 2;
+            let m = v.len();
+            let est: Vec<f64> =
+                (0..b).map(|i| v[i * m / b..(i + 1) * m / b].iter().sum::<f64>() / (((i + 1) * m / b - i * m / b) as f64 * self.dt)).collect();
+            let mean = v.iter().sum::<f64>() / (m as f64 * self.dt);
+            let em = est.iter().sum::<f64>() / b as f64;
+            let var = est.iter().map(|x| (x - em) * (x - em)).sum::<f64>() / (b - 1) as f64;
+            (mean, (var / b as f64).sqrt())
+        };
+        Some([half(&self.top[..n / 2]), half(&self.top[n - n / 2..])])
+    }
+
     /// The exponents so far (per unit time), `None` before the first renormalisation.
     pub fn exponents(&self) -> Option<Vec<f64>> {
         (self.time > 0.0).then(|| self.log_sum.iter().map(|s| s / self.time).collect())

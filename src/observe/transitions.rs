@@ -82,6 +82,15 @@ pub struct Sample {
     pub motion_tol: f64,
     /// the run's lyapunov_tol
     pub lyapunov_tol: f64,
+    /// whether the record's two halves agree (`None`: not judged)
+    pub settled: Option<bool>,
+    /// System I's outcome the system under study rests on (the gear: its initial wear
+    /// table's maximum, µm); `None` for a System I line
+    pub system_i: Option<f64>,
+    /// the forcing's period in mesh periods (`None`: quasi-periodic)
+    pub forcing_period: Option<u32>,
+    /// whether the point continues its neighbour's trajectory (an up or down sweep)
+    pub seeded: bool,
 }
 
 impl Sample {
@@ -118,6 +127,12 @@ pub enum Kind {
     ChaosOnset,
     /// λ1 through lyapunov_tol out of chaos (increasing parameter)
     ChaosExit,
+    /// a jump between two attractors where the orbit left is still stable (its
+    /// multipliers not approaching the circle): a basin boundary crossed
+    AttractorSwitch,
+    /// System I's outcome (the system II or III is built from) differs across the
+    /// bracket: the two sides are different systems
+    ModelChange,
     /// a change none of these explains
     Other,
 }
@@ -131,12 +146,22 @@ impl Kind {
             Kind::NeimarkSacker => "neimark_sacker",
             Kind::ChaosOnset => "chaos_onset",
             Kind::ChaosExit => "chaos_exit",
+            Kind::AttractorSwitch => "attractor_switch",
+            Kind::ModelChange => "model_change",
             Kind::Other => "other",
         }
     }
     /// Every kind, in the order tables and plots list them.
-    pub const ALL: [Kind; 6] =
-        [Kind::PeriodDoubling, Kind::Fold, Kind::NeimarkSacker, Kind::ChaosOnset, Kind::ChaosExit, Kind::Other];
+    pub const ALL: [Kind; 8] = [
+        Kind::PeriodDoubling,
+        Kind::Fold,
+        Kind::NeimarkSacker,
+        Kind::ChaosOnset,
+        Kind::ChaosExit,
+        Kind::AttractorSwitch,
+        Kind::ModelChange,
+        Kind::Other,
+    ];
 }
 
 /// One transition between neighbours `a` < `b` (indices into the line).
@@ -189,9 +214,9 @@ pub const RATE_WINDOW: f64 = 5.0;
 
 /// The rates of change |Δr|/Δx of the response between neighbours (`None` where a side
 /// has no finite response).
-fn rates(line: &[Sample]) -> Vec<Option<f64>> {
+fn rates(line: &[Sample], of: impl Fn(&Sample) -> Option<f64>) -> Vec<Option<f64>> {
     line.windows(2)
-        .map(|w| match (w[0].response, w[1].response) {
+        .map(|w| match (of(&w[0]), of(&w[1])) {
             (Some(a), Some(b)) if a.is_finite() && b.is_finite() && w[1].x > w[0].x => Some((b - a).abs() / (w[1].x - w[0].x)),
             _ => None,
         })
@@ -230,29 +255,104 @@ fn band_crossing(a: &Sample, b: &Sample) -> Option<(u32, f64)> {
 /// The jump of the response between `a` and `b`, if it is one (`rate`: the local median
 /// rate, `step`: the line's largest spacing).
 fn jump(a: &Sample, b: &Sample, rate: Option<f64>, step: f64) -> Option<f64> {
-    let (ra, rb, rate) = (a.response?, b.response?, rate?);
+    let (ra, rb) = (a.response?, b.response?);
+    jump_of(ra, rb, rate, step, a.motion_tol.max(b.motion_tol))
+}
+
+/// A change from `ra` to `rb` larger than [`JUMP`] × the local rate × the line's step
+/// and than `floor`.
+fn jump_of(ra: f64, rb: f64, rate: Option<f64>, step: f64, floor: f64) -> Option<f64> {
     let d = (rb - ra).abs();
-    (d.is_finite() && d > JUMP * rate * step && d > a.motion_tol.max(b.motion_tol)).then_some(rb - ra)
+    (d.is_finite() && d > JUMP * rate? * step && d > floor).then_some(rb - ra)
+}
+
+/// The smallest change of System I's outcome (relative) that can make a model change:
+/// its wear table is a smooth function of the parameters while System I keeps one
+/// attractor, so a jump over one bracket of more than this share is another attractor.
+pub const MODEL_CHANGE: f64 = 0.05;
+
+/// Whether the points before a jump on `side` (towards the bracket) carry a real
+/// multiplier approaching +1: on at least two of the last three points, each nearer
+/// +1 than the one before, the last within [`WINDOW`].
+fn approaching_plus_one(side: &[&Sample]) -> Option<Multiplier> {
+    let d: Vec<(Multiplier, f64)> = side.iter().filter_map(|s| s.floquet.as_deref().and_then(near_plus_one)).collect();
+    if d.len() < 2 || side.len() != d.len() {
+        return None;
+    }
+    let monotone = d.windows(2).all(|w| w[1].1 < w[0].1);
+    let last = *d.last()?;
+    (monotone && last.1 <= WINDOW).then_some(last.0)
+}
+
+/// A stable orbit's multipliers well inside the circle: none within [`WINDOW`] of the
+/// circle.
+fn well_inside(s: &Sample) -> Option<bool> {
+    let f = s.floquet.as_deref()?;
+    Some(f.first().is_some_and(|&m| modulus(m) < 1.0 - WINDOW))
 }
 
 /// Every transition of a line sorted by increasing x.
 pub fn find(line: &[Sample]) -> Vec<Transition> {
     let step = line.windows(2).map(|w| w[1].x - w[0].x).fold(0.0, f64::max);
-    let rates = rates(line);
+    let rates_r = rates(line, |s| s.response);
+    let rates_m = rates(line, |s| s.system_i);
     let mut out = Vec::new();
     for i in 0..line.len().saturating_sub(1) {
         let (a, b) = (&line[i], &line[i + 1]);
         let differ = a.verdict() != b.verdict();
-        let j = jump(a, b, local_rate(line, &rates, i, step), step);
+        let j = jump(a, b, local_rate(line, &rates_r, i, step), step);
         let fmax = |s: &Sample| s.floquet.as_ref().and_then(|f| f.first()).map(|&m| modulus(m));
         let crossing = matches!((fmax(a), fmax(b)), (Some(p), Some(q)) if (p > 1.0 + CIRCLE) != (q > 1.0 + CIRCLE));
         if !(differ || j.is_some() || crossing) {
             continue;
         }
-        let (kind, reason, multiplier) = classify_pair(a, b, j);
+        // System I's outcome: a jump of it across the bracket makes two systems
+        if let (Some(ma), Some(mb)) = (a.system_i, b.system_i) {
+            let floor = MODEL_CHANGE * ma.abs().max(mb.abs());
+            if jump_of(ma, mb, local_rate(line, &rates_m, i, step), step, floor).is_some() {
+                let reason = format!(
+                    "{} → {}: System I's outcome differs, initial wear {ma:.1} → {mb:.1} µm: the two sides are different systems",
+                    a.describe(),
+                    b.describe()
+                );
+                out.push(Transition { a: i, b: i + 1, kind: Kind::ModelChange, reason, multiplier: None });
+                continue;
+            }
+        }
+        let (mut kind, mut reason, mut multiplier) = classify_pair(a, b, j);
+        if j.is_some() && kind == Kind::Fold && multiplier.is_none() {
+            (kind, reason, multiplier) = fold_or_switch(line, i, reason);
+        }
         out.push(Transition { a: i, b: i + 1, kind, reason, multiplier });
     }
     out
+}
+
+/// A jump typed `fold` for want of a multiplier near +1 at the bracket, told apart
+/// from an attractor switch: a seeded line's branch ends there (a fold, the slow
+/// passage of its saddle-node past it); an unseeded line's points before the jump on
+/// either side approaching +1 is a fold; both sides' orbits well inside the circle is
+/// an attractor switch; without multipliers it cannot be told.
+fn fold_or_switch(line: &[Sample], i: usize, reason: String) -> (Kind, String, Option<Multiplier>) {
+    let (a, b) = (&line[i], &line[i + 1]);
+    let before: Vec<&Sample> = line[i.saturating_sub(2)..=i].iter().collect();
+    let after: Vec<&Sample> = line[i + 1..(i + 4).min(line.len())].iter().rev().collect();
+    if let Some(m) = approaching_plus_one(&before).or_else(|| approaching_plus_one(&after)) {
+        return (Kind::Fold, format!("{reason}; a real multiplier approaches +1, {}", fmt_mu(m)), Some(m));
+    }
+    if a.seeded || b.seeded {
+        return (Kind::Fold, format!("{reason}; the seeded branch ends here"), None);
+    }
+    let periodic = |s: &Sample| s.motion == Motion::Periodic;
+    match (well_inside(a).filter(|_| periodic(a)), well_inside(b).filter(|_| periodic(b))) {
+        (Some(true), Some(true)) | (Some(true), None) | (None, Some(true)) => {
+            let m = [a, b].iter().filter_map(|s| s.floquet.as_ref().and_then(|f| f.first().copied())).next();
+            let shown = m.map(fmt_mu).unwrap_or_default();
+            (Kind::AttractorSwitch, format!("{reason}; the orbit is stable on both sides of the jump ({shown} well inside the circle): a basin boundary crossed"), m)
+        }
+        (None, None) => (Kind::Other, format!("{reason}; no multipliers to tell a fold from an attractor switch (set [outputs] floquet)"), None),
+        _ => (Kind::Other, format!("{reason}; a side's orbit is near the circle, but no multiplier approaches +1"), None),
+    }
 }
 
 /// The kind of one pair whose verdicts differ, whose response jumps or whose leading
@@ -279,6 +379,13 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
     // the chaos kinds: λ1 on both sides
     if a.chaotic() != b.chaotic() {
         let kind = if b.chaotic() { Kind::ChaosOnset } else { Kind::ChaosExit };
+        if let Some(side) = [a, b].into_iter().find(|s| s.settled == Some(false)) {
+            return (
+                Kind::Other,
+                format!("{change}: the record at {} has not settled (its halves differ; settle_note says how): a transient, not an onset", side.x),
+                None,
+            );
+        }
         return match (a.lambda, b.lambda) {
             (Some(la), Some(lb)) => {
                 (kind, format!("{change}: λ1 = {la:.4} → {lb:.4} 1/τ through lyapunov_tol = {}", a.lyapunov_tol), None)
@@ -310,7 +417,15 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
                     return (Kind::Other, format!("{change}: no multiplier of the {p}T map near −1 (nearest: {near})"), None);
                 }
                 let s = hi.spreads.get(p as usize - 1).copied();
+                // the forcing holds a 2nT term when its period is a multiple of 2n: the split
+                // may be that subharmonic growing, which only a multiplier can tell
+                let forced = lo.forcing_period.is_none_or(|f| f % (2 * p) == 0);
                 return match s {
+                    Some(s) if s >= SPLIT * hi.motion_tol && forced => (
+                        Kind::Other,
+                        format!("{change}: the {p}T orbit split in two (spread({p}) = {s:.4}), but the forcing holds {}T terms: a doubling or a forced subharmonic growing; set [outputs] floquet to tell", 2 * p),
+                        None,
+                    ),
                     Some(s) if s >= SPLIT * hi.motion_tol => (
                         Kind::PeriodDoubling,
                         format!("{change}: no multipliers; the {p}T orbit split in two (spread({p}) = {s:.4} ≥ {SPLIT}·motion_tol)"),
@@ -484,6 +599,10 @@ mod tests {
             response: None,
             motion_tol: s.motion_tol,
             lyapunov_tol: s.lyapunov_tol,
+            settled: Some(true),
+            system_i: None,
+            forcing_period: Some(1),
+            seeded: false,
         }
     }
 
@@ -538,17 +657,50 @@ mod tests {
             response: Some(r),
             motion_tol: 0.01,
             lyapunov_tol: 0.0,
+            settled: Some(true),
+            system_i: None,
+            forcing_period: Some(1),
+            seeded: false,
         }
     }
 
     #[test]
-    fn jumps_are_folds_and_a_band_over_the_tolerance_is_other() {
+    fn jumps_are_folds_or_attractor_switches_and_a_band_over_the_tolerance_is_other() {
         // a smooth response with one jump of 1 between x = 0.5 and 0.6
-        let line: Vec<Sample> =
+        let mut line: Vec<Sample> =
             (0..10).map(|i| periodic(i as f64 * 0.1, 1, 0.01 * i as f64 + if i >= 6 { 1.0 } else { 0.0 })).collect();
+        // unseeded and without multipliers: a fold and an attractor switch look alike
         let t = find(&line);
         assert_eq!(t.len(), 1, "{t:#?}");
-        assert_eq!((t[0].kind, t[0].a), (Kind::Fold, 5));
+        assert_eq!((t[0].kind, t[0].a), (Kind::Other, 5), "{t:#?}");
+        assert!(t[0].reason.contains("no multipliers to tell"), "{}", t[0].reason);
+        // both orbits stable, well inside the circle: the line crossed a basin boundary
+        for p in &mut line {
+            p.floquet = Some(vec![(0.5, 0.3), (0.5, -0.3)]);
+        }
+        assert_eq!(find(&line)[0].kind, Kind::AttractorSwitch);
+        // a real multiplier approaching +1 over the points before: a fold
+        for (i, p) in line.iter_mut().enumerate().take(6) {
+            p.floquet = Some(vec![(0.6 + 0.06 * i as f64, 0.0)]);
+        }
+        let t = find(&line);
+        assert_eq!(t[0].kind, Kind::Fold, "{t:#?}");
+        assert_eq!(t[0].multiplier, Some((0.6 + 0.06 * 5.0, 0.0)));
+        // a seeded branch that ends: a fold, multipliers or not
+        for p in &mut line {
+            p.floquet = None;
+            p.seeded = true;
+        }
+        let t = find(&line);
+        assert_eq!(t[0].kind, Kind::Fold, "{t:#?}");
+        assert!(t[0].reason.contains("seeded branch ends"), "{}", t[0].reason);
+        // a jump of System I's outcome: two systems, not a bifurcation
+        for (i, p) in line.iter_mut().enumerate() {
+            p.system_i = Some(if i >= 6 { 112.9 } else { 43.6 + 0.01 * i as f64 });
+        }
+        let t = find(&line);
+        assert_eq!(t[0].kind, Kind::ModelChange, "{t:#?}");
+        assert!(t[0].reason.contains("43.6 → 112.9 µm"), "{}", t[0].reason);
         // 1T → 2T whose spread(1) only crept over the tolerance: other
         let mut a = periodic(0.0, 1, 0.0);
         let mut b = periodic(0.1, 2, 0.0);

@@ -43,6 +43,8 @@ pub fn kind_color(kind: Kind) -> Rgb {
         Kind::NeimarkSacker => (227, 119, 194),
         Kind::ChaosOnset => (120, 0, 0),
         Kind::ChaosExit => (0, 90, 0),
+        Kind::AttractorSwitch => (0, 60, 140),
+        Kind::ModelChange => (110, 70, 0),
         Kind::Other => (127, 127, 127),
     }
 }

@@ -88,6 +88,11 @@ impl TableRows {
         runs.list("floquet_re", fl.map(|f| f.iter().map(|m| m.0).collect()))?;
         runs.list("floquet_im", fl.map(|f| f.iter().map(|m| m.1).collect()))?;
         runs.f64("floquet_max", fl.and_then(|f| f.first()).map(|&m| modulus(m)))?;
+        runs.u32("floquet_window", r.floquet_window.map(|w| w as u32))?;
+        runs.f64("floquet_err", r.floquet_err)?;
+        runs.str("settled", r.settled.map(|b| if b { "yes" } else { "no" }))?;
+        runs.str("settle_note", r.settle_note.as_deref())?;
+        runs.u32("forcing_period", r.forcing_period.map(|w| w as u32))?;
         // the basin label is computed over the whole sweep when it is compacted
         runs.u32("attractor", None)?;
         runs.str("direction", r.direction.map(|d| d.as_str()))?;

@@ -137,7 +137,7 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 49] = [
+const RUNS_RESULTS: [Column; 54] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
@@ -176,11 +176,39 @@ const RUNS_RESULTS: [Column; 49] = [
         "floquet_re",
         Kind::ListF64,
         "",
-        "[outputs] floquet: real parts of the 18 multipliers of the motion_n-period map at the record's end, largest modulus first; null unless periodic",
+        "[outputs] floquet: real parts of the orbit's multipliers (its map over floquet_window mesh periods) per motion_n periods: modulus |μ|^(motion_n/floquet_window), sign and phase of the orbit's own; largest modulus first, those above round-off only; null unless periodic",
         "",
     ),
     col("floquet_im", Kind::ListF64, "", "imaginary parts of the same multipliers, in the same order (+im first of a pair)", ""),
     f("floquet_max", "", "the largest multiplier modulus (< 1: the periodic orbit is stable); null unless floquet_re is", "largest Floquet multiplier |μ|"),
+    col(
+        "floquet_window",
+        Kind::U32,
+        "",
+        "the mesh periods of the map the multipliers are of: the orbit's period lcm(motion_n, forcing_period), or, above floquet_periods, the backlash's exact part lcm(motion_n, q^N_f)",
+        "multiplier window",
+    ),
+    f(
+        "floquet_err",
+        "",
+        "with the backlash's window: the distance of the next window's leading multiplier from this one's (the unbalances' share); null for the orbit's whole period",
+        "multiplier error",
+    ),
+    col(
+        "settled",
+        Kind::Str,
+        "",
+        "the verdict judged on the record's two halves: yes (same motion and period, λ1 within 3 standard errors), no (settle_note says how they differ), null when not judged (not ok, or a record under 100 periods)",
+        "",
+    ),
+    col("settle_note", Kind::Str, "", "why settled is no, or why it was not judged; null when yes", ""),
+    col(
+        "forcing_period",
+        Kind::U32,
+        "",
+        "T̄_F/T̄: the mesh periods after which the right-hand side repeats, lcm(q^N_f, z_p, z_g) with γ = p/q (MODEL.md section 6); null when quasi-periodic",
+        "forcing period",
+    ),
     col(
         "attractor",
         Kind::U32,

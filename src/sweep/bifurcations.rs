@@ -81,6 +81,8 @@ fn read_lines(spec: &Spec, runs: &Path) -> Result<BTreeMap<LineKey, Line>, Store
         let (period, groups, level) = (u32s("motion_n")?, u32s("motion_groups")?, u32s("level")?);
         let (lambda, response, mtol, ltol) = (f64s("top_lyapunov")?, f64s(RESPONSE)?, f64s("motion_tol")?, f64s("lyapunov_tol")?);
         let (spreads, fre, fim) = (list("poincare_spreads")?, list("floquet_re")?, list("floquet_im")?);
+        let (settled, forcing, wear) = (strs("settled")?, u32s("forcing_period")?, f64s("wear_initial_max_um")?);
+        let built_on_system_i = spec.system != crate::job::System::I;
         let floats = |l: &arrow_array::ListArray, i: usize| View::list_values(l, i);
         let opt = |a: &Float64Array, i: usize| a.is_valid(i).then(|| a.value(i));
         for i in 0..b.num_rows() {
@@ -109,6 +111,10 @@ fn read_lines(spec: &Spec, runs: &Path) -> Result<BTreeMap<LineKey, Line>, Store
                 response: opt(response, i),
                 motion_tol: mtol.value(i),
                 lyapunov_tol: ltol.value(i),
+                settled: settled.is_valid(i).then(|| settled.value(i) == "yes"),
+                system_i: opt(wear, i).filter(|_| built_on_system_i),
+                forcing_period: forcing.is_valid(i).then(|| forcing.value(i)),
+                seeded: dir != 0,
             };
             let key = (at.iter().map(|&v| order_bits(v)).collect(), dir);
             lines.entry(key).or_insert_with(|| Line { at: at.clone(), points: Vec::new() }).points.push(sample);

@@ -60,6 +60,10 @@ fn mathieu_sample(delta: f64, eps: f64, job: u64) -> Sample {
         response: None,
         motion_tol: 1e-9,
         lyapunov_tol: 0.0,
+        settled: Some(true),
+        system_i: None,
+        forcing_period: Some(1),
+        seeded: false,
     }
 }
 
@@ -178,6 +182,10 @@ fn oscillator_sample_after(sys: Oscillator, x: f64, start: State, job: u64, tran
         response: Some(amp),
         motion_tol: set.motion_tol,
         lyapunov_tol: 0.0,
+        settled: Some(true),
+        system_i: None,
+        forcing_period: Some(1),
+        seeded: true,
     };
     (sample, s)
 }
@@ -323,8 +331,10 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
         let m = motion.value(i);
         assert_eq!(n.is_valid(i), m == "periodic", "row {i}: {m}");
         assert_eq!(groups.is_valid(i), m == "quasi_periodic", "row {i}: {m}");
-        assert_eq!(fre.is_valid(i), m == "periodic", "row {i}: {m}");
-        assert_eq!(msg.is_valid(i), m == "unresolved", "row {i}: {m}");
+        // a periodic row has the orbit's multipliers, or says why not (its period too long)
+        let no_mu = msg.is_valid(i) && msg.value(i).starts_with("no multipliers: ");
+        assert_eq!(fre.is_valid(i), m == "periodic" && !no_mu, "row {i}: {m}");
+        assert_eq!(msg.is_valid(i), m == "unresolved" || no_mu, "row {i}: {m}");
         if m == "unresolved" {
             assert!(msg.value(i).contains("K = ") && msg.value(i).contains("longer record"), "{}", msg.value(i));
         }
@@ -333,8 +343,12 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
         assert!(err.value(i) > 0.0 && err.value(i) < 0.05, "row {i}: {}", err.value(i));
         if m == "periodic" {
             periodic += 1;
+            if no_mu {
+                continue;
+            }
+            // the resolved multipliers only: the oil-film modes are below round-off
             let mu = fre.value(i);
-            assert_eq!(mu.len(), 18);
+            assert!((1..=18).contains(&mu.len()), "row {i}: {} multipliers", mu.len());
             // a periodic row found by integrating forward is stable
             assert!(fmax.value(i) < 1.0 + 1e-6, "row {i}: |μ| = {}", fmax.value(i));
         }
@@ -352,7 +366,8 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
             (lambda.value(i) - from_mu).abs() <= 3.0 * err.value(i)
         })
         .count();
-    assert!(4 * agree >= 3 * periodic, "{agree} of {periodic} periodic rows have λ1 = ln|μ1|/(nT̄) within 3 errors");
+    eprintln!("{agree} of {periodic} periodic rows have λ1 = ln|μ1|/(nT̄) within 3 errors");
+    assert_eq!(agree, periodic, "λ1 = ln|μ1|/(nT̄) within 3 errors on every periodic row");
     // the table: one row per neighbouring pair whose verdicts differ, a kind each
     let (t, _) = gearsweep::store::read_parquet(&out.join("bifurcations.parquet")).unwrap();
     assert!(t.num_rows() >= 1);
@@ -375,7 +390,7 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
         let name = f.name();
         let a = b.column_by_name(name).unwrap();
         let z = without.column_by_name(name).unwrap();
-        if name.starts_with("floquet_") {
+        if name.starts_with("floquet_") && name != "floquet_periods" {
             assert_eq!(z.null_count(), z.len(), "{name} without floquet");
         } else if name != "elapsed_s" {
             assert_eq!(a, z, "{name} differs with floquet off");
@@ -419,4 +434,38 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
     ]);
     assert_eq!(c, 0, "{e}");
     assert!(png.exists());
+}
+
+
+/// The gear's orbit at D 1.5, Ω 1.8 without unbalance (the forcing repeats after 256 T̄):
+/// its multipliers are those of the 256-period map, whichever phase it is taken at, so
+/// a record ending 37 periods later gives the same ones; and they agree with λ1.
+#[test]
+fn the_orbits_multipliers_do_not_depend_on_the_phase_they_are_taken_at() {
+    use gearsweep::job::{run_job, JobInput, Outputs, System};
+    use gearsweep::model::{Params, RunSettings};
+    let at = |transient: u32| {
+        let params = Params { D: 1.5, Omega: 1.8, e_p: 0.0, e_g: 0.0, ..Params::default() };
+        let run = RunSettings { transient, record: 100, ..RunSettings::default() };
+        let outputs = Outputs { floquet: true, ..Outputs::default() };
+        let job = JobInput { job_id: 0, system: System::II, params, run, outputs, initial: None, seed: None, direction: None, level: 0 };
+        run_job(&job)
+    };
+    let (a, b) = (at(2000), at(2037));
+    assert_eq!((a.motion.motion, a.motion.n), (Motion::Periodic, 2), "{:?}", a.motion);
+    assert_eq!((b.motion.motion, b.motion.n), (Motion::Periodic, 2), "{:?}", b.motion);
+    assert_eq!((a.forcing_period, a.floquet_window, a.floquet_err), (Some(256), Some(256), None));
+    let (ma, mb) = (a.floquet.unwrap(), b.floquet.unwrap());
+    eprintln!("phase 0: {:?}\nphase 37: {:?}", &ma[..2], &mb[..2]);
+    // conjugate maps have one spectrum; what differs is the orbit's own settling
+    // (2000 periods at |μ| ≈ 0.9 per 2T: 0.9^1000 ≈ 10⁻⁴⁶) and the eigenvalue's round-off
+    // (an 18×18 product of 256 maps: 10⁻¹⁰ relative, RESOLVED)
+    for (x, y) in ma.iter().zip(&mb).take(2) {
+        assert!(modulus((x.0 - y.0, x.1 - y.1)) < 1e-8, "{x:?} vs {y:?}");
+    }
+    let t = 2.0 * PI / 1.8;
+    let from_mu = modulus(ma[0]).ln() / (2.0 * t);
+    let (l, e) = (a.top_lyapunov.unwrap(), a.top_lyapunov_err.unwrap());
+    assert!((l - from_mu).abs() <= 3.0 * e, "λ1 = {l} ± {e}, ln|μ1|/(2T̄) = {from_mu}");
+    assert!(modulus(ma[0]) < 1.0 && l < 0.0);
 }
