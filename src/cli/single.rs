@@ -128,7 +128,7 @@ fn print_motion(r: &gearsweep::job::JobResult) {
         let w = r.floquet_window.map_or("-".into(), |w| w.to_string());
         let err = r.floquet_err.map_or(" (the orbit's whole period)".into(), |e| format!(", error {e:.1e} from the next window"));
         println!("multipliers       of the {w}-period map, per {}T{err}:", m.n);
-        for x in mu.iter().take(6) {
+        for x in mu {
             let modulus = x.0.hypot(x.1);
             if x.1 == 0.0 {
                 println!("                  {:+.6}  (|μ| {modulus:.6})", x.0);

@@ -11,9 +11,9 @@ use std::cell::RefCell;
 use std::ops::ControlFlow;
 
 use crate::integrate::floquet::{modulus, orbit_multipliers, scaled_monodromy_with, Multiplier};
-use crate::model::period::{orbit_period, ForcingPeriod};
 use crate::integrate::rk4::{ready, OneJob, StepEngine};
 use crate::integrate::{GearSystem, Rk4, Stop};
+use crate::model::period::{orbit_period, ForcingPeriod};
 use crate::model::tables::PhaseTable;
 use crate::model::thermal::{flash_at_mean_force, ThermalTables};
 use crate::model::wear::wear_table;

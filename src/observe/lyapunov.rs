@@ -143,8 +143,9 @@ impl Lyapunov {
         let half = |v: &[f64]| {
             let b = ERROR_BATCHES / 2;
             let m = v.len();
-            let est: Vec<f64> =
-                (0..b).map(|i| v[i * m / b..(i + 1) * m / b].iter().sum::<f64>() / (((i + 1) * m / b - i * m / b) as f64 * self.dt)).collect();
+            let est: Vec<f64> = (0..b)
+                .map(|i| v[i * m / b..(i + 1) * m / b].iter().sum::<f64>() / (((i + 1) * m / b - i * m / b) as f64 * self.dt))
+                .collect();
             let mean = v.iter().sum::<f64>() / (m as f64 * self.dt);
             let em = est.iter().sum::<f64>() / b as f64;
             let var = est.iter().map(|x| (x - em) * (x - em)).sum::<f64>() / (b - 1) as f64;

@@ -271,12 +271,12 @@ fn jump_of(ra: f64, rb: f64, rate: Option<f64>, step: f64, floor: f64) -> Option
 /// attractor, so a jump over one bracket of more than this share is another attractor.
 pub const MODEL_CHANGE: f64 = 0.05;
 
-/// Whether the points before a jump on `side` (towards the bracket) carry a real
-/// multiplier approaching +1: on at least two of the last three points, each nearer
-/// +1 than the one before, the last within [`WINDOW`].
+/// Whether the points before a jump on `side` (the last three, towards the bracket)
+/// carry a real multiplier approaching +1: each nearer +1 than the one before, the last
+/// within [`WINDOW`].
 fn approaching_plus_one(side: &[&Sample]) -> Option<Multiplier> {
     let d: Vec<(Multiplier, f64)> = side.iter().filter_map(|s| s.floquet.as_deref().and_then(near_plus_one)).collect();
-    if d.len() < 2 || side.len() != d.len() {
+    if d.len() < 3 || side.len() != d.len() {
         return None;
     }
     let monotone = d.windows(2).all(|w| w[1].1 < w[0].1);
@@ -284,11 +284,17 @@ fn approaching_plus_one(side: &[&Sample]) -> Option<Multiplier> {
     (monotone && last.1 <= WINDOW).then_some(last.0)
 }
 
-/// A stable orbit's multipliers well inside the circle: none within [`WINDOW`] of the
-/// circle.
+/// How far inside the unit circle an orbit's largest multiplier must be at the last
+/// point before a jump for the jump not to be its fold: a real multiplier tends to +1
+/// like the square root of the distance to the fold, so within a refined bracket
+/// (10⁻⁴ of the parameter or less) a fold's last point has it within a few 10⁻² of +1.
+pub const INSIDE: f64 = 0.05;
+
+/// Whether a periodic side's orbit is stable and not at the circle (see [`INSIDE`]);
+/// `None` without multipliers.
 fn well_inside(s: &Sample) -> Option<bool> {
     let f = s.floquet.as_deref()?;
-    Some(f.first().is_some_and(|&m| modulus(m) < 1.0 - WINDOW))
+    Some(f.first().is_some_and(|&m| modulus(m) < 1.0 - INSIDE))
 }
 
 /// Every transition of a line sorted by increasing x.
@@ -337,6 +343,7 @@ fn fold_or_switch(line: &[Sample], i: usize, reason: String) -> (Kind, String, O
     let (a, b) = (&line[i], &line[i + 1]);
     let before: Vec<&Sample> = line[i.saturating_sub(2)..=i].iter().collect();
     let after: Vec<&Sample> = line[i + 1..(i + 4).min(line.len())].iter().rev().collect();
+    let before: Vec<&Sample> = if before.len() == 3 { before } else { Vec::new() };
     if let Some(m) = approaching_plus_one(&before).or_else(|| approaching_plus_one(&after)) {
         return (Kind::Fold, format!("{reason}; a real multiplier approaches +1, {}", fmt_mu(m)), Some(m));
     }
@@ -348,9 +355,13 @@ fn fold_or_switch(line: &[Sample], i: usize, reason: String) -> (Kind, String, O
         (Some(true), Some(true)) | (Some(true), None) | (None, Some(true)) => {
             let m = [a, b].iter().filter_map(|s| s.floquet.as_ref().and_then(|f| f.first().copied())).next();
             let shown = m.map(fmt_mu).unwrap_or_default();
-            (Kind::AttractorSwitch, format!("{reason}; the orbit is stable on both sides of the jump ({shown} well inside the circle): a basin boundary crossed"), m)
+            (Kind::AttractorSwitch, format!("{reason}; the orbits are stable ({shown}, more than {INSIDE} inside the circle) and no multiplier approaches +1: a basin boundary crossed"), m)
         }
-        (None, None) => (Kind::Other, format!("{reason}; no multipliers to tell a fold from an attractor switch (set [outputs] floquet)"), None),
+        (None, None) => (
+            Kind::Other,
+            format!("{reason}; no multipliers to tell a fold from an attractor switch (set [outputs] floquet)"),
+            None,
+        ),
         _ => (Kind::Other, format!("{reason}; a side's orbit is near the circle, but no multiplier approaches +1"), None),
     }
 }
@@ -405,16 +416,16 @@ fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Op
                 if let Some(f) = &lo.floquet {
                     if let Some((m, d)) = near_minus_one(f).filter(|&(_, d)| d <= WINDOW) {
                         let _ = d;
-                        return (Kind::PeriodDoubling, format!("{change}: the {p}T map has {} near −1", fmt_mu(m)), Some(m));
+                        return (Kind::PeriodDoubling, format!("{change}: the {p}T orbit has {} near −1", fmt_mu(m)), Some(m));
                     }
                     let near = near_minus_one(f).map(|(m, _)| fmt_mu(m)).unwrap_or_else(|| "no real negative multiplier".into());
-                    if let Some(r) = band(&format!("no multiplier of the {p}T map near −1 (nearest: {near}), and ")) {
+                    if let Some(r) = band(&format!("no multiplier of the {p}T orbit near −1 (nearest: {near}), and ")) {
                         return (Kind::Other, r, None);
                     }
-                    if let Some(r) = jumped(&format!("{change}: no multiplier of the {p}T map near −1 (nearest: {near}); ")) {
+                    if let Some(r) = jumped(&format!("{change}: no multiplier of the {p}T orbit near −1 (nearest: {near}); ")) {
                         return (Kind::Fold, r, None);
                     }
-                    return (Kind::Other, format!("{change}: no multiplier of the {p}T map near −1 (nearest: {near})"), None);
+                    return (Kind::Other, format!("{change}: no multiplier of the {p}T orbit near −1 (nearest: {near})"), None);
                 }
                 let s = hi.spreads.get(p as usize - 1).copied();
                 // the forcing holds a 2nT term when its period is a multiple of 2n: the split

@@ -349,7 +349,7 @@ fn build_bifurcations() -> TableSchema {
             f("width", "", "b − a: how well the transition is located", "bracket width"),
             f("located", "", "the located value, the bracket's midpoint", ""),
             col("level", Kind::U32, "", "the finer [refine] level of the two points", ""),
-            s("kind", "period_doubling, fold, neimark_sacker, chaos_onset, chaos_exit or other"),
+            s("kind", "period_doubling, fold, neimark_sacker, chaos_onset, chaos_exit, attractor_switch, model_change or other"),
             s("reason", "the evidence the kind rests on, or why it is other"),
             s("side_a", "the verdict at a: periodic nT, quasi_periodic (g groups), chaotic, unresolved, stopped, or the status"),
             s("side_b", "the verdict at b"),

@@ -436,7 +436,6 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
     assert!(png.exists());
 }
 
-
 /// The gear's orbit at D 1.5, Ω 1.8 without unbalance (the forcing repeats after 256 T̄):
 /// its multipliers are those of the 256-period map, whichever phase it is taken at, so
 /// a record ending 37 periods later gives the same ones; and they agree with λ1.
@@ -448,7 +447,17 @@ fn the_orbits_multipliers_do_not_depend_on_the_phase_they_are_taken_at() {
         let params = Params { D: 1.5, Omega: 1.8, e_p: 0.0, e_g: 0.0, ..Params::default() };
         let run = RunSettings { transient, record: 100, ..RunSettings::default() };
         let outputs = Outputs { floquet: true, ..Outputs::default() };
-        let job = JobInput { job_id: 0, system: System::II, params, run, outputs, initial: None, seed: None, direction: None, level: 0 };
+        let job = JobInput {
+            job_id: 0,
+            system: System::II,
+            params,
+            run,
+            outputs,
+            initial: None,
+            seed: None,
+            direction: None,
+            level: 0,
+        };
         run_job(&job)
     };
     let (a, b) = (at(2000), at(2037));
