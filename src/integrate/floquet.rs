@@ -5,15 +5,15 @@
 //! product (the same variational step the Lyapunov exponents use), so M is the
 //! derivative of the discrete map the integrator computes, not of an approximation.
 //!
-//! For a periodic forcing and a periodic orbit these are the orbit's Floquet
-//! multipliers: |μ| < 1 for all of them means it is stable; a real μ through −1 is a
-//! period doubling, through +1 a fold (or a pitchfork), a complex pair through the unit
-//! circle a Neimark–Sacker bifurcation. The gear's fractal backlash makes its forcing
-//! almost periodic (section 4), so for the gear M is the linearisation of the n-period
-//! map along the orbit the job found, at the period it ended at: a multiplier within a
-//! few 10⁻³ of the unit circle is on the circle to the precision the forcing defines it.
-//! The oil-film modes contract by e^(−8…−19) per unit τ; their multipliers are below
-//! round-off of M's norm and come out as ~10⁻¹⁵ noise, which is what they are.
+//! For a periodic forcing and a periodic orbit of its period these are the orbit's
+//! Floquet multipliers: |μ| < 1 for all of them means it is stable; a real μ through −1
+//! is a period doubling, through +1 a fold (or a pitchfork), a complex pair through the
+//! unit circle a Neimark–Sacker bifurcation. The gear's forcing repeats only after
+//! T̄_F (MODEL.md section 6: 256 or 11520 mesh periods), so its orbits' maps are long
+//! products: [`scaled_monodromy_with`] keeps them in range by exact powers of two and
+//! [`orbit_multipliers`] reports them per n periods with the orbit map's sign and
+//! phase. A map over fewer periods than the orbit's is only a local linearisation,
+//! whose eigenvalues change with the phase it is taken at.
 
 use super::rk4::{ready, OneJob, StepEngine};
 use super::{Rk4, Stop, System};
@@ -31,13 +31,12 @@ pub async fn monodromy_with<S: System, E: StepEngine<S> + ?Sized>(
     cols: &mut [State],
     engine: &E,
 ) -> Result<(), Stop> {
-    for (j, c) in cols.iter_mut().enumerate() {
-        *c = [0.0; N_STATE];
-        c[j] = 1.0;
-    }
-    let mut x = *s;
-    for n in n0..n0 + periods {
-        rk.period_with(n, &mut x, cols, &mut (), engine).await?;
+    let e = scaled_monodromy_with(rk, n0, s, periods, cols, engine).await?;
+    if e != 0 {
+        // undo the exact power-of-two scaling (M = 2^e·A)
+        let f = 2f64.powi(e.clamp(-2000, 2000) as i32);
+        let d = cols.len();
+        cols.iter_mut().for_each(|c| c[..d].iter_mut().for_each(|v| *v *= f));
     }
     Ok(())
 }
@@ -139,7 +138,7 @@ pub const RESOLVED: f64 = 1e-9;
 pub fn orbit_multipliers(cols: &[State], e: i64, window: u64, per: u64) -> Option<Vec<Multiplier>> {
     let raw = multipliers(cols)?;
     let top = modulus(*raw.first()?);
-    if !(top > 0.0) {
+    if top.is_nan() || top <= 0.0 {
         return None;
     }
     let scale = per as f64 / window as f64;
@@ -158,11 +157,4 @@ pub fn orbit_multipliers(cols: &[State], e: i64, window: u64, per: u64) -> Optio
             })
             .collect(),
     )
-}
-
-/// ln|μ| of the largest multiplier of the scaled product (`None` as for
-/// [`multipliers`]), per mesh period of a `window`-period map.
-pub fn leading_exponent(cols: &[State], e: i64, window: u64) -> Option<f64> {
-    let top = modulus(*multipliers(cols)?.first()?);
-    (top > 0.0).then(|| (top.ln() + e as f64 * std::f64::consts::LN_2) / window as f64)
 }
