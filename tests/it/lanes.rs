@@ -397,3 +397,25 @@ fn oracle_systems_in_lanes_give_their_scalar_bits() {
         }
     }
 }
+
+/// The orbit's multipliers (the tangents of a 256-period window) in lanes: every kernel
+/// gives every job its scalar multipliers, bit for bit.
+#[test]
+fn the_orbits_multipliers_in_lanes_are_the_scalar_ones() {
+    let run = RunSettings { sample_period: 60, transient: 60, record: 12, floquet_periods: 256, ..Default::default() };
+    let outputs = Outputs { floquet: true, ..Outputs::default() };
+    let jobs: Vec<JobInput> = (0..5u64)
+        .map(|id| {
+            let p = Params { Omega: 3.3 + 0.1 * id as f64, e_p: 0.0, e_g: 0.0, ..Params::default() };
+            job(id, System::II, p, run.clone(), outputs.clone())
+        })
+        .collect();
+    let want: Vec<String> = run_jobs(&jobs, None).iter().map(|r| fingerprint(r.as_ref().expect("no panic"))).collect();
+    let with_mu = run_jobs(&jobs, None).iter().filter(|r| r.as_ref().unwrap().floquet.is_some()).count();
+    assert!(with_mu >= 2, "{with_mu} of 5 jobs have multipliers");
+    for (name, k) in &kernels()[1..] {
+        for (i, (g, w)) in run_jobs(&jobs, *k).iter().zip(&want).enumerate() {
+            assert_eq!(&fingerprint(g.as_ref().expect("no panic")), w, "job {i} differs on {name}");
+        }
+    }
+}
