@@ -1,0 +1,79 @@
+//! The transition finder: along one line of a parameter, every pair of
+//! neighbouring points whose motion verdicts differ, whose response jumps, or between
+//! which a Floquet multiplier crosses the unit circle is one transition, bracketed by
+//! the pair and typed by the evidence the two points carry. It is a pure function of
+//! the points, so the table it makes is a pure function of the stored runs rows.
+//!
+//! Kinds and the evidence each needs (a transition with a change of verdict and none of
+//! this evidence is `other`, with the reason):
+//!
+//! - `period_doubling`: periodic n on one side, 2n on the other, and on the n side a
+//!   real multiplier of the nT map within [`WINDOW`] of −1; without multipliers, the
+//!   nT orbit split into two clearly separate branches: spread(n) on the 2n side at
+//!   least [`SPLIT`] × motion_tol (a band that only crept over the tolerance is `other`).
+//! - `fold`: a jump in the response (see [`JUMP`]) between neighbours, or a real
+//!   multiplier within [`WINDOW`] of +1 on a side whose period does not change (or,
+//!   with the period unchanged, the largest multiplier leaving the unit circle by more
+//!   than [`CIRCLE`] through +1; through −1 that is a `period_doubling`, as a pair a
+//!   `neimark_sacker`); and
+//!   where an up and a down sweep part, the two ends of the hysteresis band
+//!   ([`parting`]).
+//! - `neimark_sacker`: periodic on one side, quasi-periodic on the other, with a complex
+//!   pair within [`WINDOW`] of the unit circle on the periodic side.
+//! - `chaos_onset` / `chaos_exit`: λ1 through lyapunov_tol into / out of chaos, in the
+//!   direction of increasing parameter; both sides need λ1.
+//! - `other`: anything else, with what changed and what evidence is missing; in
+//!   particular a band crossing motion_tol ([`band_crossing`]): the label changes
+//!   because one response's band width sits at the tolerance, not because it changed.
+
+mod evidence;
+mod kinds;
+mod parting;
+mod sample;
+#[cfg(test)]
+mod tests;
+
+pub use evidence::{INSIDE, MODEL_CHANGE, RATE_WINDOW};
+pub use parting::parting;
+pub use sample::{Kind, Sample, Transition, CIRCLE, JUMP, SPLIT, WINDOW};
+
+use crate::integrate::floquet::modulus;
+use evidence::{jump, jump_of, local_rate, rates};
+use kinds::{classify_pair, fold_or_switch};
+
+/// Every transition of a line sorted by increasing x.
+pub fn find(line: &[Sample]) -> Vec<Transition> {
+    let step = line.windows(2).map(|w| w[1].x - w[0].x).fold(0.0, f64::max);
+    let rates_r = rates(line, |s| s.response);
+    let rates_m = rates(line, |s| s.system_i);
+    let mut out = Vec::new();
+    for i in 0..line.len().saturating_sub(1) {
+        let (a, b) = (&line[i], &line[i + 1]);
+        let differ = a.verdict() != b.verdict();
+        let j = jump(a, b, local_rate(line, &rates_r, i, step), step);
+        let fmax = |s: &Sample| s.floquet.as_ref().and_then(|f| f.first()).map(|&m| modulus(m));
+        let crossing = matches!((fmax(a), fmax(b)), (Some(p), Some(q)) if (p > 1.0 + CIRCLE) != (q > 1.0 + CIRCLE));
+        if !(differ || j.is_some() || crossing) {
+            continue;
+        }
+        // System I's outcome: a jump of it across the bracket makes two systems
+        if let (Some(ma), Some(mb)) = (a.system_i, b.system_i) {
+            let floor = MODEL_CHANGE * ma.abs().max(mb.abs());
+            if jump_of(ma, mb, local_rate(line, &rates_m, i, step), step, floor).is_some() {
+                let reason = format!(
+                    "{} → {}: System I's outcome differs, initial wear {ma:.1} → {mb:.1} µm: the two sides are different systems",
+                    a.describe(),
+                    b.describe()
+                );
+                out.push(Transition { a: i, b: i + 1, kind: Kind::ModelChange, reason, multiplier: None });
+                continue;
+            }
+        }
+        let (mut kind, mut reason, mut multiplier) = classify_pair(a, b, j);
+        if j.is_some() && kind == Kind::Fold && multiplier.is_none() {
+            (kind, reason, multiplier) = fold_or_switch(line, i, reason);
+        }
+        out.push(Transition { a: i, b: i + 1, kind, reason, multiplier });
+    }
+    out
+}
