@@ -11,7 +11,7 @@ use gearsweep::store::dir::ResultsDir;
 pub struct Args {
     /// a results directory or an archive of one
     pub dir: PathBuf,
-    /// only transitions of this kind (period_doubling, fold, neimark_sacker, chaos_onset, chaos_exit, other)
+    /// only transitions of this kind (period_doubling, fold, neimark_sacker, chaos_onset, chaos_exit, attractor_switch, model_change, other)
     #[arg(long)]
     pub kind: Option<String>,
     /// print each transition's reason too

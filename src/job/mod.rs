@@ -80,7 +80,11 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     res.initial_period = job.seed.map_or(0, |seed| seed.period);
     res.direction = job.direction;
     res.level = job.level;
-    let outcome = match system_i(job, &mut run, &mut res).await {
+    let sys1 = match &job.system_i_at {
+        None => system_i(job, &mut run, &mut res).await,
+        Some(at) => reference_system_i(job, at, &mut run, &mut res).await,
+    };
+    let outcome = match sys1 {
         Ok(sys1) => {
             if let (System::II | System::III, Some(seed)) = (job.system, job.seed) {
                 run.s = seed.state;
@@ -182,6 +186,37 @@ async fn system_i<E: StepEngine<GearSystem> + ?Sized>(
         });
     }
     Ok(SystemI { thermal, wear_initial })
+}
+
+/// `[system_i]`: System I at the reference point `at` (the job's parameters with the
+/// reference values), from section 6's initial state there, for its tables. The
+/// continued stage then starts where the reference System I ended (at the reference
+/// point itself, exactly today's job), or from the job's `x0_*` start; its period count
+/// goes on from System I's. The reference trajectory's eccentricity is not the job's.
+async fn reference_system_i<E: StepEngine<GearSystem> + ?Sized>(
+    job: &JobInput,
+    at: &ReferencePoint,
+    run: &mut Run<'_, E>,
+    res: &mut JobResult,
+) -> Result<SystemI, Stop> {
+    let model = Model::new(&at.params);
+    let sys = GearSystem::new(&model, &job.run).expect("run settings are validated before a job is built");
+    let mut first = Run {
+        rk: Rk4::new(sys),
+        s: model.initial_state(),
+        n: 0,
+        completed: 0,
+        ecc: MaxEccentricity::new(&model),
+        cancel: run.cancel,
+        engine: run.engine,
+    };
+    res.system_i_at = Some(at.label.clone());
+    let reference = JobInput { params: at.params.clone(), initial: None, seed: None, system_i_at: None, ..job.clone() };
+    let out = system_i(&reference, &mut first, res).await;
+    run.completed += first.completed;
+    run.n = first.n;
+    run.s = job.initial.unwrap_or(first.s);
+    out
 }
 
 /// System II (section 10, step 2): the initial wear table fixed, `transient` periods,

@@ -209,6 +209,20 @@ pub struct JobInput {
     pub direction: Option<Direction>,
     /// the `[refine]` level that made the job (0: the grid)
     pub level: u32,
+    /// `[system_i]`: the parameters System I runs at (the job's with the reference
+    /// point's values), from section 6's initial state; `None`: the job's own parameters
+    /// from `initial`
+    pub system_i_at: Option<ReferencePoint>,
+}
+
+/// `[system_i]`'s reference point for one job.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferencePoint {
+    /// the job's parameters with the reference values
+    pub params: Params,
+    /// the reference values as the spec gives them ("Omega = 1.82, D = 1.5"): the
+    /// `system_i_at` column
+    pub label: String,
 }
 
 /// Where a `seed_from_previous` job starts: its predecessor's final state, at the mesh
@@ -364,6 +378,8 @@ pub struct JobResult {
     pub settled: Option<bool>,
     /// why a row is unsettled, or why it was not judged
     pub settle_note: Option<String>,
+    /// `[system_i]`: the reference values System I ran at ("Omega = 1.82, D = 1.5")
+    pub system_i_at: Option<String>,
     /// moments of the 9 coordinates over the recorded steps
     pub moments: Option<[Moments; 9]>,
     /// largest h·ρ(J) over the recorded period ends
@@ -432,6 +448,7 @@ impl JobResult {
             lyapunov_halves: None,
             settled: None,
             settle_note: None,
+            system_i_at: None,
             moments: None,
             max_h_rho: None,
             step_warning: false,

@@ -62,10 +62,21 @@ pub struct Spec {
     /// `[refine]`: halve intervals or cells of the leading range axes where neighbours
     /// disagree
     pub refine: Option<Refine>,
+    /// `[system_i]`: the parameters System I runs at instead of the job's (a reference
+    /// point), so that every job's System II or III gets one System I outcome; empty
+    /// without the table (every job runs its own System I)
+    pub system_i_at: Vec<(String, f64)>,
 }
 
-const TOP_KEYS: [&str; 10] =
-    ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs", "refine"];
+const TOP_KEYS: [&str; 11] =
+    ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs", "refine", SYSTEM_I_KEY];
+
+/// The table naming System I's reference point (see [`Spec::system_i_at`]).
+pub const SYSTEM_I_KEY: &str = "system_i";
+
+/// Parameters `[system_i]` may not set: the scales the handed-over tables are measured
+/// in (wear in b_c, compliance in k_hm's), and the fields checked together with others.
+const SYSTEM_I_REFUSED: [&str; 2] = ["b_c", "k_hm"];
 
 /// The top-level key naming a parameter profile: `profile = "paper"` reads
 /// `profiles/paper.toml` (see [`find_profile`]).
@@ -218,6 +229,43 @@ fn parse_outputs(ctx: &Ctx, tab: &Table) -> Result<Outputs, SpecError> {
     Ok(outputs)
 }
 
+/// `[system_i]`: parameter values System I runs at in every job. Refused for a System I
+/// spec (whose System I is the system under study), for the scales of the tables System I
+/// hands over and for the fields checked together with others; each value must be one
+/// the model allows on its own.
+fn parse_system_i(ctx: &Ctx, tab: &Table, system: System, params: &Params) -> Result<Vec<(String, f64)>, SpecError> {
+    if tab.is_empty() {
+        return Ok(Vec::new());
+    }
+    if system == System::I {
+        return Err(ctx.err(format!(
+            "[{SYSTEM_I_KEY}] sets the point System I runs at for a System II or III sweep; with system = \"I\" System I is the system under study: sweep it in [grid] instead"
+        )));
+    }
+    let mut at = Vec::new();
+    let mut p = params.clone();
+    for (k, v) in tab {
+        if !Params::NAMES.contains(&k.as_str()) {
+            return Err(ctx.unknown(&format!("[{SYSTEM_I_KEY}] "), k, Params::NAMES));
+        }
+        if SYSTEM_I_REFUSED.contains(&k.as_str()) || Params::CROSS_FIELDS.contains(&k.as_str()) {
+            return Err(ctx.err(format!(
+                "[{SYSTEM_I_KEY}] {k}: not allowed; System I's tables are handed over in units of b_c and k_hm, and {} are checked together with other fields, so these must be the job's own (allowed: the other parameters, e.g. Omega, D, mu_m, zeta_h)",
+                Params::CROSS_FIELDS.join(", ")
+            )));
+        }
+        let x = ctx.number(&format!("[{SYSTEM_I_KEY}] {k}"), v)?;
+        p.set(k, x).map_err(|e| ctx.err(format!("[{SYSTEM_I_KEY}] {e}")))?;
+        at.push((k.clone(), x));
+    }
+    if let Err(e) = p.validate() {
+        if at.iter().any(|(k, _)| k == e.name) {
+            return Err(ctx.err(format!("[{SYSTEM_I_KEY}] {e}")));
+        }
+    }
+    Ok(at)
+}
+
 /// The spec hash: SHA-256 (hex) of [`PLAN_ORDER`], a newline and the spec text.
 pub fn text_hash(text: &str) -> String {
     let mut h = Sha256::new();
@@ -341,6 +389,7 @@ impl Spec {
             None => None,
             Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes)?),
         };
+        let system_i_at = parse_system_i(&ctx, &section(SYSTEM_I_KEY)?, system, &params)?;
         let spec = Spec {
             path: path.to_path_buf(),
             name,
@@ -356,6 +405,7 @@ impl Spec {
             hash: text_hash(text),
             profile,
             refine,
+            system_i_at,
         };
         spec.check_together(&ctx)?;
         // The fixed part must be valid on its own (an axis may still fix a bad default).

@@ -93,6 +93,7 @@ impl TableRows {
         runs.str("settled", r.settled.map(|b| if b { "yes" } else { "no" }))?;
         runs.str("settle_note", r.settle_note.as_deref())?;
         runs.u32("forcing_period", r.forcing_period.map(|w| w as u32))?;
+        runs.str("system_i_at", r.system_i_at.as_deref())?;
         // the basin label is computed over the whole sweep when it is compacted
         runs.u32("attractor", None)?;
         runs.str("direction", r.direction.map(|d| d.as_str()))?;
@@ -200,6 +201,7 @@ mod tests {
             seed: None,
             direction: None,
             level: 0,
+ system_i_at: None,
         };
         let r = run_job(&job);
         let mut rows = TableRows::new();

@@ -137,7 +137,7 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 54] = [
+const RUNS_RESULTS: [Column; 55] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
@@ -208,6 +208,13 @@ const RUNS_RESULTS: [Column; 54] = [
         "",
         "T̄_F/T̄: the mesh periods after which the right-hand side repeats, lcm(q^N_f, z_p, z_g) with γ = p/q (MODEL.md section 6); null when quasi-periodic",
         "forcing period",
+    ),
+    col(
+        "system_i_at",
+        Kind::Str,
+        "",
+        "[system_i]: the reference point System I ran at instead of the row's parameters (e.g. \"Omega = 1.82\"), so every row's System II or III has that System I's tables; null: the row's own System I",
+        "",
     ),
     col(
         "attractor",

@@ -7,7 +7,7 @@
 //! and compares it with the stored table.
 
 use crate::observe::regime::Motion;
-use crate::observe::transitions::{find, parting, Kind, Sample};
+use crate::observe::transitions::{find, parting, Kind, Sample, Walk};
 use crate::store::dir::ResultsDir;
 use crate::store::schema::bifurcations;
 use crate::store::view::View;
@@ -82,6 +82,7 @@ fn read_lines(spec: &Spec, runs: &Path) -> Result<BTreeMap<LineKey, Line>, Store
         let (lambda, response, mtol, ltol) = (f64s("top_lyapunov")?, f64s(RESPONSE)?, f64s("motion_tol")?, f64s("lyapunov_tol")?);
         let (spreads, fre, fim) = (list("poincare_spreads")?, list("floquet_re")?, list("floquet_im")?);
         let (settled, forcing, wear) = (strs("settled")?, u32s("forcing_period")?, f64s("wear_initial_max_um")?);
+        let ferr = f64s("floquet_err")?;
         let built_on_system_i = spec.system != crate::job::System::I;
         let floats = |l: &arrow_array::ListArray, i: usize| View::list_values(l, i);
         let opt = |a: &Float64Array, i: usize| a.is_valid(i).then(|| a.value(i));
@@ -108,13 +109,18 @@ fn read_lines(spec: &Spec, runs: &Path) -> Result<BTreeMap<LineKey, Line>, Store
                 lambda: opt(lambda, i),
                 spreads: floats(spreads, i).unwrap_or_default(),
                 floquet,
+                floquet_err: opt(ferr, i),
                 response: opt(response, i),
                 motion_tol: mtol.value(i),
                 lyapunov_tol: ltol.value(i),
                 settled: settled.is_valid(i).then(|| settled.value(i) == "yes"),
                 system_i: opt(wear, i).filter(|_| built_on_system_i),
                 forcing_period: forcing.is_valid(i).then(|| forcing.value(i)),
-                seeded: dir != 0,
+                seeded: match dir {
+                    1 => Some(Walk::Up),
+                    2 => Some(Walk::Down),
+                    _ => None,
+                },
             };
             let key = (at.iter().map(|&v| order_bits(v)).collect(), dir);
             lines.entry(key).or_insert_with(|| Line { at: at.clone(), points: Vec::new() }).points.push(sample);

@@ -3,7 +3,7 @@
 //! costs nothing to hold.
 
 use super::lattice::{Lattice, Level, Point};
-use crate::job::{Direction, JobInput};
+use crate::job::{Direction, JobInput, ReferencePoint};
 use crate::model::{initial_state, Params, State};
 use crate::spec::{initial_index, Spec, SpecError};
 use std::sync::Arc;
@@ -213,11 +213,25 @@ impl Plan {
             initial: self.initial(id, &params),
             seed: self.point(id).and_then(|pt| pt.seed.map(|(_, s)| s)),
             level: self.level(id),
-            params,
             run: self.spec.run.clone(),
             outputs: self.spec.outputs.clone(),
             direction: self.direction(id),
+            system_i_at: self.system_i_at(&params),
+            params,
         }
+    }
+
+    /// `[system_i]`: `params` with the reference point's values, or `None` without it.
+    pub fn system_i_at(&self, params: &Params) -> Option<ReferencePoint> {
+        if self.spec.system_i_at.is_empty() {
+            return None;
+        }
+        let mut p = params.clone();
+        for (k, x) in &self.spec.system_i_at {
+            p.set(k, *x).expect("[system_i] values are checked when the spec is read");
+        }
+        let label = self.spec.system_i_at.iter().map(|(k, x)| format!("{k} = {x}")).collect::<Vec<_>>().join(", ");
+        Some(ReferencePoint { params: p, label })
     }
 
     /// Chains of job ids that must run in order: with `seed_from_previous` each point of

@@ -21,7 +21,7 @@ use gearsweep::integrate::{Rk4, System};
 use gearsweep::model::{State, N_STATE};
 use gearsweep::observe::poincare::Poincare;
 use gearsweep::observe::regime::{classify_with, spreads, Motion, RegimeSettings};
-use gearsweep::observe::transitions::{find, Kind, Sample};
+use gearsweep::observe::transitions::{find, Kind, Sample, Walk};
 use std::f64::consts::PI;
 
 fn mathieu_monodromy(zeta: f64, delta: f64, eps: f64, steps: usize) -> Vec<State> {
@@ -63,7 +63,8 @@ fn mathieu_sample(delta: f64, eps: f64, job: u64) -> Sample {
         settled: Some(true),
         system_i: None,
         forcing_period: Some(1),
-        seeded: false,
+        seeded: None,
+        floquet_err: None,
     }
 }
 
@@ -185,7 +186,8 @@ fn oscillator_sample_after(sys: Oscillator, x: f64, start: State, job: u64, tran
         settled: Some(true),
         system_i: None,
         forcing_period: Some(1),
-        seeded: true,
+        seeded: Some(Walk::Up),
+        floquet_err: None,
     };
     (sample, s)
 }
@@ -457,6 +459,7 @@ fn the_orbits_multipliers_do_not_depend_on_the_phase_they_are_taken_at() {
             seed: None,
             direction: None,
             level: 0,
+ system_i_at: None,
         };
         run_job(&job)
     };

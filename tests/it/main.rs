@@ -28,6 +28,7 @@ mod regimes;
 mod report;
 mod schema;
 mod slurm;
+mod system_i;
 mod sweep;
 mod tidy;
 mod trust;

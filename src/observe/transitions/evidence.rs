@@ -28,6 +28,16 @@ pub(super) fn near_circle_complex(f: &[Multiplier]) -> Option<(Multiplier, f64)>
     nearest(f, |m| !is_real(m), |m| (modulus(m) - 1.0).abs())
 }
 
+/// The nearest multiplier as a reason quotes it: "none of note" below 10⁻² in modulus
+/// (a multiplier that small is a contraction, not a candidate for the crossing).
+pub(super) fn fmt_nearest(m: Option<(Multiplier, f64)>, none: &str) -> String {
+    match m {
+        Some((m, _)) if modulus(m) >= 1e-2 => fmt_mu(m),
+        Some(_) => format!("{none} of note"),
+        None => none.to_string(),
+    }
+}
+
 pub(super) fn fmt_mu(m: Multiplier) -> String {
     if is_real(m) {
         format!("μ = {:.4}", m.0)
@@ -105,7 +115,7 @@ pub const MODEL_CHANGE: f64 = 0.05;
 /// carry a real multiplier approaching +1: each nearer +1 than the one before, the last
 /// within [`WINDOW`].
 pub(super) fn approaching_plus_one(side: &[&Sample]) -> Option<Multiplier> {
-    let d: Vec<(Multiplier, f64)> = side.iter().filter_map(|s| s.floquet.as_deref().and_then(near_plus_one)).collect();
+    let d: Vec<(Multiplier, f64)> = side.iter().filter_map(|s| s.multipliers().and_then(near_plus_one)).collect();
     if d.len() < 3 || side.len() != d.len() {
         return None;
     }
@@ -123,6 +133,6 @@ pub const INSIDE: f64 = 0.05;
 /// Whether a periodic side's orbit is stable and not at the circle (see [`INSIDE`]);
 /// `None` without multipliers.
 pub(super) fn well_inside(s: &Sample) -> Option<bool> {
-    let f = s.floquet.as_deref()?;
+    let f = s.multipliers()?;
     Some(f.first().is_some_and(|&m| modulus(m) < 1.0 - INSIDE))
 }

@@ -1,7 +1,7 @@
 //! The kind of one pair of neighbours, from the evidence its two points carry.
 
 use super::evidence::*;
-use super::sample::{Kind, Sample, CIRCLE, SPLIT, WINDOW};
+use super::sample::{Kind, Sample, Walk, CIRCLE, FLOQUET_TRUST, SPLIT, WINDOW};
 use crate::integrate::floquet::{modulus, Multiplier};
 use crate::observe::regime::Motion;
 
@@ -18,19 +18,19 @@ pub(super) fn fold_or_switch(line: &[Sample], i: usize, reason: String) -> (Kind
     if let Some(m) = approaching_plus_one(&before).or_else(|| approaching_plus_one(&after)) {
         return (Kind::Fold, format!("{reason}; a real multiplier approaches +1, {}", fmt_mu(m)), Some(m));
     }
-    if a.seeded || b.seeded {
+    if a.seeded.is_some() || b.seeded.is_some() {
         return (Kind::Fold, format!("{reason}; the seeded branch ends here"), None);
     }
     let periodic = |s: &Sample| s.motion == Motion::Periodic;
     match (well_inside(a).filter(|_| periodic(a)), well_inside(b).filter(|_| periodic(b))) {
         (Some(true), Some(true)) | (Some(true), None) | (None, Some(true)) => {
-            let m = [a, b].iter().filter_map(|s| s.floquet.as_ref().and_then(|f| f.first().copied())).next();
+            let m = [a, b].iter().filter_map(|s| s.multipliers().and_then(|f| f.first().copied())).next();
             let shown = m.map(fmt_mu).unwrap_or_default();
             (Kind::AttractorSwitch, format!("{reason}; the orbits are stable ({shown}, more than {INSIDE} inside the circle) and no multiplier approaches +1: a basin boundary crossed"), m)
         }
         (None, None) => (
             Kind::Other,
-            format!("{reason}; no multipliers to tell a fold from an attractor switch (set [outputs] floquet)"),
+            format!("{reason}; no multipliers to tell a fold from an attractor switch (set [outputs] floquet; a floquet_err over {FLOQUET_TRUST} makes them no evidence)"),
             None,
         ),
         _ => (Kind::Other, format!("{reason}; a side's orbit is near the circle, but no multiplier approaches +1"), None),
@@ -84,12 +84,12 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
             let (na, nb) = (a.period.unwrap_or(0), b.period.unwrap_or(0));
             if na > 0 && nb > 0 && (nb == 2 * na || na == 2 * nb) {
                 let (lo, hi, p) = if nb == 2 * na { (a, b, na) } else { (b, a, nb) };
-                if let Some(f) = &lo.floquet {
+                if let Some(f) = lo.multipliers() {
                     if let Some((m, d)) = near_minus_one(f).filter(|&(_, d)| d <= WINDOW) {
                         let _ = d;
                         return (Kind::PeriodDoubling, format!("{change}: the {p}T orbit has {} near −1", fmt_mu(m)), Some(m));
                     }
-                    let near = near_minus_one(f).map(|(m, _)| fmt_mu(m)).unwrap_or_else(|| "no real negative multiplier".into());
+                    let near = fmt_nearest(near_minus_one(f), "no real negative multiplier");
                     if let Some(r) = band(&format!("no multiplier of the {p}T orbit near −1 (nearest: {near}), and ")) {
                         return (Kind::Other, r, None);
                     }
@@ -129,7 +129,7 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
                 return (Kind::Other, r, None);
             }
             if let Some(r) = jumped(&format!("{change}: ")) {
-                let plus = [a, b].iter().filter_map(|s| s.floquet.as_deref().and_then(near_plus_one)).find(|&(_, d)| d <= WINDOW);
+                let plus = [a, b].iter().filter_map(|s| s.multipliers().and_then(near_plus_one)).find(|&(_, d)| d <= WINDOW);
                 return match plus {
                     Some((m, _)) => (Kind::Fold, format!("{r}; {} near +1", fmt_mu(m)), Some(m)),
                     None => (Kind::Fold, r, None),
@@ -137,8 +137,8 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
             }
             if na == nb {
                 // a multiplier crossed the unit circle with the period unchanged
-                let side = [a, b].into_iter().find(|s| s.floquet.as_ref().is_some_and(|f| modulus(f[0]) > 1.0 + CIRCLE));
-                if let Some(f) = side.and_then(|s| s.floquet.as_ref()) {
+                let side = [a, b].into_iter().find(|s| s.multipliers().is_some_and(|f| modulus(f[0]) > 1.0 + CIRCLE));
+                if let Some(f) = side.and_then(|s| s.multipliers()) {
                     let m = f[0];
                     let kind = if !is_real(m) {
                         Kind::NeimarkSacker
@@ -154,13 +154,13 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
         }
         (Motion::Periodic, Motion::QuasiPeriodic) | (Motion::QuasiPeriodic, Motion::Periodic) => {
             let per = if a.motion == Motion::Periodic { a } else { b };
-            match per.floquet.as_deref() {
+            match per.multipliers() {
                 Some(f) => match near_circle_complex(f) {
                     Some((m, d)) if d <= WINDOW => {
                         (Kind::NeimarkSacker, format!("{change}: a complex pair near the unit circle, {}", fmt_mu(m)), Some(m))
                     }
                     near => {
-                        let near = near.map(|(m, _)| fmt_mu(m)).unwrap_or_else(|| "no complex pair".into());
+                        let near = fmt_nearest(near, "no complex pair");
                         if let Some(r) = band(&format!("no complex pair near the unit circle (nearest: {near}), and ")) {
                             return (Kind::Other, r, None);
                         }
@@ -175,7 +175,7 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
                 None => match (band(""), jumped(&format!("{change}: "))) {
                     (Some(r), _) => (Kind::Other, r, None),
                     (None, Some(r)) => (Kind::Fold, r, None),
-                    (None, None) => (Kind::Other, format!("{change}: no multipliers to type it; set [outputs] floquet"), None),
+                    (None, None) => (Kind::Other, format!("{change}: no multipliers to type it (set [outputs] floquet; a floquet_err over {FLOQUET_TRUST} makes them no evidence)"), None),
                 },
             }
         }
@@ -185,4 +185,40 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
             (None, None) => (Kind::Other, format!("{change}: none of the kinds' evidence"), None),
         },
     }
+}
+
+/// A seeded line's branch that ends without a crossing to explain it: the point the
+/// sweep leaves is periodic (and not unsettled), the next is not periodic (unresolved,
+/// quasi-periodic or chaotic but not a settled onset, which `classify_pair` types) and
+/// not the same response's band at the tolerance, and the orbit's multipliers, where
+/// trusted, are not outside the circle. The sweep continued from the orbit and lost it:
+/// the slow passage of a saddle-node past its fold (within a bracket of 10⁻⁴ a real
+/// multiplier can go from 0.9 to +1, see [`INSIDE`]). `None` when that is not so.
+pub(super) fn branch_end(a: &Sample, b: &Sample) -> Option<(Kind, String, Option<Multiplier>)> {
+    let (left, next) = match a.seeded.or(b.seeded)? {
+        Walk::Up => (a, b),
+        Walk::Down => (b, a),
+    };
+    let ends = left.status == "ok"
+        && left.motion == Motion::Periodic
+        && left.settled != Some(false)
+        && next.status == "ok"
+        && next.motion != Motion::Periodic
+        && band_crossing(a, b).is_none();
+    let lead = left.multipliers().and_then(|f| f.first().copied());
+    if !ends || lead.is_some_and(|m| modulus(m) > 1.0 + CIRCLE) {
+        return None;
+    }
+    let shown = lead.map(|m| format!("; its leading multiplier at the last point is {}", fmt_mu(m))).unwrap_or_default();
+    Some((
+        Kind::Fold,
+        format!(
+            "{} → {}: the seeded branch of {} ends here: the sweep continued from its orbit and left it for {}{shown}",
+            a.describe(),
+            b.describe(),
+            left.describe(),
+            next.describe()
+        ),
+        None,
+    ))
 }

@@ -35,11 +35,11 @@ mod tests;
 
 pub use evidence::{INSIDE, MODEL_CHANGE, RATE_WINDOW};
 pub use parting::parting;
-pub use sample::{Kind, Sample, Transition, CIRCLE, JUMP, SPLIT, WINDOW};
+pub use sample::{Kind, Sample, Transition, Walk, CIRCLE, FLOQUET_TRUST, JUMP, SPLIT, WINDOW};
 
 use crate::integrate::floquet::modulus;
 use evidence::{jump, jump_of, local_rate, rates};
-use kinds::{classify_pair, fold_or_switch};
+use kinds::{branch_end, classify_pair, fold_or_switch};
 
 /// Every transition of a line sorted by increasing x.
 pub fn find(line: &[Sample]) -> Vec<Transition> {
@@ -51,8 +51,12 @@ pub fn find(line: &[Sample]) -> Vec<Transition> {
         let (a, b) = (&line[i], &line[i + 1]);
         let differ = a.verdict() != b.verdict();
         let j = jump(a, b, local_rate(line, &rates_r, i, step), step);
-        let fmax = |s: &Sample| s.floquet.as_ref().and_then(|f| f.first()).map(|&m| modulus(m));
-        let crossing = matches!((fmax(a), fmax(b)), (Some(p), Some(q)) if (p > 1.0 + CIRCLE) != (q > 1.0 + CIRCLE));
+        // outside by more than its uncertainty
+        let out_of = |s: &Sample| {
+            let m = s.multipliers().and_then(|f| f.first()).map(|&m| modulus(m))?;
+            Some(m > 1.0 + CIRCLE.max(s.floquet_err.unwrap_or(0.0)))
+        };
+        let crossing = matches!((out_of(a), out_of(b)), (Some(p), Some(q)) if p != q);
         if !(differ || j.is_some() || crossing) {
             continue;
         }
@@ -73,7 +77,48 @@ pub fn find(line: &[Sample]) -> Vec<Transition> {
         if j.is_some() && kind == Kind::Fold && multiplier.is_none() {
             (kind, reason, multiplier) = fold_or_switch(line, i, reason);
         }
+        if kind == Kind::Other {
+            if let Some(end) = branch_end(a, b) {
+                (kind, reason, multiplier) = end;
+            }
+        }
         out.push(Transition { a: i, b: i + 1, kind, reason, multiplier });
+    }
+    merge_spikes(line, out)
+}
+
+/// A single point that differs from both neighbours, which agree with each other, is
+/// one row, not two: the line does not resolve what it is (a window narrower than the
+/// bracket, or one point's record), so it is `other`, bracketed by the two neighbours.
+/// Model changes stay as they are.
+fn merge_spikes(line: &[Sample], rows: Vec<Transition>) -> Vec<Transition> {
+    let mut out: Vec<Transition> = Vec::with_capacity(rows.len());
+    let mut it = rows.into_iter().peekable();
+    while let Some(t) = it.next() {
+        let spike = it.peek().is_some_and(|u| {
+            u.a == t.b
+                && u.b == t.b + 1
+                && t.b == t.a + 1
+                && line[t.a].verdict() == line[u.b].verdict()
+                && t.kind != Kind::ModelChange
+                && u.kind != Kind::ModelChange
+        });
+        if !spike {
+            out.push(t);
+            continue;
+        }
+        let u = it.next().expect("peeked");
+        let (p, q) = (&line[t.a], &line[t.b]);
+        let reason = format!(
+            "{} → {} → {}: a single point at {} differs from both neighbours, which agree: a window narrower than the bracket or one point's record, not a transition of the line (its two sides: {}; {})",
+            p.describe(),
+            q.describe(),
+            p.describe(),
+            q.x,
+            t.reason,
+            u.reason
+        );
+        out.push(Transition { a: t.a, b: u.b, kind: Kind::Other, reason, multiplier: None });
     }
     out
 }

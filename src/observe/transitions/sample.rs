@@ -49,8 +49,12 @@ pub struct Sample {
     pub lambda: Option<f64>,
     /// spread(n), n = 1 …
     pub spreads: Vec<f64>,
-    /// the multipliers of the period-map, largest modulus first
+    /// the orbit's multipliers, largest modulus first (read them through
+    /// [`Sample::multipliers`], which drops uncertain ones)
     pub floquet: Option<Vec<Multiplier>>,
+    /// the distance of the leading multipliers of two consecutive windows, where the
+    /// orbit's whole period was too long (`None`: the whole period, exact)
+    pub floquet_err: Option<f64>,
     /// the response compared for jumps (the gear: rms_xh)
     pub response: Option<f64>,
     /// the run's motion_tol
@@ -64,9 +68,23 @@ pub struct Sample {
     pub system_i: Option<f64>,
     /// the forcing's period in mesh periods (`None`: quasi-periodic)
     pub forcing_period: Option<u32>,
-    /// whether the point continues its neighbour's trajectory (an up or down sweep)
-    pub seeded: bool,
+    /// the way the point's seeded chain walks the line (`None`: it starts afresh)
+    pub seeded: Option<Walk>,
 }
+
+/// The way a seeded line is walked: each point continues its predecessor's orbit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Walk {
+    /// towards larger x
+    Up,
+    /// towards smaller x
+    Down,
+}
+
+/// The largest `floquet_err` at which a point's multipliers are evidence: half the
+/// [`WINDOW`] a multiplier must be within of its crossing point, so that a multiplier
+/// counted as near −1, +1 or the circle is so by more than its own uncertainty.
+pub const FLOQUET_TRUST: f64 = WINDOW / 2.0;
 
 impl Sample {
     /// The verdict neighbours are compared on.
@@ -83,6 +101,11 @@ impl Sample {
             (Motion::QuasiPeriodic, _, Some(g)) => format!("quasi_periodic ({g} groups)"),
             (m, _, _) => m.as_str().to_string(),
         }
+    }
+    /// The multipliers as evidence: `None` without them, or when two windows' leading
+    /// multipliers differ by more than [`FLOQUET_TRUST`].
+    pub fn multipliers(&self) -> Option<&[Multiplier]> {
+        self.floquet.as_deref().filter(|_| self.floquet_err.is_none_or(|e| e <= FLOQUET_TRUST))
     }
     pub(super) fn chaotic(&self) -> bool {
         self.status == "ok" && self.motion == Motion::Chaotic

@@ -41,7 +41,8 @@ fn logistic(r: f64, job: u64) -> Sample {
         settled: Some(true),
         system_i: None,
         forcing_period: Some(1),
-        seeded: false,
+        seeded: None,
+        floquet_err: None,
     }
 }
 
@@ -99,7 +100,8 @@ fn periodic(x: f64, n: u32, r: f64) -> Sample {
         settled: Some(true),
         system_i: None,
         forcing_period: Some(1),
-        seeded: false,
+        seeded: None,
+        floquet_err: None,
     }
 }
 
@@ -128,7 +130,7 @@ fn jumps_are_folds_or_attractor_switches_and_a_band_over_the_tolerance_is_other(
     // a seeded branch that ends: a fold, multipliers or not
     for p in &mut line {
         p.floquet = None;
-        p.seeded = true;
+        p.seeded = Some(Walk::Up);
     }
     let t = find(&line);
     assert_eq!(t[0].kind, Kind::Fold, "{t:#?}");
@@ -161,4 +163,70 @@ fn up_and_down_sweeps_part_at_the_bands_ends() {
     let down: Vec<Sample> = (0..10).map(|i| periodic(i as f64, 1, 0.0)).collect();
     let p = parting(&up, &down);
     assert_eq!(p.iter().map(|&(a, b, _)| (a, b)).collect::<Vec<_>>(), vec![(2, 3), (6, 7)], "{p:#?}");
+}
+
+fn unresolved(x: f64) -> Sample {
+    Sample { motion: Motion::Unresolved, period: None, lambda: Some(0.001), spreads: vec![0.3; 8], ..periodic(x, 1, 0.0) }
+}
+
+#[test]
+fn a_seeded_branch_that_ends_in_an_unresolved_point_is_a_fold_and_unseeded_it_is_other() {
+    // 2T up to x = 0.5, then a point the classifier cannot type
+    let mut line: Vec<Sample> = (0..10).map(|i| if i <= 5 { periodic(i as f64 * 0.1, 2, 0.0) } else { unresolved(i as f64 * 0.1) }).collect();
+    for p in &mut line[..6] {
+        p.floquet = Some(vec![(0.91, 0.0), (0.75, 0.5), (0.75, -0.5)]);
+    }
+    let t = find(&line);
+    assert_eq!((t.len(), t[0].kind), (1, Kind::Other), "{t:#?}");
+    for p in &mut line {
+        p.seeded = Some(Walk::Up);
+    }
+    let t = find(&line);
+    assert_eq!((t.len(), t[0].kind, t[0].a), (1, Kind::Fold, 5), "{t:#?}");
+    assert!(t[0].reason.contains("seeded branch of periodic 2T ends here") && t[0].reason.contains("0.9100"), "{}", t[0].reason);
+    // walked down, the branch the sweep leaves is the unresolved side: nothing ends
+    for p in &mut line {
+        p.seeded = Some(Walk::Down);
+    }
+    assert_eq!(find(&line)[0].kind, Kind::Other);
+    // an orbit already outside the circle is not a fold's end
+    for p in &mut line {
+        p.seeded = Some(Walk::Up);
+    }
+    line[5].floquet = Some(vec![(-1.2, 0.0)]);
+    let t = find(&line);
+    assert_eq!(t.iter().find(|t| t.a == 5).map(|t| t.kind), Some(Kind::Other), "{t:#?}");
+}
+
+#[test]
+fn a_single_point_spike_is_one_row() {
+    let mut line: Vec<Sample> = (0..9).map(|i| periodic(i as f64 * 0.1, 2, 0.0)).collect();
+    line[4] = periodic(0.4, 4, 0.0);
+    let t = find(&line);
+    assert_eq!(t.len(), 1, "{t:#?}");
+    assert_eq!((t[0].kind, t[0].a, t[0].b), (Kind::Other, 3, 5), "{t:#?}");
+    assert!(t[0].reason.contains("a single point at 0.4 differs from both neighbours"), "{}", t[0].reason);
+    // two points differing are two transitions
+    line[5] = periodic(0.5, 4, 0.0);
+    assert_eq!(find(&line).len(), 2);
+}
+
+#[test]
+fn uncertain_multipliers_are_no_evidence() {
+    // 24T on both sides; one side's leading multiplier through −1, but its two windows
+    // disagree by 2: no crossing, no period doubling
+    let mut line: Vec<Sample> = (0..6).map(|i| periodic(i as f64 * 0.1, 24, 0.0)).collect();
+    line[3].floquet = Some(vec![(-1.0643, 0.0), (0.6995, 0.0)]);
+    line[3].floquet_err = Some(2.14);
+    for (i, p) in line.iter_mut().enumerate().filter(|(i, _)| *i != 3) {
+        p.floquet = Some(vec![(-0.9 + 0.001 * i as f64, 0.0)]);
+        p.floquet_err = Some(1e-4);
+    }
+    assert!(find(&line).is_empty(), "{:#?}", find(&line));
+    // trusted, on two points, the same multiplier is a crossing in and out
+    line[3].floquet_err = Some(1e-3);
+    line[4].floquet = line[3].floquet.clone();
+    line[4].floquet_err = Some(1e-3);
+    let t = find(&line);
+    assert_eq!(t.iter().map(|t| (t.a, t.kind)).collect::<Vec<_>>(), [(2, Kind::PeriodDoubling), (4, Kind::PeriodDoubling)], "{t:#?}");
 }
