@@ -91,7 +91,7 @@ fn bench_jobs(c: &mut Criterion) {
         seed: None,
         direction: None,
         level: 0,
- system_i_at: None,
+        system_i_at: None,
     };
     let mut g = c.benchmark_group("job");
     g.sample_size(10);
@@ -137,7 +137,7 @@ fn bench_lanes(c: &mut Criterion) {
                 seed: None,
                 direction: None,
                 level: 0,
- system_i_at: None,
+                system_i_at: None,
             })
             .collect()
     };

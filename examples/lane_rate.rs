@@ -22,7 +22,7 @@ fn main() {
             seed: None,
             direction: None,
             level: 0,
- system_i_at: None,
+            system_i_at: None,
         })
         .collect();
     let steps = 16.0 * (periods + periods / 2) as f64 * run.steps_per_period as f64;

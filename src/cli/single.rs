@@ -69,7 +69,18 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let system = System::parse(&system).expect("clap checked the value");
     let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, floquet, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
-    let job = JobInput { job_id, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0, system_i_at: None };
+    let job = JobInput {
+        job_id,
+        system,
+        params,
+        run,
+        outputs,
+        initial: None,
+        seed: None,
+        direction: None,
+        level: 0,
+        system_i_at: None,
+    };
     // One job fills one lane: it runs scalar at every width (in an 8-lane
     // AVX-512 batch it took 2.8× longer, the other lanes computing for nothing).
     let kernel = lanes.kernel_for(1, 1);
@@ -119,6 +130,9 @@ fn print_motion(r: &gearsweep::job::JobResult) {
         (Some(false), Some(n)) => println!("settled           no: {n}"),
         (_, Some(n)) => println!("settled           {n}"),
         _ => {}
+    }
+    if let Some(e) = r.extra_records {
+        println!("further records   {e} (settle_extend: each a record of `record` periods after the one before)");
     }
     match r.forcing_period {
         Some(f) => println!("forcing period    {f} mesh periods (MODEL.md section 6)"),

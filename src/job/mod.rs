@@ -98,6 +98,10 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
         }
         Err(e) => Err(e),
     };
+    let outcome = match outcome {
+        Ok(()) if job.system == System::II && job.run.settle_extend > 0 => extend_until_settled(job, &mut run, &mut res).await,
+        other => other,
+    };
     if let Err(stop) = outcome {
         res.status = stop.reason.into();
         res.stop_tau = Some(stop.tau);
@@ -364,6 +368,37 @@ fn settle(res: &mut JobResult, s: &RegimeSettings) {
         }
     }
     res.settled = Some(true);
+}
+
+/// `[run] settle_extend`: while the record's halves disagree, records `record` further
+/// periods after it (the record before becomes transient), at most `settle_extend`
+/// times; `runs.extra_records` counts them. A pure function of the trajectory: the
+/// rows stay bit-identical across threads, lanes and shards. The verdict is then judged
+/// again, from scratch, on the last record.
+async fn extend_until_settled<E: StepEngine<GearSystem> + ?Sized>(
+    job: &JobInput,
+    run: &mut Run<'_, E>,
+    res: &mut JobResult,
+) -> Result<(), Stop> {
+    let mut extra = 0;
+    let outcome = loop {
+        motion(job, res);
+        let again = res.settled == Some(false) && extra < job.run.settle_extend;
+        // motion() is run again on the record that stays
+        res.message = None;
+        res.settled = None;
+        res.settle_note = None;
+        if !again {
+            break Ok(());
+        }
+        extra += 1;
+        let rec = Recorder::new(job, run.rk.system(), job.run.record as usize);
+        if let Err(stop) = run.recorded(job.run.record as u64, rec, job, res).await {
+            break Err(stop);
+        }
+    };
+    res.extra_records = Some(extra);
+    outcome
 }
 
 /// The multipliers of a periodic row's orbit (MODEL.md section 6): the map over the

@@ -380,6 +380,8 @@ pub struct JobResult {
     pub settle_note: Option<String>,
     /// `[system_i]`: the reference values System I ran at ("Omega = 1.82, D = 1.5")
     pub system_i_at: Option<String>,
+    /// `[run] settle_extend`: the further records run (`None` without the setting)
+    pub extra_records: Option<u32>,
     /// moments of the 9 coordinates over the recorded steps
     pub moments: Option<[Moments; 9]>,
     /// largest h·ρ(J) over the recorded period ends
@@ -449,6 +451,7 @@ impl JobResult {
             settled: None,
             settle_note: None,
             system_i_at: None,
+            extra_records: None,
             moments: None,
             max_h_rho: None,
             step_warning: false,

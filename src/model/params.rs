@@ -247,6 +247,8 @@ named_struct! {
         lyapunov_tol: f64 = LYAPUNOV_TOL,
         /// [outputs] floquet: the longest orbit map (mesh periods) taken whole; a longer orbit gets the backlash's exact part, checked on a second window (section 6)
         floquet_periods: u32 = 1024,
+        /// System II: the most further records a row runs while its record's two halves disagree, each after the last (0: judge the first record alone)
+        settle_extend: u32 = 0,
     }
 }
 
@@ -365,6 +367,10 @@ pub const MAX_TEETH: u32 = 10_000;
 /// Upper bound of `steps_per_period` (256 times the default; a period's stage grid and
 /// time terms are allocated per job).
 pub const MAX_STEPS_PER_PERIOD: u32 = 65_536;
+/// Upper bound of `settle_extend`: 64 further records (a 200-period record: 12800
+/// periods), past which an unsettled row is long transient chaos or a slow drift that
+/// more of the same will not settle.
+pub const MAX_SETTLE_EXTEND: u32 = 64;
 /// Upper bound of every period or round count.
 pub const MAX_PERIODS: u32 = 1_000_000_000;
 
@@ -408,6 +414,12 @@ impl RunSettings {
         check("motion_tol", r.motion_tol, r.motion_tol >= 0.0, "must be >= 0")?;
         check("lyapunov_tol", r.lyapunov_tol, r.lyapunov_tol >= 0.0, "must be >= 0")?;
         check("floquet_periods", r.floquet_periods as f64, (1..=1 << 24).contains(&r.floquet_periods), "must lie in [1, 2^24]")?;
+        check(
+            "settle_extend",
+            r.settle_extend as f64,
+            r.settle_extend <= MAX_SETTLE_EXTEND,
+            "must be a whole number in [0, 64]",
+        )?;
         check("rounds", r.rounds as f64, r.rounds >= 1, "must be >= 1")?;
         check("discard_rounds", r.discard_rounds as f64, r.discard_rounds < r.rounds, "must be < rounds")?;
         // Section 4: the fastest fractal cosine makes γ^N_f cycles per period; give it >= 8 steps.

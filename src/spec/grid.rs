@@ -2,7 +2,7 @@
 //! state entries, `[grid.zip]` groups), read into [`Axis`] values in file order.
 
 use super::{Ctx, SpecError};
-use crate::model::{Params, STATE_NAMES};
+use crate::model::{Params, RunSettings, STATE_NAMES};
 use toml::{Table, Value};
 
 /// The damping axis of the paper's Figs. 19–22: sets all five ratios together.
@@ -106,16 +106,35 @@ pub(super) fn is_initial(name: &str) -> bool {
     initial_index(name).is_some()
 }
 
+/// The run settings a `[grid]` axis may sweep: each is checked on its own, so every
+/// value is valid whatever the others are (a check on the transient or the record:
+/// does the verdict change with them?). The step, the tables' bins, System III's
+/// rounds and the classifier's tolerances are checked together with other fields, or
+/// read across the whole sweep (the basin map's motion_tol), and stay in `[run]`.
+pub const RUN_AXES: [&str; 6] = ["transient", "record", "sample_period", "settle_extend", "lyapunov_seed", "floquet_periods"];
+
+/// Whether an axis name is a run setting ([`RUN_AXES`]).
+pub fn is_run_axis(name: &str) -> bool {
+    RUN_AXES.contains(&name)
+}
+
 pub(super) fn axis_names(ctx: &Ctx, key: &str, section: &str) -> Result<Vec<String>, SpecError> {
     if key == ZETA_AXIS {
         return Ok(ZETA_NAMES.iter().map(|s| s.to_string()).collect());
     }
-    if Params::NAMES.contains(&key) || is_initial(key) {
+    if Params::NAMES.contains(&key) || is_initial(key) || is_run_axis(key) {
         return Ok(vec![key.to_string()]);
+    }
+    if RunSettings::NAMES.contains(&key) {
+        return Err(ctx.err(format!(
+            "{section}{key}: this run setting is checked together with other fields or read across the sweep, so it cannot be an axis; the run settings an axis may sweep: {}",
+            RUN_AXES.join(", ")
+        )));
     }
     let initial: Vec<String> = STATE_NAMES.iter().map(|s| format!("{INITIAL_PREFIX}{s}")).collect();
     let mut allowed: Vec<&str> = Params::NAMES.to_vec();
     allowed.push(ZETA_AXIS);
+    allowed.extend(RUN_AXES);
     allowed.extend(initial.iter().map(|s| s.as_str()));
     Err(ctx.unknown(section, key, &allowed))
 }
@@ -124,15 +143,17 @@ pub(super) fn axis_names(ctx: &Ctx, key: &str, section: &str) -> Result<Vec<Stri
 /// that expanding a job can never fail.
 pub(super) fn check_settable(ctx: &Ctx, section: &str, names: &[String], vals: &[f64]) -> Result<(), SpecError> {
     let mut p = Params::default();
+    let mut r = RunSettings::default();
     for n in names.iter().filter(|n| !is_initial(n)) {
         for &v in vals {
-            p.set(n, v).map_err(|e| ctx.err(format!("{section}{e}")))?;
+            let set = if is_run_axis(n) { r.set(n, v) } else { p.set(n, v) };
+            set.map_err(|e| ctx.err(format!("{section}{e}")))?;
         }
     }
     Ok(())
 }
 
-pub(super) fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<Axis>, SpecError> {
+pub(super) fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table, run: &Table) -> Result<Vec<Axis>, SpecError> {
     let mut axes = Vec::new();
     let mut zip: Option<&Table> = None;
     for (k, v) in grid {
@@ -177,6 +198,9 @@ pub(super) fn parse_grid(ctx: &Ctx, grid: &Table, params: &Table) -> Result<Vec<
         for (n, _) in &a.columns {
             if params.contains_key(n.as_str()) {
                 return Err(ctx.err(format!("{n} is both fixed in [params] and swept in [grid]; keep one")));
+            }
+            if run.contains_key(n.as_str()) {
+                return Err(ctx.err(format!("{n} is both set in [run] and swept in [grid]; keep one")));
             }
             if seen.contains(&n.as_str()) {
                 return Err(ctx.err(format!("{n} is swept by two axes; keep one")));

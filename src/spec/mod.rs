@@ -10,7 +10,7 @@ use crate::job::{Outputs, System};
 use crate::model::params::{did_you_mean, SetError};
 use crate::model::{Params, RunSettings};
 use crate::store::manifest::hex;
-pub use grid::{initial_index, tidy, Axis, INITIAL_PREFIX, ZETA_AXIS};
+pub use grid::{initial_index, is_run_axis, tidy, Axis, INITIAL_PREFIX, RUN_AXES, ZETA_AXIS};
 use grid::{is_initial, parse_grid};
 pub use profile::ProfileUse;
 use profile::{check_profile_name, find_profile, read_profile};
@@ -382,9 +382,10 @@ impl Spec {
             let x = ctx.number(&format!("[params] {k}"), v)?;
             set_param(&ctx, &mut params, &mut run, "[params] ", k, x)?;
         }
-        let (seed_from_previous, both_directions) = parse_run(&ctx, &section("run")?, &mut params, &mut run)?;
+        let rtab = section("run")?;
+        let (seed_from_previous, both_directions) = parse_run(&ctx, &rtab, &mut params, &mut run)?;
         let outputs = parse_outputs(&ctx, &section("outputs")?)?;
-        let axes = parse_grid(&ctx, &section("grid")?, &ptab)?;
+        let axes = parse_grid(&ctx, &section("grid")?, &ptab, &rtab)?;
         let refine = match doc.get("refine") {
             None => None,
             Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes)?),

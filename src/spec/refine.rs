@@ -101,6 +101,11 @@ pub(super) fn parse_refine(ctx: &Ctx, t: &Table, axes: &[Axis]) -> Result<Refine
                 a.label
             )));
         }
+        if let Some((n, _)) = a.columns.iter().find(|(n, _)| super::grid::is_run_axis(n)) {
+            return Err(ctx.err(format!(
+                "[refine]: {n} is a run setting, a whole number, so its intervals cannot be halved; put it after the refined axes"
+            )));
+        }
         // a refined point lies between two grid values: an integer parameter cannot
         let v = &a.columns[0].1;
         let between = v[0] + (v[1] - v[0]) / 2f64.powi(levels.max(1) as i32);

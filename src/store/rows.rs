@@ -92,6 +92,7 @@ impl TableRows {
         runs.f64("floquet_err", r.floquet_err)?;
         runs.str("settled", r.settled.map(|b| if b { "yes" } else { "no" }))?;
         runs.str("settle_note", r.settle_note.as_deref())?;
+        runs.u32("extra_records", r.extra_records)?;
         runs.u32("forcing_period", r.forcing_period.map(|w| w as u32))?;
         runs.str("system_i_at", r.system_i_at.as_deref())?;
         // the basin label is computed over the whole sweep when it is compacted
@@ -201,7 +202,7 @@ mod tests {
             seed: None,
             direction: None,
             level: 0,
- system_i_at: None,
+            system_i_at: None,
         };
         let r = run_job(&job);
         let mut rows = TableRows::new();

@@ -137,7 +137,7 @@ const STATE: [Column; 18] = [
 ];
 
 /// The columns of `runs` after the parameters and run settings.
-const RUNS_RESULTS: [Column; 55] = [
+const RUNS_RESULTS: [Column; 56] = [
     col("system", Kind::Str, "", "pipeline: I, II or III (MODEL.md section 10)", ""),
     col("status", Kind::Str, "", "ok, bearing_contact, diverged, non_finite or panic", ""),
     f("stop_tau", "", "τ of the step that failed (null when ok)", "stop time τ"),
@@ -202,6 +202,13 @@ const RUNS_RESULTS: [Column; 55] = [
         "",
     ),
     col("settle_note", Kind::Str, "", "why settled is no, or why it was not judged; null when yes", ""),
+    col(
+        "extra_records",
+        Kind::U32,
+        "",
+        "[run] settle_extend: the records of `record` periods run after the first while its halves disagreed (the last is the one reported; 0: the first settled); null without settle_extend or outside System II",
+        "",
+    ),
     col(
         "forcing_period",
         Kind::U32,

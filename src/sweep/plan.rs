@@ -4,8 +4,8 @@
 
 use super::lattice::{Lattice, Level, Point};
 use crate::job::{Direction, JobInput, ReferencePoint};
-use crate::model::{initial_state, Params, State};
-use crate::spec::{initial_index, Spec, SpecError};
+use crate::model::{initial_state, Params, RunSettings, State};
+use crate::spec::{initial_index, is_run_axis, Spec, SpecError};
 use std::sync::Arc;
 
 /// Plans above this many jobs need `--force`.
@@ -102,15 +102,22 @@ impl Plan {
             }
             for i in 0..axis.len() {
                 let mut p = base.clone();
+                let mut r = plan.spec.run.clone();
                 plan.apply_axis(&mut p, ai, i);
+                plan.apply_run_axis(&mut r, ai, i);
                 p.validate().map_err(|e| err(format!("[grid] {}: {e}", axis.label)))?;
-                if let Err(e) = plan.spec.run.validate(&p) {
+                if let Err(e) = r.validate(&p) {
                     // a run setting wrong whatever the axis says is the setting's fault
                     if plan.spec.run.validate(&base).err().as_ref() == Some(&e) {
                         return Err(err(format!("[run] {e}{}", plan.set_by_profile(&e))));
                     }
                     return Err(err(format!("[grid] {} = {}: {e}", axis.label, axis.columns[0].1[i])));
                 }
+                // what one job holds in memory, with this axis's value
+                plan.spec
+                    .outputs
+                    .check_size(plan.spec.system, &r)
+                    .map_err(|m| err(format!("[grid] {} = {}: {m}", axis.label, axis.columns[0].1[i])))?;
             }
         }
         if plan.spec.axes.is_empty() {
@@ -139,10 +146,42 @@ impl Plan {
 
     fn apply_axis(&self, p: &mut Params, axis: usize, i: usize) {
         for (name, vals) in &self.spec.axes[axis].columns {
-            if initial_index(name).is_none() {
+            if initial_index(name).is_none() && !is_run_axis(name) {
                 p.set(name, vals[i]).expect("axis values were validated");
             }
         }
+    }
+
+    /// The run settings an axis sets (`transient`, `record`, … see [`RUN_AXES`]).
+    fn apply_run_axis(&self, r: &mut RunSettings, axis: usize, i: usize) {
+        for (name, vals) in &self.spec.axes[axis].columns {
+            if is_run_axis(name) {
+                r.set(name, vals[i]).expect("axis values were validated");
+            }
+        }
+    }
+
+    /// The run settings of job `id`: the spec's, with its run-setting axes' values.
+    /// (Run-setting axes are never refined, so a refined point takes its chart's.)
+    pub fn run_settings(&self, id: u64) -> RunSettings {
+        let mut r = self.spec.run.clone();
+        let idx = match self.point(id) {
+            Some(pt) => {
+                let lat = self.lattice();
+                let mut rem = pt.chart % lat.rest;
+                let mut idx = vec![0; self.lens.len()];
+                for a in (lat.dims..self.lens.len()).rev() {
+                    idx[a] = (rem % self.lens[a]) as usize;
+                    rem /= self.lens[a];
+                }
+                idx
+            }
+            None => self.indices(id),
+        };
+        for (a, i) in idx.into_iter().enumerate() {
+            self.apply_run_axis(&mut r, a, i);
+        }
+        r
     }
 
     /// The axis indices of job `id` (first axis slowest; the reversed chains of
@@ -213,7 +252,7 @@ impl Plan {
             initial: self.initial(id, &params),
             seed: self.point(id).and_then(|pt| pt.seed.map(|(_, s)| s)),
             level: self.level(id),
-            run: self.spec.run.clone(),
+            run: self.run_settings(id),
             outputs: self.spec.outputs.clone(),
             direction: self.direction(id),
             system_i_at: self.system_i_at(&params),

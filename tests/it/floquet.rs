@@ -459,7 +459,7 @@ fn the_orbits_multipliers_do_not_depend_on_the_phase_they_are_taken_at() {
             seed: None,
             direction: None,
             level: 0,
- system_i_at: None,
+            system_i_at: None,
         };
         run_job(&job)
     };

@@ -124,7 +124,7 @@ fn tangent_top_exponent_matches_two_trajectory_estimate() {
             seed: None,
             direction: None,
             level: 0,
- system_i_at: None,
+            system_i_at: None,
         };
         let r = run_job(&job);
         let tangent = r.top_lyapunov.unwrap();

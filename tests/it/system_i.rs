@@ -20,7 +20,7 @@ fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
     (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect()
 }
 
-const BODY: &str = "system = \"II\"\n[params]\nD = 1.5\n[run]\nsample_period = 300\ntransient = 30\nrecord = 40\n[grid]\nOmega = [1.0, 1.5, 2.0]\n[outputs]\npoincare = true\nlyapunov = true\n";
+const BODY: &str = "system = \"II\"\n[params]\nD = 1.5\n[run]\nsample_period = 300\ntransient = 30\nrecord = 100\nsettle_extend = 3\n[grid]\nOmega = [1.0, 1.5, 1.6]\n[outputs]\npoincare = true\nlyapunov = true\n";
 
 fn spec(d: &Path, name: &str, extra: &str) -> String {
     let p = d.join(format!("{name}.toml"));
@@ -42,8 +42,12 @@ fn a_reference_system_i_gives_every_row_one_system_and_the_reference_row_is_toda
     ok(&["run", &own, "--out", a.to_str().unwrap(), "--quiet"]);
     ok(&["run", &fixed, "--out", b.to_str().unwrap(), "--quiet", "--lanes", "1", "--threads", "1"]);
     ok(&["run", &fixed, "--out", c.to_str().unwrap(), "--quiet", "--lanes", "4", "--threads", "2"]);
-    // scalar and lanes, one thread or two: the same tables, bit for bit
+    // scalar and lanes, one thread or two: the same tables, bit for bit (further
+    // records, settle_extend, among them)
     assert_eq!(result_tables(&b), result_tables(&c));
+    let extra =
+        runs(&b).column_by_name("extra_records").unwrap().as_any().downcast_ref::<arrow_array::UInt32Array>().unwrap().clone();
+    assert!(extra.values().iter().any(|&e| e > 0), "no row ran a further record: {extra:?}");
     let (ra, rb) = (runs(&a), runs(&b));
     // every row's System I is the one at Omega = 1.5, and says so
     for col in ["wear_initial_max_um", "mean_force_N", "flash_max_K"] {
@@ -94,4 +98,42 @@ fn a_bad_system_i_table_is_refused_with_what_is_allowed() {
         assert_eq!(code, 2, "{e}");
         assert!(e.contains(want), "{e}");
     }
+}
+
+#[test]
+fn run_settings_can_be_axes_and_a_row_holds_its_own() {
+    let d = tmp("run-axes");
+    let p = d.join("t.toml");
+    let text = "name = \"t\"\nsystem = \"II\"\n[params]\nD = 1.45\n[run]\nsample_period = 300\nsettle_extend = 2\n[grid]\nOmega = [1.783]\ntransient = [40, 100]\nrecord = [100]\n[outputs]\npoincare = true\nlyapunov = true\n";
+    std::fs::write(&p, text).unwrap();
+    let out = d.join("o");
+    ok(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let r = runs(&out);
+    let col = |n: &str| r.column_by_name(n).unwrap().as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec();
+    assert_eq!(col("transient"), [40.0, 100.0]);
+    let done = r.column_by_name("periods_done").unwrap().as_any().downcast_ref::<arrow_array::UInt64Array>().unwrap();
+    let extra = r.column_by_name("extra_records").unwrap().as_any().downcast_ref::<arrow_array::UInt32Array>().unwrap();
+    for i in 0..2 {
+        assert_eq!(done.value(i), 300 + [40, 100][i] + 100 * (1 + extra.value(i) as u64), "row {i}");
+    }
+    ok(&["verify", out.to_str().unwrap()]);
+    // the rest stay in [run]
+    for (grid, want) in [
+        ("steps_per_period = [128, 256]", "steps_per_period: this run setting is checked together with other fields"),
+        ("transient = [10, 20]\n[run]\ntransient = 5", "transient is both set in [run] and swept in [grid]"),
+        ("transient = [10.5]", "[grid] transient = 10.5"),
+    ] {
+        std::fs::write(&p, format!("name = \"t\"\nsystem = \"II\"\n[grid]\n{grid}\n")).unwrap();
+        let (code, _, e) = run(&["run", p.to_str().unwrap(), "--out", d.join("bad").to_str().unwrap(), "--quiet"]);
+        assert_eq!(code, 2, "{grid}: {e}");
+        assert!(e.contains(want), "{grid}: {e}");
+    }
+    std::fs::write(
+        &p,
+        "name = \"t\"\nsystem = \"II\"\n[grid]\ntransient = { from = 10, to = 20, step = 5 }\n[refine]\nlevels = 1\n",
+    )
+    .unwrap();
+    let (code, _, e) = run(&["run", p.to_str().unwrap(), "--out", d.join("bad").to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 2, "{e}");
+    assert!(e.contains("[refine]: transient is a run setting"), "{e}");
 }

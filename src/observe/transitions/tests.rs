@@ -172,7 +172,8 @@ fn unresolved(x: f64) -> Sample {
 #[test]
 fn a_seeded_branch_that_ends_in_an_unresolved_point_is_a_fold_and_unseeded_it_is_other() {
     // 2T up to x = 0.5, then a point the classifier cannot type
-    let mut line: Vec<Sample> = (0..10).map(|i| if i <= 5 { periodic(i as f64 * 0.1, 2, 0.0) } else { unresolved(i as f64 * 0.1) }).collect();
+    let mut line: Vec<Sample> =
+        (0..10).map(|i| if i <= 5 { periodic(i as f64 * 0.1, 2, 0.0) } else { unresolved(i as f64 * 0.1) }).collect();
     for p in &mut line[..6] {
         p.floquet = Some(vec![(0.91, 0.0), (0.75, 0.5), (0.75, -0.5)]);
     }
@@ -228,5 +229,9 @@ fn uncertain_multipliers_are_no_evidence() {
     line[4].floquet = line[3].floquet.clone();
     line[4].floquet_err = Some(1e-3);
     let t = find(&line);
-    assert_eq!(t.iter().map(|t| (t.a, t.kind)).collect::<Vec<_>>(), [(2, Kind::PeriodDoubling), (4, Kind::PeriodDoubling)], "{t:#?}");
+    assert_eq!(
+        t.iter().map(|t| (t.a, t.kind)).collect::<Vec<_>>(),
+        [(2, Kind::PeriodDoubling), (4, Kind::PeriodDoubling)],
+        "{t:#?}"
+    );
 }
