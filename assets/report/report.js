@@ -707,11 +707,20 @@
     p.dataset.job = String(job);
     const info = [];
     for (const a of meta.axes) for (const c of a.columns) info.push([sym(c), fmt(run(c, r))]);
-    for (const c of ['status', 'motion', 'direction']) if (txt(c, r) != null) info.push([c, txt(c, r)]);
-    for (const c of ['motion_n', 'motion_groups', 'top_lyapunov', 'top_lyapunov_err', 'test01_K', 'poincare_spread', 'floquet_max', 'attractor', 'level', 'rms_xh', 'mean_force_N', 'flash_max_K', 'wear_dynamic_max_um', 'periods_done'])
+    for (const c of ['status', 'motion', 'direction', 'settled', 'system_i_at']) if (txt(c, r) != null) info.push([c, txt(c, r)]);
+    for (const c of ['motion_n', 'motion_groups', 'top_lyapunov', 'top_lyapunov_err', 'test01_K', 'poincare_spread', 'floquet_max', 'floquet_window', 'floquet_err', 'forcing_period', 'extra_records', 'attractor', 'level', 'rms_xh', 'mean_force_N', 'wear_initial_max_um', 'flash_max_K', 'wear_dynamic_max_um', 'periods_done'])
       if (c in T.runs && finite(run(c, r))) info.push([c, fmt(run(c, r))]);
     p.append(el('table', {}, ...info.map(([k, v]) => el('tr', {}, el('td', { text: k }), el('td', { text: v })))));
     if (txt('message', r)) p.append(el('p', { class: 'hint', text: txt('message', r) }));
+    if (txt('settle_note', r)) p.append(el('p', { class: 'hint', text: `settled: ${txt('settle_note', r)}` }));
+    const mu = (meta.multipliers || [])[r];
+    if (mu && mu.length) {
+      const n = run('motion_n', r), w = run('floquet_window', r), e = run('floquet_err', r);
+      const over = finite(w) ? `of the ${w}-period map` : 'of the orbit';
+      const err = finite(e) ? `, error ${fmt(e)} from the next window` : '';
+      const rows = mu.map(([re, im]) => el('tr', {}, el('td', { text: Math.abs(im) > 0 ? `${re.toFixed(6)} ${im < 0 ? '−' : '+'} ${Math.abs(im).toFixed(6)}i` : re.toFixed(6) }), el('td', { text: Math.hypot(re, im).toFixed(6) })));
+      p.append(el('h2', { text: `Floquet multipliers (${over}, per ${finite(n) ? n : 1}T${err})` }), el('table', { id: 'panel-multipliers' }, el('tr', {}, el('th', { text: 'μ' }), el('th', { text: '|μ|' })), ...rows));
+    }
     const pr = pRows.get(job) || [];
     const made = [];
     let pts = [];

@@ -145,6 +145,9 @@ struct Meta<'a> {
     none_colours: NoneColours,
     /// the rows of bifurcations.parquet
     bifurcations: Vec<Value>,
+    /// each runs row's leading orbit multipliers (re, im), at most [`PANEL_MULTIPLIERS`]
+    /// (null where the row has none)
+    multipliers: Vec<Option<Vec<[f64; 2]>>>,
     rerun: Rerun<'a>,
     uplot: &'a str,
     generator: String,
@@ -312,10 +315,11 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
         .chain(spectrum.num.keys())
         .map(|name| (name.clone(), Label { symbol: symbol(name), label: axis_label(name) }))
         .collect();
-    let text: BTreeMap<&str, &Vec<Option<String>>> = ["motion", "status", "direction", "message", "system"]
-        .into_iter()
-        .filter_map(|c| res.runs.text.get(c).map(|v| (c, v)))
-        .collect();
+    let text: BTreeMap<&str, &Vec<Option<String>>> =
+        ["motion", "status", "direction", "message", "system", "settled", "settle_note", "system_i_at"]
+            .into_iter()
+            .filter_map(|c| res.runs.text.get(c).map(|v| (c, v)))
+            .collect();
     let axes = spec
         .axes
         .iter()
@@ -357,12 +361,32 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
         palette: (0..style::PALETTE_LEN).map(|i| rgb(style::palette(i))).collect(),
         none_colours: NoneColours { rest: rgb(style::REST), none: rgb(style::NONE), no_direction: rgb(style::NO_DIRECTION) },
         bifurcations: frame_rows(&bif),
+        multipliers: multipliers(res)?,
         rerun: rerun(res),
         uplot: UPLOT_VERSION,
         generator: format!("gearsweep {}", env!("CARGO_PKG_VERSION")),
     };
     let meta = serde_json::to_value(&meta).map_err(|e| PlotError(format!("the report's metadata: {e}")))?;
     Ok(Page { meta, data, view: view.to_string(), points })
+}
+
+/// How many of a row's multipliers the page's panel lists (largest modulus first): the
+/// ones a kind rests on are the leading ones.
+pub const PANEL_MULTIPLIERS: usize = 6;
+
+/// Each runs row's leading multipliers, in the order of `res.runs`.
+fn multipliers(res: &Results) -> PResult<Vec<Option<Vec<[f64; 2]>>>> {
+    let path = res.dir.join("runs.parquet");
+    let (b, _) = crate::store::read_parquet(&path).map_err(|e| PlotError(e.to_string()))?;
+    let v = crate::store::view::View::runs(&b);
+    let lists = v.list("floquet_re").and_then(|re| Ok((re, v.list("floquet_im")?)));
+    let Ok((re, im)) = lists else { return Ok(vec![None; b.num_rows()]) };
+    let row = |i: usize| {
+        use crate::store::view::View;
+        let (r, m) = (View::list_values(re, i)?, View::list_values(im, i)?);
+        Some(r.into_iter().zip(m).take(PANEL_MULTIPLIERS).map(|(a, b)| [a, b]).collect())
+    };
+    Ok((0..b.num_rows()).map(row).collect())
 }
 
 /// The main view (the choice `run` prints as "draw it") and the axes of its map.

@@ -14,7 +14,7 @@ pub use grid::{initial_index, is_run_axis, tidy, Axis, INITIAL_PREFIX, RUN_AXES,
 use grid::{is_initial, parse_grid};
 pub use profile::ProfileUse;
 use profile::{check_profile_name, find_profile, read_profile};
-pub use refine::{OnRule, Refine, DEFAULT_ON, MAX_LEVELS};
+pub use refine::{OnRule, Refine, DEFAULT_ON, DEFAULT_ON_FLOQUET, MAX_LEVELS};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
@@ -388,7 +388,7 @@ impl Spec {
         let axes = parse_grid(&ctx, &section("grid")?, &ptab, &rtab)?;
         let refine = match doc.get("refine") {
             None => None,
-            Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes)?),
+            Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes, outputs.floquet)?),
         };
         let system_i_at = parse_system_i(&ctx, &section(SYSTEM_I_KEY)?, system, &params)?;
         let spec = Spec {

@@ -16,6 +16,12 @@ pub const REFINE_KEYS: [&str; 2] = ["levels", "on"];
 /// row's group count changes.
 pub const DEFAULT_ON: [&str; 3] = ["motion", "motion_n", "motion_groups"];
 
+/// With `[outputs] floquet`, the default `on` also takes the orbit's leading multiplier
+/// through the unit circle (beyond it by more than the finder's `CIRCLE`, 10⁻⁶), so that
+/// a fold or a Neimark–Sacker crossing with the verdict unchanged is located as sharply
+/// as a change of label.
+pub const DEFAULT_ON_FLOQUET: (&str, f64) = ("floquet_max", 1.0 + 1e-6);
+
 /// One column neighbours must agree on.
 #[derive(Debug, Clone, PartialEq)]
 pub enum OnRule {
@@ -62,7 +68,7 @@ const NOT_ON: [(&str, &str); 4] = [
     ),
 ];
 
-pub(super) fn parse_refine(ctx: &Ctx, t: &Table, axes: &[Axis]) -> Result<Refine, SpecError> {
+pub(super) fn parse_refine(ctx: &Ctx, t: &Table, axes: &[Axis], floquet: bool) -> Result<Refine, SpecError> {
     for k in t.keys() {
         if !REFINE_KEYS.contains(&k.as_str()) {
             return Err(ctx.unknown("[refine] ", k, &REFINE_KEYS));
@@ -76,7 +82,14 @@ pub(super) fn parse_refine(ctx: &Ctx, t: &Table, axes: &[Axis]) -> Result<Refine
         }
     };
     let on = match t.get("on") {
-        None => DEFAULT_ON.iter().map(|c| OnRule::Column(c.to_string())).collect(),
+        None => {
+            let mut on: Vec<OnRule> = DEFAULT_ON.iter().map(|c| OnRule::Column(c.to_string())).collect();
+            if floquet {
+                let (column, above) = DEFAULT_ON_FLOQUET;
+                on.push(OnRule::Above { column: column.to_string(), above });
+            }
+            on
+        }
         Some(Value::Array(a)) if !a.is_empty() => a.iter().map(|v| on_rule(ctx, v)).collect::<Result<Vec<_>, _>>()?,
         Some(v) => {
             return Err(ctx.err(format!(

@@ -137,6 +137,15 @@ def main():
                 pd = page.evaluate("window.gsReport.panel.drawn")
                 if pd != len(mine):
                     failures.append(f"the panel drew {pd} of job {job}'s {len(mine)} points")
+                # the orbit's multipliers, as the runs row holds them (the leading six)
+                shown_mu = page.evaluate(
+                    "Array.from(document.querySelectorAll('#panel-multipliers tr')).slice(1).map(tr => tr.cells[1].innerText)"
+                )
+                want_mu = [f"{math.hypot(x, y):.6f}" for x, y in zip(row.get("floquet_re") or [], row.get("floquet_im") or [])][:6]
+                if shown_mu != want_mu:
+                    failures.append(f"the panel of job {job} lists |μ| {shown_mu}, its runs row {want_mu}")
+                elif want_mu:
+                    print(f"  panel of job {job}: its {len(want_mu)} leading multipliers as in the runs row")
                 cmd = page.inner_text("#rerun")
                 if not cmd.startswith("gearsweep single --system"):
                     failures.append(f"the panel's command: {cmd!r}")

@@ -540,3 +540,18 @@ fn the_map_of_a_refined_chart_draws_each_job_as_the_cell_of_its_level_issue_24()
     let p = ok(&["plan", s.to_str().unwrap()]);
     assert!(p.contains("jobs      12 at level 0") && p.contains("at most 117 jobs"), "{p}");
 }
+
+/// With `[outputs] floquet` the default `on` also refines where the orbit's leading
+/// multiplier crosses the unit circle (issue 37, point 5).
+#[test]
+fn with_multipliers_the_default_on_also_takes_the_circle() {
+    use gearsweep::spec::{OnRule, Spec, DEFAULT_ON_FLOQUET};
+    let text = |floquet: bool| {
+        format!("name = \"r\"\nsystem = \"II\"\n[grid]\nOmega = {{ from = 1.8, to = 1.9, n = 3 }}\n[refine]\nlevels = 2\n[outputs]\nfloquet = {floquet}\n")
+    };
+    let on = |floquet: bool| Spec::parse(std::path::Path::new("r.toml"), &text(floquet)).unwrap().refine.unwrap().on;
+    let circle = OnRule::Above { column: DEFAULT_ON_FLOQUET.0.to_string(), above: DEFAULT_ON_FLOQUET.1 };
+    assert!(on(true).contains(&circle), "{:?}", on(true));
+    assert!(!on(false).contains(&circle), "{:?}", on(false));
+    assert_eq!(on(true).len(), on(false).len() + 1);
+}

@@ -42,6 +42,13 @@ use evidence::{jump, jump_of, local_rate, rates};
 use kinds::{branch_end, classify_pair, fold_or_switch};
 
 /// Every transition of a line sorted by increasing x.
+/// Whether a point's leading multiplier is outside the circle by more than its
+/// uncertainty (`None` without trusted multipliers).
+fn out_of(s: &Sample) -> Option<bool> {
+    let m = s.multipliers().and_then(|f| f.first()).map(|&m| modulus(m))?;
+    Some(m > 1.0 + CIRCLE.max(s.floquet_err.unwrap_or(0.0)))
+}
+
 pub fn find(line: &[Sample]) -> Vec<Transition> {
     let step = line.windows(2).map(|w| w[1].x - w[0].x).fold(0.0, f64::max);
     let rates_r = rates(line, |s| s.response);
@@ -51,11 +58,6 @@ pub fn find(line: &[Sample]) -> Vec<Transition> {
         let (a, b) = (&line[i], &line[i + 1]);
         let differ = a.verdict() != b.verdict();
         let j = jump(a, b, local_rate(line, &rates_r, i, step), step);
-        // outside by more than its uncertainty
-        let out_of = |s: &Sample| {
-            let m = s.multipliers().and_then(|f| f.first()).map(|&m| modulus(m))?;
-            Some(m > 1.0 + CIRCLE.max(s.floquet_err.unwrap_or(0.0)))
-        };
         let crossing = matches!((out_of(a), out_of(b)), (Some(p), Some(q)) if p != q);
         if !(differ || j.is_some() || crossing) {
             continue;
@@ -84,14 +86,19 @@ pub fn find(line: &[Sample]) -> Vec<Transition> {
         }
         out.push(Transition { a: i, b: i + 1, kind, reason, multiplier });
     }
-    merge_spikes(line, out)
+    // the outer points of a would-be spike: no jump of the response between them
+    let level = |a: usize, c: usize| jump(&line[a], &line[c], local_rate(line, &rates_r, a, step), step).is_none();
+    merge_spikes(line, out, level)
 }
 
-/// A single point that differs from both neighbours, which agree with each other, is
-/// one row, not two: the line does not resolve what it is (a window narrower than the
-/// bracket, or one point's record), so it is `other`, bracketed by the two neighbours.
-/// Model changes stay as they are.
-fn merge_spikes(line: &[Sample], rows: Vec<Transition>) -> Vec<Transition> {
+/// A single point that differs from both neighbours, which agree with each other (in
+/// verdict, in their multipliers' side of the circle, and with no jump of the response
+/// between them), is one row, not two: the line does not resolve what it is (a window
+/// narrower than the bracket, one point's record, one point's multiplier touching the
+/// circle), so it is `other`, bracketed by the two neighbours. Model changes stay as
+/// they are, and so does a point beside a jump (a fold's last point, its multiplier at
+/// +1 before the line jumps).
+fn merge_spikes(line: &[Sample], rows: Vec<Transition>, level: impl Fn(usize, usize) -> bool) -> Vec<Transition> {
     let mut out: Vec<Transition> = Vec::with_capacity(rows.len());
     let mut it = rows.into_iter().peekable();
     while let Some(t) = it.next() {
@@ -100,6 +107,9 @@ fn merge_spikes(line: &[Sample], rows: Vec<Transition>) -> Vec<Transition> {
                 && u.b == t.b + 1
                 && t.b == t.a + 1
                 && line[t.a].verdict() == line[u.b].verdict()
+                && out_of(&line[t.a]) == out_of(&line[u.b])
+                && (line[t.b].verdict() != line[t.a].verdict() || out_of(&line[t.b]) != out_of(&line[t.a]))
+                && level(t.a, u.b)
                 && t.kind != Kind::ModelChange
                 && u.kind != Kind::ModelChange
         });

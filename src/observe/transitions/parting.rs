@@ -5,7 +5,8 @@ use crate::observe::regime::Motion;
 
 /// Where an up and a down sweep of one line part: the points are compared at the values
 /// both have; where both are regular and their responses differ by more than
-/// motion_tol, two attractors coexist. Each pair of neighbouring common values with
+/// motion_tol, or one is regular and the other chaotic and both settled, two
+/// attractors coexist. Each pair of neighbouring common values with
 /// two attractors on one side and not on the other is an end of a hysteresis band, a
 /// `fold`. Returns (index in `up` of the lower, of the upper value, reason).
 pub fn parting(up: &[Sample], down: &[Sample]) -> Vec<(usize, usize, String)> {
@@ -23,17 +24,19 @@ pub fn parting(up: &[Sample], down: &[Sample]) -> Vec<(usize, usize, String)> {
             }
         }
     }
-    // two regular attractors at one parameter: both sweeps periodic or quasi-periodic
-    // and their responses apart by more than motion_tol. A change of label alone (a band
-    // at the tolerance, chaotic against unresolved) is not a second attractor, and the
-    // RMS of a chaotic window scatters by more than the tolerance, so chaotic sides are
-    // left out.
+    // Two attractors at one parameter: both sweeps periodic or quasi-periodic and their
+    // responses apart by more than motion_tol; or one regular and the other chaotic, both
+    // settled (a trajectory settled on a periodic orbit or a torus is not on a chaotic
+    // set). A change of label alone (a band at the tolerance, chaotic against
+    // unresolved, an unsettled record) is not a second attractor, and two chaotic sides
+    // cannot be told apart by their RMS, which scatters by more than the tolerance.
     let regular = |s: &Sample| s.status == "ok" && matches!(s.motion, Motion::Periodic | Motion::QuasiPeriodic);
+    let settled = |s: &Sample| s.settled == Some(true);
     let differ = |&(i, j): &(usize, usize)| {
         let (u, d) = (&up[i], &down[j]);
         match (u.response, d.response) {
             (Some(a), Some(b)) if regular(u) && regular(d) => (a - b).abs() > u.motion_tol.max(d.motion_tol),
-            _ => false,
+            _ => (regular(u) && d.chaotic() || u.chaotic() && regular(d)) && settled(u) && settled(d),
         }
     };
     let mut out = Vec::new();

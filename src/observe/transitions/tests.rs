@@ -235,3 +235,36 @@ fn uncertain_multipliers_are_no_evidence() {
         "{t:#?}"
     );
 }
+
+#[test]
+fn up_and_down_sweeps_part_where_one_is_chaotic_and_both_settled() {
+    let chaos = |x: f64| Sample { motion: Motion::Chaotic, period: None, lambda: Some(0.02), ..periodic(x, 1, 3.0) };
+    let up: Vec<Sample> = (0..10).map(|i| periodic(i as f64, 2, 3.0)).collect();
+    let mut down: Vec<Sample> =
+        (0..10).map(|i| if (3..7).contains(&i) { chaos(i as f64) } else { periodic(i as f64, 2, 3.0) }).collect();
+    let p = parting(&up, &down);
+    assert_eq!(p.iter().map(|t| (t.0, t.1)).collect::<Vec<_>>(), [(2, 3), (6, 7)], "{p:#?}");
+    assert!(p[0].2.contains("down chaotic"), "{}", p[0].2);
+    // an unsettled chaotic record is no second attractor
+    for s in &mut down[3..7] {
+        s.settled = Some(false);
+    }
+    assert!(parting(&up, &down).is_empty());
+}
+
+#[test]
+fn one_points_multiplier_touching_the_circle_is_one_row_but_a_folds_last_point_is_not_a_spike() {
+    let mut line: Vec<Sample> = (0..9).map(|i| periodic(i as f64 * 0.1, 1, 0.01 * i as f64)).collect();
+    for p in &mut line {
+        p.floquet = Some(vec![(0.9, 0.0)]);
+    }
+    line[4].floquet = Some(vec![(1.0023, 0.0)]);
+    let t = find(&line);
+    assert_eq!(t.iter().map(|t| (t.a, t.b, t.kind)).collect::<Vec<_>>(), [(3, 5, Kind::Other)], "{t:#?}");
+    // the same point followed by a jump: its crossing and the jump stay two rows
+    for p in &mut line[5..] {
+        p.response = p.response.map(|r| r + 1.0);
+    }
+    let t = find(&line);
+    assert_eq!(t.len(), 2, "{t:#?}");
+}
