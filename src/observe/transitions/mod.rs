@@ -41,7 +41,6 @@ use crate::integrate::floquet::modulus;
 use evidence::{jump, jump_of, local_rate, rates};
 use kinds::{branch_end, classify_pair, fold_or_switch};
 
-/// Every transition of a line sorted by increasing x.
 /// Whether a point's leading multiplier is outside the circle by more than its
 /// uncertainty (`None` without trusted multipliers).
 fn out_of(s: &Sample) -> Option<bool> {
@@ -49,6 +48,7 @@ fn out_of(s: &Sample) -> Option<bool> {
     Some(m > 1.0 + CIRCLE.max(s.floquet_err.unwrap_or(0.0)))
 }
 
+/// Every transition of a line sorted by increasing x.
 pub fn find(line: &[Sample]) -> Vec<Transition> {
     let step = line.windows(2).map(|w| w[1].x - w[0].x).fold(0.0, f64::max);
     let rates_r = rates(line, |s| s.response);
