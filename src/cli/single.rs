@@ -69,18 +69,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let system = System::parse(&system).expect("clap checked the value");
     let outputs = Outputs { lyapunov: !no_lyapunov, lyapunov_spectrum, floquet, ..Outputs::default() };
     outputs.check_size(system, &run).map_err(UsageError)?;
-    let job = JobInput {
-        job_id,
-        system,
-        params,
-        run,
-        outputs,
-        initial: None,
-        seed: None,
-        direction: None,
-        level: 0,
-        system_i_at: None,
-    };
+    let job = JobInput::new(job_id, system, params, run, outputs);
     // One job fills one lane: it runs scalar at every width (in an 8-lane
     // AVX-512 batch it took 2.8× longer, the other lanes computing for nothing).
     let kernel = lanes.kernel_for(1, 1);

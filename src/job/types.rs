@@ -241,6 +241,12 @@ pub struct Seed {
 }
 
 impl JobInput {
+    /// A job that starts afresh: section 6's initial state, no seed, no chain, level 0,
+    /// its own System I (what `single`, the tests and the benches run).
+    pub fn new(job_id: u64, system: System, params: Params, run: RunSettings, outputs: Outputs) -> Self {
+        JobInput { job_id, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0, system_i_at: None }
+    }
+
     /// This job continuing `seed` (the one rule every seeding path follows: chains up and
     /// down, and their re-runs in `verify`); `None` leaves it as it is.
     pub fn seeded(mut self, seed: Option<Seed>) -> Self {

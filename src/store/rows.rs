@@ -192,18 +192,7 @@ mod tests {
     fn a_full_job_fills_every_declared_column() {
         let run = RunSettings { sample_period: 40, rounds: 4, discard_rounds: 1, ..RunSettings::default() };
         let outputs = Outputs { lyapunov_spectrum: 3, spectrum: true, trajectory: 4, ..Outputs::default() };
-        let job = JobInput {
-            job_id: 7,
-            system: System::III,
-            params: Params::default(),
-            run,
-            outputs,
-            initial: None,
-            seed: None,
-            direction: None,
-            level: 0,
-            system_i_at: None,
-        };
+        let job = JobInput::new(7, System::III, Params::default(), run, outputs);
         let r = run_job(&job);
         let mut rows = TableRows::new();
         rows.push(&r, &job.params, &job.run).unwrap();

@@ -449,18 +449,7 @@ fn the_orbits_multipliers_do_not_depend_on_the_phase_they_are_taken_at() {
         let params = Params { D: 1.5, Omega: 1.8, e_p: 0.0, e_g: 0.0, ..Params::default() };
         let run = RunSettings { transient, record: 100, ..RunSettings::default() };
         let outputs = Outputs { floquet: true, ..Outputs::default() };
-        let job = JobInput {
-            job_id: 0,
-            system: System::II,
-            params,
-            run,
-            outputs,
-            initial: None,
-            seed: None,
-            direction: None,
-            level: 0,
-            system_i_at: None,
-        };
+        let job = JobInput::new(0, System::II, params, run, outputs);
         run_job(&job)
     };
     let (a, b) = (at(2000), at(2037));

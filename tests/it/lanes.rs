@@ -57,18 +57,7 @@ fn fingerprint(r: &JobResult) -> String {
 }
 
 fn job(id: u64, system: System, p: Params, run: RunSettings, outputs: Outputs) -> JobInput {
-    JobInput {
-        job_id: id,
-        system,
-        params: p,
-        run,
-        outputs,
-        initial: None,
-        seed: None,
-        direction: None,
-        level: 0,
-        system_i_at: None,
-    }
+    JobInput::new(id, system, p, run, outputs)
 }
 
 /// Short run settings: every pipeline stage, a few periods each.

@@ -5,18 +5,7 @@ use gearsweep::job::{run_job, JobInput, JobResult, Outputs, System};
 use gearsweep::model::{Params, RunSettings};
 
 fn job(system: System, params: Params, run: RunSettings, outputs: Outputs) -> JobResult {
-    run_job(&JobInput {
-        job_id: 0,
-        system,
-        params,
-        run,
-        outputs,
-        initial: None,
-        seed: None,
-        direction: None,
-        level: 0,
-        system_i_at: None,
-    })
+    run_job(&JobInput::new(0, system, params, run, outputs))
 }
 
 fn short() -> RunSettings {

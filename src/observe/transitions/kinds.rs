@@ -40,7 +40,8 @@ pub(super) fn fold_or_switch(line: &[Sample], i: usize, reason: String) -> (Kind
 /// The kind of one pair whose verdicts differ, whose response jumps or whose leading
 /// multiplier crosses the circle. One unit: the kinds are tried in order and the first
 /// that fits wins, so the order is the rule; split up, it would be spread over functions.
-pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind, String, Option<Multiplier>) {
+pub(super) fn classify_pair(line: &[Sample], i: usize, jump: Option<f64>) -> (Kind, String, Option<Multiplier>) {
+    let (a, b) = (&line[i], &line[i + 1]);
     let change = format!("{} → {}", a.describe(), b.describe());
     let jumped = |what: &str| jump.map(|d| format!("{what}the response jumps by {d:+.4}"));
     let band = |what: &str| {
@@ -84,19 +85,29 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
             let (na, nb) = (a.period.unwrap_or(0), b.period.unwrap_or(0));
             if na > 0 && nb > 0 && (nb == 2 * na || na == 2 * nb) {
                 let (lo, hi, p) = if nb == 2 * na { (a, b, na) } else { (b, a, nb) };
+                // the nT side's neighbour away from the bracket, for the multiplier's trend
+                let beyond = if nb == 2 * na { i.checked_sub(1).map(|k| &line[k]) } else { line.get(i + 2) };
                 if let Some(f) = lo.multipliers() {
-                    if let Some((m, d)) = near_minus_one(f).filter(|&(_, d)| d <= WINDOW) {
-                        let _ = d;
-                        return (Kind::PeriodDoubling, format!("{change}: the {p}T orbit has {} near −1", fmt_mu(m)), Some(m));
+                    if let Some(m) = through_minus_one(lo, beyond, hi.x, f) {
+                        return (
+                            Kind::PeriodDoubling,
+                            format!("{change}: the {p}T orbit's {m} through −1"),
+                            near_minus_one(f).map(|x| x.0),
+                        );
                     }
                     let near = fmt_nearest(near_minus_one(f), "no real negative multiplier");
-                    if let Some(r) = band(&format!("no multiplier of the {p}T orbit near −1 (nearest: {near}), and ")) {
+                    if let Some(r) = band(&format!("no multiplier of the {p}T orbit through −1 (nearest: {near}), and ")) {
                         return (Kind::Other, r, None);
                     }
-                    if let Some(r) = jumped(&format!("{change}: no multiplier of the {p}T orbit near −1 (nearest: {near}); ")) {
+                    if let Some(r) = jumped(&format!("{change}: no multiplier of the {p}T orbit through −1 (nearest: {near}); "))
+                    {
                         return (Kind::Fold, r, None);
                     }
-                    return (Kind::Other, format!("{change}: no multiplier of the {p}T orbit near −1 (nearest: {near})"), None);
+                    return (
+                        Kind::Other,
+                        format!("{change}: no multiplier of the {p}T orbit through −1 (nearest: {near})"),
+                        None,
+                    );
                 }
                 let s = hi.spreads.get(p as usize - 1).copied();
                 // the forcing holds a 2nT term when its period is a multiple of 2n: the split
@@ -155,12 +166,16 @@ pub(super) fn classify_pair(a: &Sample, b: &Sample, jump: Option<f64>) -> (Kind,
         (Motion::Periodic, Motion::QuasiPeriodic) | (Motion::QuasiPeriodic, Motion::Periodic) => {
             let per = if a.motion == Motion::Periodic { a } else { b };
             match per.multipliers() {
+                // a complex pair moves about linearly with the parameter, so at the last
+                // point before a Neimark–Sacker bifurcation located to a refined bracket
+                // it is at the circle: within INSIDE, not merely within WINDOW
                 Some(f) => match near_circle_complex(f) {
-                    Some((m, d)) if d <= WINDOW => {
-                        (Kind::NeimarkSacker, format!("{change}: a complex pair near the unit circle, {}", fmt_mu(m)), Some(m))
+                    Some((m, d)) if d <= INSIDE => {
+                        (Kind::NeimarkSacker, format!("{change}: a complex pair at the unit circle, {}", fmt_mu(m)), Some(m))
                     }
                     near => {
                         let near = fmt_nearest(near, "no complex pair");
+                        let near = format!("{near}, more than {INSIDE} from it");
                         if let Some(r) = band(&format!("no complex pair near the unit circle (nearest: {near}), and ")) {
                             return (Kind::Other, r, None);
                         }
@@ -221,4 +236,33 @@ pub(super) fn branch_end(a: &Sample, b: &Sample) -> Option<(Kind, String, Option
         ),
         None,
     ))
+}
+
+/// Whether the nT orbit at `side` has a real multiplier going through −1 within the
+/// bracket to `other_x`: within [`INSIDE`] of −1 at the last point, or, within
+/// [`WINDOW`], heading for it: nearer −1 than at the same orbit's point `beyond` and,
+/// carried on linearly, within [`INSIDE`] of it at `other_x`. A real multiplier moves
+/// about linearly with the parameter through a doubling, so one that stays at −0.85 over
+/// a refined bracket is not doubling there. Returns how the reason quotes it.
+pub(super) fn through_minus_one(side: &Sample, beyond: Option<&Sample>, other_x: f64, f: &[Multiplier]) -> Option<String> {
+    let (m, d) = near_minus_one(f)?;
+    if d <= INSIDE {
+        return Some(format!("{} (at −1)", fmt_mu(m)));
+    }
+    if d > WINDOW {
+        return None;
+    }
+    let q = beyond.filter(|q| q.motion == Motion::Periodic && q.period == side.period)?;
+    let (m1, d1) = near_minus_one(q.multipliers()?)?;
+    if d1 <= d || q.x == side.x {
+        return None;
+    }
+    let at_other = m.0 + (m.0 - m1.0) / (side.x - q.x) * (other_x - side.x);
+    (at_other <= -1.0 + INSIDE).then(|| {
+        format!(
+            "{} at the last point, {:.4} the point before: heading for −1 at the bracket's other end ({at_other:.4})",
+            fmt_mu(m),
+            m1.0
+        )
+    })
 }

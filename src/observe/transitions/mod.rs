@@ -75,7 +75,7 @@ pub fn find(line: &[Sample]) -> Vec<Transition> {
                 continue;
             }
         }
-        let (mut kind, mut reason, mut multiplier) = classify_pair(a, b, j);
+        let (mut kind, mut reason, mut multiplier) = classify_pair(line, i, j);
         if j.is_some() && kind == Kind::Fold && multiplier.is_none() {
             (kind, reason, multiplier) = fold_or_switch(line, i, reason);
         }

@@ -5,7 +5,7 @@ use crate::observe::regime::Motion;
 
 /// Where an up and a down sweep of one line part: the points are compared at the values
 /// both have; where both are regular and their responses differ by more than
-/// motion_tol, or one is regular and the other chaotic and both settled, two
+/// motion_tol, or one is periodic and the other chaotic and both settled, two
 /// attractors coexist. Each pair of neighbouring common values with
 /// two attractors on one side and not on the other is an end of a hysteresis band, a
 /// `fold`. Returns (index in `up` of the lower, of the upper value, reason).
@@ -25,18 +25,21 @@ pub fn parting(up: &[Sample], down: &[Sample]) -> Vec<(usize, usize, String)> {
         }
     }
     // Two attractors at one parameter: both sweeps periodic or quasi-periodic and their
-    // responses apart by more than motion_tol; or one regular and the other chaotic, both
-    // settled (a trajectory settled on a periodic orbit or a torus is not on a chaotic
-    // set). A change of label alone (a band at the tolerance, chaotic against
-    // unresolved, an unsettled record) is not a second attractor, and two chaotic sides
-    // cannot be told apart by their RMS, which scatters by more than the tolerance.
+    // responses apart by more than motion_tol; or one periodic and the other chaotic, both
+    // settled (a trajectory settled on a stable periodic orbit is not on a chaotic set).
+    // A change of label alone (a band at the tolerance, chaotic against unresolved, an
+    // unsettled record) is not a second attractor; nor is a torus beside chaos (a torus
+    // breaks into chaos with the same RMS, and λ1 near the tolerance can label one
+    // attractor either way); and two chaotic sides cannot be told apart by their RMS,
+    // which scatters by more than the tolerance.
     let regular = |s: &Sample| s.status == "ok" && matches!(s.motion, Motion::Periodic | Motion::QuasiPeriodic);
     let settled = |s: &Sample| s.settled == Some(true);
+    let periodic = |s: &Sample| s.status == "ok" && s.motion == Motion::Periodic;
     let differ = |&(i, j): &(usize, usize)| {
         let (u, d) = (&up[i], &down[j]);
         match (u.response, d.response) {
             (Some(a), Some(b)) if regular(u) && regular(d) => (a - b).abs() > u.motion_tol.max(d.motion_tol),
-            _ => (regular(u) && d.chaotic() || u.chaotic() && regular(d)) && settled(u) && settled(d),
+            _ => (periodic(u) && d.chaotic() || u.chaotic() && periodic(d)) && settled(u) && settled(d),
         }
     };
     let mut out = Vec::new();

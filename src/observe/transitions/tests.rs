@@ -150,11 +150,22 @@ fn jumps_are_folds_or_attractor_switches_and_a_band_over_the_tolerance_is_other(
     let t = find(&[a.clone(), b.clone()]);
     assert_eq!(t[0].kind, Kind::Other, "{t:#?}");
     assert!(t[0].reason.contains("crossed motion_tol"), "{}", t[0].reason);
-    // ... and with a multiplier near −1 on the 1T side, a period doubling
-    a.floquet = Some(vec![(-0.93, 0.0), (0.2, 0.1), (0.2, -0.1)]);
-    let t = find(&[a, b]);
+    // ... and with a multiplier at −1 on the 1T side, a period doubling
+    a.floquet = Some(vec![(-0.97, 0.0), (0.2, 0.1), (0.2, -0.1)]);
+    let t = find(&[a.clone(), b.clone()]);
     assert_eq!(t[0].kind, Kind::PeriodDoubling, "{t:#?}");
-    assert_eq!(t[0].multiplier, Some((-0.93, 0.0)));
+    assert_eq!(t[0].multiplier, Some((-0.97, 0.0)));
+    // at −0.85 it is a doubling only if it heads for −1: from −0.70 at the point before
+    // (carried on, −1.0 at the other end), yes; staying at −0.85, no
+    a.floquet = Some(vec![(-0.85, 0.0)]);
+    let mut before = a.clone();
+    before.x = -0.1;
+    before.floquet = Some(vec![(-0.70, 0.0)]);
+    let t = find(&[before.clone(), a.clone(), b.clone()]);
+    assert_eq!(t.last().map(|t| t.kind), Some(Kind::PeriodDoubling), "{t:#?}");
+    before.floquet = Some(vec![(-0.85, 0.0)]);
+    let t = find(&[before, a, b]);
+    assert_eq!(t.last().map(|t| t.kind), Some(Kind::Other), "{t:#?}");
 }
 
 #[test]
