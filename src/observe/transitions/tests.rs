@@ -25,24 +25,16 @@ fn logistic(r: f64, job: u64) -> Sample {
     let period = (g.motion == Motion::Periodic).then_some(g.n);
     let floquet = period.map(|n| vec![(v[..n as usize].iter().map(|x| r * (1.0 - 2.0 * x)).product::<f64>(), 0.0)]);
     Sample {
-        x: r,
         job,
-        level: 0,
-        status: "ok".into(),
         motion: g.motion,
         period,
-        groups: None,
         lambda: Some(lambda),
         spreads: sp,
         floquet,
         response: None,
         motion_tol: s.motion_tol,
         lyapunov_tol: s.lyapunov_tol,
-        settled: Some(true),
-        system_i: None,
-        forcing_period: Some(1),
-        seeded: None,
-        floquet_err: None,
+        ..periodic(r, 1, 0.0)
     }
 }
 
