@@ -233,7 +233,7 @@ fn parse_outputs(ctx: &Ctx, tab: &Table) -> Result<Outputs, SpecError> {
 /// spec (whose System I is the system under study), for the scales of the tables System I
 /// hands over and for the fields checked together with others; each value must be one
 /// the model allows on its own.
-fn parse_system_i(ctx: &Ctx, tab: &Table, system: System, params: &Params) -> Result<Vec<(String, f64)>, SpecError> {
+fn parse_system_i(ctx: &Ctx, tab: &Table, system: System) -> Result<Vec<(String, f64)>, SpecError> {
     if tab.is_empty() {
         return Ok(Vec::new());
     }
@@ -243,7 +243,6 @@ fn parse_system_i(ctx: &Ctx, tab: &Table, system: System, params: &Params) -> Re
         )));
     }
     let mut at = Vec::new();
-    let mut p = params.clone();
     for (k, v) in tab {
         if !Params::NAMES.contains(&k.as_str()) {
             return Err(ctx.unknown(&format!("[{SYSTEM_I_KEY}] "), k, Params::NAMES));
@@ -255,13 +254,12 @@ fn parse_system_i(ctx: &Ctx, tab: &Table, system: System, params: &Params) -> Re
             )));
         }
         let x = ctx.number(&format!("[{SYSTEM_I_KEY}] {k}"), v)?;
+        // the allowed fields are checked each on its own: against the defaults (which
+        // pass), any failure is this value's, whatever [params] and the axes hold
+        let mut p = Params::default();
         p.set(k, x).map_err(|e| ctx.err(format!("[{SYSTEM_I_KEY}] {e}")))?;
+        p.validate().map_err(|e| ctx.err(format!("[{SYSTEM_I_KEY}] {e}")))?;
         at.push((k.clone(), x));
-    }
-    if let Err(e) = p.validate() {
-        if at.iter().any(|(k, _)| k == e.name) {
-            return Err(ctx.err(format!("[{SYSTEM_I_KEY}] {e}")));
-        }
     }
     Ok(at)
 }
@@ -390,7 +388,7 @@ impl Spec {
             None => None,
             Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes, outputs.floquet)?),
         };
-        let system_i_at = parse_system_i(&ctx, &section(SYSTEM_I_KEY)?, system, &params)?;
+        let system_i_at = parse_system_i(&ctx, &section(SYSTEM_I_KEY)?, system)?;
         let spec = Spec {
             path: path.to_path_buf(),
             name,
