@@ -1,6 +1,6 @@
 //! `gearsweep bifurcations`: the located and typed transitions of a results directory
-//! (or an archive of one), line by line: bifurcations.parquet, or for a directory
-//! written before it existed, the same table derived from its runs rows.
+//! (or an archive of one), line by line: bifurcations.parquet, which the directory check
+//! has derived again from the runs rows before it is read (`--derive` prints that table).
 
 use super::*;
 use arrow_array::{Array, RecordBatch};
@@ -32,29 +32,26 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     }
     let (_unpacked, dir) = open_target(&args.dir)?;
     let rd = ResultsDir::new(&dir);
-    if !rd.runs().exists() {
+    if let Some(code) = trusted_complete(&dir)? {
+        return Ok(code);
+    }
+    let m = gearsweep::sweep::check::completed_manifest(&dir).map_err(UsageError)?;
+    if let Some(k) = &m.shard {
         return Err(UsageError(format!(
-            "{}: no runs.parquet; not a whole results directory (merge its shards first)",
+            "{}: shard {k} of a run, whose lines are not whole (neighbouring points lie in other shards, so a transition between two of its points may not be one); merge the shards with gearsweep merge and list the merged directory's",
             dir.display()
         )));
     }
-    if let Some(code) = trusted(&dir)? {
-        return Ok(code);
+    if !rd.runs().exists() {
+        return Err(UsageError(format!("{}: no runs.parquet; a run of no job has no transitions", dir.display())));
     }
-    let path = rd.table(gearsweep::store::rows::DERIVED);
-    let b = if path.exists() && !args.derive {
-        gearsweep::store::read_parquet(&path).map_err(|e| UsageError(e.to_string()))?.0
-    } else {
-        let (_, meta) = gearsweep::store::read_parquet(&rd.runs()).map_err(|e| UsageError(e.to_string()))?;
-        let toml = meta.iter().find(|(k, _)| k == "spec_toml").map(|(_, v)| v.clone()).unwrap_or_default();
-        let spec = Spec::parse(Path::new("runs.parquet spec_toml"), &toml).map_err(|e| UsageError(e.to_string()))?;
-        if args.derive {
-            println!("(derived from the runs rows by this gearsweep; bifurcations.parquet not read)");
-        } else {
-            println!("(no bifurcations.parquet: written by a gearsweep from before 2026-12-17; derived from the runs rows)");
-        }
+    let b = if args.derive {
+        let spec = Spec::parse(Path::new("manifest.json spec_toml"), &m.spec_toml).map_err(|e| UsageError(e.to_string()))?;
+        println!("(derived from the runs rows by this gearsweep; bifurcations.parquet not read)");
         let cols = gearsweep::sweep::bifurcations::derive(&spec, &rd.runs()).map_err(|e| UsageError(e.to_string()))?;
         cols.batch().map_err(|e| UsageError(e.to_string()))?
+    } else {
+        gearsweep::store::read_parquet(&rd.table(gearsweep::store::rows::DERIVED)).map_err(|e| UsageError(e.to_string()))?.0
     };
     print_table(&b, args.kind.as_deref(), args.reasons);
     Ok(ExitCode::SUCCESS)

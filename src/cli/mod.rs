@@ -135,9 +135,21 @@ fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::unpack::Unpacke
 
 /// For a directory with a manifest: checks it against the manifest first (what is read
 /// from it must be what the run wrote). `Some(code)` when it does not match (printed) or
-/// the check was interrupted; `None` when it matches or has no manifest.
+/// the check was interrupted; `None` when it matches, or has no manifest and is a run in
+/// progress (its parts) or no run at all. Tables without a manifest are refused: nothing
+/// vouches for them (the manifest is written last, so a run that stopped before it left
+/// its parts, which `--resume` finishes).
 fn trusted(dir: &Path) -> Result<Option<ExitCode>, UsageError> {
-    if !gearsweep::store::dir::ResultsDir::new(dir).manifest().exists() {
+    let rd = gearsweep::store::dir::ResultsDir::new(dir);
+    if !rd.manifest().exists() {
+        if rd.runs().exists() && !rd.parts().exists() {
+            eprintln!(
+                "error: {}: holds runs.parquet but no manifest.json, so nothing vouches for its tables (the manifest was removed, or they were not written by gearsweep run); run the spec again with gearsweep run SPEC --out {} --force",
+                dir.display(),
+                sh(&dir.display().to_string())
+            );
+            return Ok(Some(ExitCode::from(1)));
+        }
         return Ok(None);
     }
     let signals = gearsweep::signals::Signals::register();
@@ -145,7 +157,7 @@ fn trusted(dir: &Path) -> Result<Option<ExitCode>, UsageError> {
         Err(gearsweep::sweep::check::CheckError::Usage(m)) => Err(UsageError(m)),
         Err(gearsweep::sweep::check::CheckError::Interrupted(s)) => Ok(Some(ExitCode::from(128 + s as u8))),
         Ok(c) if !c.problems.is_empty() => {
-            eprintln!("error: {}: does not match its manifest, so its counts cannot be trusted:", dir.display());
+            eprintln!("error: {}: does not match its manifest, so what it holds cannot be trusted:", dir.display());
             for p in &c.problems {
                 eprintln!("  {p}");
             }
@@ -154,4 +166,14 @@ fn trusted(dir: &Path) -> Result<Option<ExitCode>, UsageError> {
         }
         Ok(_) => Ok(None),
     }
+}
+
+/// For a command that reads a completed results directory (`report`, `plot`,
+/// `bifurcations`): the same check as [`trusted`], and a manifest required.
+fn trusted_complete(dir: &Path) -> Result<Option<ExitCode>, UsageError> {
+    if let Some(code) = trusted(dir)? {
+        return Ok(Some(code));
+    }
+    gearsweep::sweep::check::completed_manifest(dir).map_err(UsageError)?;
+    Ok(None)
 }

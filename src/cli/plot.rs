@@ -13,6 +13,9 @@ pub fn run(mut args: gearsweep::plot::PlotArgs) -> Result<ExitCode, UsageError> 
             args.dir.display()
         )));
     }
+    if let Some(code) = trusted_complete(&dir)? {
+        return Ok(code);
+    }
     args.dir = dir;
     let out = match gearsweep::plot::plot(&args) {
         Ok(o) => o,

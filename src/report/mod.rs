@@ -45,6 +45,10 @@ pub struct ReportArgs {
     /// output file, .html [default: DIR/report.html; required for an archive]
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// replace an existing --out file (DIR/report.html, the directory's own page, is
+    /// always written again)
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// What `report` wrote.
@@ -221,15 +225,11 @@ struct Rerun<'a> {
 
 /// Writes the report of the results directory `dir` to `out`.
 pub fn report(dir: &Path, out: &Path) -> Result<ReportOutput, PlotFailure> {
-    let usage = |e: PlotError| PlotFailure::Usage(e.0);
     let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     if ext != "html" && ext != "htm" {
         return Err(PlotFailure::Usage(format!("--out {}: the file must end in .html", out.display())));
     }
-    let res = Results::open(dir).map_err(usage)?;
-    let manifest = Manifest::read(dir).map_err(PlotFailure::Usage)?;
-    let page = build(&res, manifest.as_ref()).map_err(usage)?;
-    let html = fill(&page.meta, &page.data).map_err(PlotFailure::Storage)?;
+    let (html, res, page) = page_of(dir)?;
     let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     if !parent.is_dir() {
         return Err(PlotFailure::Usage(format!("--out {}: the directory {} does not exist", out.display(), parent.display())));
@@ -244,6 +244,21 @@ pub fn report(dir: &Path, out: &Path) -> Result<ReportOutput, PlotFailure> {
     })
 }
 
+/// The page of the results directory `dir`, as `report` writes it: a pure function of
+/// its tables and manifest (so `verify` can write it again and compare).
+pub fn page(dir: &Path) -> Result<String, PlotFailure> {
+    page_of(dir).map(|(html, _, _)| html)
+}
+
+fn page_of(dir: &Path) -> Result<(String, Results, Page), PlotFailure> {
+    let usage = |e: PlotError| PlotFailure::Usage(e.0);
+    let res = Results::open(dir).map_err(usage)?;
+    let manifest = Manifest::read(dir).map_err(PlotFailure::Usage)?;
+    let page = build(&res, manifest.as_ref()).map_err(usage)?;
+    let html = fill(&page.meta, &page.data).map_err(PlotFailure::Storage)?;
+    Ok((html, res, page))
+}
+
 struct Page {
     meta: Value,
     data: String,
@@ -251,24 +266,32 @@ struct Page {
     points: usize,
 }
 
-/// The template with its styles, scripts and data in place.
+/// The template with its styles, scripts and data in place, filled in one pass: each
+/// marker is looked for in the template after the one before, never in what was put in
+/// (a spec named `GS:DATA` is text, not a place for the data).
 fn fill(meta: &Value, data: &str) -> Result<String, String> {
-    // inside <script>, "</" would end the element: JSON may write it as "<\/"
-    let meta = serde_json::to_string(meta).map_err(|e| e.to_string())?.replace("</", "<\\/");
-    let mut html = TEMPLATE.to_string();
+    // inside <script>, "</script" ends the element and "<!--" followed by "<script" makes
+    // the parser swallow every script after it: the JSON writes every "<" as \u003c, which
+    // JSON.parse reads back as "<" (it can only stand in a string)
+    let meta = serde_json::to_string(meta).map_err(|e| e.to_string())?.replace('<', "\\u003c");
+    let mut html = String::with_capacity(TEMPLATE.len() + UPLOT_CSS.len() + STYLE.len() + UPLOT_JS.len() + APP.len() + meta.len() + data.len());
+    let mut rest = TEMPLATE;
     for (key, value) in [
         ("/*GS:UPLOT_CSS*/", UPLOT_CSS),
         ("/*GS:STYLE*/", STYLE),
-        ("/*GS:UPLOT_JS*/", UPLOT_JS),
-        ("/*GS:APP*/", APP),
         ("GS:META", meta.as_str()),
         ("GS:DATA", data),
+        ("/*GS:UPLOT_JS*/", UPLOT_JS),
+        ("/*GS:APP*/", APP),
     ] {
-        let Some(at) = html.find(key) else {
-            return Err(format!("the report template has no {key}"));
+        let Some(at) = rest.find(key) else {
+            return Err(format!("the report template has no {key} after the markers before it"));
         };
-        html.replace_range(at..at + key.len(), value);
+        html.push_str(&rest[..at]);
+        html.push_str(value);
+        rest = &rest[at + key.len()..];
     }
+    html.push_str(rest);
     Ok(html)
 }
 

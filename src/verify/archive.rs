@@ -10,7 +10,7 @@
 //!
 //! Reading an archive back is `super::unpack`; the format both share is `super::format`.
 
-use super::format::{header, Study, StudyDir, MAX_FIGURE, MAX_FIGURES};
+use super::format::{header, Study, StudyDir, MAX_FIGURE, MAX_FIGURES, MAX_FIGURE_FILES, MAX_RATIO, MIN_UNPACK};
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, shell_quote, FileSum, Manifest};
 use crate::sweep::check::{check_dir, is_figure, CheckError};
@@ -28,6 +28,8 @@ pub struct Archived {
     pub bytes: u64,
     /// the archive's size
     pub archive_bytes: u64,
+    /// what an unpack counts against its bound: the files and their names
+    pub unpacks_to: u64,
 }
 
 /// Why an archive was not written.
@@ -116,6 +118,19 @@ pub fn write_archive(
         if !c.problems.is_empty() {
             return Err(ArchiveError::Failed(c.refusal(d, "nothing was archived")));
         }
+        let (pages, _) = super::pages_and_figures(d);
+        match super::pages_not_written_here(d, &pages) {
+            Ok(other) if other.is_empty() => {}
+            Ok(other) => {
+                return Err(ArchiveError::Failed(format!(
+                    "{}: {} not the page gearsweep report writes from its tables (edited, or written by another gearsweep); write it again with gearsweep report {} --force, or remove it; nothing was archived",
+                    d.display(),
+                    other.join(", "),
+                    shell_quote(&d.display().to_string())
+                )))
+            }
+            Err(e) => return Err(ArchiveError::Failed(format!("{}: its page cannot be written again to compare: {e}", d.display()))),
+        }
         checked.push(c.manifest);
     }
     let study = if dirs.len() == 1 && include.is_empty() { None } else { Some(plan_study(dirs, &checked, include, out)?) };
@@ -128,6 +143,20 @@ pub fn write_archive(
     };
     match r {
         Ok(mut a) => {
+            let packed = std::fs::metadata(&tmp).map(|m| m.len()).unwrap_or(0);
+            if a.unpacks_to > packed.saturating_mul(MAX_RATIO).max(MIN_UNPACK) {
+                let _ = std::fs::remove_file(&tmp);
+                let largest = study.as_ref().and_then(|(_, incl)| incl.iter().max_by_key(|f| f.bytes));
+                return Err(ArchiveError::Usage(format!(
+                    "{}: would unpack to {} bytes, more than {MAX_RATIO} times its own {packed}, which verify refuses as a decompression bomb (gearsweep's tables hardly compress){}; nothing was archived",
+                    out.display(),
+                    a.unpacks_to,
+                    match largest {
+                        Some(f) => format!("; the largest included file is {} ({} bytes): compress it first (zstd {}) and include the .zst, or leave it out", f.from.display(), f.bytes, shell_quote(&f.from.display().to_string())),
+                        None => String::new(),
+                    }
+                )));
+            }
             std::fs::rename(&tmp, out).map_err(|e| {
                 let _ = std::fs::remove_file(&tmp);
                 ArchiveError::Failed(format!("{}: {e}", out.display()))
@@ -182,7 +211,15 @@ fn plan_study(
     let mut directories = Vec::new();
     for (d, m) in dirs.iter().zip(manifests) {
         let name = archive_root(d, m);
-        if name == Study::FILES_DIR || !names.insert(name.clone()) {
+        if [Study::FILES_DIR, Study::FILE, ResultsDir::PROVENANCE].contains(&name.as_str()) {
+            return Err(usage(format!(
+                "{}: its folder in the study would be named {name:?}, a name the study's own index uses (study.json, PROVENANCE.md, files/); rename the directory, e.g. mv {} {}",
+                d.display(),
+                shell_quote(&d.display().to_string()),
+                shell_quote(&format!("{}-results", d.display().to_string().trim_end_matches('/')))
+            )));
+        }
+        if !names.insert(name.clone()) {
             return Err(usage(format!(
                 "{}: a second directory named {name:?} in the study (folders are named after their directories; \"files\" holds the included files); rename one",
                 d.display()
@@ -301,6 +338,8 @@ struct Writer {
     out: PathBuf,
     count: usize,
     bytes: u64,
+    /// bytes of the entries' names (a long name is an entry of its own)
+    names: u64,
 }
 
 impl Writer {
@@ -309,10 +348,12 @@ impl Writer {
         ArchiveError::Failed(format!("{}: cannot write the archive: {e}", self.out.display()))
     }
     fn dir(&mut self, path: &str) -> Result<(), ArchiveError> {
+        self.names += path.len() as u64 + 2;
         let mut h = header(0, 0o755, tar::EntryType::Directory);
         self.tar.append_data(&mut h, format!("{path}/"), std::io::empty()).map_err(|e| self.failed(e))
     }
     fn text(&mut self, path: &str, data: &[u8]) -> Result<(), ArchiveError> {
+        self.names += path.len() as u64 + 1;
         let mut h = header(data.len() as u64, 0o644, tar::EntryType::Regular);
         self.tar.append_data(&mut h, path, data).map_err(|e| self.failed(e))?;
         self.count += 1;
@@ -321,6 +362,7 @@ impl Writer {
     }
     /// Appends the file `from` as `path`, `len` bytes; returns its SHA-256.
     fn file(&mut self, path: &str, from: &Path, len: u64, stop: &dyn Fn() -> Option<i32>) -> Result<String, ArchiveError> {
+        self.names += path.len() as u64 + 1;
         let file =
             std::fs::File::open(from).map_err(|e| ArchiveError::Failed(format!("{}: cannot be read: {e}", from.display())))?;
         let now = file.metadata().map_err(|e| ArchiveError::Failed(format!("{}: {e}", from.display())))?.len();
@@ -356,14 +398,14 @@ fn write_to(tmp: &Path, out: &Path, body: &dyn Fn(&mut Writer) -> Result<(), Arc
     let f = std::fs::File::create(tmp).map_err(|e| ArchiveError::Usage(format!("{}: cannot create: {e}", tmp.display())))?;
     let fail = |e: std::io::Error| ArchiveError::Failed(format!("{}: cannot write the archive: {e}", out.display()));
     let z = zstd::stream::write::Encoder::new(std::io::BufWriter::new(f), LEVEL).map_err(fail)?;
-    let mut w = Writer { tar: tar::Builder::new(z), out: out.to_path_buf(), count: 0, bytes: 0 };
+    let mut w = Writer { tar: tar::Builder::new(z), out: out.to_path_buf(), count: 0, bytes: 0, names: 0 };
     body(&mut w)?;
-    let (count, bytes) = (w.count, w.bytes);
+    let (count, bytes, names) = (w.count, w.bytes, w.names);
     let z = w.tar.into_inner().map_err(fail)?;
     let b = z.finish().map_err(fail)?;
     let f = b.into_inner().map_err(|e| fail(e.into_error()))?;
     f.sync_all().map_err(fail)?;
-    Ok(Archived { files: count, bytes, archive_bytes: 0 })
+    Ok(Archived { files: count, bytes, archive_bytes: 0, unpacks_to: bytes + names })
 }
 
 /// Appends one results directory as the folder `name`: manifest.json first, then (with
@@ -395,16 +437,17 @@ fn append_dir(
             )));
         }
     }
-    // The figures, if any: every figure under plots/, in name order.
+    // The figures, if any: every figure under plots/, in name order, each folder just
+    // before its first figure (an empty folder is not written: nothing records it).
     let plots = ResultsDir::new(dir).plots();
     if plots.is_dir() {
-        let mut figures = 0u64;
+        let (mut figures, mut count) = (0u64, 0usize);
+        let mut written: BTreeSet<PathBuf> = BTreeSet::new();
         let mut stack = vec![PathBuf::from(ResultsDir::PLOTS)];
         while let Some(rel) = stack.pop() {
             if let Some(s) = stop() {
                 return Err(ArchiveError::Interrupted(s));
             }
-            w.dir(&format!("{name}/{}", rel.display()))?;
             let here = dir.join(&rel);
             let mut entries: Vec<_> = std::fs::read_dir(&here)
                 .map_err(|e| ArchiveError::Failed(format!("{}: {e}", here.display())))?
@@ -420,13 +463,19 @@ fn append_dir(
                 } else if ft.is_file() && is_figure(&e.file_name().to_string_lossy()) {
                     let len = e.metadata().map_err(|x| ArchiveError::Failed(format!("{}: {x}", e.path().display())))?.len();
                     figures += len;
-                    if len > MAX_FIGURE || figures > MAX_FIGURES {
+                    count += 1;
+                    if len > MAX_FIGURE || figures > MAX_FIGURES || count > MAX_FIGURE_FILES {
                         return Err(ArchiveError::Usage(format!(
-                            "{}: {len} bytes; an archive holds figures of at most {} MiB, {} GiB in one directory (what verify unpacks); move it out of plots/ or --include it",
+                            "{}: {len} bytes; an archive holds figures of at most {} MiB, {} GiB and {MAX_FIGURE_FILES} files in one directory (what verify unpacks); move it out of plots/ or --include it",
                             e.path().display(),
                             MAX_FIGURE >> 20,
                             MAX_FIGURES >> 30
                         )));
+                    }
+                    for folder in rel.ancestors().collect::<Vec<_>>().into_iter().rev().filter(|f| !f.as_os_str().is_empty()) {
+                        if written.insert(folder.to_path_buf()) {
+                            w.dir(&format!("{name}/{}", folder.display()))?;
+                        }
                     }
                     w.file(&format!("{name}/{}", r.display()), &e.path(), len, stop)?;
                 }

@@ -47,6 +47,8 @@ pub const MAX_INDEX: u64 = 64 << 20;
 pub const MAX_FIGURE: u64 = 256 << 20;
 /// All figures of one directory together.
 pub const MAX_FIGURES: u64 = 2 << 30;
+/// Figure files under one directory's `plots/`.
+pub const MAX_FIGURE_FILES: usize = 10_000;
 /// Entries in one archive.
 pub const MAX_ENTRIES: usize = 1_000_000;
 /// An archive unpacks to at most this many times its own size (or [`MIN_UNPACK`]): its

@@ -25,10 +25,7 @@ use rerun::{read_runs, rerun_and_compare};
 use crate::signals::Signals;
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::short;
-use crate::store::view::View;
-use crate::store::{read_batches, StoreError};
-use crate::sweep::plan::Plan;
-use arrow_array::Array;
+use crate::store::StoreError;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -83,6 +80,9 @@ pub struct Outcome {
     pub columns: usize,
     /// values compared
     pub values: u64,
+    /// what is in the directory but not vouched for (kept out of "verified"): figures,
+    /// and pages another engine wrote
+    pub not_checked: Vec<String>,
 }
 
 /// Row differences printed before the summary; the rest are counted.
@@ -176,6 +176,7 @@ fn verify_dir(
             m.level.unwrap_or(0)
         ));
     }
+    check_pages(dir, changed.is_empty(), &mut out, say);
     let plan = checked.plan.as_ref();
 
     // 3. The rows.
@@ -190,19 +191,13 @@ fn verify_dir(
                 Err(e) => out.problems.push(format!("runs.parquet: cannot read the jobs to re-run: {e}")),
                 Ok(runs) => rerun_and_compare(dir, plan, &runs, m, opts, signals, &mut out, say)?,
             }
-            if plan.has_initial_axes() && m.shard.is_none() {
-                check_attractors(&rd, plan, &mut out, say);
-            }
-            if m.shard.is_none() {
-                check_bifurcations(&rd, plan, &mut out, say);
-            }
         }
     }
     out.verified = out.problems.is_empty();
     let took = started.elapsed().as_secs_f64();
     if out.verified {
         say(&format!(
-            "result    verified in {took:.1} s: {} files match their checksums; {} jobs re-run, {} columns, {} values {} (elapsed_s excluded)",
+            "result    verified in {took:.1} s: {} files match their checksums; {} jobs re-run, {} columns, {} values {} (elapsed_s excluded){}",
             out.files_checked,
             out.jobs.0,
             out.columns,
@@ -210,7 +205,8 @@ fn verify_dir(
             match opts.tolerance {
                 None => "identical bit for bit".to_string(),
                 Some(t) => format!("within relative {t:e}"),
-            }
+            },
+            if out.not_checked.is_empty() { String::new() } else { format!("; NOT CHECKED: {}", out.not_checked.join("; ")) }
         ));
     } else {
         for p in &out.problems {
@@ -232,64 +228,74 @@ fn verify_dir(
     Ok(out)
 }
 
-/// `bifurcations.parquet` against the table derived again from the stored runs rows
-/// (whose sampled rows are re-run above): the same rows, bit for bit.
-fn check_bifurcations(rd: &ResultsDir, plan: &Plan, out: &mut Outcome, say: &mut dyn FnMut(&str)) {
-    let path = rd.table(crate::store::rows::DERIVED);
-    if !path.exists() {
-        say("bifurcations NOT CHECKED: no bifurcations.parquet (written by a gearsweep from before 2026-12-17); `gearsweep bifurcations DIR` derives it from the runs rows");
-        return;
-    }
-    let again =
-        crate::sweep::bifurcations::derive(&plan.spec, &rd.runs()).and_then(|c| c.batch().map_err(|e| StoreError::at(&path, e)));
-    match (crate::store::read_parquet(&path), again) {
-        (Ok((stored, _)), Ok(again)) => {
-            if stored.columns() == again.columns() && stored.schema().fields() == again.schema().fields() {
-                say(&format!("bifurcations the {} transitions follow from the stored runs rows", stored.num_rows()));
-            } else {
-                out.problems.push(format!(
-                    "bifurcations.parquet: its {} rows differ from the {} transitions the stored runs rows give",
-                    stored.num_rows(),
-                    again.num_rows()
-                ));
+/// The pages (`report.html`, any `.html` under `plots/`) and the other figures under
+/// `plots/` of a results directory, as paths relative to it.
+pub(crate) fn pages_and_figures(dir: &Path) -> (Vec<String>, usize) {
+    fn walk(dir: &Path, rel: &str, pages: &mut Vec<String>, figures: &mut usize) {
+        let Ok(rd) = std::fs::read_dir(dir) else { return };
+        let mut entries: Vec<_> = rd.flatten().collect();
+        entries.sort_by_key(|e| e.file_name());
+        for e in entries {
+            let n = e.file_name().to_string_lossy().into_owned();
+            let r = format!("{rel}/{n}");
+            match e.file_type() {
+                Ok(ft) if ft.is_dir() => walk(&e.path(), &r, pages, figures),
+                Ok(ft) if ft.is_file() && n.ends_with(".html") => pages.push(r),
+                Ok(ft) if ft.is_file() && crate::sweep::check::is_figure(&n) => *figures += 1,
+                _ => {}
             }
         }
-        (Err(e), _) | (_, Err(e)) => out.problems.push(format!("bifurcations.parquet: cannot be derived again: {e}")),
     }
+    let (mut pages, mut figures) = (Vec::new(), 0);
+    if dir.join(ResultsDir::REPORT).is_file() {
+        pages.push(ResultsDir::REPORT.to_string());
+    }
+    walk(&ResultsDir::new(dir).plots(), ResultsDir::PLOTS, &mut pages, &mut figures);
+    (pages, figures)
 }
 
-/// A basin map's `attractor` column against the numbers recomputed from the stored
-/// runs and poincare tables (the rows those come from are re-run above).
-fn check_attractors(rd: &ResultsDir, plan: &Plan, out: &mut Outcome, say: &mut dyn FnMut(&str)) {
-    let stored = (|| -> Result<Vec<(u64, Option<u32>)>, StoreError> {
-        let mut v = Vec::new();
-        for b in read_batches(&rd.runs(), 8192)? {
-            let b = b?;
-            let view = View::runs(&b);
-            let ids = view.u64("job_id").map_err(|m| StoreError::at(&rd.runs(), m))?;
-            let a = view.u32("attractor").map_err(|m| StoreError::at(&rd.runs(), m))?;
-            v.extend((0..b.num_rows()).map(|i| (ids.value(i), a.is_valid(i).then(|| a.value(i)))));
-        }
-        Ok(v)
-    })();
-    let again = crate::sweep::basin::attractors(plan, &rd.runs(), &rd.table("poincare"));
-    match (stored, again) {
-        (Ok(stored), Ok(again)) => {
-            let wrong: Vec<u64> = stored.iter().filter(|(id, a)| again.get(id) != Some(a)).map(|(id, _)| *id).collect();
-            if wrong.is_empty() {
-                say(&format!(
-                    "basins    the attractor numbers of all {} jobs follow from the stored Poincaré sets",
-                    stored.len()
-                ));
-            } else {
-                out.problems.push(format!(
-                    "runs.parquet: the attractor numbers of {} jobs (first: job {}) differ from those the stored Poincaré sets give",
-                    wrong.len(),
-                    wrong[0]
-                ));
+/// The pages of `dir` that are not the page `gearsweep report` writes from its tables
+/// (each with why), or why that page cannot be written.
+pub(crate) fn pages_not_written_here(dir: &Path, pages: &[String]) -> Result<Vec<String>, String> {
+    if pages.is_empty() {
+        return Ok(Vec::new());
+    }
+    let html = crate::report::page(dir).map_err(|e| match e {
+        crate::plot::PlotFailure::Usage(m) | crate::plot::PlotFailure::Storage(m) => m,
+    })?;
+    Ok(pages
+        .iter()
+        .filter(|p| std::fs::read(dir.join(p.as_str())).map_or(true, |b| b != html.as_bytes()))
+        .cloned()
+        .collect())
+}
+
+/// The pages against the page this binary writes from the tables: the same page is
+/// vouched for; another is a difference (with the same engine) or not checked (another
+/// engine's page may legitimately differ). The figures are never vouched for: the
+/// manifest does not record them.
+fn check_pages(dir: &Path, same_engine: bool, out: &mut Outcome, say: &mut dyn FnMut(&str)) {
+    let (pages, figures) = pages_and_figures(dir);
+    match pages_not_written_here(dir, &pages) {
+        Err(e) => out.problems.push(format!("{}: the page cannot be written again to compare: {e}", pages.join(", "))),
+        Ok(other) => {
+            for p in &pages {
+                if !other.contains(p) {
+                    say(&format!("page      {p}: the page gearsweep report writes from these tables, byte for byte"));
+                } else if same_engine {
+                    out.problems.push(format!(
+                        "{p}: not the page gearsweep report writes from these tables (edited, or not written by gearsweep report); write it again with gearsweep report DIR (or remove it)"
+                    ));
+                } else {
+                    say(&format!("page      {p} NOT CHECKED: not the page this gearsweep writes, and the directory was written by another"));
+                    out.not_checked.push(p.clone());
+                }
             }
         }
-        (Err(e), _) | (_, Err(e)) => out.problems.push(format!("the attractor column cannot be checked: {e}")),
+    }
+    if figures > 0 {
+        say(&format!("figures   {figures} under plots/ NOT CHECKED: the manifest does not record figures (gearsweep plot draws them again from the tables)"));
+        out.not_checked.push(format!("{figures} figures under plots/"));
     }
 }
 

@@ -5,7 +5,7 @@
 //! most its recorded size, copied in 1 MiB blocks with a stop check between them, the
 //! total at most [`MAX_RATIO`] times the archive.
 
-use super::format::{Study, MAX_ENTRIES, MAX_FIGURE, MAX_FIGURES, MAX_INDEX, MAX_RATIO, MIN_UNPACK};
+use super::format::{Study, MAX_ENTRIES, MAX_FIGURE, MAX_FIGURES, MAX_FIGURE_FILES, MAX_INDEX, MAX_RATIO, MIN_UNPACK};
 use super::TempDir;
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, Manifest};
@@ -53,13 +53,15 @@ struct Allowed {
     provenance: Option<u64>,
     /// bytes of figures so far
     figures: u64,
+    /// figure files so far
+    figure_files: usize,
 }
 
 impl Allowed {
     fn of(m: &Manifest, own_provenance: bool) -> Allowed {
         let mut exact: BTreeMap<String, u64> = m.files.iter().flatten().map(|f| (f.path.clone(), f.bytes)).collect();
         exact.insert(ResultsDir::SPEC.into(), m.spec_toml.len() as u64);
-        Allowed { exact, provenance: own_provenance.then(|| (1 << 20) + 4 * m.spec_toml.len() as u64), figures: 0 }
+        Allowed { exact, provenance: own_provenance.then(|| (1 << 20) + 4 * m.spec_toml.len() as u64), figures: 0, figure_files: 0 }
     }
 }
 
@@ -98,6 +100,46 @@ fn entry_parts(path: &Path) -> Result<Vec<String>, String> {
     Ok(v)
 }
 
+/// The longest name a long-name header may give (PATH_MAX).
+const MAX_NAME: u64 = 4096;
+/// Folders that hold no file yet, at most: a folder comes just before its files.
+const MAX_EMPTY: usize = 64;
+
+/// An entry's path for a message, cut to 200 characters.
+fn clip_path(p: &Path) -> String {
+    let s = p.display().to_string();
+    if s.chars().count() > 200 {
+        format!("{}…", s.chars().take(200).collect::<String>())
+    } else {
+        s
+    }
+}
+
+/// The folder entries that no file has been found in yet: a folder is allowed only as
+/// the parent of a file, and gearsweep archive writes each just before its files.
+#[derive(Default)]
+struct EmptyFolders {
+    pending: std::collections::BTreeSet<String>,
+}
+
+impl EmptyFolders {
+    fn folder(&mut self, parts: &[String]) -> Result<(), String> {
+        self.pending.insert(parts.join("/"));
+        if self.pending.len() > MAX_EMPTY {
+            return Err(format!(
+                "more than {MAX_EMPTY} folders with no file in them yet (the first: {}/); gearsweep archive writes a folder only just before its files",
+                self.pending.iter().next().map(String::as_str).unwrap_or("")
+            ));
+        }
+        Ok(())
+    }
+    fn file(&mut self, parts: &[String]) {
+        for k in 1..parts.len() {
+            self.pending.remove(&parts[..k].join("/"));
+        }
+    }
+}
+
 /// Removes what unpacks of dead processes left in the temporary directory (a `kill -9`
 /// of verify cannot clean up after itself).
 fn remove_stale_unpacks() {
@@ -131,7 +173,12 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
     let archive_bytes = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
     let max_total = archive_bytes.saturating_mul(MAX_RATIO).max(MIN_UNPACK);
     let mut total = 0u64;
-    for entry in ar.entries().map_err(not_ours)? {
+    // Raw entries: the tar crate would read a GNU long name or a PAX header whole, of
+    // whatever size it declares, before any bound here; so the headers come raw and a
+    // long name is read here, bounded, and everything else of the kind refused unread.
+    let mut long_name: Option<PathBuf> = None;
+    let mut empty = EmptyFolders::default();
+    for entry in ar.entries().map_err(not_ours)?.raw(true) {
         if let Some(s) = stop() {
             return Err(UnpackError::Interrupted(s));
         }
@@ -141,8 +188,35 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
         }
         let mut entry = entry.map_err(not_ours)?;
         let kind = entry.header().entry_type();
-        let path = entry.path().map_err(not_ours)?.into_owned();
-        let shown = path.display().to_string();
+        let declared = entry.header().size().map_err(not_ours)?;
+        if kind.is_gnu_longname() {
+            if declared > MAX_NAME || long_name.is_some() {
+                return Err(bad(format!(
+                    "a GNU long-name header of {declared} bytes{}; a gearsweep archive's names are at most {MAX_NAME} bytes, one header each",
+                    if long_name.is_some() { " after another" } else { "" }
+                )));
+            }
+            total += declared;
+            let mut name = Vec::with_capacity(declared as usize);
+            (&mut entry).take(declared).read_to_end(&mut name).map_err(not_ours)?;
+            while name.last() == Some(&0) {
+                name.pop();
+            }
+            let name = String::from_utf8(name).map_err(|_| bad("a long name that is not UTF-8".into()))?;
+            long_name = Some(PathBuf::from(name));
+            continue;
+        }
+        if kind.is_gnu_longlink() || kind.is_pax_local_extensions() || kind.is_pax_global_extensions() {
+            let what = if kind.is_gnu_longlink() { "a GNU long-link" } else { "a PAX extension" };
+            return Err(bad(format!(
+                "{what} header of {declared} bytes; gearsweep archives hold none (refused unread)"
+            )));
+        }
+        let path = match long_name.take() {
+            Some(p) => p,
+            None => entry.path().map_err(not_ours)?.into_owned(),
+        };
+        let shown = clip_path(&path);
         if !(kind.is_file() || kind.is_dir()) {
             return Err(bad(format!(
                 "{shown}: an entry that is not a file or directory ({kind:?}); gearsweep archives hold none"
@@ -163,11 +237,13 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
             if parts.len() > 1 && !dir_allowed(&lay, &parts[1..]) {
                 return Err(bad(format!("{shown}: a folder the archive's manifest.json does not record; refused")));
             }
+            empty.folder(&parts).map_err(bad)?;
             std::fs::create_dir_all(&dest).map_err(|e| disk(file, &dest, e))?;
             continue;
         }
-        let size = entry.header().size().map_err(not_ours)?;
+        let size = declared;
         let rel = &parts[1..];
+        empty.file(&parts);
         let limit = allowed_size(&mut lay, rel, size).map_err(|w| bad(format!("{shown}: {w}")))?;
         if size > limit {
             return Err(bad(format!("{shown}: {size} bytes, but the archive's records allow at most {limit}; refused")));
@@ -208,7 +284,15 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
             read_index(&mut lay, rel, &data).map_err(|w| bad(format!("{shown}: {w}")))?;
         }
     }
+    if long_name.is_some() {
+        return Err(bad("ends with a long-name header that names no entry".into()));
+    }
     let Some(top) = lay.top.clone() else { return Err(bad("an empty archive".into())) };
+    if let Some(f) = empty.pending.iter().next() {
+        return Err(bad(format!(
+            "{f}/: an empty folder, which no record of the archive covers; gearsweep archive writes a folder only with the files in it"
+        )));
+    }
     if lay.dirs.is_empty() && lay.study.is_none() {
         return Err(bad("holds no manifest.json; not an archive of a gearsweep results directory".into()));
     }
@@ -290,6 +374,10 @@ fn allowed_size(lay: &mut Layout, rel: &[String], size: u64) -> Result<u64, Stri
     let inner_name = inner.join("/");
     if inner[0] == ResultsDir::PLOTS && inner.len() > 1 && is_figure(inner.last().expect("non-empty")) {
         a.figures += size;
+        a.figure_files += 1;
+        if a.figure_files > MAX_FIGURE_FILES {
+            return Err(format!("more than {MAX_FIGURE_FILES} figures under plots/; refused"));
+        }
         if a.figures > MAX_FIGURES {
             return Err(format!("the figures under plots/ exceed {} GiB together; refused", MAX_FIGURES >> 30));
         }
@@ -335,7 +423,8 @@ fn read_index(lay: &mut Layout, rel: &[String], data: &[u8]) -> Result<(), Strin
                 lay.files.insert(f.path.clone(), f.bytes);
             }
             for d in &st.directories {
-                if d.name.is_empty() || d.name.contains('/') || d.name == Study::FILES_DIR || d.name.starts_with('.') {
+                let reserved = [Study::FILES_DIR, Study::FILE, ResultsDir::PROVENANCE].contains(&d.name.as_str());
+                if d.name.is_empty() || d.name.contains('/') || reserved || d.name.starts_with('.') {
                     return Err(format!("records the directory {:?}, which is not a plain folder name", d.name));
                 }
             }

@@ -13,17 +13,21 @@
 //! - the rows: the plan's job set (or the shard's `chain % N == K` subset) against the
 //!   runs rows, exactly one each, in run order; every other table's job ids among them;
 //!   the manifest's status counts and panics against the rows; each table's metadata
-//!   equal to the manifest's.
+//!   equal to the manifest's;
+//! - what a whole run derives from its rows (`bifurcations.parquet`, a basin map's
+//!   `attractor` column), derived again and compared bit for bit.
 //!
 //! Every claim is a comparison with the plan and the manifest, never with what happens
 //! to be there. This file runs the steps in order; `files` checks the files, `levels`
-//! re-plans `[refine]`'s levels, `rows` the rows, `found` holds what they report.
+//! re-plans `[refine]`'s levels, `rows` the rows, `derived` the derived tables, `found` holds what they report.
 
+mod derived;
 mod files;
 mod found;
 mod levels;
 mod rows;
 
+use derived::check_derived;
 use files::check_files;
 pub use files::{hash_file, is_figure};
 pub use found::{CheckError, Checked};
@@ -79,6 +83,7 @@ pub fn check_dir(dir: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Checked, 
     if let (Some(plan), Some(shard)) = (c.plan.take(), shard) {
         let Some((plan, units)) = checked_levels(dir, plan, shard, &mut c) else { return Ok(c) };
         check_rows(dir, &plan, shard, units, &mut c, stop)?;
+        check_derived(&ResultsDir::new(dir), &plan, &mut c);
         // a shard of a level after the grid cannot re-plan its points without its base
         if !matches!(c.manifest.level, Some(k) if k > 0) {
             c.plan = Some(plan);
