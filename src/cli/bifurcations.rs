@@ -30,7 +30,10 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
             return Err(UsageError(format!("--kind {k}: not a kind; allowed: {}", all.join(", "))));
         }
     }
-    let (_unpacked, dir) = open_target(&args.dir)?;
+    let (_unpacked, dir) = match open_target(&args.dir)? {
+        Ok(t) => t,
+        Err(code) => return Ok(code),
+    };
     let rd = ResultsDir::new(&dir);
     if let Some(code) = trusted_complete(&dir)? {
         return Ok(code);

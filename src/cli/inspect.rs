@@ -10,7 +10,10 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let Args { dir } = args;
-    let (_unpacked, dir) = open_target(&dir)?;
+    let (_unpacked, dir) = match open_target(&dir)? {
+        Ok(t) => t,
+        Err(code) => return Ok(code),
+    };
     inspect(&dir)
 }
 

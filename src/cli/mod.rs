@@ -105,10 +105,12 @@ fn run_error(e: RunError) -> Result<ExitCode, UsageError> {
 }
 
 /// A results directory, or an archive of one unpacked into a temporary directory
-/// (removed when the guard is dropped).
-fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::unpack::Unpacked>, PathBuf), UsageError> {
+/// (removed when the guard is dropped). `Err(code)` inside: the unpack failed for a
+/// reason not the user's (the disk: 1) or was interrupted (128 + signal), printed.
+#[allow(clippy::type_complexity)]
+fn open_target(path: &Path) -> Result<Result<(Option<gearsweep::verify::unpack::Unpacked>, PathBuf), ExitCode>, UsageError> {
     if !path.is_file() {
-        return Ok((None, path.to_path_buf()));
+        return Ok(Ok((None, path.to_path_buf())));
     }
     use gearsweep::verify::unpack::{unpack, UnpackError};
     match unpack(path, &|| None) {
@@ -126,10 +128,17 @@ fn open_target(path: &Path) -> Result<(Option<gearsweep::verify::unpack::Unpacke
                 )));
             }
             let root = u.root().to_path_buf();
-            Ok((Some(u), root))
+            Ok(Ok((Some(u), root)))
         }
         Err(UnpackError::Usage(m)) => Err(UsageError(m)),
-        Err(UnpackError::Interrupted(s)) => Err(UsageError(format!("{}: unpacking stopped by signal {s}", path.display()))),
+        Err(UnpackError::Storage(m)) => {
+            eprintln!("error: {m}");
+            Ok(Err(ExitCode::from(1)))
+        }
+        Err(UnpackError::Interrupted(s)) => {
+            eprintln!("{}: unpacking stopped by signal {s}", path.display());
+            Ok(Err(ExitCode::from(128 + s as u8)))
+        }
     }
 }
 

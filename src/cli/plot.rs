@@ -6,7 +6,10 @@ use super::*;
 
 pub fn run(mut args: gearsweep::plot::PlotArgs) -> Result<ExitCode, UsageError> {
     let t = std::time::Instant::now();
-    let (_unpacked, dir) = open_target(&args.dir)?;
+    let (_unpacked, dir) = match open_target(&args.dir)? {
+        Ok(t) => t,
+        Err(code) => return Ok(code),
+    };
     if _unpacked.is_some() && args.out.is_none() && args.kind != gearsweep::plot::Kind::Table {
         return Err(UsageError(format!(
             "{}: an archive; plot from it with --out FILE.png (the default DIR/plots/ would be inside the archive)",

@@ -6,16 +6,16 @@ use super::*;
 
 pub fn run(args: gearsweep::report::ReportArgs) -> Result<ExitCode, UsageError> {
     let t = std::time::Instant::now();
-    let (unpacked, dir) = open_target(&args.dir)?;
+    let (unpacked, dir) = match open_target(&args.dir)? {
+        Ok(t) => t,
+        Err(code) => return Ok(code),
+    };
     if let Some(code) = trusted_complete(&dir)? {
         return Ok(code);
     }
     let out = match (&args.out, &unpacked) {
         (Some(o), _) if o.exists() && !args.force => {
-            return Err(UsageError(format!(
-                "--out {}: exists; choose another file or pass --force to replace it",
-                o.display()
-            )))
+            return Err(UsageError(format!("--out {}: exists; choose another file or pass --force to replace it", o.display())))
         }
         (Some(o), _) => o.clone(),
         (None, Some(_)) => {

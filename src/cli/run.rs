@@ -55,7 +55,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     let mut level_run = None;
     if let (Some(k), Some(base)) = (level, &base) {
         let signals = gearsweep::signals::Signals::register();
-        match gearsweep::sweep::base::plan_level(&plan, base, k, &|| signals.raised()) {
+        match gearsweep::sweep::base::plan_level(&plan, base, k, false, &|| signals.raised()) {
             Ok((p, sha)) => {
                 plan = p;
                 level_run = Some(LevelRun { level: k, base: sha });
@@ -65,7 +65,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     }
     let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
     let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, lanes, level: level_run };
-    let mut hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads), profile.as_deref());
+    let mut hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads), profile.as_deref(), lanes);
     if let (Some(k), Some(b)) = (level, &base) {
         hint = hint.replace(" --resume", &format!(" --level {k} --base {} --resume", sh(&b.display().to_string())));
     }
@@ -121,8 +121,15 @@ fn parse_shard(s: &str) -> Result<(u64, u64), UsageError> {
     Ok((k, n))
 }
 
-/// The command that continues this run: the same spec, --out, --shard and --threads.
-fn resume_command(spec: &Path, out: &Path, shard: Option<&str>, threads: Option<usize>, profile: Option<&str>) -> String {
+/// The command that continues this run: the same spec, --out, --shard, --threads and --lanes.
+fn resume_command(
+    spec: &Path,
+    out: &Path,
+    shard: Option<&str>,
+    threads: Option<usize>,
+    profile: Option<&str>,
+    lanes: Lanes,
+) -> String {
     let mut c = format!("gearsweep run {} --out {}", sh(&spec.display().to_string()), sh(&out.display().to_string()));
     if let Some(p) = profile {
         c += &format!(" --profile {}", sh(p));
@@ -132,6 +139,9 @@ fn resume_command(spec: &Path, out: &Path, shard: Option<&str>, threads: Option<
     }
     if let Some(t) = threads {
         c += &format!(" --threads {t}");
+    }
+    if let Lanes::Fixed(w) = lanes {
+        c += &format!(" --lanes {w}");
     }
     c + " --resume"
 }

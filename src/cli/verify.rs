@@ -41,6 +41,10 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     match gearsweep::verify::verify(&target, &opts, &mut |line| println!("{line}")) {
         Ok(o) => Ok(if o.verified { ExitCode::SUCCESS } else { ExitCode::from(1) }),
         Err(gearsweep::verify::VerifyError::Usage(m)) => Err(UsageError(m)),
+        Err(gearsweep::verify::VerifyError::Storage(m)) => {
+            eprintln!("error: {m}");
+            Ok(ExitCode::from(1))
+        }
         Err(gearsweep::verify::VerifyError::Interrupted(s)) => {
             eprintln!("verify interrupted by signal {s}; nothing was written");
             Ok(ExitCode::from(128 + s as u8))

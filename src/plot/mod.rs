@@ -146,6 +146,7 @@ pub fn plot(args: &PlotArgs) -> Result<PlotOutput, PlotFailure> {
     let size = parse_size(&args.size).map_err(usage)?;
     let sel: Vec<Select> = args.select.iter().map(|s| parse_select(s)).collect::<PResult<_>>().map_err(usage)?;
     if let Some(out) = &args.out {
+        out_allowed(out, &args.dir, false).map_err(PlotFailure::Usage)?;
         let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
         let ok: &[&str] = if args.kind == Kind::Table { &["md", "markdown", "txt"] } else { &["png", "svg", "csv"] };
         if !ok.contains(&ext.as_str()) {
@@ -191,6 +192,33 @@ pub fn plot(args: &PlotArgs) -> Result<PlotOutput, PlotFailure> {
         return Err(PlotFailure::Storage(e.0));
     }
     Ok(PlotOutput { path: Some(out), markdown: None, points })
+}
+
+/// Whether `--out` may be written: a file with a name (not `.csv` alone), and inside the
+/// results directory `dir` only under `plots/` (or, for a `page`, as `report.html`), so a
+/// figure never makes the directory hold what its manifest does not record.
+pub fn out_allowed(out: &Path, dir: &Path, page: bool) -> Result<(), String> {
+    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    if name.is_empty() || (name.starts_with('.') && !name[1..].contains('.')) {
+        return Err(format!(
+            "--out {}: names no file (a name before the extension, e.g. figure{})",
+            out.display(),
+            if name.starts_with('.') { name.clone() } else { ".png".into() }
+        ));
+    }
+    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let (Ok(parent), Ok(dir)) = (std::fs::canonicalize(parent), std::fs::canonicalize(dir)) else { return Ok(()) };
+    let Ok(rel) = parent.join(&name).strip_prefix(&dir).map(Path::to_path_buf) else { return Ok(()) };
+    let plots = rel.starts_with(crate::store::dir::ResultsDir::PLOTS) && rel.components().count() > 1;
+    if plots || (page && rel == Path::new(crate::store::dir::ResultsDir::REPORT)) {
+        return Ok(());
+    }
+    Err(format!(
+        "--out {}: inside the results directory {}, which holds only what its manifest records, figures under plots/ and the page report.html; write it under {}/plots/ or outside the directory",
+        out.display(),
+        dir.display(),
+        dir.display()
+    ))
 }
 
 /// Why `plot` wrote nothing.

@@ -229,6 +229,7 @@ pub fn report(dir: &Path, out: &Path) -> Result<ReportOutput, PlotFailure> {
     if ext != "html" && ext != "htm" {
         return Err(PlotFailure::Usage(format!("--out {}: the file must end in .html", out.display())));
     }
+    crate::plot::out_allowed(out, dir, true).map_err(PlotFailure::Usage)?;
     let (html, res, page) = page_of(dir)?;
     let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     if !parent.is_dir() {
@@ -274,7 +275,9 @@ fn fill(meta: &Value, data: &str) -> Result<String, String> {
     // the parser swallow every script after it: the JSON writes every "<" as \u003c, which
     // JSON.parse reads back as "<" (it can only stand in a string)
     let meta = serde_json::to_string(meta).map_err(|e| e.to_string())?.replace('<', "\\u003c");
-    let mut html = String::with_capacity(TEMPLATE.len() + UPLOT_CSS.len() + STYLE.len() + UPLOT_JS.len() + APP.len() + meta.len() + data.len());
+    let mut html = String::with_capacity(
+        TEMPLATE.len() + UPLOT_CSS.len() + STYLE.len() + UPLOT_JS.len() + APP.len() + meta.len() + data.len(),
+    );
     let mut rest = TEMPLATE;
     for (key, value) in [
         ("/*GS:UPLOT_CSS*/", UPLOT_CSS),

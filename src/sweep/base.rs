@@ -12,20 +12,28 @@ use std::path::Path;
 /// whole run or merge of the same spec holding levels 0 … k−1 (what the previous level's
 /// merge writes), checked against its manifest first. Returns the plan, holding levels
 /// 1 … k (level k empty when the refinement ended before it), and the SHA-256 of the
-/// base's manifest.json.
-pub fn plan_level(plan: &Plan, base: &Path, level: u32, stop: &dyn Fn() -> Option<i32>) -> Result<(Plan, String), RunError> {
+/// base's manifest.json. `by_merge`: for `merge`, whose messages name the base and the
+/// level, not the flags of `run` it does not have.
+pub fn plan_level(
+    plan: &Plan,
+    base: &Path,
+    level: u32,
+    by_merge: bool,
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<(Plan, String), RunError> {
+    let (base_is, level_is) = if by_merge { ("the base", "level") } else { ("--base", "--level") };
     let Some(r) = plan.spec.refine.as_ref() else {
         return Err(RunError::Usage("--level: the spec has no [refine] table; --level runs one refinement level".into()));
     };
     if level == 0 || level > r.levels {
         return Err(RunError::Usage(format!(
-            "--level {level}: the spec's [refine] levels = {}: allowed 1 … {}",
+            "{level_is} {level}: the spec's [refine] levels = {}: allowed 1 … {}",
             r.levels, r.levels
         )));
     }
     let checked = match check_dir(base, stop) {
         Ok(c) => c,
-        Err(CheckError::Usage(m)) => return Err(RunError::Usage(format!("--base: {m}"))),
+        Err(CheckError::Usage(m)) => return Err(RunError::Usage(format!("{base_is}: {m}"))),
         Err(CheckError::Interrupted(signal)) => return Err(RunError::Interrupted { signal, done: 0, total: 0 }),
     };
     if !checked.problems.is_empty() {
@@ -34,7 +42,7 @@ pub fn plan_level(plan: &Plan, base: &Path, level: u32, stop: &dyn Fn() -> Optio
     let m = &checked.manifest;
     if m.spec_hash != plan.spec.hash {
         return Err(RunError::Usage(format!(
-            "--base {}: results of another spec (hash {}…)",
+            "{base_is} {}: results of another spec (hash {}…)",
             base.display(),
             &m.spec_hash[..12.min(m.spec_hash.len())]
         )));
@@ -45,7 +53,7 @@ pub fn plan_level(plan: &Plan, base: &Path, level: u32, stop: &dyn Fn() -> Optio
     let ended = have > 0 && have < level && checked.pending.is_none();
     if m.shard.is_some() || !(have == level || ended) {
         return Err(RunError::Usage(format!(
-            "--base {}: holds {} (levels 0 … {}); --level {level} needs the merge of levels 0 … {} (gearsweep merge of the base and the level-{} shards)",
+            "{base_is} {}: holds {} (levels 0 … {}); {level_is} {level} needs the merge of levels 0 … {} (gearsweep merge of the base and the level-{} shards)",
             base.display(),
             if m.shard.is_some() { "one shard" } else { "a whole run" },
             have.saturating_sub(1),

@@ -119,7 +119,7 @@ fn level_plan(
             level - 1
         )));
     };
-    let (p, sha) = super::base::plan_level(&plan, &dirs[b], level, stop)?;
+    let (p, sha) = super::base::plan_level(&plan, &dirs[b], level, true, stop)?;
     for (i, (d, m)) in dirs.iter().zip(manifests).enumerate() {
         if i == b {
             continue;

@@ -49,6 +49,19 @@ impl Plan {
         if count > MAX_JOBS_WITHOUT_FORCE && !force {
             return Err(err(format!("the grid has {count} jobs, more than 10^7; pass --force to run it anyway")));
         }
+        if let Some(r) = spec.refine.as_ref() {
+            // the levels are planned from the rows as they come, so the bound is the worst
+            // case up front: every interval (or cell) split at every level
+            let worst = Lattice::new(&lens, spec.both_directions, r).worst_case();
+            if worst > MAX_JOBS_WITHOUT_FORCE as u128 && !force {
+                return Err(err(format!(
+                    "[refine] levels = {}: if every interval splits at every level the run reaches {worst} jobs ({} of them on the grid), more than 10^7; lower levels, or pass --force to run it on the chance that fewer split{}",
+                    r.levels,
+                    count,
+                    if worst > MAX_JOBS as u128 { " (a level that would bring the run past 10^9 jobs is refused when it is planned)" } else { "" }
+                )));
+            }
+        }
         let plan = Plan { spec, lens, grid: count / sweeps, count, levels: Arc::new(Vec::new()) };
         let is_cross = |a: &crate::spec::Axis| a.columns.iter().any(|(n, _)| Params::CROSS_FIELDS.contains(&n.as_str()));
         // Every combination of the axes that set fields checked together (geometry, N_f

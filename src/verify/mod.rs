@@ -58,6 +58,8 @@ pub struct VerifyOptions {
 pub enum VerifyError {
     /// the user named something that cannot be verified (exit 2)
     Usage(String),
+    /// the temporary copy of an archive could not be written (exit 1)
+    Storage(String),
     /// SIGINT or SIGTERM arrived (exit 128 + signal)
     Interrupted(i32),
 }
@@ -96,6 +98,7 @@ pub fn verify(target: &Path, opts: &VerifyOptions, say: &mut dyn FnMut(&str)) ->
         let t = Instant::now();
         let unpacked = unpack::unpack(target, &|| signals.raised()).map_err(|e| match e {
             unpack::UnpackError::Usage(m) => VerifyError::Usage(m),
+            unpack::UnpackError::Storage(m) => VerifyError::Storage(m),
             unpack::UnpackError::Interrupted(s) => VerifyError::Interrupted(s),
         })?;
         say(&format!(
@@ -263,11 +266,7 @@ pub(crate) fn pages_not_written_here(dir: &Path, pages: &[String]) -> Result<Vec
     let html = crate::report::page(dir).map_err(|e| match e {
         crate::plot::PlotFailure::Usage(m) | crate::plot::PlotFailure::Storage(m) => m,
     })?;
-    Ok(pages
-        .iter()
-        .filter(|p| std::fs::read(dir.join(p.as_str())).map_or(true, |b| b != html.as_bytes()))
-        .cloned()
-        .collect())
+    Ok(pages.iter().filter(|p| std::fs::read(dir.join(p.as_str())).map_or(true, |b| b != html.as_bytes())).cloned().collect())
 }
 
 /// The pages against the page this binary writes from the tables: the same page is
@@ -287,7 +286,9 @@ fn check_pages(dir: &Path, same_engine: bool, out: &mut Outcome, say: &mut dyn F
                         "{p}: not the page gearsweep report writes from these tables (edited, or not written by gearsweep report); write it again with gearsweep report DIR (or remove it)"
                     ));
                 } else {
-                    say(&format!("page      {p} NOT CHECKED: not the page this gearsweep writes, and the directory was written by another"));
+                    say(&format!(
+                        "page      {p} NOT CHECKED: not the page this gearsweep writes, and the directory was written by another"
+                    ));
                     out.not_checked.push(p.clone());
                 }
             }

@@ -21,6 +21,8 @@ pub enum UnpackError {
     /// not an archive of gearsweep results, or one whose entries its records do not
     /// allow (exit 2)
     Usage(String),
+    /// the temporary directory could not be written (exit 1)
+    Storage(String),
     /// SIGINT or SIGTERM
     Interrupted(i32),
 }
@@ -61,7 +63,12 @@ impl Allowed {
     fn of(m: &Manifest, own_provenance: bool) -> Allowed {
         let mut exact: BTreeMap<String, u64> = m.files.iter().flatten().map(|f| (f.path.clone(), f.bytes)).collect();
         exact.insert(ResultsDir::SPEC.into(), m.spec_toml.len() as u64);
-        Allowed { exact, provenance: own_provenance.then(|| (1 << 20) + 4 * m.spec_toml.len() as u64), figures: 0, figure_files: 0 }
+        Allowed {
+            exact,
+            provenance: own_provenance.then(|| (1 << 20) + 4 * m.spec_toml.len() as u64),
+            figures: 0,
+            figure_files: 0,
+        }
     }
 }
 
@@ -162,7 +169,8 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
     let bad = |why: String| UnpackError::Usage(format!("{}: {why}", file.display()));
     let f = std::fs::File::open(file).map_err(|e| bad(format!("cannot read: {e}")))?;
     remove_stale_unpacks();
-    let tmp = TempDir::new("unpack").map_err(|e| bad(format!("cannot create a temporary directory: {e}")))?;
+    let tmp = TempDir::new("unpack")
+        .map_err(|e| UnpackError::Storage(format!("{}: cannot create a temporary directory: {e}", file.display())))?;
     let z =
         zstd::stream::read::Decoder::new(std::io::BufReader::new(f)).map_err(|e| bad(format!("not a .tar.zst archive: {e}")))?;
     let mut ar = tar::Archive::new(z);
@@ -208,9 +216,7 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
         }
         if kind.is_gnu_longlink() || kind.is_pax_local_extensions() || kind.is_pax_global_extensions() {
             let what = if kind.is_gnu_longlink() { "a GNU long-link" } else { "a PAX extension" };
-            return Err(bad(format!(
-                "{what} header of {declared} bytes; gearsweep archives hold none (refused unread)"
-            )));
+            return Err(bad(format!("{what} header of {declared} bytes; gearsweep archives hold none (refused unread)")));
         }
         let path = match long_name.take() {
             Some(p) => p,
@@ -308,10 +314,13 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
 
 /// A failure to write the unpacked copy: the disk, named with its cause.
 fn disk(file: &Path, at: &Path, e: std::io::Error) -> UnpackError {
-    UnpackError::Usage(format!(
-        "{}: cannot unpack into {}: {e}; free space there or point TMPDIR at a larger disk",
+    // ENOSPC, EDQUOT: the only causes that freeing space cures
+    let full = matches!(e.raw_os_error(), Some(28) | Some(122));
+    UnpackError::Storage(format!(
+        "{}: cannot unpack into {}: {e}{}",
         file.display(),
-        at.display()
+        at.display(),
+        if full { "; free space there or point TMPDIR at a larger disk" } else { "" }
     ))
 }
 

@@ -41,6 +41,15 @@ def same(a, b):
     return float(a) == float(b)
 
 
+def wait_for(page, predicate, seconds):
+    """Polls `predicate` (a JavaScript function) from outside the page until it holds."""
+    end = time.monotonic() + seconds
+    while not page.evaluate(predicate):
+        if time.monotonic() > end:
+            raise TimeoutError(f"{predicate} did not hold within {seconds} s")
+        time.sleep(0.05)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("dir")
@@ -59,16 +68,19 @@ def main():
     requests, console_errors = [], []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=a.chromium, args=FLAGS, headless=True)
-        # bypass_csp: the page's Content-Security-Policy would block a request before it
-        # is made, and this test wants to see any the page tries (and Playwright's polling
-        # evaluates its predicate, which the policy forbids)
-        page = browser.new_page(viewport={"width": 1500, "height": 1000}, bypass_csp=True)
+        # under the page's own Content-Security-Policy, as a user opens it: a script or a
+        # style the policy blocks is a console error here, and a request the policy
+        # blocks is a violation the page reports (Playwright's wait_for_function would
+        # evaluate its predicate inside the page, which the policy forbids, so the test
+        # polls from here)
+        page = browser.new_page(viewport={"width": 1500, "height": 1000})
+        page.add_init_script("document.addEventListener('securitypolicyviolation', e => (window.__csp = window.__csp || []).push(e.violatedDirective + ' ' + e.blockedURI))")
         page.on("request", lambda r: requests.append(r.url))
         page.on("console", lambda m: console_errors.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: console_errors.append(str(e)))
         t0 = time.monotonic()
         page.goto(page_url)
-        page.wait_for_function("window.gsReport && (window.gsReport.ready || window.gsReport.errors.length)", timeout=60000, polling=50)
+        wait_for(page, "() => !!(window.gsReport && (window.gsReport.ready || window.gsReport.errors.length))", 60)
         opened = time.monotonic() - t0
         errors = page.evaluate("window.gsReport.errors")
         failures += [f"page error: {e}" for e in errors]
@@ -113,7 +125,7 @@ def main():
                 job = jobs[len(jobs) // 2]
                 px = page.evaluate(f"window.gsReport.main.pointPx({job}, 0)")
                 page.mouse.move(px["x"], px["y"])
-                page.wait_for_function("window.gsReport.hover !== null", timeout=5000, polling=50)
+                wait_for(page, "() => window.gsReport.hover !== null", 5)
                 hover = page.evaluate("window.gsReport.hover")
                 shown = page.inner_text("#tip")
                 row = by_job[job]
@@ -129,7 +141,7 @@ def main():
                     if str(job) not in shown or (row["motion"] or "–") not in shown:
                         failures.append(f"the tooltip's text does not name job {job} and its motion: {shown!r}")
                 page.mouse.click(px["x"], px["y"])
-                page.wait_for_function(f"window.gsReport.panel && window.gsReport.panel.job === {job}", timeout=5000, polling=50)
+                wait_for(page, f"() => !!(window.gsReport.panel && window.gsReport.panel.job === {job})", 5)
                 pts = page.evaluate("window.gsReport.panel.points")
                 mine = sorted((r["xh"], r["dxh"]) for r in poincare if r["job_id"] == job)
                 if sorted(tuple(q) for q in pts) != mine:
@@ -166,6 +178,7 @@ def main():
                 page.mouse.move(px["x"] + 2, px["y"] + 2)
         if a.screenshot:
             page.screenshot(path=a.screenshot, full_page=False)
+        failures += [f"blocked by the page's policy: {v}" for v in page.evaluate("window.__csp || []")]
         browser.close()
     other = [u for u in requests if u != page_url and not u.startswith("data:") and not u.startswith("blob:")]
     failures += [f"network request: {u}" for u in other]

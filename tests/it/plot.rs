@@ -57,7 +57,7 @@ fn plot(d: &Path, args: &[&str]) -> Output {
 
 /// Renders and checks a PNG: exists, decodes, has the asked size, is not blank.
 fn png(d: &Path, file: &str, args: &[&str]) {
-    let out = d.join("figs").join(file);
+    let out = d.join("plots").join("figs").join(file);
     let mut a: Vec<&str> = args.to_vec();
     let o = out.to_str().unwrap().to_string();
     a.extend(["--out", &o, "--size", "640x480"]);
@@ -248,7 +248,7 @@ fn bad_plot_requests_exit_2_and_write_nothing() {
 #[test]
 fn csv_output_is_the_plotted_data() {
     let d = dir("fig18_rms_mu_m");
-    let out = d.join("rms.csv");
+    let out = d.join("plots").join("rms.csv");
     let r = plot(d, &["--kind", "lines", "--x", "mu_m", "--y", "rms_xh", "--out", out.to_str().unwrap()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = std::fs::read_to_string(&out).unwrap();

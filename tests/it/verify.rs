@@ -414,7 +414,7 @@ fn what_cannot_be_verified_exits_2_and_writes_nothing() {
     let d = tmp("verify-bad");
     let (c, _, e) = verify(&[d.join("nothing").to_str().unwrap()]);
     assert_eq!(c, 2, "{e}");
-    assert!(e.contains("no such directory"), "{e}");
+    assert!(e.contains("no such file or directory, so not a results directory"), "{e}");
     let (c, _, e) = verify(&[d.to_str().unwrap()]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("no manifest.json"), "{e}");

@@ -38,7 +38,8 @@ fn check_bifurcations(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
         }
         return; // a recorded file that is missing is named by the files step
     }
-    let again = crate::sweep::bifurcations::derive(&plan.spec, &rd.runs()).and_then(|t| t.batch().map_err(|e| StoreError::at(&path, e)));
+    let again =
+        crate::sweep::bifurcations::derive(&plan.spec, &rd.runs()).and_then(|t| t.batch().map_err(|e| StoreError::at(&path, e)));
     match (read_parquet(&path), again) {
         (Ok((stored, _)), Ok(again)) => {
             if stored.columns() == again.columns() && stored.schema().fields() == again.schema().fields() {

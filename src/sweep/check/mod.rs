@@ -43,8 +43,14 @@ use std::path::Path;
 /// The manifest of a completed results directory, or why `dir` is not one.
 pub fn completed_manifest(dir: &Path) -> Result<Manifest, String> {
     let rd = ResultsDir::new(dir);
+    if !dir.exists() {
+        return Err(format!("{}: no such file or directory, so not a results directory (nor an archive of one)", dir.display()));
+    }
     if !dir.is_dir() {
-        return Err(format!("{}: no such directory", dir.display()));
+        return Err(format!(
+            "{}: not a results directory (a directory) nor an archive of one (a .tar.zst file of gearsweep archive)",
+            dir.display()
+        ));
     }
     match Manifest::read(dir)? {
         Some(m) => Ok(m),
