@@ -32,4 +32,5 @@ mod sweep;
 mod system_i;
 mod tidy;
 mod trust;
+mod trust2;
 mod verify;

@@ -25,7 +25,7 @@ fn element<'a>(html: &'a str, open: &str) -> &'a str {
 }
 
 /// The page's meta JSON and its columns, (table, name) → values.
-fn read_page(path: &Path) -> (Value, std::collections::BTreeMap<(String, String), Vec<f64>>) {
+pub(crate) fn read_page(path: &Path) -> (Value, std::collections::BTreeMap<(String, String), Vec<f64>>) {
     let html = std::fs::read_to_string(path).unwrap();
     // self-contained: nothing fetched, nothing linked
     for bad in ["<script src", "<link", "@import", "src=\"http", "href=\"http", "url(http", "fetch(", "XMLHttpRequest"] {

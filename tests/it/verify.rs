@@ -8,7 +8,7 @@ use crate::common::{result_tables, run, tmp};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-const SPEC: &str = r#"
+pub(crate) const SPEC: &str = r#"
 name = "verify-small"
 system = "II"
 [run]
