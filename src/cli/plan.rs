@@ -68,15 +68,17 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     }
     for a in &s.axes {
         let v = &a.columns[0].1;
-        println!("axis      {:<12} {} values, {} … {}", a.label, v.len(), v[0], v[v.len() - 1]);
+        let h = gearsweep::sweep::human_number;
+        println!("axis      {:<12} {} values, {} … {}", a.label, v.len(), h(v[0]), h(v[v.len() - 1]));
     }
     let units = plan.chain_count();
     let kernel = lanes.kernel_for(units, threads);
     let narrowed = if kernel != lanes.kernel() {
         format!(
-            "; this run {}, for {units} {} on {threads} threads",
+            "; this run {}, for {units} {} on {threads} thread{}",
             describe(kernel),
-            if s.seed_from_previous { "chains" } else { "jobs" }
+            if s.seed_from_previous { "chains" } else { "jobs" },
+            if threads == 1 { "" } else { "s" }
         )
     } else {
         String::new()
@@ -114,9 +116,10 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         format!(" for level 0, at most {} for every level", gearsweep::sweep::human_duration(w))
     });
     println!(
-        "estimate  {:.1} s per job, {}{worst} on {threads} threads (from a {cal}-period calibration on {})",
+        "estimate  {:.1} s per job, {}{worst} on {threads} thread{} (from a {cal}-period calibration on {})",
         per_period * periods,
         gearsweep::sweep::human_duration(total),
+        if threads == 1 { "" } else { "s" },
         describe(kernel)
     );
 }

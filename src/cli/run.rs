@@ -78,12 +78,13 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
                 String::new()
             };
             println!(
-                "{}: {} jobs ({} run, {} resumed) in {:.1} s on {threads} threads; {}{what}",
+                "{}: {} jobs ({} run, {} resumed) in {:.1} s on {threads} thread{}; {}{what}",
                 out.display(),
                 s.total,
                 s.ran,
                 s.skipped,
                 s.wall_s,
+                if threads == 1 { "" } else { "s" },
                 counts.join(", ")
             );
             if s.step_warnings > 0 {
@@ -215,11 +216,9 @@ impl gearsweep::sweep::Report for CliReport {
         if !self.quiet && std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} ETA {eta} {msg}",
-                )
-                .expect("valid template")
-                .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} jobs {per_sec} {prefix}{msg}")
+                    .expect("valid template")
+                    .progress_chars("=> "),
             );
             *self.bar.borrow_mut() = Some(b);
         }
@@ -227,6 +226,12 @@ impl gearsweep::sweep::Report for CliReport {
     fn job_done(&self, ran: u64, non_ok: u64, started: std::time::Instant) {
         if let Some(b) = self.bar.borrow().as_ref() {
             b.set_position(ran);
+            // no estimate before a job has finished (indicatif would say "ETA 0s")
+            if ran > 0 {
+                let rate = ran as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                let left = self.total.get().saturating_sub(ran) as f64 / rate;
+                b.set_prefix(format!("ETA {} ", gearsweep::sweep::human_duration(left)));
+            }
             b.set_message(format!("non-ok {non_ok}"));
             return;
         }

@@ -34,7 +34,7 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
     };
     if let Some(r) = tolerance {
         if !(r.is_finite() && r >= 0.0) {
-            return Err(UsageError(format!("--tolerance {r}: must be a relative difference ≥ 0, e.g. 1e-12")));
+            return Err(UsageError(format!("--tolerance {r}: must be a finite relative difference ≥ 0, e.g. 1e-12")));
         }
     }
     let opts = gearsweep::verify::VerifyOptions { sample, seed, threads: threads(t)?, tolerance };

@@ -30,7 +30,7 @@ pub(super) fn check_profile_name(ctx: &Ctx, name: &str) -> Result<(), SpecError>
         Ok(())
     } else {
         Err(ctx.err(format!(
-            "profile {name:?}: a profile is named by letters, digits, '_' and '-' (profiles/<name>.toml), not a path"
+            "profile {name:?}: a profile is named by ASCII letters, digits, '_' and '-' (profiles/<name>.toml), at most 100 of them"
         )))
     }
 }
@@ -118,5 +118,14 @@ pub fn read_profile(name: &str, path: &Path) -> Result<String, SpecError> {
         block.push_str(&format!("{k} = {v}\n"));
     }
     p.validate().map_err(|e| ctx.err(format!("[params] {e}")))?;
+    match doc.get("description") {
+        Some(Value::String(d)) if !d.trim().is_empty() => {}
+        Some(v) => return Err(ctx.err(format!("description = {v}: must be a non-empty string saying what the profile is for"))),
+        None => {
+            return Err(ctx.err(
+                "missing description: a profile says what it is for (description = \"…\"), as every profile under sweeps/profiles/ does",
+            ))
+        }
+    }
     Ok(block)
 }

@@ -235,12 +235,14 @@ pub fn provenance(m: &Manifest, name: &str) -> String {
     }
     s += "\n`manifest.json` is the record these come from; `spec.toml` is its spec text, byte for byte.\n";
     s += "\n## Check and reproduce\n\n```sh\n";
-    s += &format!(
-        "gearsweep verify {name}.tar.zst            # checksums, then a sample of jobs re-run and compared bit for bit\n"
+    // the commands as a shell reads them, whatever the folder's name holds
+    let (file, spec, again) = (
+        shell_quote(&format!("{name}.tar.zst")),
+        shell_quote(&format!("{name}/spec.toml")),
+        shell_quote(&format!("{name}-again")),
     );
-    s += &format!(
-        "tar --zstd -xf {name}.tar.zst && gearsweep run {name}/spec.toml --out {name}-again   # the whole study again\n"
-    );
+    s += &format!("gearsweep verify {file}            # checksums, then a sample of jobs re-run and compared bit for bit\n");
+    s += &format!("tar --zstd -xf {file} && gearsweep run {spec} --out {again}   # the whole study again\n");
     s += "```\n\n";
     s += &format!(
         "`verify --all` re-runs every job. Use the engine at git commit `{}` for bit-identical tables; another version may differ in round-off (`verify --tolerance REL` bounds it).\n\n## Spec\n\n```toml\n{}```\n",

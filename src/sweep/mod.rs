@@ -84,7 +84,21 @@ pub fn human_duration(s: f64) -> String {
         format!("{s:.0} s")
     } else if s < 7200.0 {
         format!("{:.1} min", s / 60.0)
-    } else {
+    } else if s < 3.6e7 {
         format!("{:.1} h", s / 3600.0)
+    } else {
+        // past 10⁴ hours a fixed-point figure runs to hundreds of digits
+        format!("{:.1e} h", s / 3600.0)
+    }
+}
+
+/// A number as a person reads it: plain when it is short, with an exponent when plain
+/// would run to many digits (f64's `Display` never uses one: 1e300 is 301 digits).
+pub fn human_number(x: f64) -> String {
+    let a = x.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e15).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
     }
 }

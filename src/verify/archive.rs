@@ -112,6 +112,9 @@ pub fn write_archive(
     let mut checked = Vec::new();
     for d in dirs {
         let c = check_dir(d, stop).map_err(|e| match e {
+            CheckError::Usage(m) if !include.is_empty() && !d.join(Manifest::FILE).exists() => ArchiveError::Usage(format!(
+                "{m} (each --include takes one path: to include several, repeat it, --include a --include b)"
+            )),
             CheckError::Usage(m) => ArchiveError::Usage(m),
             CheckError::Interrupted(s) => ArchiveError::Interrupted(s),
         })?;
@@ -578,8 +581,8 @@ pub fn study_provenance(st: &Study, manifests: &[Manifest]) -> String {
         }
     }
     s += &format!(
-        "\n## Check\n\n```sh\ngearsweep verify {}.tar.zst    # every directory: checksums, completeness, then a sample of jobs re-run\n```\n\n`study.json` indexes the directories (with the SHA-256 of each manifest.json) and the included files.\n",
-        st.name
+        "\n## Check\n\n```sh\ngearsweep verify {}    # every directory: checksums, completeness, then a sample of jobs re-run\n```\n\n`study.json` indexes the directories (with the SHA-256 of each manifest.json) and the included files.\n",
+        shell_quote(&format!("{}.tar.zst", st.name))
     );
     for (d, m) in st.directories.iter().zip(manifests) {
         // each directory's own provenance, but for its single-archive commands
@@ -595,8 +598,10 @@ pub fn study_provenance(st: &Study, manifests: &[Manifest]) -> String {
             s += "\n";
         }
         s += &format!(
-            "\nAgain: `tar --zstd -xf {0}.tar.zst && gearsweep run {0}/{1}/spec.toml --out {1}-again`\n\n### Spec{spec}",
-            st.name, d.name
+            "\nAgain: `tar --zstd -xf {} && gearsweep run {} --out {}`\n\n### Spec{spec}",
+            shell_quote(&format!("{}.tar.zst", st.name)),
+            shell_quote(&format!("{}/{}/spec.toml", st.name, d.name)),
+            shell_quote(&format!("{}-again", d.name))
         );
     }
     s

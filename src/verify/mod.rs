@@ -309,8 +309,13 @@ impl TempDir {
     /// A new, empty one named after `what`, this process and the time.
     pub fn new(what: &str) -> Result<TempDir, StoreError> {
         let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
-        let p = std::env::temp_dir().join(format!("gearsweep-{what}-{}-{nanos}", std::process::id()));
-        std::fs::create_dir_all(&p).map_err(|e| StoreError::at(&p, e))?;
+        let base = std::env::temp_dir();
+        if !base.is_dir() {
+            // TMPDIR names a directory that is not there: it is not made (nor left behind)
+            return Err(StoreError::at(&base, "the temporary directory (TMPDIR) does not exist"));
+        }
+        let p = base.join(format!("gearsweep-{what}-{}-{nanos}", std::process::id()));
+        std::fs::create_dir(&p).map_err(|e| StoreError::at(&p, e))?;
         Ok(TempDir(p))
     }
     /// Its path.

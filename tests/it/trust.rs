@@ -516,7 +516,7 @@ fn smaller_defects_of_the_same_pass_issue_23() {
     // where the profile file should be is named as such
     let pd = d.join("sweeps/profiles");
     std::fs::create_dir_all(&pd).unwrap();
-    std::fs::write(pd.join("nf.toml"), "[params]\nN_f = 14\n").unwrap();
+    std::fs::write(pd.join("nf.toml"), "description = \"too many teeth\"\n[params]\nN_f = 14\n").unwrap();
     std::fs::create_dir_all(pd.join("dir.toml")).unwrap();
     let fifo = std::process::Command::new("mkfifo").arg(pd.join("fifo.toml")).status().unwrap();
     assert!(fifo.success());
