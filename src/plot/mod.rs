@@ -209,7 +209,10 @@ pub fn out_allowed(out: &Path, dir: &Path, page: bool) -> Result<(), String> {
     let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let (Ok(parent), Ok(dir)) = (std::fs::canonicalize(parent), std::fs::canonicalize(dir)) else { return Ok(()) };
     let Ok(rel) = parent.join(&name).strip_prefix(&dir).map(Path::to_path_buf) else { return Ok(()) };
-    let plots = rel.starts_with(crate::store::dir::ResultsDir::PLOTS) && rel.components().count() > 1;
+    // under plots/ only what the directory check takes for a figure
+    let plots = rel.starts_with(crate::store::dir::ResultsDir::PLOTS)
+        && rel.components().count() > 1
+        && crate::store::dir::is_figure(&name);
     if plots || (page && rel == Path::new(crate::store::dir::ResultsDir::REPORT)) {
         return Ok(());
     }

@@ -30,7 +30,7 @@ pub(super) fn check_profile_name(ctx: &Ctx, name: &str) -> Result<(), SpecError>
         Ok(())
     } else {
         Err(ctx.err(format!(
-            "profile {name:?}: a profile is named by ASCII letters, digits, '_' and '-' (profiles/<name>.toml), at most 100 of them"
+            "profile {name:?}: a profile is named by ASCII letters, digits, '_' and '-' (profiles/<name>.toml), at most 100 of them; not a path"
         )))
     }
 }
@@ -49,6 +49,13 @@ pub fn find_profile(name: &str, start: &Path) -> Result<PathBuf, String> {
             let f = d.join(format!("{name}.toml"));
             if f.is_file() {
                 return Ok(f);
+            }
+            if std::fs::symlink_metadata(&f).is_ok_and(|m| m.file_type().is_symlink()) && std::fs::metadata(&f).is_err() {
+                return Err(format!(
+                    "profile {name:?}: {} is a link to {}, which does not exist; point it at a profile file or remove it",
+                    f.display(),
+                    std::fs::read_link(&f).map(|t| t.display().to_string()).unwrap_or_else(|_| "nothing readable".into())
+                ));
             }
             if let Ok(md) = std::fs::metadata(&f) {
                 let what = if md.is_dir() { "a directory" } else { "not a regular file (a FIFO, socket or device)" };

@@ -441,3 +441,10 @@ pub fn remove_stale_tmp(dir: &Path) {
         }
     }
 }
+
+/// The figure files `plot` writes into `plots/` (and `archive` packs: figures, their
+/// data as CSV, tables as Markdown), and the pages of `report` (`DIR/report.html`, or
+/// any `--out` under `plots/`).
+pub fn is_figure(name: &str) -> bool {
+    [".png", ".svg", ".csv", ".md", ".html"].iter().any(|e| name.len() > e.len() && name.ends_with(e))
+}

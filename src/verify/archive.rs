@@ -520,6 +520,15 @@ fn append_study(
                 CheckError::Usage(m) => ArchiveError::Usage(m),
             })?
             .map_err(|e| ArchiveError::Failed(format!("{}: cannot be read: {e}", f.from.display())))?;
+        if sum.0 != f.bytes {
+            return Err(ArchiveError::Usage(format!(
+                "--include {}: the file system gives its size as {} bytes, but {} were read (a pseudo-file such as those under /proc, or a file being written); include a copy of it instead, e.g. cp {} copy.txt",
+                f.from.display(),
+                f.bytes,
+                sum.0,
+                shell_quote(&f.from.display().to_string())
+            )));
+        }
         rec.bytes = sum.0;
         rec.sha256 = sum.1;
     }

@@ -147,6 +147,81 @@ impl EmptyFolders {
     }
 }
 
+/// Why an entry's data was not copied.
+enum Copy {
+    Short(u64),
+    Read(std::io::Error),
+    Write(std::io::Error),
+    Stopped(i32),
+}
+
+/// Copies `size` bytes of `entry` to `dest` in blocks of `buf`, polling `stop` between
+/// them; returns the data too when `keep` (an index, read as it is unpacked).
+fn copy_entry<R: Read>(
+    entry: &mut tar::Entry<'_, R>,
+    dest: &Path,
+    size: u64,
+    keep: bool,
+    buf: &mut [u8],
+    stop: &dyn Fn() -> Option<i32>,
+) -> Result<Vec<u8>, Copy> {
+    let mut out = std::fs::File::create(dest).map_err(Copy::Write)?;
+    let (mut left, mut data) = (size, Vec::new());
+    while left > 0 {
+        if let Some(s) = stop() {
+            return Err(Copy::Stopped(s));
+        }
+        let want = buf.len().min(left as usize);
+        let n = match entry.read(&mut buf[..want]) {
+            Ok(0) => return Err(Copy::Short(size - left)),
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(Copy::Read(e)),
+        };
+        out.write_all(&buf[..n]).map_err(Copy::Write)?;
+        if keep {
+            data.extend_from_slice(&buf[..n]);
+        }
+        left -= n as u64;
+    }
+    Ok(data)
+}
+
+/// An extension header, handled before anything of it is read unbounded: a GNU long name
+/// (at most [`MAX_NAME`] bytes, one per entry) is read into `long_name` and counted in
+/// `total`; a PAX header or a long link (which `archive` never writes) is refused unread.
+/// `Ok(true)`: it was one (and the next entry follows); `Ok(false)`: an ordinary entry.
+fn extension_header<R: Read>(
+    entry: &mut tar::Entry<'_, R>,
+    long_name: &mut Option<PathBuf>,
+    total: &mut u64,
+) -> Result<bool, Result<String, std::io::Error>> {
+    let kind = entry.header().entry_type();
+    let declared = entry.header().size().map_err(Err)?;
+    if kind.is_gnu_longname() {
+        if declared > MAX_NAME || long_name.is_some() {
+            return Err(Ok(format!(
+                "a GNU long-name header of {declared} bytes{}; a gearsweep archive's names are at most {MAX_NAME} bytes, one header each",
+                if long_name.is_some() { " after another" } else { "" }
+            )));
+        }
+        *total += declared;
+        let mut name = Vec::with_capacity(declared as usize);
+        entry.take(declared).read_to_end(&mut name).map_err(Err)?;
+        while name.last() == Some(&0) {
+            name.pop();
+        }
+        let name = String::from_utf8(name).map_err(|_| Ok("a long name that is not UTF-8".to_string()))?;
+        *long_name = Some(PathBuf::from(name));
+        return Ok(true);
+    }
+    if kind.is_gnu_longlink() || kind.is_pax_local_extensions() || kind.is_pax_global_extensions() {
+        let what = if kind.is_gnu_longlink() { "a GNU long-link" } else { "a PAX extension" };
+        return Err(Ok(format!("{what} header of {declared} bytes; gearsweep archives hold none (refused unread)")));
+    }
+    Ok(false)
+}
+
 /// Removes what unpacks of dead processes left in the temporary directory (a `kill -9`
 /// of verify cannot clean up after itself).
 fn remove_stale_unpacks() {
@@ -197,26 +272,11 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
         let mut entry = entry.map_err(not_ours)?;
         let kind = entry.header().entry_type();
         let declared = entry.header().size().map_err(not_ours)?;
-        if kind.is_gnu_longname() {
-            if declared > MAX_NAME || long_name.is_some() {
-                return Err(bad(format!(
-                    "a GNU long-name header of {declared} bytes{}; a gearsweep archive's names are at most {MAX_NAME} bytes, one header each",
-                    if long_name.is_some() { " after another" } else { "" }
-                )));
-            }
-            total += declared;
-            let mut name = Vec::with_capacity(declared as usize);
-            (&mut entry).take(declared).read_to_end(&mut name).map_err(not_ours)?;
-            while name.last() == Some(&0) {
-                name.pop();
-            }
-            let name = String::from_utf8(name).map_err(|_| bad("a long name that is not UTF-8".into()))?;
-            long_name = Some(PathBuf::from(name));
+        if extension_header(&mut entry, &mut long_name, &mut total).map_err(|w| match w {
+            Ok(w) => bad(w),
+            Err(e) => not_ours(e),
+        })? {
             continue;
-        }
-        if kind.is_gnu_longlink() || kind.is_pax_local_extensions() || kind.is_pax_global_extensions() {
-            let what = if kind.is_gnu_longlink() { "a GNU long-link" } else { "a PAX extension" };
-            return Err(bad(format!("{what} header of {declared} bytes; gearsweep archives hold none (refused unread)")));
         }
         let path = match long_name.take() {
             Some(p) => p,
@@ -263,29 +323,14 @@ pub fn unpack(file: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Unpacked, U
         if let Some(parent) = dest.parent() {
             std::fs::create_dir_all(parent).map_err(|e| disk(file, parent, e))?;
         }
-        let mut out = std::fs::File::create(&dest).map_err(|e| disk(file, &dest, e))?;
-        let mut left = size;
-        let mut data = Vec::new();
         let keep =
             rel.len() == 1 && (rel[0] == Manifest::FILE || rel[0] == Study::FILE) || rel.len() == 2 && rel[1] == Manifest::FILE;
-        while left > 0 {
-            if let Some(s) = stop() {
-                return Err(UnpackError::Interrupted(s));
-            }
-            let want = buf.len().min(left as usize);
-            let n = match entry.read(&mut buf[..want]) {
-                Ok(0) => return Err(bad(format!("{shown}: cut short ({} of {size} bytes)", size - left))),
-                Ok(n) => n,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(not_ours(e)),
-            };
-            out.write_all(&buf[..n]).map_err(|e| disk(file, &dest, e))?;
-            if keep {
-                data.extend_from_slice(&buf[..n]);
-            }
-            left -= n as u64;
-        }
-        drop(out);
+        let data = copy_entry(&mut entry, &dest, size, keep, &mut buf, stop).map_err(|e| match e {
+            Copy::Short(got) => bad(format!("{shown}: cut short ({got} of {size} bytes)")),
+            Copy::Read(e) => not_ours(e),
+            Copy::Write(e) => disk(file, &dest, e),
+            Copy::Stopped(s) => UnpackError::Interrupted(s),
+        })?;
         if keep {
             read_index(&mut lay, rel, &data).map_err(|w| bad(format!("{shown}: {w}")))?;
         }

@@ -421,7 +421,7 @@ fn a_gear_sweep_writes_its_multipliers_and_transitions_and_verify_derives_them_i
     let (c, _, e) = crate::common::run(&["plan", d.join("bad.toml").to_str().unwrap()]);
     assert!(c == 2 && e.contains("[outputs] floquet = 1: must be true or false"), "{e}");
     let (c, _, e) = crate::common::run(&["bifurcations", d.to_str().unwrap()]);
-    assert!(c == 2 && e.contains("no manifest.json; not a completed results directory"), "{e}");
+    assert!(c == 2 && e.contains("no manifest.json, so not a results directory"), "{e}");
     // the figure with its marks and motion colours
     let png = d.join("bif.png");
     let (c, _, e) = crate::common::run(&[

@@ -105,7 +105,7 @@ fn every_kind_renders_from_the_quick_specs() {
 #[test]
 fn svg_by_extension_with_embedded_text() {
     let d = dir("fig18_rms_mu_m");
-    let out = d.join("rms.svg");
+    let out = d.join("plots").join("rms.svg");
     let r = plot(d, &["--kind", "lines", "--x", "mu_m", "--y", "rms_xh", "--out", out.to_str().unwrap()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let svg = std::fs::read_to_string(&out).unwrap();
@@ -118,8 +118,8 @@ fn svg_by_extension_with_embedded_text() {
 fn selection_narrows_series_and_rows() {
     // One D of three: the legend disappears (one series), so the figure differs.
     let d = dir("system_i_D");
-    let one = d.join("sel_one.png");
-    let all = d.join("sel_all.png");
+    let one = d.join("plots").join("sel_one.png");
+    let all = d.join("plots").join("sel_all.png");
     assert!(plot(d, &["--kind", "poincare", "--select", "D=1.5", "--out", one.to_str().unwrap()]).status.success());
     assert!(plot(d, &["--kind", "poincare", "--out", all.to_str().unwrap()]).status.success());
     assert_ne!(std::fs::read(&one).unwrap(), std::fs::read(&all).unwrap());
@@ -176,7 +176,7 @@ fn markdown_table_matches_parquet() {
     }
     // A second axis becomes the columns; --out writes the same Markdown.
     let d = dir("fig18_rms_mu_m");
-    let out = d.join("rms.md");
+    let out = d.join("plots").join("rms.md");
     let r = plot(d, &["--kind", "table", "--x", "mu_m", "--y", "rms_xh", "--out", out.to_str().unwrap()]);
     assert!(r.status.success());
     let md = std::fs::read_to_string(&out).unwrap();
@@ -195,7 +195,7 @@ fn markdown_table_matches_parquet() {
 
 /// A bad request exits 2 with one message naming the problem, and writes no file.
 fn refused(d: &Path, args: &[&str], says: &[&str]) {
-    let out = d.join("refused.png");
+    let out = d.join("plots").join("refused.png");
     let _ = std::fs::remove_file(&out);
     let mut a: Vec<&str> = args.to_vec();
     let o = out.to_str().unwrap().to_string();
@@ -269,7 +269,7 @@ fn csv_output_is_the_plotted_data() {
     want.sort_unstable();
     assert_eq!(got, want, "every job's (μm, rms) once, bit for bit");
     // a map: one row per job
-    let map = d.join("map.csv");
+    let map = d.join("plots").join("map.csv");
     let r = plot(d, &["--kind", "map", "--x", "mu_m", "--y", "D", "--color", "rms_xh", "--out", map.to_str().unwrap()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = std::fs::read_to_string(&map).unwrap();

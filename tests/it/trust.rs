@@ -793,7 +793,7 @@ fn a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23() {
     assert!(leftovers.is_empty(), "a full disk leaves {leftovers:?}");
     assert_eq!(c2, 0, "{e2}");
     let e = String::from_utf8_lossy(&v.stderr);
-    assert_eq!(v.status.code(), Some(2), "{e}");
+    assert_eq!(v.status.code(), Some(1), "a storage failure (issue 38): {e}");
     assert!(e.contains("cannot unpack into") && e.contains("No space left on device") && e.contains("TMPDIR"), "{e}");
     assert!(left_after_verify.is_empty(), "a failed unpack leaves {left_after_verify:?}");
 }

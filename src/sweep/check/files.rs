@@ -2,6 +2,7 @@
 //! the directory but what may be there.
 
 use super::found::{CheckError, Checked};
+pub use crate::store::dir::is_figure;
 use crate::store::dir::ResultsDir;
 use crate::store::manifest::{hex, provenance, short, Manifest};
 use crate::store::rows::FILES;
@@ -15,12 +16,6 @@ pub(super) fn table_file(name: &str) -> bool {
 
 /// Entries of a results directory that no checksum covers, each with what it may be.
 const UNCOVERED_DIRS: [&str; 3] = [ResultsDir::PLOTS, ResultsDir::SLURM, ResultsDir::SHARDS];
-
-/// The figure files `plot` writes into `plots/` (and `archive` packs), and the pages of
-/// `report` (`DIR/report.html`, or any `--out` under `plots/`).
-pub fn is_figure(name: &str) -> bool {
-    [".png", ".svg", ".csv", ".html"].iter().any(|e| name.len() > e.len() && name.ends_with(e))
-}
 
 /// The size and SHA-256 of a file, read in 1 MiB blocks with a stop check between them.
 pub fn hash_file(path: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Result<(u64, String), std::io::Error>, CheckError> {
@@ -196,7 +191,7 @@ fn check_plots(dir: &Path, rel: &str, problems: &mut Vec<String>) {
             Ok(ft) if ft.is_dir() => check_plots(&e.path(), &r, problems),
             Ok(ft) if ft.is_file() && is_figure(&n) => {}
             _ => problems.push(format!(
-                "{r}: not a figure (plots/ holds the .png, .svg and .csv files gearsweep plot writes; nothing else is covered by the manifest)"
+                "{r}: not a figure (plots/ holds the .png, .svg, .csv and .md files gearsweep plot writes and .html pages; nothing else is covered by the manifest)"
             )),
         }
     }

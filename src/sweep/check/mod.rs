@@ -64,7 +64,7 @@ pub fn completed_manifest(dir: &Path) -> Result<Manifest, String> {
             dir.display(),
             rd.shards().display()
         )),
-        None => Err(format!("{}: no manifest.json; not a completed results directory of gearsweep", dir.display())),
+        None => Err(format!("{}: no manifest.json, so not a results directory of a finished gearsweep run", dir.display())),
     }
 }
 
