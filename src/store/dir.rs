@@ -448,3 +448,41 @@ pub fn remove_stale_tmp(dir: &Path) {
 pub fn is_figure(name: &str) -> bool {
     [".png", ".svg", ".csv", ".md", ".html"].iter().any(|e| name.len() > e.len() && name.ends_with(e))
 }
+
+/// One entry under a results directory's `plots/`, named by its path relative to the
+/// directory (`plots/…`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PlotsEntry {
+    /// a plain file
+    File(String),
+    /// a link, a device, a FIFO or a socket
+    Other(String),
+    /// a folder that cannot be read
+    Unreadable(String),
+}
+
+/// Every entry under `plots` (the folder `plots/` of a results directory), depth first in
+/// name order; folders are descended into, not listed.
+pub fn plots_entries(plots: &Path) -> Vec<PlotsEntry> {
+    fn walk(dir: &Path, rel: &str, out: &mut Vec<PlotsEntry>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            out.push(PlotsEntry::Unreadable(rel.to_string()));
+            return;
+        };
+        let mut entries: Vec<_> = rd.flatten().collect();
+        entries.sort_by_key(|e| e.file_name());
+        for e in entries {
+            let r = format!("{rel}/{}", e.file_name().to_string_lossy());
+            match e.file_type() {
+                Ok(ft) if ft.is_dir() => walk(&e.path(), &r, out),
+                Ok(ft) if ft.is_file() => out.push(PlotsEntry::File(r)),
+                _ => out.push(PlotsEntry::Other(r)),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    if plots.is_dir() {
+        walk(plots, ResultsDir::PLOTS, &mut out);
+    }
+    out
+}

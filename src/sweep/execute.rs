@@ -359,6 +359,12 @@ enum Opened {
 /// Locks the results directory (before anything in an existing one is read or touched),
 /// decides from `--resume` / `--force` what to do with what it holds, and records the
 /// spec, its hash and the shard under `.parts/`.
+/// A run found complete: its counts, nothing run.
+fn complete(counts: BTreeMap<String, u64>) -> Opened {
+    let total = counts.values().sum();
+    Opened::Done(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0 })
+}
+
 fn open_output(plan: &Plan, opts: &RunOptions, dir: &ResultsDir, me: &str, report: &dyn Report) -> Result<Opened, RunError> {
     let lock = |report: &dyn Report| {
         let l = dir.lock().map_err(RunError::Usage)?;
@@ -367,6 +373,13 @@ fn open_output(plan: &Plan, opts: &RunOptions, dir: &ResultsDir, me: &str, repor
         }
         Ok::<_, RunError>(l)
     };
+    // A completed run resumed: nothing is written, so no lock is taken (a finished
+    // directory on a read-only file system resumes as complete, issue 38).
+    if opts.resume && dir.manifest().exists() {
+        if let Ok(Start::Done(m)) = dir.open(Mode::Resume, &plan.spec.hash, &plan.spec.text, me) {
+            return Ok(complete(m.status_counts));
+        }
+    }
     // Lock before anything in an existing directory is read or touched; a new one is
     // created below and locked right after.
     let early_lock = if opts.out.exists() { Some(lock(report)?) } else { None };
@@ -376,11 +389,7 @@ fn open_output(plan: &Plan, opts: &RunOptions, dir: &ResultsDir, me: &str, repor
         (false, false) => Mode::Fresh,
     };
     match dir.open(mode, &plan.spec.hash, &plan.spec.text, me).map_err(RunError::Usage)? {
-        Start::Done(m) => {
-            let counts = m.status_counts;
-            let total = counts.values().sum();
-            return Ok(Opened::Done(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0 }));
-        }
+        Start::Done(m) => return Ok(complete(m.status_counts)),
         Start::Fresh => dir.clear()?,
         Start::Resume => remove_stale_tmp(dir.path()),
     }

@@ -234,26 +234,18 @@ fn verify_dir(
 /// The pages (`report.html`, any `.html` under `plots/`) and the other figures under
 /// `plots/` of a results directory, as paths relative to it.
 pub(crate) fn pages_and_figures(dir: &Path) -> (Vec<String>, usize) {
-    fn walk(dir: &Path, rel: &str, pages: &mut Vec<String>, figures: &mut usize) {
-        let Ok(rd) = std::fs::read_dir(dir) else { return };
-        let mut entries: Vec<_> = rd.flatten().collect();
-        entries.sort_by_key(|e| e.file_name());
-        for e in entries {
-            let n = e.file_name().to_string_lossy().into_owned();
-            let r = format!("{rel}/{n}");
-            match e.file_type() {
-                Ok(ft) if ft.is_dir() => walk(&e.path(), &r, pages, figures),
-                Ok(ft) if ft.is_file() && n.ends_with(".html") => pages.push(r),
-                Ok(ft) if ft.is_file() && crate::sweep::check::is_figure(&n) => *figures += 1,
-                _ => {}
-            }
-        }
-    }
+    use crate::store::dir::{plots_entries, PlotsEntry};
     let (mut pages, mut figures) = (Vec::new(), 0);
     if dir.join(ResultsDir::REPORT).is_file() {
         pages.push(ResultsDir::REPORT.to_string());
     }
-    walk(&ResultsDir::new(dir).plots(), ResultsDir::PLOTS, &mut pages, &mut figures);
+    for e in plots_entries(&ResultsDir::new(dir).plots()) {
+        match e {
+            PlotsEntry::File(r) if r.ends_with(".html") => pages.push(r),
+            PlotsEntry::File(r) if crate::store::dir::is_figure(r.rsplit('/').next().unwrap_or("")) => figures += 1,
+            _ => {}
+        }
+    }
     (pages, figures)
 }
 

@@ -534,3 +534,33 @@ proptest! {
         prop_assert!(!o.contains("panicked"), "{o}");
     }
 }
+
+#[test]
+fn a_complete_run_resumes_on_a_read_only_file_system_issue_38() {
+    if !crate::faults::is_root() {
+        use std::io::Write;
+        let _ = std::io::stderr().write_all(
+            b"skipped a_complete_run_resumes_on_a_read_only_file_system_issue_38: mounting a tmpfs read-only needs root (CI runs it as root)\n",
+        );
+        return;
+    }
+    let root = tmp("trust2-readonly");
+    let spec = root.join("s.toml");
+    std::fs::write(&spec, crate::verify::SPEC).unwrap();
+    let mnt = root.join("ro");
+    std::fs::create_dir_all(&mnt).unwrap();
+    let mount = |opts: &str| {
+        let st = std::process::Command::new("mount").args(["-t", "tmpfs", "-o", opts, "tmpfs", mnt.to_str().unwrap()]).output();
+        assert!(st.unwrap().status.success(), "cannot mount a test tmpfs as root");
+    };
+    mount("size=64m");
+    let out = mnt.join("run");
+    let (c, _, e) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    let st = std::process::Command::new("mount").args(["-o", "remount,ro", mnt.to_str().unwrap()]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let (c, o, e) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--resume"]);
+    let _ = std::process::Command::new("umount").arg(&mnt).status();
+    assert_eq!(c, 0, "{o}{e}");
+    assert!(o.contains("already complete: nothing to run"), "{o}{e}");
+}

@@ -165,7 +165,7 @@ pub(super) fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option
     }
     let plots = ResultsDir::new(dir).plots();
     if plots.is_dir() {
-        check_plots(&plots, ResultsDir::PLOTS, &mut problems);
+        check_plots(&plots, &mut problems);
     }
     c.lines.push(format!(
         "files     {ok} of {} table files match the size and SHA-256 in manifest.json ({:.1} MB)",
@@ -177,20 +177,13 @@ pub(super) fn check_files(dir: &Path, c: &mut Checked, stop: &dyn Fn() -> Option
 }
 
 /// `plots/` holds figures (and directories of them) only.
-fn check_plots(dir: &Path, rel: &str, problems: &mut Vec<String>) {
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        problems.push(format!("{rel}: cannot be read"));
-        return;
-    };
-    let mut entries: Vec<_> = rd.flatten().collect();
-    entries.sort_by_key(|e| e.file_name());
-    for e in entries {
-        let n = e.file_name().to_string_lossy().into_owned();
-        let r = format!("{rel}/{n}");
-        match e.file_type() {
-            Ok(ft) if ft.is_dir() => check_plots(&e.path(), &r, problems),
-            Ok(ft) if ft.is_file() && is_figure(&n) => {}
-            _ => problems.push(format!(
+fn check_plots(plots: &Path, problems: &mut Vec<String>) {
+    use crate::store::dir::{plots_entries, PlotsEntry};
+    for e in plots_entries(plots) {
+        match e {
+            PlotsEntry::File(r) if is_figure(r.rsplit('/').next().unwrap_or("")) => {}
+            PlotsEntry::Unreadable(r) => problems.push(format!("{r}: cannot be read")),
+            PlotsEntry::File(r) | PlotsEntry::Other(r) => problems.push(format!(
                 "{r}: not a figure (plots/ holds the .png, .svg, .csv and .md files gearsweep plot writes and .html pages; nothing else is covered by the manifest)"
             )),
         }
