@@ -341,7 +341,7 @@ impl Spec {
                 let sep = if text.ends_with('\n') || text.is_empty() { "" } else { "\n" };
                 return Spec::parse(path, &format!("{text}{sep}{block}"));
             }
-            (Some(Value::Table(t)), Some(_)) => Some(t.clone()),
+            (Some(Value::Table(t)), Some(name)) => Some((t.clone(), profile::check_values(&ctx, text, name, t)?)),
             (Some(_), Some(_)) => return Err(ctx.err(format!("{PROFILE_VALUES} must be a table [{PROFILE_VALUES}]"))),
             (Some(_), None) => {
                 return Err(ctx.err(format!(
@@ -360,7 +360,7 @@ impl Spec {
         let mut params = Params::default();
         let mut run = RunSettings::default();
         let mut profile = None;
-        if let (Some(t), Some(name)) = (&profile_tab, profile_name) {
+        if let (Some((t, vouched)), Some(name)) = (&profile_tab, profile_name) {
             let mut values = Vec::new();
             for (k, v) in t {
                 if !Params::NAMES.contains(&k.as_str()) {
@@ -370,7 +370,7 @@ impl Spec {
                 set_param(&ctx, &mut params, &mut run, &format!("[{PROFILE_VALUES}] "), k, x)?;
                 values.push((k.clone(), x));
             }
-            profile = Some(ProfileUse { name, values });
+            profile = Some(ProfileUse { name, values, vouched: *vouched });
         }
         let ptab = section("params")?;
         for (k, v) in &ptab {

@@ -15,6 +15,9 @@ pub struct ProfileUse {
     pub name: String,
     /// (parameter, value) in the profile file's order
     pub values: Vec<(String, f64)>,
+    /// the values match the digest their header records (false: a table written before
+    /// digests, 2026-12-18, whose values nothing vouches for)
+    pub vouched: bool,
 }
 
 impl ProfileUse {
@@ -22,6 +25,28 @@ impl ProfileUse {
     pub fn summary(&self) -> String {
         self.values.iter().map(|(k, x)| format!("{k} = {x}")).collect::<Vec<_>>().join(", ")
     }
+}
+
+/// The comment that records the digest of a `[profile_values]` table's values.
+pub(super) const VALUES_DIGEST: &str = "# values sha256 ";
+
+/// The SHA-256 of a `[profile_values]` table's values as written: a `k = v` line each.
+pub(super) fn values_digest(values: &str) -> String {
+    hex(&Sha256::digest(values.as_bytes()))
+}
+
+/// A resolved profile's table against the digest its header records: `Ok(true)` when it
+/// holds, `Ok(false)` for a table written before digests (2026-12-18), which nothing
+/// vouches for; an error naming the hand edit otherwise.
+pub(super) fn check_values(ctx: &Ctx, text: &str, name: &str, table: &toml::Table) -> Result<bool, SpecError> {
+    let Some(recorded) = text.lines().find_map(|l| l.strip_prefix(VALUES_DIGEST)) else { return Ok(false) };
+    let values: String = table.iter().map(|(k, v)| format!("{k} = {v}\n")).collect();
+    if values_digest(&values) == recorded.trim() {
+        return Ok(true);
+    }
+    Err(ctx.err(format!(
+        "[{PROFILE_VALUES}]: its values are not the ones gearsweep wrote for profile \"{name}\" (their digest is not the recorded {VALUES_DIGEST}…): the table was edited by hand, and provenance would credit the edit to the profile file; put changes in [params], or remove the table to resolve the profile again"
+    )))
 }
 
 pub(super) fn check_profile_name(ctx: &Ctx, name: &str) -> Result<(), SpecError> {
@@ -111,19 +136,24 @@ pub fn read_profile(name: &str, path: &Path) -> Result<String, SpecError> {
     let mut p = Params::default();
     let mut h = Sha256::new();
     h.update(text.as_bytes());
-    let mut block = format!(
-        "\n# Written by gearsweep: the values of profile \"{name}\" (profiles/{name}.toml, sha256 {}),\n\
-         # applied after MODEL.md's defaults and before [params] and [grid], which override them.\n[{PROFILE_VALUES}]\n",
-        hex(&h.finalize())
-    );
+    let file_sha = hex(&h.finalize());
+    let mut values = String::new();
     for (k, v) in &params {
         if !Params::NAMES.contains(&k.as_str()) {
             return Err(ctx.unknown("[params] ", k, Params::NAMES));
         }
         let x = ctx.number(&format!("[params] {k}"), v)?;
         p.set(k, x).map_err(|e| ctx.err(format!("[params] {e}")))?;
-        block.push_str(&format!("{k} = {v}\n"));
+        values.push_str(&format!("{k} = {v}\n"));
     }
+    // the digest of the values binds them to this header: a hand edit of a value (which
+    // provenance would still credit to the profile file) no longer parses
+    let block = format!(
+        "\n# Written by gearsweep: the values of profile \"{name}\" (profiles/{name}.toml, sha256 {file_sha}),\n\
+         # applied after MODEL.md's defaults and before [params] and [grid], which override them.\n\
+         {VALUES_DIGEST}{}\n[{PROFILE_VALUES}]\n{values}",
+        values_digest(&values)
+    );
     p.validate().map_err(|e| ctx.err(format!("[params] {e}")))?;
     match doc.get("description") {
         Some(Value::String(d)) if !d.trim().is_empty() => {}

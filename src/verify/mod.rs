@@ -180,6 +180,13 @@ fn verify_dir(
         ));
     }
     check_pages(dir, changed.is_empty(), &mut out, say);
+    if let Some(p) = checked.plan.as_ref().and_then(|p| p.spec.profile.as_ref()).filter(|p| !p.vouched) {
+        say(&format!(
+            "profile   [profile_values] of profile {:?} NOT CHECKED: written before its values carried a digest (2026-12-18), so nothing shows they are the profile file's",
+            p.name
+        ));
+        out.not_checked.push(format!("the values of profile {:?}", p.name));
+    }
     let plan = checked.plan.as_ref();
 
     // 3. The rows.

@@ -564,3 +564,28 @@ fn a_complete_run_resumes_on_a_read_only_file_system_issue_38() {
     assert_eq!(c, 0, "{o}{e}");
     assert!(o.contains("already complete: nothing to run"), "{o}{e}");
 }
+
+#[test]
+fn a_hand_edited_profile_table_is_refused_issue_38() {
+    let d = tmp("trust2-profile");
+    std::fs::create_dir_all(d.join("profiles")).unwrap();
+    std::fs::write(d.join("profiles/p.toml"), "description = \"a test\"\n[params]\nkappa = 0.3\nmu_m = 0.02\n").unwrap();
+    let spec = d.join("s.toml");
+    std::fs::write(&spec, "profile = \"p\"\nname = \"s\"\nsystem = \"II\"\n").unwrap();
+    let s = gearsweep::spec::Spec::load(&spec).unwrap();
+    assert!(s.profile.as_ref().unwrap().vouched, "a resolved profile's values carry their digest");
+    assert!(s.text.contains("# values sha256 "), "{}", s.text);
+    // the stored text parses anywhere, with no profile file
+    let again = gearsweep::spec::Spec::parse(Path::new("elsewhere/manifest.json"), &s.text).unwrap();
+    assert_eq!(again.hash, s.hash);
+    // a value edited by hand: provenance would credit it to the profile file
+    let edited = s.text.replace("kappa = 0.3", "kappa = 0.31");
+    let e = gearsweep::spec::Spec::parse(Path::new("edited.toml"), &edited).unwrap_err().to_string();
+    assert!(e.contains("[profile_values]: its values are not the ones gearsweep wrote for profile \"p\""), "{e}");
+    let added = format!("{}gamma = 0.7\n", s.text);
+    assert!(gearsweep::spec::Spec::parse(Path::new("added.toml"), &added).is_err(), "a value added by hand");
+    // a table from before the digests parses, and nothing vouches for it
+    let old: String = s.text.lines().filter(|l| !l.starts_with("# values sha256 ")).map(|l| format!("{l}\n")).collect();
+    let o = gearsweep::spec::Spec::parse(Path::new("old.toml"), &old).unwrap();
+    assert!(!o.profile.as_ref().unwrap().vouched);
+}
