@@ -135,7 +135,7 @@ impl ResultsDir {
 
     /// Takes `.lock`, or says which process holds it. A lock left by a dead process on this
     /// host is taken over; [`DirLock::took_over`] names it.
-    pub fn lock(&self) -> Result<DirLock, String> {
+    pub fn lock(&self) -> Result<DirLock, LockError> {
         let path = self.lock_file();
         let out = self.root.display();
         let mut took_over = None;
@@ -143,8 +143,7 @@ impl ResultsDir {
             match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
                 Ok(mut f) => {
                     use std::io::Write;
-                    writeln!(f, "{} {}", std::process::id(), hostname())
-                        .map_err(|e| format!("{out}: output directory is not writable: {e}"))?;
+                    writeln!(f, "{} {}", std::process::id(), hostname()).map_err(|e| LockError::of(&self.root, e))?;
                     return Ok(DirLock { path, took_over });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -158,12 +157,12 @@ impl ResultsDir {
                         None => false,   // unreadable or half-written lock: stale
                     };
                     if alive {
-                        return Err(format!(
+                        return Err(LockError::Usage(format!(
                             "{out}: in use by process {} on {} (lock file {}); wait for it to finish or stop it; remove the lock only if that process is gone",
                             pid.map(|p| p.to_string()).unwrap_or_default(),
                             if host.is_empty() { "?" } else { &host },
                             path.display()
-                        ));
+                        )));
                     }
                     took_over = Some(format!(
                         "{out}: taking over a stale lock of process {} that is no longer running",
@@ -171,10 +170,10 @@ impl ResultsDir {
                     ));
                     let _ = std::fs::remove_file(&path);
                 }
-                Err(e) => return Err(format!("{out}: output directory is not writable: {e}")),
+                Err(e) => return Err(LockError::of(&self.root, e)),
             }
         }
-        Err(format!("{out}: could not take the lock {}", path.display()))
+        Err(LockError::Usage(format!("{out}: could not take the lock {}", path.display())))
     }
 
     /// What the directory holds, as far as a run or a merge is concerned. `slurm_layout`
@@ -332,6 +331,31 @@ impl ResultsDir {
                 }
                 Ok(Start::Done(Box::new(*m)))
             }
+        }
+    }
+}
+
+/// Why `.lock` could not be taken.
+#[derive(Debug)]
+pub enum LockError {
+    /// another process holds it, or the directory is not writable (exit 2)
+    Usage(String),
+    /// the disk is full or failed (exit 1)
+    Storage(crate::store::StoreError),
+}
+
+/// Whether an I/O error is the storage's (a full disk, a quota, an I/O error), not a
+/// place the user may not write to.
+pub fn is_storage_failure(e: &std::io::Error) -> bool {
+    matches!(e.raw_os_error(), Some(28) | Some(122) | Some(5))
+}
+
+impl LockError {
+    fn of(root: &Path, e: std::io::Error) -> LockError {
+        if is_storage_failure(&e) {
+            LockError::Storage(crate::store::StoreError::at(root, format!("cannot write the lock: {e}")))
+        } else {
+            LockError::Usage(format!("{}: output directory is not writable: {e}", root.display()))
         }
     }
 }

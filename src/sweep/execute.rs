@@ -367,7 +367,7 @@ fn complete(counts: BTreeMap<String, u64>) -> Opened {
 
 fn open_output(plan: &Plan, opts: &RunOptions, dir: &ResultsDir, me: &str, report: &dyn Report) -> Result<Opened, RunError> {
     let lock = |report: &dyn Report| {
-        let l = dir.lock().map_err(RunError::Usage)?;
+        let l = dir.lock()?;
         if let Some(n) = l.took_over() {
             report.note(n);
         }

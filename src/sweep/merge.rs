@@ -36,12 +36,18 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<BTreeMap<Strin
     let roles = input_roles(dirs, &manifests, &plan, level, base)?;
     let early_lock = check_target(dirs, out, &plan, force)?;
     let made = !out.exists();
-    std::fs::create_dir_all(out).map_err(|e| RunError::Usage(format!("{}: cannot create: {e}", out.display())))?;
+    std::fs::create_dir_all(out).map_err(|e| {
+        if crate::store::dir::is_storage_failure(&e) {
+            RunError::Store(StoreError::at(out, format!("cannot create: {e}")))
+        } else {
+            RunError::Usage(format!("{}: cannot create: {e}", out.display()))
+        }
+    })?;
     let target = ResultsDir::new(out);
     let r = (|| -> Result<BTreeMap<String, u64>, RunError> {
         let _lock = match early_lock {
             Some(l) => l,
-            None => target.lock().map_err(RunError::Usage)?,
+            None => target.lock()?,
         };
         stage_and_swap(dirs, &target, &plan, &roles, &stop)?;
         let mut counts = BTreeMap::new();
@@ -260,7 +266,7 @@ fn check_target(dirs: &[PathBuf], out: &Path, plan: &Plan, force: bool) -> Resul
         }
     }
     let target = ResultsDir::new(out);
-    let early_lock = if out.exists() { Some(target.lock().map_err(RunError::Usage)?) } else { None };
+    let early_lock = if out.exists() { Some(target.lock()?) } else { None };
     match target.find(true) {
         Found::Nothing => {}
         Found::Complete(m) if m.spec_hash == plan.spec.hash && m.shard.is_none() => {}

@@ -102,3 +102,12 @@ pub fn human_number(x: f64) -> String {
         format!("{x}")
     }
 }
+
+impl From<crate::store::dir::LockError> for RunError {
+    fn from(e: crate::store::dir::LockError) -> RunError {
+        match e {
+            crate::store::dir::LockError::Usage(m) => RunError::Usage(m),
+            crate::store::dir::LockError::Storage(e) => RunError::Store(e),
+        }
+    }
+}

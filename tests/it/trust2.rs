@@ -589,3 +589,41 @@ fn a_hand_edited_profile_table_is_refused_issue_38() {
     let o = gearsweep::spec::Spec::parse(Path::new("old.toml"), &old).unwrap();
     assert!(!o.profile.as_ref().unwrap().vouched);
 }
+
+#[test]
+fn a_full_disk_under_merge_is_a_storage_failure_issue_38() {
+    if !crate::faults::is_root() {
+        use std::io::Write;
+        let _ = std::io::stderr()
+            .write_all(b"skipped a_full_disk_under_merge_is_a_storage_failure_issue_38: mounting a size-limited tmpfs needs root (CI runs it as root)\n");
+        return;
+    }
+    let root = tmp("trust2-full-merge");
+    let spec = root.join("s.toml");
+    std::fs::write(&spec, crate::verify::SPEC).unwrap();
+    let mut shards = Vec::new();
+    for k in 0..2 {
+        let out = root.join(format!("s{k}"));
+        let (c, _, e) =
+            run(&["run", spec.to_str().unwrap(), "--shard", &format!("{k}/2"), "--out", out.to_str().unwrap(), "--quiet"]);
+        assert_eq!(c, 0, "{e}");
+        shards.push(out.display().to_string());
+    }
+    let mnt = root.join("full");
+    std::fs::create_dir_all(&mnt).unwrap();
+    let st = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=1m", "tmpfs", mnt.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "cannot mount a test tmpfs as root");
+    // fill it
+    let _ = std::fs::write(mnt.join("filler"), vec![1u8; 2 << 20]);
+    let out = mnt.join("merged");
+    let mut a: Vec<&str> = vec!["merge"];
+    a.extend(shards.iter().map(String::as_str));
+    a.extend(["--out", out.to_str().unwrap()]);
+    let (c, _, e) = run(&a);
+    let _ = std::process::Command::new("umount").arg(&mnt).status();
+    assert_eq!(c, 1, "a full disk is a storage failure, not the user's: {e}");
+    assert!(e.contains("No space left on device"), "{e}");
+}
