@@ -23,6 +23,17 @@ pub(crate) fn is_root() -> bool {
         .unwrap_or(false)
 }
 
+/// For a test that needs root (a mount): false, with the skip and its reason printed,
+/// when this process is not root (CI runs such tests as root).
+pub(crate) fn root_or_skip(test: &str, needs: &str) -> bool {
+    if is_root() {
+        return true;
+    }
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "skipped {test}: {needs} needs root (CI runs it as root)");
+    false
+}
+
 #[test]
 fn a_second_process_is_refused_and_named() {
     let d = tmp("lock");

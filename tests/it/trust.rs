@@ -760,11 +760,10 @@ proptest! {
 
 #[test]
 fn a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23() {
-    if !crate::faults::is_root() {
-        use std::io::Write;
-        let _ = std::io::stderr().write_all(
-            b"skipped a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23: mounting a size-limited tmpfs needs root (CI runs it as root)\n",
-        );
+    if !crate::faults::root_or_skip(
+        "a_full_disk_names_the_archive_and_the_unpack_with_their_cause_issue_23",
+        "mounting a size-limited tmpfs",
+    ) {
         return;
     }
     // an 8 MiB figure of random bytes does not fit a 2 MiB disk, compressed or not

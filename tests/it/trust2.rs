@@ -537,11 +537,7 @@ proptest! {
 
 #[test]
 fn a_complete_run_resumes_on_a_read_only_file_system_issue_38() {
-    if !crate::faults::is_root() {
-        use std::io::Write;
-        let _ = std::io::stderr().write_all(
-            b"skipped a_complete_run_resumes_on_a_read_only_file_system_issue_38: mounting a tmpfs read-only needs root (CI runs it as root)\n",
-        );
+    if !crate::faults::root_or_skip("a_complete_run_resumes_on_a_read_only_file_system_issue_38", "mounting a tmpfs read-only") {
         return;
     }
     let root = tmp("trust2-readonly");
@@ -592,10 +588,7 @@ fn a_hand_edited_profile_table_is_refused_issue_38() {
 
 #[test]
 fn a_full_disk_under_merge_is_a_storage_failure_issue_38() {
-    if !crate::faults::is_root() {
-        use std::io::Write;
-        let _ = std::io::stderr()
-            .write_all(b"skipped a_full_disk_under_merge_is_a_storage_failure_issue_38: mounting a size-limited tmpfs needs root (CI runs it as root)\n");
+    if !crate::faults::root_or_skip("a_full_disk_under_merge_is_a_storage_failure_issue_38", "mounting a size-limited tmpfs") {
         return;
     }
     let root = tmp("trust2-full-merge");
