@@ -96,6 +96,21 @@ pub async fn scaled_monodromy_with<S: System, E: StepEngine<S> + ?Sized>(
     cols: &mut [State],
     engine: &E,
 ) -> Result<i64, Stop> {
+    scaled_flow_with(rk, n0, s, periods, cols, engine).await.map(|(_, e)| e)
+}
+
+/// [`scaled_monodromy_with`] that also returns where the trajectory ends: (Φ(s), e), the
+/// state after `periods` periods and the exponent of the columns' scale (M = 2^e·A).
+/// The shooting Newton (`integrate::shooting`) takes a segment's end and its derivative
+/// from this one pass.
+pub async fn scaled_flow_with<S: System, E: StepEngine<S> + ?Sized>(
+    rk: &mut Rk4<S>,
+    n0: u64,
+    s: &State,
+    periods: u64,
+    cols: &mut [State],
+    engine: &E,
+) -> Result<(State, i64), Stop> {
     let d = cols.len();
     for (j, c) in cols.iter_mut().enumerate() {
         *c = [0.0; N_STATE];
@@ -103,11 +118,18 @@ pub async fn scaled_monodromy_with<S: System, E: StepEngine<S> + ?Sized>(
     }
     let mut x = *s;
     let mut e: i64 = 0;
+    let mut lost = false;
     for n in n0..n0 + periods {
+        if lost {
+            // the columns are gone (not finite, or all zero): the trajectory goes on alone
+            rk.period_with(n, &mut x, &mut [], &mut (), engine).await?;
+            continue;
+        }
         rk.period_with(n, &mut x, cols, &mut (), engine).await?;
         let big = cols.iter().flat_map(|c| c[..d].iter()).fold(0.0f64, |m, v| m.max(v.abs()));
         if !big.is_finite() || big == 0.0 {
-            break;
+            lost = true;
+            continue;
         }
         let k = big.log2().floor() as i32;
         if k.abs() > RESCALE {
@@ -120,7 +142,7 @@ pub async fn scaled_monodromy_with<S: System, E: StepEngine<S> + ?Sized>(
             e += k as i64;
         }
     }
-    Ok(e)
+    Ok((x, e))
 }
 
 /// Multipliers of the scaled product `cols` (M = 2^e·A) no smaller than this fraction

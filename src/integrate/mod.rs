@@ -3,12 +3,14 @@
 //! classical RK4 driver [`Rk4`] that advances any such system with its tangent vectors,
 //! and the gear-bearing system itself ([`GearSystem`]).
 
+pub mod continuation;
 pub mod floquet;
 pub mod gear;
 pub mod lanes;
 pub mod observer;
 pub mod oracles;
 pub mod rk4;
+pub mod shooting;
 pub mod tangent;
 
 pub use gear::{GearSystem, StepCountError};

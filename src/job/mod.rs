@@ -3,6 +3,7 @@
 //! [`run_job`] runs System I and then II or III from its final state.
 //! The types are in `types` (re-exported here), the recorder in `record`.
 
+pub mod orbit;
 mod record;
 mod types;
 
@@ -221,6 +222,26 @@ async fn reference_system_i<E: StepEngine<GearSystem> + ?Sized>(
     run.n = first.n;
     run.s = job.initial.unwrap_or(first.s);
     out
+}
+
+/// The system a System II job integrates after its System I (section 10): the job's
+/// System I from its start at period 0 (the tables are not kept), and the gear system with
+/// System I's initial wear table set; with System I's largest initial wear (µm), its
+/// outcome. What `continue` shoots orbits of (`orbit::GearFamily`); `[system_i]` is not
+/// supported here (its reference point would have to follow the parameter or not).
+pub fn system_ii_system(job: &JobInput) -> Result<(GearSystem, f64), Stop> {
+    let job =
+        JobInput { system: System::II, outputs: Outputs { tables: false, ..job.outputs }, system_i_at: None, ..job.clone() };
+    let model = Model::new(&job.params);
+    let sys = GearSystem::new(&model, &job.run).expect("run settings are validated before a job is built");
+    let start = job.initial.unwrap_or_else(|| model.initial_state());
+    let mut run =
+        Run { rk: Rk4::new(sys), s: start, n: 0, completed: 0, ecc: MaxEccentricity::new(&model), cancel: None, engine: &OneJob };
+    let mut res = JobResult::empty(job.job_id, job.system, start);
+    let sys1 = ready(system_i(&job, &mut run, &mut res))?;
+    let mut sys = run.rk.system().clone();
+    sys.set_tables(&sys1.wear_initial, &PhaseTable::default());
+    Ok((sys, res.wear_initial_max_um.unwrap_or(0.0)))
 }
 
 /// System II (section 10, step 2): the initial wear table fixed, `transient` periods,

@@ -27,6 +27,7 @@ mod refine;
 mod regimes;
 mod report;
 mod schema;
+mod shooting;
 mod slurm;
 mod sweep;
 mod system_i;

@@ -1,0 +1,447 @@
+//! One-parameter continuation of periodic orbits (Keller's pseudo-arclength, as in
+//! AUTO-07p, MatCont and BifurcationKit): from a converged orbit, a step `ds` along the
+//! branch's tangent in z = (x_0 … x_{m−1}, p), then Newton on the shooting equations
+//! bordered by t·(z − z_pred) = 0, so the branch is followed through folds, and stable
+//! and unstable orbits alike. The arclength counts the section's state x_0 and the
+//! parameter only, so the steps do not depend on the number of segments.
+//!
+//! Each converged point's multipliers are the eigenvalues of its monodromy (the product
+//! of the segments' M_i from the corrector's last linearisation). Three test functions
+//! of them change sign where a bifurcation is crossed:
+//! - fold (or branch point): ψ_+ = Re Π (μ_k − 1), a real μ through +1 (a fold when the
+//!   parameter turns, dp/ds changing sign; else a branch point);
+//! - period doubling: ψ_− = Re Π (μ_k + 1), a real μ through −1;
+//! - Neimark–Sacker: ψ_ns = Re Π_{j<k} (μ_j·μ_k − 1), a pair with μ_j·μ_k = 1 (kept
+//!   only when the pair on the circle is complex; a real pair μ, 1/μ is a neutral saddle,
+//!   no bifurcation).
+//!
+//! A sign change between two points is located by the Illinois variant of regula falsi
+//! in the arclength from the first of them, each trial point corrected on the hyperplane
+//! of its arclength, until the parameter moves by at most `locate_tol`. At a period
+//! doubling, [`switch_at_doubling`] starts the doubled orbit's branch (twice the period).
+
+use super::floquet::{modulus, Multiplier};
+use super::shooting::{
+    max_abs, newton, pack, response, solve, unpack, Converged, Failure, Family, Linearised, Newton, Orbit, Shooting,
+};
+use crate::model::State;
+
+/// The settings of a continuation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// the parameter's range: the branch ends where it leaves it
+    pub p_min: f64,
+    /// see `p_min`
+    pub p_max: f64,
+    /// the first arclength step
+    pub ds: f64,
+    /// the smallest step: a corrector that fails at it ends the branch
+    pub ds_min: f64,
+    /// the largest step
+    pub ds_max: f64,
+    /// at most this many points
+    pub max_points: usize,
+    /// the corrector's Newton
+    pub newton: Newton,
+    /// a special point is located until the parameter moves by at most this
+    pub locate_tol: f64,
+}
+
+/// What is special about a point of a branch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Special {
+    /// where the branch starts
+    Start,
+    /// a real multiplier through +1 where the parameter turns
+    Fold,
+    /// a real multiplier through +1 where the parameter does not turn
+    BranchPoint,
+    /// a real multiplier through −1
+    PeriodDoubling,
+    /// a complex pair through the unit circle
+    NeimarkSacker,
+    /// where the branch ends (the reason is the branch's)
+    End,
+}
+
+impl Special {
+    /// The `special` column's value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Special::Start => "start",
+            Special::Fold => "fold",
+            Special::BranchPoint => "branch_point",
+            Special::PeriodDoubling => "period_doubling",
+            Special::NeimarkSacker => "neimark_sacker",
+            Special::End => "end",
+        }
+    }
+}
+
+/// One point of a branch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Point {
+    /// the parameter
+    pub p: f64,
+    /// the state at the section (the first segment's start)
+    pub x: State,
+    /// the starts of every segment
+    pub xs: Vec<State>,
+    /// every multiplier of the orbit's map, largest modulus first
+    pub multipliers: Vec<Multiplier>,
+    /// the RMS over the orbit of the family's response entry ([`Family::response_index`])
+    pub response: f64,
+    /// what is special here, if anything
+    pub special: Option<Special>,
+    /// a located point's last secant change in the parameter (its uncertainty)
+    pub p_err: Option<f64>,
+    /// the corrector's iterations
+    pub iterations: u32,
+    /// the residual at the point
+    pub residual: f64,
+    /// the arclength step that reached it
+    pub ds: f64,
+}
+
+impl Point {
+    /// Stable: every multiplier inside the unit circle.
+    pub fn stable(&self) -> bool {
+        self.multipliers.iter().all(|&m| modulus(m) < 1.0)
+    }
+    /// How many multipliers lie outside the unit circle.
+    pub fn unstable(&self) -> usize {
+        self.multipliers.iter().filter(|&&m| modulus(m) > 1.0).count()
+    }
+}
+
+/// A followed branch: its orbit's period and segments, its points in order, and why it
+/// ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Branch {
+    /// how the orbits were shot
+    pub shooting: Shooting,
+    /// the points in arclength order
+    pub points: Vec<Point>,
+    /// why the branch ended
+    pub end: String,
+}
+
+/// The three test functions of a point's multipliers: (ψ_+, ψ_−, ψ_ns).
+pub fn tests(mu: &[Multiplier]) -> [f64; 3] {
+    let prod = |f: &dyn Fn(Multiplier) -> Multiplier| {
+        mu.iter().fold((1.0, 0.0), |(a, b), &m| {
+            let (c, d) = f(m);
+            (a * c - b * d, a * d + b * c)
+        })
+    };
+    let plus = prod(&|(re, im)| (re - 1.0, im)).0;
+    let minus = prod(&|(re, im)| (re + 1.0, im)).0;
+    let mut ns = (1.0f64, 0.0f64);
+    for j in 0..mu.len() {
+        for k in j + 1..mu.len() {
+            let (a, b) = mu[j];
+            let (c, d) = mu[k];
+            let (re, im) = (a * c - b * d - 1.0, a * d + b * c);
+            ns = (ns.0 * re - ns.1 * im, ns.0 * im + ns.1 * re);
+        }
+    }
+    [plus, minus, ns.0]
+}
+
+/// The unit tangent of the branch at a converged point: the null vector of the bordered
+/// Jacobian [J_x J_p; t_prev], oriented along `t_prev`, normalised over (x_0, p).
+fn tangent(lin: &Linearised, t_prev: &[f64]) -> Option<Vec<f64>> {
+    let j = lin.jacobian(Some(t_prev));
+    let n = t_prev.len();
+    let mut rhs = vec![0.0; n];
+    rhs[n - 1] = 1.0;
+    let mut t = solve(&j, &rhs)?;
+    let d = lin.dim;
+    let norm = (t[..d].iter().map(|v| v * v).sum::<f64>() + t[n - 1] * t[n - 1]).sqrt();
+    if !(norm.is_finite() && norm > 0.0) {
+        return None;
+    }
+    let dot: f64 = t.iter().zip(t_prev).map(|(a, b)| a * b).sum();
+    let s = if dot < 0.0 { -1.0 / norm } else { 1.0 / norm };
+    t.iter_mut().for_each(|v| *v *= s);
+    Some(t)
+}
+
+/// The arclength inner product: x_0's entries and p.
+fn arc_dot(a: &[f64], b: &[f64], d: usize) -> f64 {
+    let n = a.len();
+    a[..d].iter().zip(&b[..d]).map(|(x, y)| x * y).sum::<f64>() + a[n - 1] * b[n - 1]
+}
+
+/// The arclength row for the corrector: t over (x_0, p), zero on the other segments.
+fn arc_row(t: &[f64], d: usize) -> Vec<f64> {
+    let n = t.len();
+    let mut r = vec![0.0; n];
+    r[..d].copy_from_slice(&t[..d]);
+    r[n - 1] = t[n - 1];
+    r
+}
+
+/// A converged orbit as a branch point.
+fn point<F: Family>(fam: &F, sh: &Shooting, c: &Converged, ds: f64) -> Result<Point, Failure> {
+    let multipliers = c.lin.multipliers().ok_or(Failure::Singular)?;
+    let mut rk = fam.at(c.orbit.p).map_err(Failure::NoSystem)?;
+    let response = response(&mut rk, sh.n0, &c.orbit.xs[0], sh.periods, fam.response_index()).map_err(Failure::Stopped)?;
+    Ok(Point {
+        p: c.orbit.p,
+        x: c.orbit.xs[0],
+        xs: c.orbit.xs.clone(),
+        multipliers,
+        response,
+        special: None,
+        p_err: None,
+        iterations: c.iterations,
+        residual: c.residual,
+        ds,
+    })
+}
+
+/// The point at arclength `s` from `z0` along `t` (a predictor there, corrected on the
+/// hyperplane t·(z − z0 − s·t) = 0 of its arclength).
+fn corrected<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    z0: &[f64],
+    t: &[f64],
+    s: f64,
+    set: &Newton,
+    d: usize,
+) -> Result<Converged, Failure> {
+    let zp: Vec<f64> = z0.iter().zip(t).map(|(z, t)| z + s * t).collect();
+    let row = arc_row(t, d);
+    newton(fam, sh, unpack(&zp, d), Some((&row, &zp)), set)
+}
+
+/// Locates the zero of test function `which` between `a` (arclength 0 from `za`, tangent
+/// `ta`) and the point at arclength `sb` whose test value is `fb`: Illinois regula falsi
+/// until the parameter moves by at most `tol` (at most 40 trials).
+#[allow(clippy::too_many_arguments)]
+fn locate<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    za: &[f64],
+    ta: &[f64],
+    (fa, sb, fb): (f64, f64, f64),
+    which: usize,
+    set: &Settings,
+    d: usize,
+) -> Result<(Converged, f64), Failure> {
+    let (mut lo, mut flo, mut hi, mut fhi) = (0.0, fa, sb, fb);
+    let mut side = 0i8;
+    let mut last_p = f64::NAN;
+    let mut best: Option<(Converged, f64)> = None;
+    for _ in 0..40 {
+        let s = if flo == fhi { 0.5 * (lo + hi) } else { (lo * fhi - hi * flo) / (fhi - flo) };
+        let s = if s <= lo.min(hi) || s >= lo.max(hi) { 0.5 * (lo + hi) } else { s };
+        let c = corrected(fam, sh, za, ta, s, &set.newton, d)?;
+        let mu = c.lin.multipliers().ok_or(Failure::Singular)?;
+        let f = tests(&mu)[which];
+        let moved = (c.orbit.p - last_p).abs();
+        last_p = c.orbit.p;
+        let done = moved <= set.locate_tol || f == 0.0;
+        best = Some((c, moved));
+        if done {
+            break;
+        }
+        if (f < 0.0) == (flo < 0.0) {
+            lo = s;
+            flo = f;
+            if side == -1 {
+                fhi *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = s;
+            fhi = f;
+            if side == 1 {
+                flo *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    best.ok_or(Failure::Singular)
+}
+
+/// Follows the branch through `start` (a converged orbit) in the direction of `sign`
+/// (+1: the parameter first increases), with the special points located on the way.
+pub fn follow<F: Family>(fam: &F, sh: &Shooting, start: Converged, sign: f64, set: &Settings) -> Branch {
+    let d = start.lin.dim;
+    let n = start.orbit.xs.len() * d + 1;
+    let mut points = Vec::new();
+    let mut first = match point(fam, sh, &start, 0.0) {
+        Ok(p) => p,
+        Err(e) => return Branch { shooting: *sh, points, end: format!("the start's multipliers: {e}") },
+    };
+    first.special = Some(Special::Start);
+    points.push(first);
+    // the start's tangent: oriented along the parameter
+    let mut e_p = vec![0.0; n];
+    e_p[n - 1] = sign;
+    let mut lin = start.lin.clone();
+    if lin.dp.is_none() {
+        match super::shooting::linearise(fam, sh, &start.orbit, true) {
+            Ok(l) => lin = l,
+            Err(e) => return Branch { shooting: *sh, points, end: format!("at the start: {e}") },
+        }
+    }
+    let Some(mut t) = tangent(&lin, &e_p) else {
+        return Branch { shooting: *sh, points, end: "the start's tangent cannot be had (a singular Jacobian)".into() };
+    };
+    let mut z = pack(&start.orbit, d);
+    let mut ds = set.ds;
+    let end = loop {
+        if points.len() >= set.max_points {
+            break format!("max_points = {} reached", set.max_points);
+        }
+        let prev = points.last().expect("the start is there").clone();
+        let step = corrected(fam, sh, &z, &t, ds, &set.newton, d).and_then(|c| {
+            let t_new = tangent(&c.lin, &t).ok_or(Failure::Singular)?;
+            Ok((c, t_new))
+        });
+        let (c, t_new) = match step {
+            Ok((c, t_new)) if arc_dot(&t, &t_new, d) >= 0.9 => (c, t_new),
+            Ok(_) | Err(_) if ds * 0.5 >= set.ds_min => {
+                ds *= 0.5;
+                continue;
+            }
+            Ok(_) => break format!("the tangent turns by more than 25° at the smallest step ds_min = {:.2e}", set.ds_min),
+            Err(e) => break format!("{e} at the smallest step ds_min = {:.2e} (p = {:.9})", set.ds_min, prev.p),
+        };
+        let mut pt = match point(fam, sh, &c, ds) {
+            Ok(p) => p,
+            Err(e) => break format!("{e} (p = {:.9})", c.orbit.p),
+        };
+        // special points between prev and pt
+        let (ta, tb) = (tests(&prev.multipliers), tests(&pt.multipliers));
+        let mut found = Vec::new();
+        for which in 0..3 {
+            if ta[which] == 0.0 || tb[which] == 0.0 || (ta[which] < 0.0) == (tb[which] < 0.0) {
+                continue;
+            }
+            if let Ok((lc, err)) = locate(fam, sh, &z, &t, (ta[which], ds, tb[which]), which, set, d) {
+                if let Ok(mut sp) = point(fam, sh, &lc, ds) {
+                    let kind = match which {
+                        0 if (t[n - 1] < 0.0) != (t_new[n - 1] < 0.0) => Some(Special::Fold),
+                        0 => Some(Special::BranchPoint),
+                        1 => Some(Special::PeriodDoubling),
+                        _ => on_circle_pair_is_complex(&sp.multipliers).then_some(Special::NeimarkSacker),
+                    };
+                    if let Some(kind) = kind {
+                        sp.special = Some(kind);
+                        sp.p_err = Some(err);
+                        found.push((arc_dot(&pack(&lc.orbit, d), &t, d), sp));
+                    }
+                }
+            }
+        }
+        found.sort_by(|a, b| a.0.total_cmp(&b.0));
+        points.extend(found.into_iter().map(|f| f.1));
+        let p = pt.p;
+        let leaving = !(set.p_min..=set.p_max).contains(&p);
+        if leaving {
+            pt.special = Some(Special::End);
+        }
+        points.push(pt);
+        if leaving {
+            break format!("left the range [{}, {}] at p = {p:.9}", set.p_min, set.p_max);
+        }
+        // step control: fast convergence lengthens the step, slow shortens it
+        ds = match c.iterations {
+            0..=3 => (ds * 1.5).min(set.ds_max),
+            4..=6 => ds,
+            _ => (ds * 0.7).max(set.ds_min),
+        };
+        z = pack(&c.orbit, d);
+        t = t_new;
+    };
+    if let Some(last) = points.last_mut() {
+        if last.special.is_none() {
+            last.special = Some(Special::End);
+        }
+    }
+    Branch { shooting: *sh, points, end }
+}
+
+/// Whether the pair of multipliers nearest the unit circle (their product nearest 1) is
+/// a complex-conjugate pair.
+fn on_circle_pair_is_complex(mu: &[Multiplier]) -> bool {
+    let near = mu.iter().min_by(|a, b| (modulus(**a) - 1.0).abs().total_cmp(&(modulus(**b) - 1.0).abs()));
+    near.is_some_and(|m| m.1.abs() > 1e-9 * modulus(*m).max(1.0))
+}
+
+/// Continues a branch from a guess of an orbit at `p` through `x`: Newton at fixed p,
+/// then [`follow`] in the direction `sign`.
+pub fn from_guess<F: Family>(fam: &F, sh: &Shooting, p: f64, x: &State, sign: f64, set: &Settings) -> Result<Branch, Failure> {
+    let g = super::shooting::guess(fam, sh, p, x)?;
+    let c = newton(fam, sh, g, None, &set.newton)?;
+    Ok(follow(fam, sh, c, sign, set))
+}
+
+/// Branch switching at a located period doubling `pd` (a point of a branch shot by
+/// `sh`): the doubled orbit near x* ± ε·v (v the eigenvector of μ = −1 carried round the
+/// first lap, its sign flipped on the second), converged with the parameter at
+/// p* + σ·δ for σ = ±1 and ε from 0.3 down to 10⁻⁴ of the state's scale, the first
+/// that is a genuine 2T orbit (its two laps apart by far more than the tolerance).
+/// Returns the doubled shooting and the converged orbit, or why none was found.
+pub fn switch_at_doubling<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    pd: &Point,
+    delta: f64,
+    set: &Newton,
+) -> Result<(Shooting, Converged), String> {
+    let orbit = Orbit { p: pd.p, xs: pd.xs.clone() };
+    let lin = super::shooting::linearise(fam, sh, &orbit, false).map_err(|e| format!("at the doubling: {e}"))?;
+    let d = lin.dim;
+    let m = pd.xs.len();
+    // v: inverse iteration on M + I (nearly singular there)
+    let (cols, e) = lin.monodromy();
+    let f = 2f64.powi(e.clamp(-1000, 1000) as i32);
+    let mpi = faer::Mat::<f64>::from_fn(d, d, |r, c| cols[c][r] * f + if r == c { 1.0 } else { 0.0 });
+    let mut v: Vec<f64> = (0..d).map(|k| 1.0 + 0.1 * k as f64).collect();
+    for _ in 0..3 {
+        v = solve(&mpi, &v).ok_or("M + I is singular to round-off: no eigenvector to switch along")?;
+        let nv = max_abs(&v);
+        v.iter_mut().for_each(|x| *x /= nv);
+    }
+    // v carried round the first lap: v_{i+1} = M_i·v_i
+    let mut vs = vec![v.clone()];
+    for i in 0..m - 1 {
+        let mi = &lin.monos[i];
+        let w: Vec<f64> = (0..d).map(|r| (0..d).map(|c| mi[c][r] * vs[i][c]).sum()).collect();
+        vs.push(w);
+    }
+    let scale = pd.x[..d].iter().fold(0.0f64, |a, x| a.max(x.abs())).max(1.0);
+    let doubled = sh.doubled();
+    let mut tried = Vec::new();
+    for sigma in [1.0, -1.0] {
+        for k in 0..8 {
+            let eps = 0.3 * scale * 10f64.powf(-0.5 * k as f64);
+            let mut xs = Vec::with_capacity(2 * m);
+            for lap in [1.0, -1.0] {
+                for i in 0..m {
+                    let mut s = pd.xs[i];
+                    (0..d).for_each(|j| s[j] += lap * eps * vs[i][j]);
+                    xs.push(s);
+                }
+            }
+            let g = Orbit { p: pd.p + sigma * delta, xs };
+            match newton(fam, &doubled, g, None, set) {
+                Ok(c) => {
+                    let apart = (0..d).fold(0.0f64, |a, j| a.max((c.orbit.xs[0][j] - c.orbit.xs[m][j]).abs()));
+                    if apart > 1e4 * set.tol.max(1e-12) {
+                        return Ok((doubled, c));
+                    }
+                    tried.push(format!("σ = {sigma:+}, ε = {eps:.1e}: the period-T orbit again"));
+                }
+                Err(e) => tried.push(format!("σ = {sigma:+}, ε = {eps:.1e}: {e}")),
+            }
+        }
+    }
+    Err(format!("no doubled orbit near the period doubling at p = {:.9} ({})", pd.p, tried.join("; ")))
+}

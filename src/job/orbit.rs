@@ -1,0 +1,85 @@
+//! The gear's System II as a one-parameter family of systems for shooting and
+//! continuation (`integrate::{shooting, continuation}`, issue 39): at each value of the
+//! parameter, System I runs from the job's start (section 10) and System II is the gear
+//! system with its initial wear table. System I's outcome is part of the system: where
+//! it jumps between neighbouring values (a `model_change`, as in the transitions), the
+//! two sides are different systems and a branch cannot be continued across.
+//!
+//! The orbit's period is a multiple of the forcing's T̄_F (MODEL.md section 6); a
+//! parameter that changes T̄_F (γ, N_f, an unbalance switched off) is refused.
+
+use crate::integrate::shooting::Family;
+use crate::integrate::{GearSystem, Rk4};
+use crate::model::period::ForcingPeriod;
+use crate::model::XH;
+use std::sync::Mutex;
+
+use super::{system_ii_system, JobInput};
+
+/// How many systems the family keeps (the corrector asks for p and p + δ in turn).
+const CACHED: usize = 4;
+
+/// System II of `job` over the parameter `axis`.
+pub struct GearFamily {
+    job: JobInput,
+    axis: String,
+    forcing: ForcingPeriod,
+    /// the systems last built: (p's bits, the system, System I's largest initial wear)
+    cache: Mutex<Vec<(u64, GearSystem, f64)>>,
+}
+
+impl GearFamily {
+    /// The family of `job`'s System II over `axis` (a name of `Params`); `Err` names what
+    /// is wrong.
+    pub fn new(job: &JobInput, axis: &str) -> Result<GearFamily, String> {
+        if job.params.get(axis).is_none() {
+            return Err(format!("{axis} is not a parameter of the model"));
+        }
+        if job.system_i_at.is_some() {
+            return Err("[system_i] is not supported by continue: its reference point would have to follow the parameter".into());
+        }
+        Ok(GearFamily {
+            job: job.clone(),
+            axis: axis.to_string(),
+            forcing: ForcingPeriod::of(&job.params),
+            cache: Mutex::new(Vec::new()),
+        })
+    }
+
+    /// The forcing period T̄_F / T̄ of the family (`None`: quasi-periodic forcing).
+    pub fn forcing_period(&self) -> Option<u64> {
+        self.forcing.full
+    }
+
+    /// The system at `p` and System I's largest initial wear there (µm).
+    pub fn system(&self, p: f64) -> Result<(GearSystem, f64), String> {
+        let key = p.to_bits();
+        if let Some((_, s, w)) = self.cache.lock().expect("no panic holds the cache").iter().find(|c| c.0 == key) {
+            return Ok((s.clone(), *w));
+        }
+        let mut job = self.job.clone();
+        job.params.set(&self.axis, p).map_err(|e| format!("{} = {p}: {e}", self.axis))?;
+        job.params.validate().map_err(|e| e.to_string())?;
+        job.run.validate(&job.params).map_err(|e| e.to_string())?;
+        if ForcingPeriod::of(&job.params) != self.forcing {
+            return Err(format!("{} = {p} changes the forcing's period (MODEL.md section 6)", self.axis));
+        }
+        let (sys, wear) = system_ii_system(&job).map_err(|s| format!("System I stopped at τ = {:.6} ({:?})", s.tau, s.reason))?;
+        let mut cache = self.cache.lock().expect("no panic holds the cache");
+        if cache.len() >= CACHED {
+            cache.remove(0);
+        }
+        cache.push((key, sys.clone(), wear));
+        Ok((sys, wear))
+    }
+}
+
+impl Family for GearFamily {
+    type Sys = GearSystem;
+    fn at(&self, p: f64) -> Result<Rk4<GearSystem>, String> {
+        self.system(p).map(|(s, _)| Rk4::new(s))
+    }
+    fn response_index(&self) -> usize {
+        XH
+    }
+}
