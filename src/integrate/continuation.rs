@@ -22,7 +22,7 @@
 
 use super::floquet::{modulus, Multiplier};
 use super::shooting::{
-    max_abs, newton, pack, response, solve, unpack, Converged, Failure, Family, Linearised, Newton, Orbit, Shooting,
+    max_abs, newton, pack, response, solve, unpack, Converged, Failure, Family, Linearised, Newton, Orbit, Shooting, Switches,
 };
 use crate::model::State;
 
@@ -45,6 +45,9 @@ pub struct Settings {
     pub newton: Newton,
     /// a special point is located until the parameter moves by at most this
     pub locate_tol: f64,
+    /// end the branch at the first special point of this kind (a two-parameter curve's
+    /// slices); `None`: follow it to its end
+    pub stop_at: Option<Special>,
 }
 
 /// What is special about a point of a branch.
@@ -60,6 +63,9 @@ pub enum Special {
     PeriodDoubling,
     /// a complex pair through the unit circle
     NeimarkSacker,
+    /// the orbit's switches change (a contact state appears or goes): the map is not
+    /// smooth here
+    Grazing,
     /// where the branch ends (the reason is the branch's)
     End,
 }
@@ -73,6 +79,7 @@ impl Special {
             Special::BranchPoint => "branch_point",
             Special::PeriodDoubling => "period_doubling",
             Special::NeimarkSacker => "neimark_sacker",
+            Special::Grazing => "grazing",
             Special::End => "end",
         }
     }
@@ -91,6 +98,10 @@ pub struct Point {
     pub multipliers: Vec<Multiplier>,
     /// the RMS over the orbit of the family's response entry ([`Family::response_index`])
     pub response: f64,
+    /// the orbit's switches, for a system that has them ([`Family::switches`])
+    pub switches: Option<Switches>,
+    /// the outcome the system is built from ([`Family::outcome`])
+    pub outcome: Option<f64>,
     /// what is special here, if anything
     pub special: Option<Special>,
     /// a located point's last secant change in the parameter (its uncertainty)
@@ -187,7 +198,10 @@ fn point<F: Family>(fam: &F, sh: &Shooting, c: &Converged, ds: f64) -> Result<Po
     let multipliers = c.lin.multipliers().ok_or(Failure::Singular)?;
     let mut rk = fam.at(c.orbit.p).map_err(Failure::NoSystem)?;
     let response = response(&mut rk, sh.n0, &c.orbit.xs[0], sh.periods, fam.response_index()).map_err(Failure::Stopped)?;
+    let switches = fam.switches(&mut rk, sh.n0, &c.orbit.xs[0], sh.periods).map_err(Failure::Stopped)?;
     Ok(Point {
+        switches,
+        outcome: fam.outcome(c.orbit.p),
         p: c.orbit.p,
         x: c.orbit.xs[0],
         xs: c.orbit.xs.clone(),
@@ -270,6 +284,33 @@ fn locate<F: Family>(
 /// Follows the branch through `start` (a converged orbit) in the direction of `sign`
 /// (+1: the parameter first increases), with the special points located on the way.
 pub fn follow<F: Family>(fam: &F, sh: &Shooting, start: Converged, sign: f64, set: &Settings) -> Branch {
+    follow_with(fam, sh, start, sign, set, &mut |_| {})
+}
+
+/// Whether System I's outcome jumps from `a` to `b` over a step of `dp`, against the rate
+/// `rate` (|Δ outcome|/|Δp|) of the step before: by more than [`MODEL_CHANGE`] of the
+/// larger and more than ten times what that rate gives.
+fn outcome_jumps(a: f64, b: f64, dp: f64, rate: Option<f64>) -> bool {
+    let d = (b - a).abs();
+    d > MODEL_CHANGE * a.abs().max(b.abs()) && rate.is_none_or(|r| d > 10.0 * r * dp.abs())
+}
+
+/// The relative jump of the outcome that may make two systems (as the transitions'
+/// `model_change`).
+pub const MODEL_CHANGE: f64 = 0.05;
+
+/// [`follow`] that hands each point to `progress` as it is found.
+#[allow(clippy::too_many_lines)]
+pub fn follow_with<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    start: Converged,
+    sign: f64,
+    set: &Settings,
+    progress: &mut dyn FnMut(&Point),
+) -> Branch {
+    // one unit: the predictor–corrector loop with its step control, the test functions'
+    // sign changes located between two points, grazing and the model-change stop
     let d = start.lin.dim;
     let n = start.orbit.xs.len() * d + 1;
     let mut points = Vec::new();
@@ -278,7 +319,9 @@ pub fn follow<F: Family>(fam: &F, sh: &Shooting, start: Converged, sign: f64, se
         Err(e) => return Branch { shooting: *sh, points, end: format!("the start's multipliers: {e}") },
     };
     first.special = Some(Special::Start);
+    progress(&first);
     points.push(first);
+    let mut outcome_rate: Option<f64> = None;
     // the start's tangent: oriented along the parameter
     let mut e_p = vec![0.0; n];
     e_p[n - 1] = sign;
@@ -339,13 +382,40 @@ pub fn follow<F: Family>(fam: &F, sh: &Shooting, start: Converged, sign: f64, se
                 }
             }
         }
+        if let (Some(a), Some(b)) = (prev.outcome, pt.outcome) {
+            if outcome_jumps(a, b, pt.p - prev.p, outcome_rate) {
+                break format!(
+                    "model_change: the system's outcome (System I's initial wear) jumps {a:.1} → {b:.1} between p = {:.9} and {:.9}: the two sides are different systems",
+                    prev.p, pt.p
+                );
+            }
+            outcome_rate = Some((b - a).abs() / (pt.p - prev.p).abs().max(f64::MIN_POSITIVE));
+        }
+        if let (Some(a), Some(b)) = (prev.switches, pt.switches) {
+            if a.count != b.count {
+                if let Some(g) = graze(fam, sh, &z, &t, ds, a.count, set, d) {
+                    found.push((arc_dot(&pack(&Orbit { p: g.p, xs: g.xs.clone() }, d), &t, d), g));
+                }
+            }
+        }
         found.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for f in &found {
+            progress(&f.1);
+        }
+        let stop = set.stop_at.and_then(|k| found.iter().position(|f| f.1.special == Some(k)));
+        if let Some(i) = stop {
+            let kind = found[i].1.special.map_or("", |k| k.as_str());
+            let at = found[i].1.p;
+            points.extend(found.into_iter().take(i + 1).map(|f| f.1));
+            break format!("stopped at the {kind} at p = {at:.9}");
+        }
         points.extend(found.into_iter().map(|f| f.1));
         let p = pt.p;
         let leaving = !(set.p_min..=set.p_max).contains(&p);
         if leaving {
             pt.special = Some(Special::End);
         }
+        progress(&pt);
         points.push(pt);
         if leaving {
             break format!("left the range [{}, {}] at p = {p:.9}", set.p_min, set.p_max);
@@ -365,6 +435,166 @@ pub fn follow<F: Family>(fam: &F, sh: &Shooting, start: Converged, sign: f64, se
         }
     }
     Branch { shooting: *sh, points, end }
+}
+
+/// One point of a two-parameter curve: the second parameter and the special point
+/// located in the first there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurvePoint {
+    /// the second parameter
+    pub p2: f64,
+    /// the located point (its `p` is the first parameter)
+    pub point: Point,
+    /// the regular point of its slice's branch before it (where the next slice starts)
+    pub before: Point,
+}
+
+/// A curve of fold or period-doubling points in two parameters, and why it ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    /// fold or period doubling
+    pub kind: Special,
+    /// the curve's points in the order of the second parameter
+    pub points: Vec<CurvePoint>,
+    /// why it ended
+    pub end: String,
+}
+
+/// The settings of a two-parameter curve: the second parameter's range and step (halved
+/// on a failure down to `dp2_min`), and the slices' continuation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurveSettings {
+    /// the far end of the second parameter (the curve runs from the start towards it)
+    pub p2_end: f64,
+    /// the first step of the second parameter
+    pub dp2: f64,
+    /// the smallest step: where no point is found at it, the curve ends
+    pub dp2_min: f64,
+    /// the slices' continuation settings (`p_min`, `p_max`, `ds`, `ds_max`, `stop_at`
+    /// are set per slice)
+    pub slice: Settings,
+}
+
+/// The curve of a located fold or period doubling `start` (found at second parameter
+/// `p2_0` on a branch whose regular point before it is `before`) as the second parameter
+/// moves to `set.p2_end`. At each step the branch is taken up again `slice.ds` before
+/// where the curve's slope puts the special point, from the state of the last slice's
+/// regular point about as far from it (Newton where the orbit is regular, not at the
+/// special point, where M − I is singular; `before` should be about as far), followed
+/// towards the special point and the
+/// point of the same kind located again. Where none is found even at the smallest step,
+/// the curve ends: the bifurcation is gone there (a cusp where two folds meet, the tip
+/// of a doubling tongue), or the curve turns back in the second parameter. `make(p2)` is
+/// the one-parameter family at a value of the second.
+pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
+    make: M,
+    sh: &Shooting,
+    before: &Point,
+    start: &Point,
+    p2_0: f64,
+    set: &CurveSettings,
+    progress: &mut dyn FnMut(&CurvePoint),
+) -> Curve {
+    let kind = start.special.unwrap_or(Special::Fold);
+    let first = CurvePoint { p2: p2_0, point: start.clone(), before: before.clone() };
+    progress(&first);
+    let mut points = vec![first];
+    let dir = (set.p2_end - p2_0).signum();
+    let mut dp2 = set.dp2.abs();
+    let end = loop {
+        let last = points.last().expect("the start is there").clone();
+        if (set.p2_end - last.p2) * dir <= 0.0 {
+            break format!("reached the end of the range at p2 = {:.9}", last.p2);
+        }
+        let p2 = if (set.p2_end - last.p2).abs() < dp2 { set.p2_end } else { last.p2 + dir * dp2 };
+        let gap = last.point.p - last.before.p;
+        let approach = if gap < 0.0 { -1.0 } else { 1.0 };
+        let margin = set.slice.ds;
+        // the slope of the curve so far: the slice starts where the last one did,
+        // moved by the shift of the special point it predicts (a fold that moves towards
+        // the start would otherwise pass it)
+        let slope = match points.len() {
+            0 | 1 => 0.0,
+            n => (points[n - 1].point.p - points[n - 2].point.p) / (points[n - 1].p2 - points[n - 2].p2),
+        };
+        let p1 = last.point.p + slope * (p2 - last.p2) - approach * margin;
+        let found = make(p2).map_err(Failure::NoSystem).and_then(|fam| {
+            let slice = Settings {
+                p_min: p1 - 40.0 * margin,
+                p_max: p1 + 40.0 * margin,
+                ds: 0.5 * margin,
+                ds_max: 2.0 * margin,
+                max_points: 80,
+                stop_at: Some(kind),
+                ..set.slice
+            };
+            let b = from_guess(&fam, sh, p1, &last.before.x, approach, &slice)?;
+            let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else { return Ok(None) };
+            // the next slice starts from the regular point whose distance to it is nearest
+            // `slice.ds` (the state there stands for the state at that distance)
+            let off = |p: &Point| ((p.p - b.points[i].p).abs() - margin).abs();
+            let regular = b.points[..i].iter().filter(|p| matches!(p.special, None | Some(Special::Start)));
+            let before = regular.min_by(|p, q| off(p).total_cmp(&off(q))).unwrap_or(&b.points[0]).clone();
+            Ok(Some((b.points[i].clone(), before)))
+        });
+        match found {
+            Ok(Some((point, before))) => {
+                let cp = CurvePoint { p2, point, before };
+                progress(&cp);
+                points.push(cp);
+                dp2 = (dp2 * 1.5).min(set.dp2.abs());
+            }
+            Ok(None) | Err(_) if dp2 * 0.5 >= set.dp2_min => {
+                dp2 *= 0.5
+            }
+            Ok(None) => {
+                break format!(
+                    "no {} near p = {:.9} at p2 = {p2:.9} (step {dp2:.1e}): the curve ends between p2 = {:.9} and {p2:.9} (a cusp, a tongue's tip, or it turns back)",
+                    kind.as_str(),
+                    last.point.p,
+                    last.p2
+                )
+            }
+            Err(e) => break format!("at p2 = {p2:.9}: {e} (step {dp2:.1e})"),
+        }
+    };
+    Curve { kind, points, end }
+}
+
+/// Locates where the orbit's switch count leaves `from` between arclength 0 and `ds`
+/// from `z` along `t`: bisection until the parameter bracket is at most `locate_tol`
+/// (at most 60 halvings); the point is the first on the far side, its `p_err` the
+/// bracket. `None` when a corrector fails before a bracket is had.
+#[allow(clippy::too_many_arguments)]
+fn graze<F: Family>(fam: &F, sh: &Shooting, z: &[f64], t: &[f64], ds: f64, from: u64, set: &Settings, d: usize) -> Option<Point> {
+    let (mut lo, mut hi) = (0.0, ds);
+    let mut p_lo = z[z.len() - 1];
+    let mut far: Option<(Converged, f64)> = None;
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        let c = corrected(fam, sh, z, t, mid, &set.newton, d).ok()?;
+        let mut rk = fam.at(c.orbit.p).ok()?;
+        let sw = fam.switches(&mut rk, sh.n0, &c.orbit.xs[0], sh.periods).ok()??;
+        if sw.count == from {
+            lo = mid;
+            p_lo = c.orbit.p;
+        } else {
+            hi = mid;
+            far = Some((c, 0.0));
+        }
+        let p_hi = far.as_ref().map_or(f64::NAN, |f| f.0.orbit.p);
+        if (p_hi - p_lo).abs() <= set.locate_tol {
+            break;
+        }
+    }
+    let (c, _) = match far {
+        Some(f) => f,
+        None => (corrected(fam, sh, z, t, hi, &set.newton, d).ok()?, 0.0),
+    };
+    let mut g = point(fam, sh, &c, ds).ok()?;
+    g.special = Some(Special::Grazing);
+    g.p_err = Some((g.p - p_lo).abs());
+    Some(g)
 }
 
 /// Whether the pair of multipliers nearest the unit circle (their product nearest 1) is

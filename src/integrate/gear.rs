@@ -152,6 +152,12 @@ impl GearSystem {
         self.phase_stamp = next_stamp();
     }
 
+    /// The half backlash b̄ = max(b̄0 + z̄ + H̄, 0) at half-step i of the prepared period
+    /// (section 4): where the mesh's contact state changes (Xh = ±b̄).
+    pub fn backlash_at(&self, i: usize) -> f64 {
+        crate::model::backlash::half_backlash(self.model.rc.b0, self.time[i].z, self.phase[i].wear)
+    }
+
     /// λ of every step before `half()`: −1; from it on: +1.
     pub fn half(&self) -> usize {
         self.half

@@ -43,6 +43,30 @@ pub trait Family: Sync {
     fn response_index(&self) -> usize {
         0
     }
+    /// The nonsmooth structure of the orbit from `x` at period `n0` over `periods`
+    /// periods, for a system with switches (the gear: its mesh's contact states); `None`
+    /// for a smooth system. Where it changes along a branch the map is not smooth there
+    /// (grazing).
+    fn switches(&self, _rk: &mut Rk4<Self::Sys>, _n0: u64, _x: &State, _periods: u64) -> Result<Option<Switches>, Stop> {
+        Ok(None)
+    }
+    /// The outcome of what the system at `p` is built from (the gear: System I's largest
+    /// initial wear, µm), when it has one: where it jumps, the two sides are different
+    /// systems.
+    fn outcome(&self, _p: f64) -> Option<f64> {
+        None
+    }
+}
+
+/// An orbit's switches: how many times its state crosses a switching surface (sampled at
+/// the step ends, the closing of the orbit included), and the nearest the samples come
+/// to one (state units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Switches {
+    /// crossings per orbit
+    pub count: u64,
+    /// the smallest distance of a sample to a switching surface
+    pub nearest: f64,
 }
 
 /// Where and how an orbit is shot: the period index of the section (`n0`: the orbit's

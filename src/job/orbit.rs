@@ -8,10 +8,12 @@
 //! The orbit's period is a multiple of the forcing's T̄_F (MODEL.md section 6); a
 //! parameter that changes T̄_F (γ, N_f, an unbalance switched off) is refused.
 
-use crate::integrate::shooting::Family;
-use crate::integrate::{GearSystem, Rk4};
+use crate::integrate::observer::{Observer, PeriodEnd, StepStart};
+use crate::integrate::shooting::{Family, Switches};
+use crate::integrate::{GearSystem, Rk4, Stop, StopReason};
 use crate::model::period::ForcingPeriod;
-use crate::model::XH;
+use crate::model::{State, XH};
+use std::ops::ControlFlow;
 use std::sync::Mutex;
 
 use super::{system_ii_system, JobInput};
@@ -81,5 +83,69 @@ impl Family for GearFamily {
     }
     fn response_index(&self) -> usize {
         XH
+    }
+    fn switches(&self, rk: &mut Rk4<GearSystem>, n0: u64, x: &State, periods: u64) -> Result<Option<Switches>, Stop> {
+        let mut obs =
+            Contacts { xh: Vec::with_capacity(rk.steps_per_period()), first: None, last: None, count: 0, nearest: f64::INFINITY };
+        let mut s = *x;
+        for n in n0..n0 + periods {
+            rk.period(n, &mut s, &mut [], &mut obs)?;
+        }
+        if let (Some(a), Some(b)) = (obs.first, obs.last) {
+            obs.count += u64::from(a != b);
+        }
+        Ok(Some(Switches { count: obs.count, nearest: obs.nearest }))
+    }
+    fn outcome(&self, p: f64) -> Option<f64> {
+        self.system(p).ok().map(|(_, w)| w)
+    }
+}
+
+/// The mesh's contact state at a step end: back flank (Xh < −b̄), free (|Xh| ≤ b̄),
+/// drive flank (Xh > b̄).
+fn contact(xh: f64, b: f64) -> i8 {
+    if xh > b {
+        1
+    } else if xh < -b {
+        -1
+    } else {
+        0
+    }
+}
+
+/// Counts the changes of the contact state over the step ends of an orbit, and the
+/// nearest a step end comes to Xh = ±b̄.
+struct Contacts {
+    /// Xh at the step ends of the current period
+    xh: Vec<f64>,
+    first: Option<i8>,
+    last: Option<i8>,
+    count: u64,
+    nearest: f64,
+}
+
+impl Observer<GearSystem> for Contacts {
+    #[inline(always)]
+    fn step(&mut self, _: &StepStart<crate::model::rhs::MeshEval>, end: &State, _: &mut [State]) {
+        self.xh.push(end[XH]);
+    }
+    fn wants_tangents(&self, _k: usize) -> bool {
+        false
+    }
+    fn period_end(&mut self, end: &PeriodEnd<GearSystem>, _: &mut [State]) -> ControlFlow<StopReason> {
+        for (k, &xh) in self.xh.iter().enumerate() {
+            // the end of step k is half-step 2k + 2 of the period
+            let b = end.system.backlash_at(2 * k + 2);
+            let c = contact(xh, b);
+            self.nearest = self.nearest.min((xh - b).abs()).min((xh + b).abs());
+            if let Some(l) = self.last {
+                self.count += u64::from(l != c);
+            } else {
+                self.first = Some(c);
+            }
+            self.last = Some(c);
+        }
+        self.xh.clear();
+        ControlFlow::Continue(())
     }
 }

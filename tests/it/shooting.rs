@@ -15,7 +15,9 @@
 //!   against a direct simulation that settles on the doubled orbit.
 
 use crate::common::oscillator::{Oscillator, HARDENING};
-use gearsweep::integrate::continuation::{follow, from_guess, switch_at_doubling, Branch, Settings, Special};
+use gearsweep::integrate::continuation::{
+    curve, follow, from_guess, switch_at_doubling, Branch, CurveSettings, Settings, Special,
+};
 use gearsweep::integrate::floquet::modulus;
 use gearsweep::integrate::oracles::Mathieu;
 use gearsweep::integrate::shooting::{flow, guess, newton, Family, Newton, Shooting};
@@ -59,6 +61,7 @@ fn settings(p_min: f64, p_max: f64, ds: f64, ds_max: f64) -> Settings {
         max_points: 400,
         newton: Newton { tol: 1e-11, max_iter: 12 },
         locate_tol: 1e-9,
+        stop_at: None,
     }
 }
 
@@ -358,4 +361,95 @@ fn newton_says_why_it_fails_issue_39() {
     assert!(msg.contains("diverged") || msg.contains("did not converge") || msg.contains("stopped"), "{msg}");
     assert!(Shooting::new(0, 256, 3).unwrap_err().contains("must divide"));
     assert!(Shooting::new(0, 256, 0).unwrap_err().contains("must divide"));
+}
+
+/// The hardening oscillator at forcing amplitude `f` over ω.
+struct HardeningAt(f64);
+impl Family for HardeningAt {
+    type Sys = Oscillator;
+    fn at(&self, p: f64) -> Result<Rk4<Oscillator>, String> {
+        let (c, b, _) = HARDENING;
+        Ok(Rk4::new(Oscillator::new(c, 1.0, b, [(self.0, p), (0.0, 1.0)], 200)))
+    }
+}
+
+#[test]
+fn the_mathieu_doubling_curve_follows_the_tongue_boundary_to_its_tip_issue_39() {
+    // the lower boundary of the first tongue as a curve in (δ, ε), from ε = 0.01 down to
+    // the tip, where the damped tongue closes: ε = 2ζ to first order
+    let zeta = 0.002;
+    let sh = Shooting::new(0, 1, 1).unwrap();
+    let fam = MathieuDelta { zeta, eps: 0.01 };
+    let b = from_guess(
+        &fam,
+        &sh,
+        0.24,
+        &[0.0; N_STATE],
+        1.0,
+        &Settings { stop_at: Some(Special::PeriodDoubling), ..settings(0.24, 0.26, 0.001, 0.001) },
+    )
+    .unwrap();
+    let n = b.points.len();
+    let start = b.points[n - 1].clone();
+    let before = b.points[..n - 1].iter().rev().find(|p| start.p - p.p >= 1e-4).unwrap().clone();
+    assert_eq!(start.special, Some(Special::PeriodDoubling), "{}", describe(&b));
+    let set = CurveSettings { p2_end: 0.0, dp2: 0.001, dp2_min: 1e-5, slice: settings(0.0, 1.0, 1e-4, 1e-3) };
+    let c = curve(|eps| Ok(MathieuDelta { zeta, eps }), &sh, &before, &start, 0.01, &set, &mut |_| {});
+    eprintln!("Mathieu −1 curve: {} points, {}", c.points.len(), c.end);
+    assert!(c.points.len() >= 6, "{c:?}");
+    for q in &c.points {
+        let eps = q.p2;
+        let want = 0.25 - eps * eps / 8.0 - (eps * eps / 4.0 - zeta * zeta).sqrt();
+        // the expansion's next terms are O(ε³) and O(ζ²)
+        assert!((q.point.p - want).abs() < 2e-6, "ε = {eps}: δ = {}, expansion {want}", q.point.p);
+    }
+    let lowest = c.points.last().unwrap().p2;
+    assert!(c.end.contains("the curve ends"), "{}", c.end);
+    assert!(lowest > 2.0 * zeta && lowest < 2.0 * zeta * 1.05, "the curve ends at ε = {lowest}, the tip is at {}", 2.0 * zeta);
+}
+
+#[test]
+fn the_hardening_duffing_folds_meet_in_a_cusp_near_harmonic_balance_s_issue_39() {
+    use gearsweep::integrate::continuation::Point;
+    // harmonic balance: the smallest F with three responses somewhere in ω
+    let (c, b, f0) = HARDENING;
+    let three = |f: f64| {
+        (0..600).any(|i| {
+            let w = 0.9 + 0.001 * i as f64;
+            let g = |a: f64| ((1.0 - w * w) * a + 0.75 * b * a.powi(3)).powi(2) + (c * w * a).powi(2) - f * f;
+            let signs = (1..4000).filter(|&k| (g(k as f64 * 1e-3) < 0.0) != (g((k + 1) as f64 * 1e-3) < 0.0)).count();
+            signs == 3
+        })
+    };
+    let (mut lo, mut hi) = (0.01, f0);
+    for _ in 0..30 {
+        let m = 0.5 * (lo + hi);
+        if three(m) {
+            hi = m;
+        } else {
+            lo = m;
+        }
+    }
+    let cusp_hb = 0.5 * (lo + hi);
+    let sh = Shooting::new(0, 1, 1).unwrap();
+    let x = settle(&Hardening, 1.0, [0.0, 0.0], 400);
+    let br = from_guess(&Hardening, &sh, 1.0, &x, 1.0, &settings(0.8, 2.2, 0.02, 0.1)).unwrap();
+    let i = br.points.iter().position(|p| p.special == Some(Special::Fold)).unwrap();
+    let upper: &Point = &br.points[i];
+    let before: &Point = br.points[..i].iter().rev().find(|p| upper.p - p.p >= 2e-3).unwrap();
+    let set = CurveSettings { p2_end: 0.0, dp2: 0.05, dp2_min: 2e-4, slice: settings(0.0, 3.0, 2e-3, 0.05) };
+    let cv = curve(|f| Ok(HardeningAt(f)), &sh, before, upper, f0, &set, &mut |_| {});
+    let last = cv.points.last().unwrap().p2;
+    eprintln!(
+        "hardening Duffing fold curve: {} points, ends at F = {last:.5} ({}); harmonic balance's cusp F = {cusp_hb:.5}",
+        cv.points.len(),
+        cv.end
+    );
+    assert!(cv.end.contains("the curve ends"), "{}", cv.end);
+    assert!((last - cusp_hb).abs() < 0.1 * cusp_hb, "the fold curve ends at F = {last}, harmonic balance's cusp at {cusp_hb}");
+    // along the curve each point is a fold: a multiplier at +1
+    for q in &cv.points {
+        let near = q.point.multipliers.iter().map(|m| (m.0 - 1.0).hypot(m.1)).fold(f64::INFINITY, f64::min);
+        assert!(near < 1e-5, "F = {}: {:?}", q.p2, q.point.multipliers);
+    }
 }
