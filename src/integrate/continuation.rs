@@ -22,7 +22,8 @@
 
 use super::floquet::{modulus, Multiplier};
 use super::shooting::{
-    max_abs, newton, pack, response, solve, unpack, Converged, Failure, Family, Linearised, Newton, Orbit, Shooting, Switches,
+    max_abs, newton, pack, response, solve, spectral_radius, unpack, Converged, Failure, Family, Linearised, Newton, Orbit,
+    Shooting, Switches,
 };
 use crate::model::State;
 
@@ -299,8 +300,9 @@ fn outcome_jumps(a: f64, b: f64, dp: f64, rate: Option<f64>) -> bool {
 /// `model_change`).
 pub const MODEL_CHANGE: f64 = 0.05;
 
-/// [`follow`] that hands each point to `progress` as it is found.
-#[allow(clippy::too_many_lines)]
+/// [`follow`] that hands each point to `progress` as it is found. One unit: the
+/// predictor–corrector loop with its step control, the test functions' sign changes
+/// located between two points, grazing and the model-change stop share its state.
 pub fn follow_with<F: Family>(
     fam: &F,
     sh: &Shooting,
@@ -309,8 +311,6 @@ pub fn follow_with<F: Family>(
     set: &Settings,
     progress: &mut dyn FnMut(&Point),
 ) -> Branch {
-    // one unit: the predictor–corrector loop with its step control, the test functions'
-    // sign changes located between two points, grazing and the model-change stop
     let d = start.lin.dim;
     let n = start.orbit.xs.len() * d + 1;
     let mut points = Vec::new();
@@ -392,7 +392,13 @@ pub fn follow_with<F: Family>(
             outcome_rate = Some((b - a).abs() / (pt.p - prev.p).abs().max(f64::MIN_POSITIVE));
         }
         if let (Some(a), Some(b)) = (prev.switches, pt.switches) {
-            if a.count != b.count {
+            // a change of the switches is located where it is felt: the leading
+            // multiplier's modulus changes tenfold across it (the gear's orbits change
+            // contact state ~950 times per 256 periods, and near-grazing extrema come and
+            // go all along a branch; each row's `switches` says so)
+            let felt =
+                (spectral_radius(&pt.multipliers).ln() - spectral_radius(&prev.multipliers).ln()).abs() > std::f64::consts::LN_10;
+            if a.count != b.count && felt {
                 if let Some(g) = graze(fam, sh, &z, &t, ds, a.count, set, d) {
                     found.push((arc_dot(&pack(&Orbit { p: g.p, xs: g.xs.clone() }, d), &t, d), g));
                 }
@@ -563,14 +569,14 @@ pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
 
 /// Locates where the orbit's switch count leaves `from` between arclength 0 and `ds`
 /// from `z` along `t`: bisection until the parameter bracket is at most `locate_tol`
-/// (at most 60 halvings); the point is the first on the far side, its `p_err` the
+/// (at most 40 halvings); the point is the first on the far side, its `p_err` the
 /// bracket. `None` when a corrector fails before a bracket is had.
 #[allow(clippy::too_many_arguments)]
 fn graze<F: Family>(fam: &F, sh: &Shooting, z: &[f64], t: &[f64], ds: f64, from: u64, set: &Settings, d: usize) -> Option<Point> {
     let (mut lo, mut hi) = (0.0, ds);
     let mut p_lo = z[z.len() - 1];
     let mut far: Option<(Converged, f64)> = None;
-    for _ in 0..60 {
+    for _ in 0..40 {
         let mid = 0.5 * (lo + hi);
         let c = corrected(fam, sh, z, t, mid, &set.newton, d).ok()?;
         let mut rk = fam.at(c.orbit.p).ok()?;
@@ -654,9 +660,9 @@ pub fn switch_at_doubling<F: Family>(
             let eps = 0.3 * scale * 10f64.powf(-0.5 * k as f64);
             let mut xs = Vec::with_capacity(2 * m);
             for lap in [1.0, -1.0] {
-                for i in 0..m {
-                    let mut s = pd.xs[i];
-                    (0..d).for_each(|j| s[j] += lap * eps * vs[i][j]);
+                for (x, v) in pd.xs.iter().zip(&vs) {
+                    let mut s = *x;
+                    (0..d).for_each(|j| s[j] += lap * eps * v[j]);
                     xs.push(s);
                 }
             }
