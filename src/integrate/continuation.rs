@@ -362,24 +362,32 @@ pub fn follow_with<F: Family>(
         // special points between prev and pt
         let (ta, tb) = (tests(&prev.multipliers), tests(&pt.multipliers));
         let mut found = Vec::new();
+        // a special point that could not be located: the new point itself carries it
+        let mut mark: Option<(Special, f64)> = None;
         for which in 0..3 {
             if ta[which] == 0.0 || tb[which] == 0.0 || (ta[which] < 0.0) == (tb[which] < 0.0) {
                 continue;
             }
-            if let Ok((lc, err)) = locate(fam, sh, &z, &t, (ta[which], ds, tb[which]), which, set, d) {
-                if let Ok(mut sp) = point(fam, sh, &lc, ds) {
-                    let kind = match which {
-                        0 if (t[n - 1] < 0.0) != (t_new[n - 1] < 0.0) => Some(Special::Fold),
-                        0 => Some(Special::BranchPoint),
-                        1 => Some(Special::PeriodDoubling),
-                        _ => on_circle_pair_is_complex(&sp.multipliers).then_some(Special::NeimarkSacker),
-                    };
-                    if let Some(kind) = kind {
-                        sp.special = Some(kind);
-                        sp.p_err = Some(err);
-                        found.push((arc_dot(&pack(&lc.orbit, d), &t, d), sp));
-                    }
+            // located, or (when a corrector of the location fails) the far point of the
+            // bracket, its p_err the bracket: never dropped
+            let located = locate(fam, sh, &z, &t, (ta[which], ds, tb[which]), which, set, d)
+                .and_then(|(lc, err)| Ok((point(fam, sh, &lc, ds)?, err, arc_dot(&pack(&lc.orbit, d), &t, d))));
+            let fell_back = located.is_err();
+            let (mut sp, err, at) = located.unwrap_or_else(|_| (pt.clone(), (pt.p - prev.p).abs(), ds));
+            let kind = match which {
+                0 if (t[n - 1] < 0.0) != (t_new[n - 1] < 0.0) => Some(Special::Fold),
+                0 => Some(Special::BranchPoint),
+                1 => Some(Special::PeriodDoubling),
+                _ => on_circle_pair_is_complex(&sp.multipliers).then_some(Special::NeimarkSacker),
+            };
+            match kind {
+                Some(kind) if fell_back => mark = Some((kind, err)),
+                Some(kind) => {
+                    sp.special = Some(kind);
+                    sp.p_err = Some(err);
+                    found.push((at, sp));
                 }
+                None => {}
             }
         }
         if let (Some(a), Some(b)) = (prev.outcome, pt.outcome) {
@@ -399,8 +407,10 @@ pub fn follow_with<F: Family>(
             let felt =
                 (spectral_radius(&pt.multipliers).ln() - spectral_radius(&prev.multipliers).ln()).abs() > std::f64::consts::LN_10;
             if a.count != b.count && felt {
-                if let Some(g) = graze(fam, sh, &z, &t, ds, a.count, set, d) {
-                    found.push((arc_dot(&pack(&Orbit { p: g.p, xs: g.xs.clone() }, d), &t, d), g));
+                match graze(fam, sh, &z, &t, ds, a.count, set, d) {
+                    Some(g) => found.push((arc_dot(&pack(&Orbit { p: g.p, xs: g.xs.clone() }, d), &t, d), g)),
+                    // a corrector of the bisection failed: the far point, to the bracket
+                    None => mark = mark.or(Some((Special::Grazing, (pt.p - prev.p).abs()))),
                 }
             }
         }
@@ -416,9 +426,19 @@ pub fn follow_with<F: Family>(
             break format!("stopped at the {kind} at p = {at:.9}");
         }
         points.extend(found.into_iter().map(|f| f.1));
+        if let Some((kind, err)) = mark {
+            pt.special = Some(kind);
+            pt.p_err = Some(err);
+            if set.stop_at == Some(kind) {
+                progress(&pt);
+                let at = pt.p;
+                points.push(pt);
+                break format!("stopped at the {} at p = {at:.9} (to its bracket, {err:.1e})", kind.as_str());
+            }
+        }
         let p = pt.p;
         let leaving = !(set.p_min..=set.p_max).contains(&p);
-        if leaving {
+        if leaving && pt.special.is_none() {
             pt.special = Some(Special::End);
         }
         progress(&pt);
