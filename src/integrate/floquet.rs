@@ -32,13 +32,18 @@ pub async fn monodromy_with<S: System, E: StepEngine<S> + ?Sized>(
     engine: &E,
 ) -> Result<(), Stop> {
     let e = scaled_monodromy_with(rk, n0, s, periods, cols, engine).await?;
+    unscale(cols, e);
+    Ok(())
+}
+
+/// Undoes the exact power-of-two scaling of a monodromy's columns (M = 2^e·A): the
+/// first `cols.len()` entries of each column times 2^e (e clamped to ±2000).
+pub fn unscale(cols: &mut [State], e: i64) {
     if e != 0 {
-        // undo the exact power-of-two scaling (M = 2^e·A)
         let f = 2f64.powi(e.clamp(-2000, 2000) as i32);
         let d = cols.len();
         cols.iter_mut().for_each(|c| c[..d].iter_mut().for_each(|v| *v *= f));
     }
-    Ok(())
 }
 
 /// [`monodromy_with`] on this thread: the columns of M for a `dim`-dimensional system.

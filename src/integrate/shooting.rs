@@ -22,7 +22,7 @@
 //! step with it is a very good chord step; the residual is exact, so a converged point is
 //! an orbit of the map to the tolerance, whatever the column's error.
 
-use super::floquet::{modulus, multipliers, scaled_flow_with, Multiplier};
+use super::floquet::{modulus, multipliers, scaled_flow_with, unscale, Multiplier};
 use super::rk4::{ready, OneJob};
 use super::{Rk4, Stop, StopReason, System};
 use crate::model::{State, N_STATE};
@@ -298,13 +298,10 @@ fn segment<S: System>(
 ) -> Result<(State, Vec<State>), Failure> {
     let mut cols = vec![[0.0; N_STATE]; d];
     let (end, e) = ready(scaled_flow_with(rk, n0, x, periods, &mut cols, &OneJob)).map_err(Failure::Stopped)?;
-    if e != 0 {
-        if e.abs() > 1000 {
-            return Err(Failure::Overflow { segment: i });
-        }
-        let f = 2f64.powi(e as i32);
-        cols.iter_mut().for_each(|c| c[..d].iter_mut().for_each(|v| *v *= f));
+    if e.abs() > 1000 {
+        return Err(Failure::Overflow { segment: i });
     }
+    unscale(&mut cols, e);
     if cols.iter().any(|c| c[..d].iter().any(|v| !v.is_finite())) {
         return Err(Failure::Overflow { segment: i });
     }

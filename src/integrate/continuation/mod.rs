@@ -20,10 +20,18 @@
 //! of its arclength, until the parameter moves by at most `locate_tol`. At a period
 //! doubling, [`switch_at_doubling`] starts the doubled orbit's branch (twice the period).
 
+mod curve;
+mod locate;
+mod switch;
+
+pub use curve::{curve, Curve, CurvePoint, CurveSettings};
+use locate::{graze, locate};
+pub use switch::switch_at_doubling;
+
 use super::floquet::{modulus, Multiplier};
 use super::shooting::{
-    max_abs, newton, pack, response, solve, spectral_radius, unpack, Converged, Failure, Family, Linearised, Newton, Orbit,
-    Shooting, Switches,
+    newton, pack, response, solve, spectral_radius, unpack, Converged, Failure, Family, Linearised, Newton, Orbit, Shooting,
+    Switches,
 };
 use crate::model::State;
 
@@ -232,56 +240,6 @@ fn corrected<F: Family>(
     newton(fam, sh, unpack(&zp, d), Some((&row, &zp)), set)
 }
 
-/// Locates the zero of test function `which` between `a` (arclength 0 from `za`, tangent
-/// `ta`) and the point at arclength `sb` whose test value is `fb`: Illinois regula falsi
-/// until the parameter moves by at most `tol` (at most 40 trials).
-#[allow(clippy::too_many_arguments)]
-fn locate<F: Family>(
-    fam: &F,
-    sh: &Shooting,
-    za: &[f64],
-    ta: &[f64],
-    (fa, sb, fb): (f64, f64, f64),
-    which: usize,
-    set: &Settings,
-    d: usize,
-) -> Result<(Converged, f64), Failure> {
-    let (mut lo, mut flo, mut hi, mut fhi) = (0.0, fa, sb, fb);
-    let mut side = 0i8;
-    let mut last_p = f64::NAN;
-    let mut best: Option<(Converged, f64)> = None;
-    for _ in 0..40 {
-        let s = if flo == fhi { 0.5 * (lo + hi) } else { (lo * fhi - hi * flo) / (fhi - flo) };
-        let s = if s <= lo.min(hi) || s >= lo.max(hi) { 0.5 * (lo + hi) } else { s };
-        let c = corrected(fam, sh, za, ta, s, &set.newton, d)?;
-        let mu = c.lin.multipliers().ok_or(Failure::Singular)?;
-        let f = tests(&mu)[which];
-        let moved = (c.orbit.p - last_p).abs();
-        last_p = c.orbit.p;
-        let done = moved <= set.locate_tol || f == 0.0;
-        best = Some((c, moved));
-        if done {
-            break;
-        }
-        if (f < 0.0) == (flo < 0.0) {
-            lo = s;
-            flo = f;
-            if side == -1 {
-                fhi *= 0.5;
-            }
-            side = -1;
-        } else {
-            hi = s;
-            fhi = f;
-            if side == 1 {
-                flo *= 0.5;
-            }
-            side = 1;
-        }
-    }
-    best.ok_or(Failure::Singular)
-}
-
 /// Follows the branch through `start` (a converged orbit) in the direction of `sign`
 /// (+1: the parameter first increases), with the special points located on the way.
 pub fn follow<F: Family>(fam: &F, sh: &Shooting, start: Converged, sign: f64, set: &Settings) -> Branch {
@@ -463,166 +421,6 @@ pub fn follow_with<F: Family>(
     Branch { shooting: *sh, points, end }
 }
 
-/// One point of a two-parameter curve: the second parameter and the special point
-/// located in the first there.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CurvePoint {
-    /// the second parameter
-    pub p2: f64,
-    /// the located point (its `p` is the first parameter)
-    pub point: Point,
-    /// the regular point of its slice's branch before it (where the next slice starts)
-    pub before: Point,
-}
-
-/// A curve of fold or period-doubling points in two parameters, and why it ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Curve {
-    /// fold or period doubling
-    pub kind: Special,
-    /// the curve's points in the order of the second parameter
-    pub points: Vec<CurvePoint>,
-    /// why it ended
-    pub end: String,
-}
-
-/// The settings of a two-parameter curve: the second parameter's range and step (halved
-/// on a failure down to `dp2_min`), and the slices' continuation settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CurveSettings {
-    /// the far end of the second parameter (the curve runs from the start towards it)
-    pub p2_end: f64,
-    /// the first step of the second parameter
-    pub dp2: f64,
-    /// the smallest step: where no point is found at it, the curve ends
-    pub dp2_min: f64,
-    /// the slices' continuation settings (`p_min`, `p_max`, `ds`, `ds_max`, `stop_at`
-    /// are set per slice)
-    pub slice: Settings,
-}
-
-/// The curve of a located fold or period doubling `start` (found at second parameter
-/// `p2_0` on a branch whose regular point before it is `before`) as the second parameter
-/// moves to `set.p2_end`. At each step the branch is taken up again `slice.ds` before
-/// where the curve's slope puts the special point, from the state of the last slice's
-/// regular point about as far from it (Newton where the orbit is regular, not at the
-/// special point, where M − I is singular; `before` should be about as far), followed
-/// towards the special point and the
-/// point of the same kind located again. Where none is found even at the smallest step,
-/// the curve ends: the bifurcation is gone there (a cusp where two folds meet, the tip
-/// of a doubling tongue), or the curve turns back in the second parameter. `make(p2)` is
-/// the one-parameter family at a value of the second.
-pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
-    make: M,
-    sh: &Shooting,
-    before: &Point,
-    start: &Point,
-    p2_0: f64,
-    set: &CurveSettings,
-    progress: &mut dyn FnMut(&CurvePoint),
-) -> Curve {
-    let kind = start.special.unwrap_or(Special::Fold);
-    let first = CurvePoint { p2: p2_0, point: start.clone(), before: before.clone() };
-    progress(&first);
-    let mut points = vec![first];
-    let dir = (set.p2_end - p2_0).signum();
-    let mut dp2 = set.dp2.abs();
-    let end = loop {
-        let last = points.last().expect("the start is there").clone();
-        if (set.p2_end - last.p2) * dir <= 0.0 {
-            break format!("reached the end of the range at p2 = {:.9}", last.p2);
-        }
-        let p2 = if (set.p2_end - last.p2).abs() < dp2 { set.p2_end } else { last.p2 + dir * dp2 };
-        let gap = last.point.p - last.before.p;
-        let approach = if gap < 0.0 { -1.0 } else { 1.0 };
-        let margin = set.slice.ds;
-        // the slope of the curve so far: the slice starts where the last one did,
-        // moved by the shift of the special point it predicts (a fold that moves towards
-        // the start would otherwise pass it)
-        let slope = match points.len() {
-            0 | 1 => 0.0,
-            n => (points[n - 1].point.p - points[n - 2].point.p) / (points[n - 1].p2 - points[n - 2].p2),
-        };
-        let p1 = last.point.p + slope * (p2 - last.p2) - approach * margin;
-        let found = make(p2).map_err(Failure::NoSystem).and_then(|fam| {
-            let slice = Settings {
-                p_min: p1 - 40.0 * margin,
-                p_max: p1 + 40.0 * margin,
-                ds: 0.5 * margin,
-                ds_max: 2.0 * margin,
-                max_points: 80,
-                stop_at: Some(kind),
-                ..set.slice
-            };
-            let b = from_guess(&fam, sh, p1, &last.before.x, approach, &slice)?;
-            let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else { return Ok(None) };
-            // the next slice starts from the regular point whose distance to it is nearest
-            // `slice.ds` (the state there stands for the state at that distance)
-            let off = |p: &Point| ((p.p - b.points[i].p).abs() - margin).abs();
-            let regular = b.points[..i].iter().filter(|p| matches!(p.special, None | Some(Special::Start)));
-            let before = regular.min_by(|p, q| off(p).total_cmp(&off(q))).unwrap_or(&b.points[0]).clone();
-            Ok(Some((b.points[i].clone(), before)))
-        });
-        match found {
-            Ok(Some((point, before))) => {
-                let cp = CurvePoint { p2, point, before };
-                progress(&cp);
-                points.push(cp);
-                dp2 = (dp2 * 1.5).min(set.dp2.abs());
-            }
-            Ok(None) | Err(_) if dp2 * 0.5 >= set.dp2_min => {
-                dp2 *= 0.5
-            }
-            Ok(None) => {
-                break format!(
-                    "no {} near p = {:.9} at p2 = {p2:.9} (step {dp2:.1e}): the curve ends between p2 = {:.9} and {p2:.9} (a cusp, a tongue's tip, or it turns back)",
-                    kind.as_str(),
-                    last.point.p,
-                    last.p2
-                )
-            }
-            Err(e) => break format!("at p2 = {p2:.9}: {e} (step {dp2:.1e})"),
-        }
-    };
-    Curve { kind, points, end }
-}
-
-/// Locates where the orbit's switch count leaves `from` between arclength 0 and `ds`
-/// from `z` along `t`: bisection until the parameter bracket is at most `locate_tol`
-/// (at most 40 halvings); the point is the first on the far side, its `p_err` the
-/// bracket. `None` when a corrector fails before a bracket is had.
-#[allow(clippy::too_many_arguments)]
-fn graze<F: Family>(fam: &F, sh: &Shooting, z: &[f64], t: &[f64], ds: f64, from: u64, set: &Settings, d: usize) -> Option<Point> {
-    let (mut lo, mut hi) = (0.0, ds);
-    let mut p_lo = z[z.len() - 1];
-    let mut far: Option<(Converged, f64)> = None;
-    for _ in 0..40 {
-        let mid = 0.5 * (lo + hi);
-        let c = corrected(fam, sh, z, t, mid, &set.newton, d).ok()?;
-        let mut rk = fam.at(c.orbit.p).ok()?;
-        let sw = fam.switches(&mut rk, sh.n0, &c.orbit.xs[0], sh.periods).ok()??;
-        if sw.count == from {
-            lo = mid;
-            p_lo = c.orbit.p;
-        } else {
-            hi = mid;
-            far = Some((c, 0.0));
-        }
-        let p_hi = far.as_ref().map_or(f64::NAN, |f| f.0.orbit.p);
-        if (p_hi - p_lo).abs() <= set.locate_tol {
-            break;
-        }
-    }
-    let (c, _) = match far {
-        Some(f) => f,
-        None => (corrected(fam, sh, z, t, hi, &set.newton, d).ok()?, 0.0),
-    };
-    let mut g = point(fam, sh, &c, ds).ok()?;
-    g.special = Some(Special::Grazing);
-    g.p_err = Some((g.p - p_lo).abs());
-    Some(g)
-}
-
 /// Whether the pair of multipliers nearest the unit circle (their product nearest 1) is
 /// a complex-conjugate pair.
 fn on_circle_pair_is_complex(mu: &[Multiplier]) -> bool {
@@ -636,68 +434,4 @@ pub fn from_guess<F: Family>(fam: &F, sh: &Shooting, p: f64, x: &State, sign: f6
     let g = super::shooting::guess(fam, sh, p, x)?;
     let c = newton(fam, sh, g, None, &set.newton)?;
     Ok(follow(fam, sh, c, sign, set))
-}
-
-/// Branch switching at a located period doubling `pd` (a point of a branch shot by
-/// `sh`): the doubled orbit near x* ± ε·v (v the eigenvector of μ = −1 carried round the
-/// first lap, its sign flipped on the second), converged with the parameter at
-/// p* + σ·δ for σ = ±1 and ε from 0.3 down to 10⁻⁴ of the state's scale, the first
-/// that is a genuine 2T orbit (its two laps apart by far more than the tolerance).
-/// Returns the doubled shooting and the converged orbit, or why none was found.
-pub fn switch_at_doubling<F: Family>(
-    fam: &F,
-    sh: &Shooting,
-    pd: &Point,
-    delta: f64,
-    set: &Newton,
-) -> Result<(Shooting, Converged), String> {
-    let orbit = Orbit { p: pd.p, xs: pd.xs.clone() };
-    let lin = super::shooting::linearise(fam, sh, &orbit, false).map_err(|e| format!("at the doubling: {e}"))?;
-    let d = lin.dim;
-    let m = pd.xs.len();
-    // v: inverse iteration on M + I (nearly singular there)
-    let (cols, e) = lin.monodromy();
-    let f = 2f64.powi(e.clamp(-1000, 1000) as i32);
-    let mpi = faer::Mat::<f64>::from_fn(d, d, |r, c| cols[c][r] * f + if r == c { 1.0 } else { 0.0 });
-    let mut v: Vec<f64> = (0..d).map(|k| 1.0 + 0.1 * k as f64).collect();
-    for _ in 0..3 {
-        v = solve(&mpi, &v).ok_or("M + I is singular to round-off: no eigenvector to switch along")?;
-        let nv = max_abs(&v);
-        v.iter_mut().for_each(|x| *x /= nv);
-    }
-    // v carried round the first lap: v_{i+1} = M_i·v_i
-    let mut vs = vec![v.clone()];
-    for i in 0..m - 1 {
-        let mi = &lin.monos[i];
-        let w: Vec<f64> = (0..d).map(|r| (0..d).map(|c| mi[c][r] * vs[i][c]).sum()).collect();
-        vs.push(w);
-    }
-    let scale = pd.x[..d].iter().fold(0.0f64, |a, x| a.max(x.abs())).max(1.0);
-    let doubled = sh.doubled();
-    let mut tried = Vec::new();
-    for sigma in [1.0, -1.0] {
-        for k in 0..8 {
-            let eps = 0.3 * scale * 10f64.powf(-0.5 * k as f64);
-            let mut xs = Vec::with_capacity(2 * m);
-            for lap in [1.0, -1.0] {
-                for (x, v) in pd.xs.iter().zip(&vs) {
-                    let mut s = *x;
-                    (0..d).for_each(|j| s[j] += lap * eps * v[j]);
-                    xs.push(s);
-                }
-            }
-            let g = Orbit { p: pd.p + sigma * delta, xs };
-            match newton(fam, &doubled, g, None, set) {
-                Ok(c) => {
-                    let apart = (0..d).fold(0.0f64, |a, j| a.max((c.orbit.xs[0][j] - c.orbit.xs[m][j]).abs()));
-                    if apart > 1e4 * set.tol.max(1e-12) {
-                        return Ok((doubled, c));
-                    }
-                    tried.push(format!("σ = {sigma:+}, ε = {eps:.1e}: the period-T orbit again"));
-                }
-                Err(e) => tried.push(format!("σ = {sigma:+}, ε = {eps:.1e}: {e}")),
-            }
-        }
-    }
-    Err(format!("no doubled orbit near the period doubling at p = {:.9} ({})", pd.p, tried.join("; ")))
 }

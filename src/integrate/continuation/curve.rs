@@ -1,0 +1,129 @@
+//! Two-parameter continuation: the curve of a located fold or period doubling as a
+//! second parameter moves, one slice of the one-parameter branch at each step.
+
+use super::{from_guess, Point, Settings, Special};
+use crate::integrate::shooting::{Failure, Family, Shooting};
+
+/// One point of a two-parameter curve: the second parameter and the special point
+/// located in the first there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurvePoint {
+    /// the second parameter
+    pub p2: f64,
+    /// the located point (its `p` is the first parameter)
+    pub point: Point,
+    /// the regular point of its slice's branch before it (where the next slice starts)
+    pub before: Point,
+}
+
+/// A curve of fold or period-doubling points in two parameters, and why it ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    /// fold or period doubling
+    pub kind: Special,
+    /// the curve's points in the order of the second parameter
+    pub points: Vec<CurvePoint>,
+    /// why it ended
+    pub end: String,
+}
+
+/// The settings of a two-parameter curve: the second parameter's range and step (halved
+/// on a failure down to `dp2_min`), and the slices' continuation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurveSettings {
+    /// the far end of the second parameter (the curve runs from the start towards it)
+    pub p2_end: f64,
+    /// the first step of the second parameter
+    pub dp2: f64,
+    /// the smallest step: where no point is found at it, the curve ends
+    pub dp2_min: f64,
+    /// the slices' continuation settings (`p_min`, `p_max`, `ds`, `ds_max`, `stop_at`
+    /// are set per slice)
+    pub slice: Settings,
+}
+
+/// The curve of a located fold or period doubling `start` (found at second parameter
+/// `p2_0` on a branch whose regular point before it is `before`) as the second parameter
+/// moves to `set.p2_end`. At each step the branch is taken up again `slice.ds` before
+/// where the curve's slope puts the special point, from the state of the last slice's
+/// regular point about as far from it (Newton where the orbit is regular, not at the
+/// special point, where M − I is singular; `before` should be about as far), followed
+/// towards the special point and the
+/// point of the same kind located again. Where none is found even at the smallest step,
+/// the curve ends: the bifurcation is gone there (a cusp where two folds meet, the tip
+/// of a doubling tongue), or the curve turns back in the second parameter. `make(p2)` is
+/// the one-parameter family at a value of the second.
+pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
+    make: M,
+    sh: &Shooting,
+    before: &Point,
+    start: &Point,
+    p2_0: f64,
+    set: &CurveSettings,
+    progress: &mut dyn FnMut(&CurvePoint),
+) -> Curve {
+    let kind = start.special.unwrap_or(Special::Fold);
+    let first = CurvePoint { p2: p2_0, point: start.clone(), before: before.clone() };
+    progress(&first);
+    let mut points = vec![first];
+    let dir = (set.p2_end - p2_0).signum();
+    let mut dp2 = set.dp2.abs();
+    let end = loop {
+        let last = points.last().expect("the start is there").clone();
+        if (set.p2_end - last.p2) * dir <= 0.0 {
+            break format!("reached the end of the range at p2 = {:.9}", last.p2);
+        }
+        let p2 = if (set.p2_end - last.p2).abs() < dp2 { set.p2_end } else { last.p2 + dir * dp2 };
+        let gap = last.point.p - last.before.p;
+        let approach = if gap < 0.0 { -1.0 } else { 1.0 };
+        let margin = set.slice.ds;
+        // the slope of the curve so far: the slice starts where the last one did,
+        // moved by the shift of the special point it predicts (a fold that moves towards
+        // the start would otherwise pass it)
+        let slope = match points.len() {
+            0 | 1 => 0.0,
+            n => (points[n - 1].point.p - points[n - 2].point.p) / (points[n - 1].p2 - points[n - 2].p2),
+        };
+        let p1 = last.point.p + slope * (p2 - last.p2) - approach * margin;
+        let found = make(p2).map_err(Failure::NoSystem).and_then(|fam| {
+            let slice = Settings {
+                p_min: p1 - 40.0 * margin,
+                p_max: p1 + 40.0 * margin,
+                ds: 0.5 * margin,
+                ds_max: 2.0 * margin,
+                max_points: 80,
+                stop_at: Some(kind),
+                ..set.slice
+            };
+            let b = from_guess(&fam, sh, p1, &last.before.x, approach, &slice)?;
+            let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else { return Ok(None) };
+            // the next slice starts from the regular point whose distance to it is nearest
+            // `slice.ds` (the state there stands for the state at that distance)
+            let off = |p: &Point| ((p.p - b.points[i].p).abs() - margin).abs();
+            let regular = b.points[..i].iter().filter(|p| matches!(p.special, None | Some(Special::Start)));
+            let before = regular.min_by(|p, q| off(p).total_cmp(&off(q))).unwrap_or(&b.points[0]).clone();
+            Ok(Some((b.points[i].clone(), before)))
+        });
+        match found {
+            Ok(Some((point, before))) => {
+                let cp = CurvePoint { p2, point, before };
+                progress(&cp);
+                points.push(cp);
+                dp2 = (dp2 * 1.5).min(set.dp2.abs());
+            }
+            Ok(None) | Err(_) if dp2 * 0.5 >= set.dp2_min => {
+                dp2 *= 0.5
+            }
+            Ok(None) => {
+                break format!(
+                    "no {} near p = {:.9} at p2 = {p2:.9} (step {dp2:.1e}): the curve ends between p2 = {:.9} and {p2:.9} (a cusp, a tongue's tip, or it turns back)",
+                    kind.as_str(),
+                    last.point.p,
+                    last.p2
+                )
+            }
+            Err(e) => break format!("at p2 = {p2:.9}: {e} (step {dp2:.1e})"),
+        }
+    };
+    Curve { kind, points, end }
+}
