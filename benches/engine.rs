@@ -92,6 +92,7 @@ fn bench_jobs(c: &mut Criterion) {
         direction: None,
         level: 0,
         system_i_at: None,
+        continuation: None,
     };
     let mut g = c.benchmark_group("job");
     g.sample_size(10);
@@ -138,6 +139,7 @@ fn bench_lanes(c: &mut Criterion) {
                 direction: None,
                 level: 0,
                 system_i_at: None,
+                continuation: None,
             })
             .collect()
     };

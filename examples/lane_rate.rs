@@ -23,6 +23,7 @@ fn main() {
             direction: None,
             level: 0,
             system_i_at: None,
+            continuation: None,
         })
         .collect();
     let steps = 16.0 * (periods + periods / 2) as f64 * run.steps_per_period as f64;

@@ -3,6 +3,7 @@
 //! [`run_job`] runs System I and then II or III from its final state.
 //! The types are in `types` (re-exported here), the recorder in `record`.
 
+pub mod branch;
 pub mod orbit;
 mod record;
 mod types;
@@ -123,6 +124,14 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     if job.outputs.floquet && res.status == Status::Ok && res.motion.motion == Motion::Periodic {
         floquet(&mut run, job, forcing, &mut res).await;
     }
+    if let Some(c) = &job.continuation {
+        // the branches start from the orbit the run ended on; a cancel before they are
+        // whole makes the job interrupted (it runs again on resume)
+        match branch::continue_job(job, &res, c, cancel) {
+            Some(b) => res.branches = b,
+            None => res.status = Status::Interrupted,
+        }
+    }
     if !job.outputs.poincare {
         res.poincare = Vec::new();
     }
@@ -216,7 +225,8 @@ async fn reference_system_i<E: StepEngine<GearSystem> + ?Sized>(
         engine: run.engine,
     };
     res.system_i_at = Some(at.label.clone());
-    let reference = JobInput { params: at.params.clone(), initial: None, seed: None, system_i_at: None, ..job.clone() };
+    let reference =
+        JobInput { params: at.params.clone(), initial: None, seed: None, system_i_at: None, continuation: None, ..job.clone() };
     let out = system_i(&reference, &mut first, res).await;
     run.completed += first.completed;
     run.n = first.n;
@@ -230,8 +240,13 @@ async fn reference_system_i<E: StepEngine<GearSystem> + ?Sized>(
 /// outcome. What `continue` shoots orbits of (`orbit::GearFamily`); `[system_i]` is not
 /// supported here (its reference point would have to follow the parameter or not).
 pub fn system_ii_system(job: &JobInput) -> Result<(GearSystem, f64), Stop> {
-    let job =
-        JobInput { system: System::II, outputs: Outputs { tables: false, ..job.outputs }, system_i_at: None, ..job.clone() };
+    let job = JobInput {
+        system: System::II,
+        outputs: Outputs { tables: false, ..job.outputs },
+        system_i_at: None,
+        continuation: None,
+        ..job.clone()
+    };
     let model = Model::new(&job.params);
     let sys = GearSystem::new(&model, &job.run).expect("run settings are validated before a job is built");
     let start = job.initial.unwrap_or_else(|| model.initial_state());

@@ -14,6 +14,7 @@ use crate::integrate::{GearSystem, Rk4, Stop, StopReason};
 use crate::model::period::ForcingPeriod;
 use crate::model::{State, XH};
 use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 use super::{system_ii_system, JobInput};
@@ -22,18 +23,28 @@ use super::{system_ii_system, JobInput};
 const CACHED: usize = 4;
 
 /// System II of `job` over the parameter `axis`.
-pub struct GearFamily {
+pub struct GearFamily<'c> {
     job: JobInput,
     axis: String,
     forcing: ForcingPeriod,
     /// the systems last built: (p's bits, the system, System I's largest initial wear)
     cache: Mutex<Vec<(u64, GearSystem, f64)>>,
+    /// once set, no system is given (the corrector stops at its next linearisation)
+    cancel: Option<&'c AtomicBool>,
 }
 
-impl GearFamily {
+/// What [`GearFamily::at`] says once the run is cancelled.
+pub const CANCELLED: &str = "interrupted";
+
+impl<'c> GearFamily<'c> {
+    /// The same family, giving no system once `cancel` is set.
+    pub fn cancelled_by(self, cancel: Option<&AtomicBool>) -> GearFamily<'_> {
+        GearFamily { job: self.job, axis: self.axis, forcing: self.forcing, cache: self.cache, cancel }
+    }
+
     /// The family of `job`'s System II over `axis` (a name of `Params`); `Err` names what
     /// is wrong.
-    pub fn new(job: &JobInput, axis: &str) -> Result<GearFamily, String> {
+    pub fn new(job: &JobInput, axis: &str) -> Result<GearFamily<'static>, String> {
         if job.params.get(axis).is_none() {
             return Err(format!("{axis} is not a parameter of the model"));
         }
@@ -45,6 +56,7 @@ impl GearFamily {
             axis: axis.to_string(),
             forcing: ForcingPeriod::of(&job.params),
             cache: Mutex::new(Vec::new()),
+            cancel: None,
         })
     }
 
@@ -76,9 +88,12 @@ impl GearFamily {
     }
 }
 
-impl Family for GearFamily {
+impl Family for GearFamily<'_> {
     type Sys = GearSystem;
     fn at(&self, p: f64) -> Result<Rk4<GearSystem>, String> {
+        if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Err(CANCELLED.into());
+        }
         self.system(p).map(|(s, _)| Rk4::new(s))
     }
     fn response_index(&self) -> usize {

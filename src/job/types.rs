@@ -213,6 +213,9 @@ pub struct JobInput {
     /// point's values), from section 6's initial state; `None`: the job's own parameters
     /// from `initial`
     pub system_i_at: Option<ReferencePoint>,
+    /// `[continue]`: after its run, the job follows the orbit it ended on in one
+    /// parameter (`None`: a sweep job)
+    pub continuation: Option<crate::job::branch::Continuation>,
 }
 
 /// `[system_i]`'s reference point for one job.
@@ -244,7 +247,19 @@ impl JobInput {
     /// A job that starts afresh: section 6's initial state, no seed, no chain, level 0,
     /// its own System I (what `single`, the tests and the benches run).
     pub fn new(job_id: u64, system: System, params: Params, run: RunSettings, outputs: Outputs) -> Self {
-        JobInput { job_id, system, params, run, outputs, initial: None, seed: None, direction: None, level: 0, system_i_at: None }
+        JobInput {
+            job_id,
+            system,
+            params,
+            run,
+            outputs,
+            initial: None,
+            seed: None,
+            direction: None,
+            level: 0,
+            system_i_at: None,
+            continuation: None,
+        }
     }
 
     /// This job continuing `seed` (the one rule every seeding path follows: chains up and
@@ -404,6 +419,8 @@ pub struct JobResult {
     pub rounds: Vec<RoundRow>,
     /// (recorded period index k, τ, state)
     pub trajectory: Vec<(u32, f64, State)>,
+    /// `[continue]`: the job's branches (empty for a sweep job)
+    pub branches: Vec<crate::job::branch::JobBranch>,
     /// why the status is not `ok` where a stop τ does not say it (a panic's message,
     /// the reduction that is not finite), or why an `ok` row's motion is `unresolved`
     pub message: Option<String>,
@@ -466,6 +483,7 @@ impl JobResult {
             tables: Vec::new(),
             rounds: Vec::new(),
             trajectory: Vec::new(),
+            branches: Vec::new(),
             message: None,
             elapsed_s: 0.0,
         }

@@ -2,6 +2,7 @@
 //! [`Spec`] before any work starts. Every error names the file, the key and the value
 //! and says what is allowed.
 
+mod continuation;
 mod grid;
 mod profile;
 mod refine;
@@ -10,6 +11,7 @@ use crate::job::{Outputs, System};
 use crate::model::params::{did_you_mean, SetError};
 use crate::model::{Params, RunSettings};
 use crate::store::manifest::hex;
+pub use continuation::{ContinueFrom, ContinueSpec, CONTINUE_KEYS, MAX_SWITCH};
 pub use grid::{initial_index, is_run_axis, tidy, Axis, INITIAL_PREFIX, RUN_AXES, ZETA_AXIS};
 use grid::{is_initial, parse_grid};
 pub use profile::ProfileUse;
@@ -66,10 +68,24 @@ pub struct Spec {
     /// point), so that every job's System II or III gets one System I outcome; empty
     /// without the table (every job runs its own System I)
     pub system_i_at: Vec<(String, f64)>,
+    /// `[continue]`: each job (or each chain's last) follows the orbit it ended on
+    pub continuation: Option<ContinueSpec>,
 }
 
-const TOP_KEYS: [&str; 11] =
-    ["name", "system", "description", "profile", PROFILE_VALUES, "params", "run", "grid", "outputs", "refine", SYSTEM_I_KEY];
+const TOP_KEYS: [&str; 12] = [
+    "name",
+    "system",
+    "description",
+    "profile",
+    PROFILE_VALUES,
+    "params",
+    "run",
+    "grid",
+    "outputs",
+    "refine",
+    SYSTEM_I_KEY,
+    "continue",
+];
 
 /// The table naming System I's reference point (see [`Spec::system_i_at`]).
 pub const SYSTEM_I_KEY: &str = "system_i";
@@ -389,6 +405,19 @@ impl Spec {
             Some(_) => Some(refine::parse_refine(&ctx, &section("refine")?, &axes, outputs.floquet)?),
         };
         let system_i_at = parse_system_i(&ctx, &section(SYSTEM_I_KEY)?, system)?;
+        let continuation = match doc.get("continue") {
+            None => None,
+            Some(_) => Some(continuation::parse_continue(
+                &ctx,
+                &section("continue")?,
+                system,
+                &axes,
+                &params,
+                seed_from_previous,
+                refine.is_some(),
+                !system_i_at.is_empty(),
+            )?),
+        };
         let spec = Spec {
             path: path.to_path_buf(),
             name,
@@ -405,6 +434,7 @@ impl Spec {
             profile,
             refine,
             system_i_at,
+            continuation,
         };
         spec.check_together(&ctx)?;
         // The fixed part must be valid on its own (an axis may still fix a bad default).

@@ -1,6 +1,7 @@
 //! Results on disk: Parquet tables (zstd, with key-value metadata), part files written
 //! to a temporary name and renamed, compaction in job-id order, and the manifest.
 
+pub mod branches;
 pub mod compare;
 pub mod dir;
 pub mod manifest;

@@ -5,18 +5,18 @@ use super::schema::{self, TableSchema};
 use super::{Columns, SchemaError};
 use crate::integrate::floquet::modulus;
 use crate::job::JobResult;
-use crate::model::{Params, RunSettings, State, COORDS, N_COORDS, XH};
+use crate::model::{Params, RunSettings, State, COORDS, N_COORDS, N_STATE, XH};
 use crate::observe::regime::Motion;
 
 /// The tables of a results directory, in writing order (`runs` last: a part is complete
 /// once its runs file exists).
-pub const TABLES: [&str; 6] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "runs"];
+pub const TABLES: [&str; 7] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "branches", "runs"];
 
 /// The table derived from the runs rows once a run or merge is whole.
 pub const DERIVED: &str = "bifurcations";
 
 /// Every table file a results directory may hold: [`TABLES`], then [`DERIVED`].
-pub const FILES: [&str; 7] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "runs", DERIVED];
+pub const FILES: [&str; 8] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "branches", "runs", DERIVED];
 
 /// The state columns: 9 positions then 9 velocities `d<coord>`.
 pub fn state_columns() -> Vec<String> {
@@ -33,6 +33,19 @@ impl Default for TableRows {
     fn default() -> Self {
         Self::new()
     }
+}
+
+/// A tangent's norm over the arclength's entries: the section's 18 and the parameter.
+fn arc_norm(t: &[f64]) -> f64 {
+    let n = t.len();
+    (t[..N_STATE.min(n - 1)].iter().map(|v| v * v).sum::<f64>() + t[n - 1] * t[n - 1]).sqrt()
+}
+
+fn state_nulls(t: &mut Columns, names: &[String]) -> Result<(), SchemaError> {
+    for n in names {
+        t.f64(n, None)?;
+    }
+    t.end_row()
 }
 
 fn state_row(t: &mut Columns, names: &[String], s: &State) -> Result<(), SchemaError> {
@@ -58,6 +71,55 @@ impl TableRows {
     /// Every table with its schema, in writing order.
     pub fn iter(&self) -> impl Iterator<Item = (&'static TableSchema, &Columns)> {
         self.tables.iter().map(|c| (c.schema(), c))
+    }
+
+    /// A `[continue]` job's branches: one row per point, one `failed` row for a branch
+    /// without points.
+    fn push_branches(&mut self, r: &JobResult, names: &[String]) -> Result<(), SchemaError> {
+        let t = self.get("branches");
+        for b in &r.branches {
+            let last = b.points.len().saturating_sub(1);
+            let rows = b.points.iter().map(Some).enumerate().collect::<Vec<_>>();
+            let rows = if rows.is_empty() { vec![(0, None)] } else { rows };
+            for (i, pt) in rows {
+                t.u64("job_id", r.job_id)?;
+                t.u32("branch", Some(b.branch))?;
+                t.u32("point", pt.map(|_| i as u32))?;
+                t.u32("parent_branch", b.parent.map(|p| p.0))?;
+                t.u32("parent_point", b.parent.map(|p| p.1))?;
+                t.str("parameter", Some(b.parameter.as_str()))?;
+                t.f64("p", Some(pt.map_or(b.p0, |p| p.p)))?;
+                t.str("status", Some(if pt.is_some() { "ok" } else { "failed" }))?;
+                t.str("special", pt.and_then(|p| p.special).map(|k| k.as_str()))?;
+                t.f64("p_err", pt.and_then(|p| p.p_err))?;
+                let sh = b.shooting;
+                t.u32("periods", sh.map(|s| s.periods as u32))?;
+                t.u32("segments", sh.map(|s| s.segments as u32))?;
+                t.u64("section_period", sh.map_or(r.final_period, |s| s.n0))?;
+                t.u32("unstable", pt.map(|p| p.unstable() as u32))?;
+                t.f64("mu_max", pt.and_then(|p| p.multipliers.first()).map(|&m| modulus(m)))?;
+                t.list("mu_re", pt.map(|p| p.multipliers.iter().map(|m| m.0).collect()))?;
+                t.list("mu_im", pt.map(|p| p.multipliers.iter().map(|m| m.1).collect()))?;
+                t.f64("response", pt.map(|p| p.response))?;
+                t.u32("switches", pt.and_then(|p| p.switches).map(|s| s.count as u32))?;
+                t.f64("gap_min", pt.and_then(|p| p.switches).map(|s| s.nearest))?;
+                t.f64("wear_initial_max_um", pt.and_then(|p| p.outcome))?;
+                t.u32("iterations", pt.map(|p| p.iterations))?;
+                t.f64("residual", pt.map(|p| p.residual))?;
+                t.f64("ds", pt.map(|p| p.ds))?;
+                t.f64("s", pt.map(|p| p.s))?;
+                t.u32("base", pt.and_then(|p| p.base).map(|b| b as u32))?;
+                t.str("end", (pt.is_none() || i == last).then_some(b.end.as_str()))?;
+                t.list("xs", pt.map(|p| p.xs.iter().flatten().copied().collect()))?;
+                t.list("tangent", pt.and_then(|p| p.tangent.clone()))?;
+                t.f64("tangent_norm", pt.and_then(|p| p.tangent.as_ref()).map(|v| arc_norm(v)))?;
+                match pt {
+                    Some(p) => state_row(t, names, &p.x)?,
+                    None => state_nulls(t, names)?,
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Appends one job's rows; `params` and `run` are the job's own values.
@@ -129,6 +191,7 @@ impl TableRows {
         runs.end_row()?;
 
         let names = state_columns();
+        self.push_branches(r, &names)?;
         let p = self.get("poincare");
         for pt in &r.poincare {
             p.u64("job_id", id)?;

@@ -291,7 +291,82 @@ fn with_state(name: &'static str, doc: &'static str, head: &[Column]) -> TableSc
     TableSchema { name, doc, columns }
 }
 
-fn build() -> [TableSchema; 6] {
+/// The columns of `branches` before the state at the section.
+const BRANCH_HEAD: [Column; 30] = [
+    JOB_ID,
+    col(
+        "branch",
+        Kind::U32,
+        "",
+        "0: the branch through the job's orbit; 1, 2, …: the doubled branches switched onto at period doublings",
+        "branch",
+    ),
+    col(
+        "point",
+        Kind::U32,
+        "",
+        "the point's index along its branch, from 0 (the start); null on a branch that has no point",
+        "point",
+    ),
+    col("parent_branch", Kind::U32, "", "a switched branch: the branch of the period doubling it starts at; else null", ""),
+    col("parent_point", Kind::U32, "", "a switched branch: the point of that period doubling; else null", ""),
+    col("parameter", Kind::Str, "", "the parameter the branch follows ([continue] parameter)", ""),
+    f("p", "", "the parameter's value at the point", "continuation parameter"),
+    col("status", Kind::Str, "", "ok: a converged orbit; failed: the branch has no point (end says why)", ""),
+    col(
+        "special",
+        Kind::Str,
+        "",
+        "start, fold, branch_point, period_doubling, neimark_sacker, grazing or end; null for a regular point",
+        "",
+    ),
+    f("p_err", "", "a located point: its last change in the parameter (or the bracket a failed location left); else null", ""),
+    col("periods", Kind::U32, "", "the orbit's period in mesh periods T̄: lcm(n, T̄_F/T̄), twice per doubling", "orbit period (T̄)"),
+    col("segments", Kind::U32, "", "the shooting segments the period is cut into", ""),
+    col(
+        "section_period",
+        Kind::U64,
+        "",
+        "the mesh period n0 of the section the orbit is shot from (its phase in the forcing)",
+        "",
+    ),
+    col("unstable", Kind::U32, "", "how many multipliers lie outside the unit circle (0: stable)", "unstable multipliers"),
+    f("mu_max", "", "the leading multiplier's modulus (of the orbit's whole period)", "leading |μ|"),
+    col(
+        "mu_re",
+        Kind::ListF64,
+        "",
+        "every multiplier of the orbit's map (its whole period), real parts, largest modulus first",
+        "",
+    ),
+    col("mu_im", Kind::ListF64, "", "their imaginary parts, in the same order", ""),
+    f("response", "", "RMS of Xh over the orbit (step ends)", "RMS of Xh over the orbit"),
+    col(
+        "switches",
+        Kind::U32,
+        "",
+        "the orbit's contact-state changes (Xh through ±b̄ at the step ends, over its period)",
+        "contact-state changes",
+    ),
+    f("gap_min", "", "the nearest a step end comes to Xh = ±b̄ (b_c units)", ""),
+    f(
+        "wear_initial_max_um",
+        "µm",
+        "System I's largest initial wear at the point's parameter (the system's outcome)",
+        "wear initial max (μm)",
+    ),
+    col("iterations", Kind::U32, "", "the corrector's Newton iterations", ""),
+    f("residual", "", "the largest entry of the shooting residual at the point", ""),
+    f("ds", "", "the arclength step that reached the point (over x_0 and p)", ""),
+    f("s", "", "the predictor's arclength from base (a located point's: the locator's last)", ""),
+    col("base", Kind::U32, "", "the point this one was corrected from (the last regular point before it); null for a start", ""),
+    col("end", Kind::Str, "", "on a branch's last row: why the branch ended", ""),
+    col("xs", Kind::ListF64, "", "every segment's start state, 18 entries each: what verify re-derives the next points from", ""),
+    col("tangent", Kind::ListF64, "", "the unit tangent over (xs, p) at a start or regular point; null at a located point", ""),
+    f("tangent_norm", "", "the tangent's norm over (x_0, p), 1 up to round-off (null with the tangent)", ""),
+];
+
+fn build() -> [TableSchema; 7] {
     let k_tau = [
         JOB_ID,
         col("k", Kind::U32, "", "recorded period (or round) index, from 0", "recorded period k"),
@@ -342,11 +417,16 @@ fn build() -> [TableSchema; 6] {
             ],
         },
         with_state("trajectory", "one row per state sample of the recorded window", &k_tau),
+        with_state(
+            "branches",
+            "[continue]: one row per point of a followed branch of periodic orbits: its parameter, stability, multipliers, response and the state at the section",
+            &BRANCH_HEAD,
+        ),
         runs(),
     ]
 }
 
-static SCHEMAS: LazyLock<[TableSchema; 6]> = LazyLock::new(build);
+static SCHEMAS: LazyLock<[TableSchema; 7]> = LazyLock::new(build);
 
 fn build_bifurcations() -> TableSchema {
     let s = |name, doc| col(name, Kind::Str, "", doc, "");
@@ -387,7 +467,7 @@ pub fn bifurcations() -> &'static TableSchema {
 }
 
 /// Every table, in writing order (`runs` last: a part is complete once its runs file exists).
-pub fn tables() -> &'static [TableSchema; 6] {
+pub fn tables() -> &'static [TableSchema; 7] {
     &SCHEMAS
 }
 
@@ -398,7 +478,7 @@ pub fn table(name: &str) -> Option<&'static TableSchema> {
 
 /// The column of that name in the first table that has it (runs first).
 pub fn find_column(name: &str) -> Option<&'static Column> {
-    let runs = std::iter::once(&SCHEMAS[5]);
+    let runs = std::iter::once(&SCHEMAS[6]);
     runs.chain(SCHEMAS.iter()).find_map(|t| t.column(name))
 }
 

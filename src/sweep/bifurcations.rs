@@ -139,7 +139,8 @@ fn read_lines(spec: &Spec, runs: &Path) -> Result<BTreeMap<LineKey, Line>, Store
 pub fn derive(spec: &Spec, runs: &Path) -> Result<Columns, StoreError> {
     let mut t = Columns::new(bifurcations());
     let names = axis_names(spec);
-    if initial_index(&names[0]).is_some() || !runs.exists() {
+    // no axis (a single point) or a basin map: no parameter line, no rows
+    if names.first().is_none_or(|n| initial_index(n).is_some()) || !runs.exists() {
         return Ok(t);
     }
     let lines = read_lines(spec, runs)?;

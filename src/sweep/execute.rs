@@ -430,7 +430,8 @@ fn spawn_workers(
     let threads = opts.threads;
     // no batch wider than its thread's share of the chains left
     let todo = (0..units.slots()).filter(|&slot| !units.ids(&plan, slot).iter().all(|id| done.contains(id))).count();
-    let kernel = opts.lanes.kernel_for(todo as u64, threads);
+    // a [continue] job's branches run on the scalar path (their segments on the pool)
+    let kernel = if plan.spec.continuation.is_some() { None } else { opts.lanes.kernel_for(todo as u64, threads) };
     Ok(std::thread::spawn(move || {
         let next = AtomicU64::new(0);
         pool.scope(|s| {

@@ -269,8 +269,20 @@ impl Plan {
             outputs: self.spec.outputs.clone(),
             direction: self.direction(id),
             system_i_at: self.system_i_at(&params),
+            continuation: self.continuation(id),
             params,
         }
+    }
+
+    /// `[continue]`: the continuation job `id` runs after its sweep run: every job's,
+    /// or with `from = "chain_end"` the last job of each chain's.
+    pub fn continuation(&self, id: u64) -> Option<crate::job::branch::Continuation> {
+        let c = self.spec.continuation.as_ref()?;
+        let starts = match c.from {
+            crate::spec::ContinueFrom::EveryJob => true,
+            crate::spec::ContinueFrom::ChainEnd => !self.chained() || self.run_key(id).1 + 1 == self.lens[0],
+        };
+        starts.then(|| c.job.clone())
     }
 
     /// `[system_i]`: `params` with the reference point's values, or `None` without it.

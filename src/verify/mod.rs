@@ -12,6 +12,7 @@
 //!    (all but `elapsed_s`), or within a relative tolerance.
 
 pub mod archive;
+mod branches;
 pub mod format;
 mod rerun;
 mod study;

@@ -264,7 +264,10 @@ pub(super) fn rerun_and_compare(
         opts.threads
     ));
     let t = Instant::now();
-    let results = rerun(plan, &seeds, &picked, opts.threads, signals)?;
+    // a [continue] job is re-run as far as its branches' starts; their later points are
+    // re-derived one by one from their bases (super::branches)
+    let rerun_plan = super::branches::starts_only(plan);
+    let results = rerun(&rerun_plan, &seeds, &picked, opts.threads, signals)?;
     out.jobs = (picked.len() as u64, runs_needed);
     say(&format!("rerun     {runs_needed} jobs in {:.1} s", t.elapsed().as_secs_f64()));
     let mut rows = TableRows::new();
@@ -279,6 +282,23 @@ pub(super) fn rerun_and_compare(
     let mut summary = Vec::new();
     for (schema, cols) in rows.iter() {
         let t = schema.name;
+        if t == "branches" {
+            let stored = match rd.table(t).exists() {
+                false => None,
+                true => match stored_rows(&rd.table(t), &picked, &m.spec_hash) {
+                    Ok(b) => Some(b),
+                    Err(e) => {
+                        out.problems.push(format!("{t}.parquet: {e}"));
+                        continue;
+                    }
+                },
+            };
+            let line = super::branches::check(plan, &results, stored.as_ref(), want.is_none(), opts.seed, opts.threads, out);
+            if !line.is_empty() {
+                say(&line);
+            }
+            continue;
+        }
         let want = cols.batch().map_err(|e| VerifyError::Usage(format!("{t}: {e}")))?;
         let path = rd.table(t);
         let file = format!("{t}.parquet");

@@ -494,6 +494,7 @@ fn a_job_stopped_in_system_i_reports_null_flash_and_wear_and_no_tables() {
         direction: None,
         level: 0,
         system_i_at: None,
+        continuation: None,
     };
     let r = run_job(&job);
     assert_eq!(r.stop_tau, Some(0.0));
@@ -520,6 +521,7 @@ fn an_infinite_wear_is_status_non_finite() {
         direction: None,
         level: 0,
         system_i_at: None,
+        continuation: None,
     };
     let r = run_job(&job);
     assert!(r.wear_initial_max_um.is_some_and(f64::is_infinite));

@@ -125,6 +125,7 @@ fn tangent_top_exponent_matches_two_trajectory_estimate() {
             direction: None,
             level: 0,
             system_i_at: None,
+            continuation: None,
         };
         let r = run_job(&job);
         let tangent = r.top_lyapunov.unwrap();

@@ -7,7 +7,8 @@ use crate::integrate::shooting::{Converged, Failure, Family, Shooting};
 
 /// Locates the zero of test function `which` between `a` (arclength 0 from `za`, tangent
 /// `ta`) and the point at arclength `sb` whose test value is `fb`: Illinois regula falsi
-/// until the parameter moves by at most `tol` (at most 40 trials).
+/// until the parameter moves by at most `tol` (at most 40 trials): the point, its last
+/// move in the parameter and its arclength from `a`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn locate<F: Family>(
     fam: &F,
@@ -18,11 +19,11 @@ pub(super) fn locate<F: Family>(
     which: usize,
     set: &Settings,
     d: usize,
-) -> Result<(Converged, f64), Failure> {
+) -> Result<(Converged, f64, f64), Failure> {
     let (mut lo, mut flo, mut hi, mut fhi) = (0.0, fa, sb, fb);
     let mut side = 0i8;
     let mut last_p = f64::NAN;
-    let mut best: Option<(Converged, f64)> = None;
+    let mut best: Option<(Converged, f64, f64)> = None;
     for _ in 0..40 {
         let s = if flo == fhi { 0.5 * (lo + hi) } else { (lo * fhi - hi * flo) / (fhi - flo) };
         let s = if s <= lo.min(hi) || s >= lo.max(hi) { 0.5 * (lo + hi) } else { s };
@@ -32,7 +33,7 @@ pub(super) fn locate<F: Family>(
         let moved = (c.orbit.p - last_p).abs();
         last_p = c.orbit.p;
         let done = moved <= set.locate_tol || f == 0.0;
-        best = Some((c, moved));
+        best = Some((c, moved, s));
         if done {
             break;
         }
@@ -83,18 +84,19 @@ pub(super) fn graze<F: Family>(
             p_lo = c.orbit.p;
         } else {
             hi = mid;
-            far = Some((c, 0.0));
+            far = Some((c, mid));
         }
         let p_hi = far.as_ref().map_or(f64::NAN, |f| f.0.orbit.p);
         if (p_hi - p_lo).abs() <= set.locate_tol {
             break;
         }
     }
-    let (c, _) = match far {
+    let (c, s) = match far {
         Some(f) => f,
-        None => (corrected(fam, sh, z, t, hi, &set.newton, d).ok()?, 0.0),
+        None => (corrected(fam, sh, z, t, hi, &set.newton, d).ok()?, hi),
     };
     let mut g = point(fam, sh, &c, ds).ok()?;
+    g.s = s;
     g.special = Some(Special::Grazing);
     g.p_err = Some((g.p - p_lo).abs());
     Some(g)

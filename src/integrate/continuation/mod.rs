@@ -26,7 +26,7 @@ mod switch;
 
 pub use curve::{curve, Curve, CurvePoint, CurveSettings};
 use locate::{graze, locate};
-pub use switch::switch_at_doubling;
+pub use switch::{away, switch_at_doubling, switched_again};
 
 use super::floquet::{modulus, Multiplier};
 use super::shooting::{
@@ -121,6 +121,14 @@ pub struct Point {
     pub residual: f64,
     /// the arclength step that reached it
     pub ds: f64,
+    /// the point (its index in the branch) whose state and tangent this one was corrected
+    /// from: the last regular point before it; `None` for a branch's start
+    pub base: Option<usize>,
+    /// the predictor's arclength from `base` (the located points' is the locator's last)
+    pub s: f64,
+    /// the unit tangent here, over z = (x_0 … x_{m−1}, p), for the points later points
+    /// are corrected from (the start and the regular points); `None` for located points
+    pub tangent: Option<Vec<f64>>,
 }
 
 impl Point {
@@ -221,7 +229,61 @@ fn point<F: Family>(fam: &F, sh: &Shooting, c: &Converged, ds: f64) -> Result<Po
         iterations: c.iterations,
         residual: c.residual,
         ds,
+        base: None,
+        s: 0.0,
+        tangent: None,
     })
+}
+
+/// A branch's start at a converged orbit `start`: the point with its tangent (oriented
+/// along the parameter's `sign`), and the linearisation with the parameter column.
+fn start_point<F: Family>(fam: &F, sh: &Shooting, start: &Converged, sign: f64) -> Result<(Point, Linearised), String> {
+    let mut first = point(fam, sh, start, 0.0).map_err(|e| format!("the start's multipliers: {e}"))?;
+    first.special = Some(Special::Start);
+    let n = start.orbit.xs.len() * start.lin.dim + 1;
+    let mut e_p = vec![0.0; n];
+    e_p[n - 1] = sign;
+    let lin = match start.lin.dp {
+        Some(_) => start.lin.clone(),
+        None => super::shooting::linearise(fam, sh, &start.orbit, true).map_err(|e| format!("at the start: {e}"))?,
+    };
+    let t = tangent(&lin, &e_p).ok_or("the start's tangent cannot be had (a singular Jacobian)")?;
+    first.tangent = Some(t);
+    Ok((first, lin))
+}
+
+/// The start of a branch again from the guess it was converged from: Newton at fixed p
+/// from the orbit through `x` at `p`, then the start's point and tangent, as [`from_guess`]
+/// makes them (so a stored start can be re-derived bit for bit).
+pub fn start_again<F: Family>(fam: &F, sh: &Shooting, p: f64, x: &State, sign: f64, set: &Newton) -> Result<Point, String> {
+    let g = super::shooting::guess(fam, sh, p, x).map_err(|e| e.to_string())?;
+    let c = newton(fam, sh, g, None, set).map_err(|e| e.to_string())?;
+    start_point(fam, sh, &c, sign).map(|(p, _)| p)
+}
+
+/// A point again from its base: the predictor at arclength `s` from `base` along the
+/// base's tangent, corrected on its hyperplane, with its multipliers, response, switches
+/// and (when `with_tangent`) its tangent, as the branch made it. `base` must hold a
+/// tangent. A stored point re-derived this way is the same bits.
+pub fn point_again<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    base: &Point,
+    s: f64,
+    ds: f64,
+    with_tangent: bool,
+    set: &Newton,
+) -> Result<Point, String> {
+    let t = base.tangent.as_ref().ok_or("the base point holds no tangent")?;
+    let d = (t.len() - 1) / base.xs.len().max(1);
+    let z = pack(&Orbit { p: base.p, xs: base.xs.clone() }, d);
+    let c = corrected(fam, sh, &z, t, s, set, d).map_err(|e| e.to_string())?;
+    let mut pt = point(fam, sh, &c, ds).map_err(|e| e.to_string())?;
+    if with_tangent {
+        pt.tangent = Some(tangent(&c.lin, t).ok_or("the tangent cannot be had (a singular Jacobian)")?);
+    }
+    pt.s = s;
+    Ok(pt)
 }
 
 /// The point at arclength `s` from `z0` along `t` (a predictor there, corrected on the
@@ -272,27 +334,16 @@ pub fn follow_with<F: Family>(
     let d = start.lin.dim;
     let n = start.orbit.xs.len() * d + 1;
     let mut points = Vec::new();
-    let mut first = match point(fam, sh, &start, 0.0) {
-        Ok(p) => p,
-        Err(e) => return Branch { shooting: *sh, points, end: format!("the start's multipliers: {e}") },
+    let first = match start_point(fam, sh, &start, sign) {
+        Ok((p, _)) => p,
+        Err(end) => return Branch { shooting: *sh, points, end },
     };
-    first.special = Some(Special::Start);
+    let mut t = first.tangent.clone().expect("a start holds its tangent");
     progress(&first);
     points.push(first);
+    // the point later points are corrected from
+    let mut base = 0usize;
     let mut outcome_rate: Option<f64> = None;
-    // the start's tangent: oriented along the parameter
-    let mut e_p = vec![0.0; n];
-    e_p[n - 1] = sign;
-    let mut lin = start.lin.clone();
-    if lin.dp.is_none() {
-        match super::shooting::linearise(fam, sh, &start.orbit, true) {
-            Ok(l) => lin = l,
-            Err(e) => return Branch { shooting: *sh, points, end: format!("at the start: {e}") },
-        }
-    }
-    let Some(mut t) = tangent(&lin, &e_p) else {
-        return Branch { shooting: *sh, points, end: "the start's tangent cannot be had (a singular Jacobian)".into() };
-    };
     let mut z = pack(&start.orbit, d);
     let mut ds = set.ds;
     let end = loop {
@@ -317,6 +368,9 @@ pub fn follow_with<F: Family>(
             Ok(p) => p,
             Err(e) => break format!("{e} (p = {:.9})", c.orbit.p),
         };
+        pt.base = Some(base);
+        pt.s = ds;
+        pt.tangent = Some(t_new.clone());
         // special points between prev and pt
         let (ta, tb) = (tests(&prev.multipliers), tests(&pt.multipliers));
         let mut found = Vec::new();
@@ -328,10 +382,14 @@ pub fn follow_with<F: Family>(
             }
             // located, or (when a corrector of the location fails) the far point of the
             // bracket, its p_err the bracket: never dropped
-            let located = locate(fam, sh, &z, &t, (ta[which], ds, tb[which]), which, set, d)
-                .and_then(|(lc, err)| Ok((point(fam, sh, &lc, ds)?, err, arc_dot(&pack(&lc.orbit, d), &t, d))));
+            let located = locate(fam, sh, &z, &t, (ta[which], ds, tb[which]), which, set, d).and_then(|(lc, err, s)| {
+                let mut sp = point(fam, sh, &lc, ds)?;
+                sp.s = s;
+                Ok((sp, err, arc_dot(&pack(&lc.orbit, d), &t, d)))
+            });
             let fell_back = located.is_err();
             let (mut sp, err, at) = located.unwrap_or_else(|_| (pt.clone(), (pt.p - prev.p).abs(), ds));
+            sp.base = Some(base);
             let kind = match which {
                 0 if (t[n - 1] < 0.0) != (t_new[n - 1] < 0.0) => Some(Special::Fold),
                 0 => Some(Special::BranchPoint),
@@ -366,7 +424,10 @@ pub fn follow_with<F: Family>(
                 (spectral_radius(&pt.multipliers).ln() - spectral_radius(&prev.multipliers).ln()).abs() > std::f64::consts::LN_10;
             if a.count != b.count && felt {
                 match graze(fam, sh, &z, &t, ds, a.count, set, d) {
-                    Some(g) => found.push((arc_dot(&pack(&Orbit { p: g.p, xs: g.xs.clone() }, d), &t, d), g)),
+                    Some(mut g) => {
+                        g.base = Some(base);
+                        found.push((arc_dot(&pack(&Orbit { p: g.p, xs: g.xs.clone() }, d), &t, d), g))
+                    }
                     // a corrector of the bisection failed: the far point, to the bracket
                     None => mark = mark.or(Some((Special::Grazing, (pt.p - prev.p).abs()))),
                 }
@@ -401,6 +462,7 @@ pub fn follow_with<F: Family>(
         }
         progress(&pt);
         points.push(pt);
+        base = points.len() - 1;
         if leaving {
             break format!("left the range [{}, {}] at p = {p:.9}", set.p_min, set.p_max);
         }

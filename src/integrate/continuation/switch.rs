@@ -68,3 +68,29 @@ pub fn switch_at_doubling<F: Family>(
     }
     Err(format!("no doubled orbit near the period doubling at p = {:.9} ({})", pd.p, tried.join("; ")))
 }
+
+/// The direction a switched branch is followed in: away from its doubling at
+/// `p_doubling` (the side its Newton converged on, at `p`).
+pub fn away(p: f64, p_doubling: f64) -> f64 {
+    if p >= p_doubling {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// The doubled branch's start again from the period doubling it was switched at:
+/// [`switch_at_doubling`], then the start's point and tangent (oriented [`away`] from the
+/// doubling) as [`super::follow`] makes them, so a stored start of a switched branch is
+/// re-derived bit for bit.
+pub fn switched_again<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    pd: &Point,
+    delta: f64,
+    set: &Newton,
+) -> Result<(Shooting, Point), String> {
+    let (doubled, c) = switch_at_doubling(fam, sh, pd, delta, set)?;
+    let (p, _) = super::start_point(fam, &doubled, &c, away(c.orbit.p, pd.p))?;
+    Ok((doubled, p))
+}
