@@ -98,6 +98,7 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     }
     motion_counts(&b);
     transition_counts(&rd);
+    branch_summary(&rd);
     let runs_schema = gearsweep::store::schema::table("runs").expect("runs is declared");
     for col in [
         "top_lyapunov",
@@ -158,4 +159,51 @@ fn transition_counts(rd: &gearsweep::store::dir::ResultsDir) {
         if list.is_empty() { "none".to_string() } else { list.join(", ") },
         sh(&rd.path().display().to_string())
     );
+}
+
+/// Branches listed at most.
+const BRANCHES_SHOWN: usize = 20;
+
+/// `[continue]`: each branch's range, stable and unstable points, located special points
+/// and why it ended, from branches.parquet.
+fn branch_summary(rd: &gearsweep::store::dir::ResultsDir) {
+    use gearsweep::integrate::continuation::Special;
+    let Ok((b, _)) = gearsweep::store::read_parquet(&rd.table("branches")) else { return };
+    let Ok(rows) = gearsweep::store::branches::read(&b) else { return };
+    let mut by = std::collections::BTreeMap::<(u64, u32), Vec<&gearsweep::store::branches::BranchRow>>::new();
+    for r in &rows {
+        by.entry((r.job_id, r.branch)).or_default().push(r);
+    }
+    println!(
+        "branches  {} branches, {} points; gearsweep plot {} --kind branches draws them",
+        by.len(),
+        rows.len(),
+        sh(&rd.path().display().to_string())
+    );
+    for ((job, br), rs) in by.iter().take(BRANCHES_SHOWN) {
+        let pts: Vec<_> = rs.iter().filter_map(|r| r.point.as_ref()).collect();
+        let name = &rs[0].parameter;
+        let period = rs[0].shooting.map_or(String::new(), |s| format!(", {} T̄", s.periods));
+        let from = rs[0].parent.map_or(String::new(), |(b, p)| format!(", switched at branch {b} point {p}"));
+        let end = rs.last().and_then(|r| r.end.clone()).unwrap_or_default();
+        if pts.is_empty() {
+            println!("  job {job} branch {br}{period}: no point ({end})");
+            continue;
+        }
+        let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.p), h.max(p.p)));
+        let unstable = pts.iter().filter(|p| p.unstable() > 0).count();
+        let special: Vec<String> = pts
+            .iter()
+            .filter(|p| !matches!(p.special, None | Some(Special::Start) | Some(Special::End)))
+            .map(|p| format!("{} at {:.9} ± {:.0e}", p.special.map_or("", |k| k.as_str()), p.p, p.p_err.unwrap_or(f64::NAN)))
+            .collect();
+        println!(
+            "  job {job} branch {br}{period}{from}: {name} {lo:.6} … {hi:.6}, {} points ({unstable} unstable){}; ended: {end}",
+            pts.len(),
+            if special.is_empty() { String::new() } else { format!("; {}", special.join(", ")) }
+        );
+    }
+    if by.len() > BRANCHES_SHOWN {
+        println!("  … and {} more branches", by.len() - BRANCHES_SHOWN);
+    }
 }

@@ -15,6 +15,8 @@ pub enum Mark {
     Points,
     Lines,
     LinesPoints,
+    /// a dashed line (an unstable part of a branch)
+    Dashed,
 }
 
 #[derive(Debug, Clone)]
@@ -272,6 +274,7 @@ where
                 let w = if s.points.len() > 2000 { 1 } else { 2 };
                 chart.draw_series(LineSeries::new(pts, c.stroke_width(w))).map_err(e)?
             }
+            Mark::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 6, c.stroke_width(2))).map_err(e)?,
             Mark::LinesPoints => {
                 chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2))).map_err(e)?;
                 chart.draw_series(pts.map(|q| Circle::new(q, r.max(3), c.filled()))).map_err(e)?

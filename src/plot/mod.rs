@@ -4,6 +4,7 @@
 //! 3-D spectrum; `map`: state maps; `curves`: lines, tables, mesh, wear, backlash), which
 //! read the tables through `data` and draw through `draw` in the colours of `style`.
 
+mod branches;
 mod curves;
 pub mod data;
 pub mod draw;
@@ -47,6 +48,8 @@ pub enum Kind {
     Table,
     /// a state map over two grid axes (--x, --y), cells coloured by --color (motion, or a runs column)
     Map,
+    /// [continue]'s branches over their parameter (--y response, mu_max, xh, wear_initial_max_um): stable solid, unstable dashed, special points marked, the sweep's rms_xh beneath
+    Branches,
 }
 
 impl Kind {
@@ -63,6 +66,7 @@ impl Kind {
             Kind::Backlash => "backlash",
             Kind::Table => "table",
             Kind::Map => "map",
+            Kind::Branches => "branches",
         }
     }
 }
@@ -255,6 +259,7 @@ impl Ctx<'_> {
             Kind::Mesh => ctx.over_phase("mesh_force_N")?,
             Kind::Backlash => ctx.backlash()?,
             Kind::Map => ctx.map()?,
+            Kind::Branches => ctx.branches()?,
             Kind::Table => unreachable!("handled above"),
         })
     }

@@ -78,3 +78,16 @@ pub const REST: Rgb = (200, 200, 200);
 pub const NONE: Rgb = (40, 40, 40);
 /// A row without a sweep direction on a hysteresis line.
 pub const NO_DIRECTION: Rgb = (120, 120, 120);
+
+/// The marker colour of a continuation's special point (the `special` column): a fold, a
+/// period doubling and a Neimark–Sacker point in their transition kinds' colours.
+pub fn special_color(special: &str) -> Rgb {
+    match special {
+        "fold" => kind_color(Kind::Fold),
+        "period_doubling" => kind_color(Kind::PeriodDoubling),
+        "neimark_sacker" => kind_color(Kind::NeimarkSacker),
+        "branch_point" => (0, 60, 140),
+        "grazing" => (110, 70, 0),
+        _ => (127, 127, 127),
+    }
+}

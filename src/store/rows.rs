@@ -36,7 +36,7 @@ impl Default for TableRows {
 }
 
 /// A tangent's norm over the arclength's entries: the section's 18 and the parameter.
-fn arc_norm(t: &[f64]) -> f64 {
+pub fn arc_norm(t: &[f64]) -> f64 {
     let n = t.len();
     (t[..N_STATE.min(n - 1)].iter().map(|v| v * v).sum::<f64>() + t[n - 1] * t[n - 1]).sqrt()
 }

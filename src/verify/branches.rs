@@ -158,7 +158,10 @@ pub(super) fn check(
         };
         let again = point_of(&job, r, job.continuation.as_ref().unwrap_or(&cont.job), &sh, lineage, stored)?;
         same_bits(stored, &again)?;
-        Ok(stored.special.is_some())
+        Ok(!matches!(
+            stored.special,
+            None | Some(crate::integrate::continuation::Special::Start) | Some(crate::integrate::continuation::Special::End)
+        ))
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
     let results: Vec<Result<bool, String>> = match &pool {
@@ -181,7 +184,7 @@ pub(super) fn check(
     let total: usize = branches.values().map(Vec::len).sum();
     out.values += work.len() as u64;
     format!(
-        "branches {starts} starts re-run; {} of {total} points re-derived from their bases ({special} special){}",
+        "branches  {starts} starts re-run; {} of {total} points re-derived from their bases ({special} located){}",
         work.len(),
         if results.iter().all(Result::is_ok) { " bit for bit" } else { "; NOT ALL the same" }
     )

@@ -15,18 +15,23 @@
 //!   the manifest's status counts and panics against the rows; each table's metadata
 //!   equal to the manifest's;
 //! - what a whole run derives from its rows (`bifurcations.parquet`, a basin map's
-//!   `attractor` column), derived again and compared bit for bit.
+//!   `attractor` column), derived again and compared bit for bit;
+//! - `[continue]`'s `branches.parquet`: the plan's continued jobs and no others, each
+//!   branch its points in order from a start, each corrected from an earlier point that
+//!   keeps a tangent, and the columns stated twice in agreement.
 //!
 //! Every claim is a comparison with the plan and the manifest, never with what happens
 //! to be there. This file runs the steps in order; `files` checks the files, `levels`
-//! re-plans `[refine]`'s levels, `rows` the rows, `derived` the derived tables, `found` holds what they report.
+//! re-plans `[refine]`'s levels, `rows` the rows, `derived` the derived tables, `branches` the branches, `found` holds what they report.
 
+mod branches;
 mod derived;
 mod files;
 mod found;
 mod levels;
 mod rows;
 
+use branches::check_branches;
 use derived::check_derived;
 use files::check_files;
 pub use files::{hash_file, is_figure};
@@ -90,6 +95,7 @@ pub fn check_dir(dir: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Checked, 
         let Some((plan, units)) = checked_levels(dir, plan, shard, &mut c) else { return Ok(c) };
         check_rows(dir, &plan, shard, units, &mut c, stop)?;
         check_derived(&ResultsDir::new(dir), &plan, &mut c);
+        check_branches(&ResultsDir::new(dir), &plan, &mut c);
         // a shard of a level after the grid cannot re-plan its points without its base
         if !matches!(c.manifest.level, Some(k) if k > 0) {
             c.plan = Some(plan);
