@@ -122,7 +122,7 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
             if r.shooting.is_some_and(|sh| p.xs.len() as u64 != sh.segments) {
                 problems.push(format!("{}: xs holds {} segment starts, the shooting {:?}", at(i), p.xs.len(), r.shooting));
             }
-            let x0 = p.xs.first().map_or(true, |x| x.iter().zip(&p.x).all(|(a, b)| a.to_bits() == b.to_bits()));
+            let x0 = p.xs.first().is_none_or(|x| x.iter().zip(&p.x).all(|(a, b)| a.to_bits() == b.to_bits()));
             if !x0 {
                 problems.push(format!("{}: the state columns are not the first segment's start in xs", at(i)));
             }
@@ -146,10 +146,11 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
                 let tn = p.tangent.as_ref().map(|t| crate::store::rows::arc_norm(t));
                 let same = |a: Option<f64>, b: Option<f64>| a.map(f64::to_bits) == b.map(f64::to_bits);
                 let got = |a: &arrow_array::Float64Array| arrow_array::Array::is_valid(a, i).then(|| a.value(i));
-                if !(arrow_array::Array::is_valid(unstable, i) && unstable.value(i) == n_out)
-                    || !same(got(mu_max), lead)
-                    || !same(got(norm), tn)
-                {
+                let agree = arrow_array::Array::is_valid(unstable, i)
+                    && unstable.value(i) == n_out
+                    && same(got(mu_max), lead)
+                    && same(got(norm), tn);
+                if !agree {
                     problems.push(format!(
                         "job {} branch {} point {:?}: unstable, mu_max or tangent_norm is not what its multipliers and tangent give",
                         r.job_id, r.branch, r.index
