@@ -92,6 +92,7 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     job.run.sample_period = cal;
     job.run.sample_average = 1;
     job.system = gearsweep::job::System::I;
+    job.continuation = None;
     let copies = kernel.map_or(1, |k| k.width());
     let jobs = vec![job; copies];
     let t = std::time::Instant::now();
@@ -122,4 +123,11 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         if threads == 1 { "" } else { "s" },
         describe(kernel)
     );
+    if let Some(c) = &s.continuation {
+        let branches = (0..plan.count).filter(|&id| plan.continuation(id).is_some()).count();
+        println!(
+            "continue  {branches} branches in {} over [{}, {}], up to {} points each; not in the estimate: a point costs a few Newton linearisations of the orbit's map (its period times 19 tangents, on the pool with segments = {})",
+            c.job.parameter, c.job.settings.p_min, c.job.settings.p_max, c.job.settings.max_points, c.job.segments
+        );
+    }
 }

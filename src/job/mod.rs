@@ -124,7 +124,7 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     if job.outputs.floquet && res.status == Status::Ok && res.motion.motion == Motion::Periodic {
         floquet(&mut run, job, forcing, &mut res).await;
     }
-    if let Some(c) = &job.continuation {
+    if let Some(c) = job.continuation.as_ref().filter(|_| job.system == System::II) {
         // the branches start from the orbit the run ended on; a cancel before they are
         // whole makes the job interrupted (it runs again on resume)
         match branch::continue_job(job, &res, c, cancel) {

@@ -7,6 +7,7 @@
 mod common;
 
 mod bad_input;
+mod branches;
 mod cli;
 mod continuation;
 mod convergence;

@@ -343,6 +343,32 @@ fn a_branch_is_the_same_bits_on_one_thread_and_on_two_issue_39() {
 }
 
 #[test]
+fn every_point_is_rederived_from_its_base_bit_for_bit_issue_39() {
+    // the hardening Duffing branch through both folds: each point again from what it
+    // keeps (its base's state and tangent, its arclength), located folds included
+    use gearsweep::integrate::continuation::{point_again, start_again};
+    use gearsweep::store::branches::same_bits;
+    let sh = Shooting::new(0, 1, 1).unwrap();
+    let x = settle(&Hardening, 1.0, [0.0, 0.0], 400);
+    let set = settings(0.8, 2.2, 0.02, 0.1);
+    let b = from_guess(&Hardening, &sh, 1.0, &x, 1.0, &set).unwrap();
+    let folds = b.points.iter().filter(|p| p.special == Some(Special::Fold)).count();
+    assert_eq!(folds, 2, "{}", describe(&b));
+    let start = start_again(&Hardening, &sh, 1.0, &x, 1.0, &set.newton).unwrap();
+    same_bits(&b.points[0], &start).unwrap();
+    for (i, p) in b.points.iter().enumerate().skip(1) {
+        let base = &b.points[p.base.expect("a point after the start has a base")];
+        assert!(p.base.unwrap() < i && base.tangent.is_some());
+        let again = point_again(&Hardening, &sh, base, p.s, p.ds, p.tangent.is_some(), &set.newton).unwrap();
+        same_bits(p, &again).unwrap_or_else(|e| panic!("point {i} ({:?}): {e}", p.special));
+    }
+    // and a changed arclength is seen
+    let p = &b.points[3];
+    let off = point_again(&Hardening, &sh, &b.points[p.base.unwrap()], p.s * (1.0 + 1e-9), p.ds, true, &set.newton).unwrap();
+    assert!(same_bits(p, &off).is_err());
+}
+
+#[test]
 fn newton_says_why_it_fails_issue_39() {
     // no orbit near a guess far out (the state diverges), and a segments count that does
     // not divide the period
