@@ -4,6 +4,7 @@
 //! branch's start is re-derived by switching at its parent's stored doubling again.
 
 use super::{Outcome, MAX_SHOWN};
+use crate::integrate::continuation::Special;
 use crate::job::branch::{point_of, Lineage};
 use crate::job::JobResult;
 use crate::store::branches::{read, same_bits, BranchRow};
@@ -28,7 +29,7 @@ pub(super) fn starts_only(plan: &Plan) -> Plan {
 pub const DRAWN_PER_BRANCH: usize = 3;
 
 /// The stored rows of one job's branches by branch, in point order.
-fn by_branch(rows: Vec<BranchRow>) -> BTreeMap<(u64, u32), Vec<BranchRow>> {
+fn by_branch(rows: Vec<BranchRow>) -> Branches {
     let mut m: BTreeMap<(u64, u32), Vec<BranchRow>> = BTreeMap::new();
     for r in rows {
         m.entry((r.job_id, r.branch)).or_default().push(r);
@@ -36,10 +37,105 @@ fn by_branch(rows: Vec<BranchRow>) -> BTreeMap<(u64, u32), Vec<BranchRow>> {
     m
 }
 
+type Branches = BTreeMap<(u64, u32), Vec<BranchRow>>;
+
+/// Counts a difference and keeps its message while fewer than [`MAX_SHOWN`] are kept.
+fn problem(out: &mut Outcome, p: String) {
+    out.differences += 1;
+    if out.differences <= MAX_SHOWN as u64 {
+        out.problems.push(p);
+    }
+}
+
+/// Branch 0 of job `r` as its re-run made it (its start, or why it has none) against the
+/// stored rows `rows`.
+fn compare_start(r: &JobResult, rows: &[BranchRow], out: &mut Outcome) {
+    let Some(again) = r.branches.first() else { return };
+    match (again.points.first(), rows.first().and_then(|r| r.point.as_ref())) {
+        (None, None) => {
+            if rows[0].end.as_deref() != Some(again.end.as_str()) {
+                problem(
+                    out,
+                    format!(
+                        "branches.parquet: job {} branch 0 has no point: stored {:?}, re-run {:?}",
+                        r.job_id, rows[0].end, again.end
+                    ),
+                );
+            }
+        }
+        (Some(a), Some(s)) => {
+            if let Err(e) = same_bits(s, a) {
+                problem(out, format!("branches.parquet: job {} branch 0 start: {e} from the re-run's", r.job_id));
+            }
+            if rows[0].shooting != again.shooting {
+                problem(out, format!("branches.parquet: job {} branch 0: the shooting differs from the re-run's", r.job_id));
+            }
+        }
+        (a, _) => problem(
+            out,
+            format!(
+                "branches.parquet: job {} branch 0: {} stored, the re-run {}",
+                r.job_id,
+                if a.is_some() { "no start" } else { "a start" },
+                if a.is_some() { "converges".to_string() } else { format!("does not ({})", again.end) }
+            ),
+        ),
+    }
+}
+
+/// The points of one branch `b` to re-derive: all but branch 0's start with `all`, else
+/// its special points, its last, a switched branch's start and [`DRAWN_PER_BRANCH`]
+/// drawn regular ones.
+fn pick(rows: &[BranchRow], b: u32, all: bool, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<usize> {
+    let n = rows.len();
+    let mut pick: Vec<usize> = (0..n)
+        .filter(|&i| {
+            let p = rows[i].point.as_ref();
+            all || i + 1 == n || p.is_some_and(|p| p.special.is_some()) || (b > 0 && i == 0)
+        })
+        .filter(|&i| !(b == 0 && i == 0) && rows[i].point.is_some())
+        .collect();
+    if !all {
+        let mut regular: Vec<usize> = (1..n).filter(|i| !pick.contains(i) && rows[*i].point.is_some()).collect();
+        for _ in 0..DRAWN_PER_BRANCH.min(regular.len()) {
+            let k = (rng.next_u64() % regular.len() as u64) as usize;
+            pick.push(regular.swap_remove(k));
+        }
+        pick.sort_unstable();
+    }
+    pick
+}
+
+/// Re-derives point `i` of job `r`'s branch `b` from what the stored rows keep; whether
+/// it is a located point.
+fn derive(plan: &Plan, branches: &Branches, (r, b, i): (&JobResult, u32, usize)) -> Result<bool, String> {
+    let job = plan.job(r.job_id);
+    let cont = job.continuation.as_ref().ok_or("the plan continues no branch from this job")?;
+    let rows = &branches[&(r.job_id, b)];
+    let row = &rows[i];
+    let stored = row.point.as_ref().expect("picked rows hold points");
+    let sh = row.shooting.ok_or("a point without its shooting")?;
+    let lineage = match (stored.base, row.parent) {
+        (Some(base), _) => {
+            let bp = rows.get(base).and_then(|r| r.point.as_ref()).ok_or(format!("its base {base} is not a stored point"))?;
+            Lineage::From(bp)
+        }
+        (None, Some((pb, pp))) => {
+            let parent = branches.get(&(r.job_id, pb)).ok_or(format!("its parent branch {pb} is not stored"))?;
+            let prow = parent.get(pp as usize).ok_or(format!("its parent point {pp} is not stored"))?;
+            let doubling = prow.point.as_ref().ok_or("its parent point holds no orbit")?;
+            Lineage::Switched { doubling, parent: prow.shooting.ok_or("its parent holds no shooting")? }
+        }
+        (None, None) => return Err("a point after the start with no base".into()),
+    };
+    let again = point_of(&job, r, cont, &sh, lineage, stored)?;
+    same_bits(stored, &again)?;
+    Ok(!matches!(stored.special, None | Some(Special::Start) | Some(Special::End)))
+}
+
 /// Checks the branches of the re-run jobs `results` against `stored` (the stored rows of
-/// those jobs): every start against the re-run's, then the sampled points re-derived.
-/// Returns the summary line.
-#[allow(clippy::too_many_arguments)]
+/// those jobs): every start against the re-run's, then the sampled points re-derived
+/// (on `threads` threads). Returns the summary line.
 pub(super) fn check(
     plan: &Plan,
     results: &[JobResult],
@@ -49,7 +145,9 @@ pub(super) fn check(
     threads: usize,
     out: &mut Outcome,
 ) -> String {
-    let Some(cont) = plan.spec.continuation.as_ref() else { return String::new() };
+    if plan.spec.continuation.is_none() {
+        return String::new();
+    }
     let rows = match stored.map(read).transpose() {
         Ok(r) => r.unwrap_or_default(),
         Err(e) => {
@@ -57,20 +155,12 @@ pub(super) fn check(
             return String::new();
         }
     };
-    let problem = |out: &mut Outcome, p: String| {
-        out.differences += 1;
-        if out.differences <= MAX_SHOWN as u64 {
-            out.problems.push(p);
-        }
-    };
     let branches = by_branch(rows);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    // (job, branch, point) to re-derive, with the job's result
     let mut work: Vec<(&JobResult, u32, usize)> = Vec::new();
     let mut starts = 0;
     for r in results {
-        let job = plan.job(r.job_id);
-        let Some(_) = job.continuation.as_ref() else {
+        if plan.job(r.job_id).continuation.is_none() {
             if branches.keys().any(|k| k.0 == r.job_id) {
                 problem(
                     out,
@@ -78,103 +168,29 @@ pub(super) fn check(
                 );
             }
             continue;
-        };
-        // branch 0 as the re-run made it (its start, or why it has none)
-        let Some(again) = r.branches.first() else { continue };
+        }
         let Some(rows) = branches.get(&(r.job_id, 0)) else {
             problem(out, format!("branches.parquet: job {} has no branch rows; its re-run has a branch", r.job_id));
             continue;
         };
         starts += 1;
-        match (again.points.first(), rows.first().and_then(|r| r.point.as_ref())) {
-            (None, None) => {
-                if rows[0].end.as_deref() != Some(again.end.as_str()) {
-                    problem(
-                        out,
-                        format!(
-                            "branches.parquet: job {} branch 0 has no point: stored {:?}, re-run {:?}",
-                            r.job_id, rows[0].end, again.end
-                        ),
-                    );
-                }
-            }
-            (Some(a), Some(s)) => {
-                if let Err(e) = same_bits(s, a) {
-                    problem(out, format!("branches.parquet: job {} branch 0 start: {e} from the re-run's", r.job_id));
-                }
-                if rows[0].shooting != again.shooting {
-                    problem(out, format!("branches.parquet: job {} branch 0: the shooting differs from the re-run's", r.job_id));
-                }
-            }
-            (a, _) => problem(
-                out,
-                format!(
-                    "branches.parquet: job {} branch 0: {} stored, the re-run {}",
-                    r.job_id,
-                    if a.is_some() { "no start" } else { "a start" },
-                    if a.is_some() { "converges".to_string() } else { format!("does not ({})", again.end) }
-                ),
-            ),
-        }
+        compare_start(r, rows, out);
         for ((_, b), rows) in branches.range((r.job_id, 0)..=(r.job_id, u32::MAX)) {
-            let n = rows.len();
-            let mut pick: Vec<usize> = (0..n)
-                .filter(|&i| {
-                    let p = rows[i].point.as_ref();
-                    all || i + 1 == n || p.is_some_and(|p| p.special.is_some()) || (*b > 0 && i == 0)
-                })
-                .filter(|&i| !(*b == 0 && i == 0) && rows[i].point.is_some())
-                .collect();
-            if !all {
-                let regular: Vec<usize> = (1..n).filter(|i| !pick.contains(i) && rows[*i].point.is_some()).collect();
-                let mut regular = regular;
-                for _ in 0..DRAWN_PER_BRANCH.min(regular.len()) {
-                    let k = (rng.next_u64() % regular.len() as u64) as usize;
-                    pick.push(regular.swap_remove(k));
-                }
-                pick.sort_unstable();
-            }
-            work.extend(pick.into_iter().map(|i| (r, *b, i)));
+            work.extend(pick(rows, *b, all, &mut rng).into_iter().map(|i| (r, *b, i)));
         }
     }
-    let derive = |&(r, b, i): &(&JobResult, u32, usize)| -> Result<bool, String> {
-        let job = plan.job(r.job_id);
-        let rows = &branches[&(r.job_id, b)];
-        let row = &rows[i];
-        let stored = row.point.as_ref().expect("picked rows hold points");
-        let sh = row.shooting.ok_or("a point without its shooting")?;
-        let lineage = match (stored.base, row.parent) {
-            (Some(base), _) => {
-                let bp = rows.get(base).and_then(|r| r.point.as_ref()).ok_or(format!("its base {base} is not a stored point"))?;
-                Lineage::From(bp)
-            }
-            (None, Some((pb, pp))) => {
-                let parent = branches.get(&(r.job_id, pb)).ok_or(format!("its parent branch {pb} is not stored"))?;
-                let prow = parent.get(pp as usize).ok_or(format!("its parent point {pp} is not stored"))?;
-                let doubling = prow.point.as_ref().ok_or("its parent point holds no orbit")?;
-                Lineage::Switched { doubling, parent: prow.shooting.ok_or("its parent holds no shooting")? }
-            }
-            (None, None) => return Err("a point after the start with no base".into()),
-        };
-        let again = point_of(&job, r, job.continuation.as_ref().unwrap_or(&cont.job), &sh, lineage, stored)?;
-        same_bits(stored, &again)?;
-        Ok(!matches!(
-            stored.special,
-            None | Some(crate::integrate::continuation::Special::Start) | Some(crate::integrate::continuation::Special::End)
-        ))
-    };
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
-    let results: Vec<Result<bool, String>> = match &pool {
+    let one = |&(r, b, i): &(&JobResult, u32, usize)| derive(plan, &branches, (r, b, i));
+    let results: Vec<Result<bool, String>> = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
         Ok(pool) => {
             use rayon::prelude::*;
-            pool.install(|| work.par_iter().map(derive).collect())
+            pool.install(|| work.par_iter().map(one).collect())
         }
-        Err(_) => work.iter().map(derive).collect(),
+        Err(_) => work.iter().map(one).collect(),
     };
-    let mut special = 0;
+    let mut located = 0;
     for ((r, b, i), res) in work.iter().zip(&results) {
         match res {
-            Ok(s) => special += usize::from(*s),
+            Ok(s) => located += usize::from(*s),
             Err(e) => problem(
                 out,
                 format!("branches.parquet: job {} branch {b} point {i}: {e} when re-derived from what its row keeps", r.job_id),
@@ -184,7 +200,7 @@ pub(super) fn check(
     let total: usize = branches.values().map(Vec::len).sum();
     out.values += work.len() as u64;
     format!(
-        "branches  {starts} starts re-run; {} of {total} points re-derived from their bases ({special} located){}",
+        "branches  {starts} starts re-run; {} of {total} points re-derived from their bases ({located} located){}",
         work.len(),
         if results.iter().all(Result::is_ok) { " bit for bit" } else { "; NOT ALL the same" }
     )

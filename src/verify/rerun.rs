@@ -283,20 +283,7 @@ pub(super) fn rerun_and_compare(
     for (schema, cols) in rows.iter() {
         let t = schema.name;
         if t == "branches" {
-            let stored = match rd.table(t).exists() {
-                false => None,
-                true => match stored_rows(&rd.table(t), &picked, &m.spec_hash) {
-                    Ok(b) => Some(b),
-                    Err(e) => {
-                        out.problems.push(format!("{t}.parquet: {e}"));
-                        continue;
-                    }
-                },
-            };
-            let line = super::branches::check(plan, &results, stored.as_ref(), want.is_none(), opts.seed, opts.threads, out);
-            if !line.is_empty() {
-                say(&line);
-            }
+            compare_branches(&rd, plan, &results, &picked, (m, opts, want.is_none()), out, say);
             continue;
         }
         let want = cols.batch().map_err(|e| VerifyError::Usage(format!("{t}: {e}")))?;
@@ -339,6 +326,33 @@ pub(super) fn rerun_and_compare(
     }
     say(&format!("compare   {}", summary.join("; ")));
     Ok(())
+}
+
+/// The branches of the re-run jobs against the stored ones ([`super::branches::check`]).
+fn compare_branches(
+    rd: &ResultsDir,
+    plan: &Plan,
+    results: &[JobResult],
+    picked: &BTreeSet<u64>,
+    (m, opts, all): (&Manifest, &VerifyOptions, bool),
+    out: &mut Outcome,
+    say: &mut dyn FnMut(&str),
+) {
+    let path = rd.table("branches");
+    let stored = match path.exists() {
+        false => None,
+        true => match stored_rows(&path, picked, &m.spec_hash) {
+            Ok(b) => Some(b),
+            Err(e) => {
+                out.problems.push(format!("branches.parquet: {e}"));
+                return;
+            }
+        },
+    };
+    let line = super::branches::check(plan, results, stored.as_ref(), all, opts.seed, opts.threads, out);
+    if !line.is_empty() {
+        say(&line);
+    }
 }
 
 fn rerun(

@@ -52,7 +52,11 @@ fn continue_table_errors_name_the_key_and_what_is_allowed_issue_39() {
         assert!(e.contains(want), "{cont}: wanted {want:?} in {e}");
     }
     let sys_i = d.join("sys_i.toml");
-    std::fs::write(&sys_i, GEAR.replace("system = \"II\"", "system = \"I\"") + "[continue]\nparameter = \"Omega\"\nrange = [1.8, 1.9]\n").unwrap();
+    std::fs::write(
+        &sys_i,
+        GEAR.replace("system = \"II\"", "system = \"I\"") + "[continue]\nparameter = \"Omega\"\nrange = [1.8, 1.9]\n",
+    )
+    .unwrap();
     let (c, _, e) = run(&["plan", sys_i.to_str().unwrap()]);
     assert_eq!(c, 2);
     assert!(e.contains("follows System II"), "{e}");
@@ -61,7 +65,8 @@ fn continue_table_errors_name_the_key_and_what_is_allowed_issue_39() {
 #[test]
 fn a_gear_branch_is_stored_checked_rederived_and_drawn_issue_39() {
     let d = tmp("continue-gear");
-    let s = spec(&d, "parameter = \"Omega\"\nrange = [1.80, 1.95]\nfrom = \"chain_end\"\nds = 0.005\nsegments = 2\nmax_points = 4");
+    let s =
+        spec(&d, "parameter = \"Omega\"\nrange = [1.80, 1.95]\nfrom = \"chain_end\"\nds = 0.005\nsegments = 2\nmax_points = 4");
     let out = d.join("out");
     let o = out.to_str().unwrap();
     let (c, so, e) = run(&["run", &s, "--out", o]);
@@ -83,6 +88,8 @@ fn a_gear_branch_is_stored_checked_rederived_and_drawn_issue_39() {
         assert_eq!(p.base, (i > 0).then(|| i - 1));
     }
     assert_eq!(rows[0].shooting.unwrap().periods, 256);
+    let declared: Vec<_> = gearsweep::store::schema::table("branches").unwrap().fields();
+    assert_eq!(b.schema().fields().iter().map(|f| f.as_ref().clone()).collect::<Vec<_>>(), declared);
     assert!(rows[3].end.as_deref().unwrap().contains("max_points = 4"), "{:?}", rows[3].end);
     let (c, so, e) = run(&["inspect", o]);
     assert_eq!(c, 0, "{so}{e}");
@@ -99,17 +106,17 @@ fn a_gear_branch_is_stored_checked_rederived_and_drawn_issue_39() {
     assert_eq!(c, 2);
     assert!(e.contains("response, mu_max, xh, wear_initial_max_um"), "{e}");
 
-    // a forged parameter value: the checksum re-stamped, the rows still in order; only
-    // re-deriving the points from their bases sees it
+    // a forged parameter value of the start: the checksum re-stamped, the rows still in
+    // order; only the re-run sees it
     let forged = d.join("forged");
     copy_dir(&out, &forged);
     let f = forged.to_str().unwrap();
-    rewrite_value(&forged, "branches", "p", 1, |p| if p > 1.86 { p + 1e-12 } else { p }, true);
+    rewrite_value(&forged, "branches", "p", 1, |p| p + 1e-12, true);
     let (c, so, _) = run(&["inspect", f]);
     assert_eq!(c, 0, "{so}");
     let (c, so, _) = run(&["verify", f]);
     assert_eq!(c, 1, "{so}");
-    assert!(so.contains("point 1: p differ when re-derived from what its row keeps"), "{so}");
+    assert!(so.contains("job 1 branch 0 start: p differ from the re-run's"), "{so}");
     // a column stated twice that disagrees: every reader refuses the directory
     let forged2 = d.join("forged2");
     copy_dir(&out, &forged2);

@@ -15,6 +15,9 @@ use crate::store::view::View;
 use crate::store::{job_ids, read_batches};
 use crate::sweep::plan::Plan;
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+type ByBranch<'a> = BTreeMap<(u64, u32), Vec<&'a BranchRow>>;
 
 /// At most this many problems of the table are listed.
 const SHOWN: usize = 10;
@@ -65,74 +68,112 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
             problems.push(format!("job {id}: branch rows, but the plan continues no branch from it"));
         }
     }
-    let (mut points, mut branches, mut special) = (0usize, 0usize, 0usize);
+    let mut branches = 0usize;
+    // (points, located points)
+    let mut counts = (0usize, 0usize);
     for (&(id, b), rs) in &by {
         branches += 1;
-        let at = |i: usize| format!("job {id} branch {b} row {i}");
-        if !jobs.contains(&id) {
-            problems.push(format!("job {id}: branch rows, but no runs row"));
-        }
-        if b > 0 && !by.contains_key(&(id, b - 1)) {
-            problems.push(format!("job {id}: branch {b} without branch {}", b - 1));
-        }
-        if rs.iter().any(|r| r.shooting != rs[0].shooting || r.parent != rs[0].parent || r.parameter != cont.job.parameter) {
-            problems.push(format!(
-                "job {id} branch {b}: its rows differ in shooting or parent, or follow another parameter than [continue]'s {}",
-                cont.job.parameter
-            ));
-        }
-        match (b, rs[0].parent) {
-            (0, Some(_)) => problems.push(format!("job {id} branch 0: names a parent (only switched branches have one)")),
-            (1.., None) => problems.push(format!("job {id} branch {b}: a switched branch without its parent")),
-            (_, Some((pb, pp))) => {
-                let parent = by.get(&(id, pb)).and_then(|p| p.get(pp as usize)).and_then(|r| r.point.as_ref());
-                if pb >= b || parent.is_none_or(|p| p.special != Some(Special::PeriodDoubling)) {
-                    problems
-                        .push(format!("job {id} branch {b}: its parent ({pb}, {pp}) is not an earlier branch's period doubling"));
-                }
-            }
-            _ => {}
-        }
-        let ends: Vec<usize> = (0..rs.len()).filter(|&i| rs[i].end.is_some()).collect();
-        if ends != [rs.len() - 1] {
-            problems.push(format!("job {id} branch {b}: the end reason must be on its last row alone (rows {ends:?} hold one)"));
-        }
-        if rs[0].point.is_none() {
-            if rs.len() != 1 || rs[0].index.is_some() {
-                problems.push(format!("job {id} branch {b}: a branch without points has one row, with no point index"));
-            }
-            continue;
-        }
-        for (i, r) in rs.iter().enumerate() {
-            let Some(p) = r.point.as_ref() else {
-                problems.push(format!("{}: a failed row inside a branch", at(i)));
-                continue;
-            };
-            points += 1;
-            special += usize::from(!matches!(p.special, None | Some(Special::Start) | Some(Special::End)));
-            if r.index != Some(i as u32) {
-                problems.push(format!("{}: point {:?}, not {i} (rows are a branch's points in order)", at(i), r.index));
-            }
-            match (i, p.base) {
-                (0, None) if p.special == Some(Special::Start) && p.tangent.is_some() => {}
-                (0, _) => problems.push(format!("{}: a branch starts with a start point, with its tangent and no base", at(i))),
-                (_, Some(base)) if base < i && rs[base].point.as_ref().is_some_and(|q| q.tangent.is_some()) => {}
-                (_, base) => problems.push(format!("{}: base {base:?} is not an earlier point with a tangent", at(i))),
-            }
-            if r.shooting.is_some_and(|sh| p.xs.len() as u64 != sh.segments) {
-                problems.push(format!("{}: xs holds {} segment starts, the shooting {:?}", at(i), p.xs.len(), r.shooting));
-            }
-            let x0 = p.xs.first().is_none_or(|x| x.iter().zip(&p.x).all(|(a, b)| a.to_bits() == b.to_bits()));
-            if !x0 {
-                problems.push(format!("{}: the state columns are not the first segment's start in xs", at(i)));
-            }
-            if p.tangent.as_ref().is_some_and(|t| t.len() != p.xs.len() * crate::model::N_STATE + 1) {
-                problems.push(format!("{}: the tangent's length is not that of (xs, p)", at(i)));
-            }
+        check_branch(id, b, rs, &by, &jobs, &cont.job.parameter, &mut counts, &mut problems);
+    }
+    stated_twice(&path, &mut problems);
+    if problems.is_empty() {
+        c.lines.push(format!(
+            "branches  {branches} branches of {} jobs, {} points ({} located); each from a start, corrected from an earlier point with a tangent, its end on its last row",
+            by.keys().map(|k| k.0).collect::<BTreeSet<_>>().len(),
+            counts.0,
+            counts.1
+        ));
+    } else {
+        let n = problems.len();
+        c.problems.extend(problems.into_iter().take(SHOWN).map(|p| format!("branches.parquet: {p}")));
+        if n > SHOWN {
+            c.problems.push(format!("branches.parquet: {} more problems", n - SHOWN));
         }
     }
+}
+
+/// One branch's rows: from a start, points in order, each corrected from an earlier point
+/// with a tangent, its parent a stored doubling, its end on its last row. `counts` adds
+/// its points and located points.
+#[allow(clippy::too_many_arguments)]
+fn check_branch(
+    id: u64,
+    b: u32,
+    rs: &[&BranchRow],
+    by: &ByBranch,
+    jobs: &BTreeSet<u64>,
+    parameter: &str,
+    counts: &mut (usize, usize),
+    problems: &mut Vec<String>,
+) {
+    let at = |i: usize| format!("job {id} branch {b} row {i}");
+    if !jobs.contains(&id) {
+        problems.push(format!("job {id}: branch rows, but no runs row"));
+    }
+    if b > 0 && !by.contains_key(&(id, b - 1)) {
+        problems.push(format!("job {id}: branch {b} without branch {}", b - 1));
+    }
+    if rs.iter().any(|r| r.shooting != rs[0].shooting || r.parent != rs[0].parent || r.parameter != parameter) {
+        problems.push(format!(
+            "job {id} branch {b}: its rows differ in shooting or parent, or follow another parameter than [continue]'s {}",
+            parameter
+        ));
+    }
+    match (b, rs[0].parent) {
+        (0, Some(_)) => problems.push(format!("job {id} branch 0: names a parent (only switched branches have one)")),
+        (1.., None) => problems.push(format!("job {id} branch {b}: a switched branch without its parent")),
+        (_, Some((pb, pp))) => {
+            let parent = by.get(&(id, pb)).and_then(|p| p.get(pp as usize)).and_then(|r| r.point.as_ref());
+            if pb >= b || parent.is_none_or(|p| p.special != Some(Special::PeriodDoubling)) {
+                problems.push(format!("job {id} branch {b}: its parent ({pb}, {pp}) is not an earlier branch's period doubling"));
+            }
+        }
+        _ => {}
+    }
+    let ends: Vec<usize> = (0..rs.len()).filter(|&i| rs[i].end.is_some()).collect();
+    if ends != [rs.len() - 1] {
+        problems.push(format!("job {id} branch {b}: the end reason must be on its last row alone (rows {ends:?} hold one)"));
+    }
+    if rs[0].point.is_none() {
+        if rs.len() != 1 || rs[0].index.is_some() {
+            problems.push(format!("job {id} branch {b}: a branch without points has one row, with no point index"));
+        }
+        return;
+    }
+    for (i, r) in rs.iter().enumerate() {
+        let Some(p) = r.point.as_ref() else {
+            problems.push(format!("{}: a failed row inside a branch", at(i)));
+            continue;
+        };
+        counts.0 += 1;
+        counts.1 += usize::from(!matches!(p.special, None | Some(Special::Start) | Some(Special::End)));
+        if r.index != Some(i as u32) {
+            problems.push(format!("{}: point {:?}, not {i} (rows are a branch's points in order)", at(i), r.index));
+        }
+        match (i, p.base) {
+            (0, None) if p.special == Some(Special::Start) && p.tangent.is_some() => {}
+            (0, _) => problems.push(format!("{}: a branch starts with a start point, with its tangent and no base", at(i))),
+            (_, Some(base)) if base < i && rs[base].point.as_ref().is_some_and(|q| q.tangent.is_some()) => {}
+            (_, base) => problems.push(format!("{}: base {base:?} is not an earlier point with a tangent", at(i))),
+        }
+        if r.shooting.is_some_and(|sh| p.xs.len() as u64 != sh.segments) {
+            problems.push(format!("{}: xs holds {} segment starts, the shooting {:?}", at(i), p.xs.len(), r.shooting));
+        }
+        let x0 = p.xs.first().is_none_or(|x| x.iter().zip(&p.x).all(|(a, b)| a.to_bits() == b.to_bits()));
+        if !x0 {
+            problems.push(format!("{}: the state columns are not the first segment's start in xs", at(i)));
+        }
+        if p.tangent.as_ref().is_some_and(|t| t.len() != p.xs.len() * crate::model::N_STATE + 1) {
+            problems.push(format!("{}: the tangent's length is not that of (xs, p)", at(i)));
+        }
+    }
+}
+
+/// The columns stated twice in a row (the stability and the leading multiplier from the
+/// multipliers, the tangent's norm from the tangent) agree bit for bit.
+fn stated_twice(path: &Path, problems: &mut Vec<String>) {
     // the columns derived from others, stated again in the row
-    if let Ok(batches) = read_batches(&path, 8192) {
+    if let Ok(batches) = read_batches(path, 8192) {
         for b in batches.flatten() {
             let v = View::new("branches", &b);
             let (Ok(unstable), Ok(mu_max), Ok(norm)) = (v.u32("unstable"), v.f64("mu_max"), v.f64("tangent_norm")) else {
@@ -157,18 +198,6 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
                     ));
                 }
             }
-        }
-    }
-    if problems.is_empty() {
-        c.lines.push(format!(
-            "branches  {branches} branches of {} jobs, {points} points ({special} located); each from a start, corrected from an earlier point with a tangent, its end on its last row",
-            by.keys().map(|k| k.0).collect::<BTreeSet<_>>().len()
-        ));
-    } else {
-        let n = problems.len();
-        c.problems.extend(problems.into_iter().take(SHOWN).map(|p| format!("branches.parquet: {p}")));
-        if n > SHOWN {
-            c.problems.push(format!("branches.parquet: {} more problems", n - SHOWN));
         }
     }
 }
