@@ -259,11 +259,65 @@ mod tests {
         let r = run_job(&job);
         let mut rows = TableRows::new();
         rows.push(&r, &job.params, &job.run).unwrap();
-        for (schema, cols) in rows.iter() {
+        // branches need a [continue] job: the next test fills them
+        for (schema, cols) in rows.iter().filter(|(s, _)| s.name != "branches") {
             assert!(cols.rows() > 0, "{} has no rows", schema.name);
             let b = cols.batch().unwrap();
             assert_eq!(b.num_columns(), schema.columns.len());
         }
+    }
+
+    /// A job's branches fill every declared column of `branches`: a point and a branch
+    /// without points.
+    #[test]
+    fn branches_fill_every_declared_column() {
+        use crate::integrate::continuation::{Point, Special};
+        use crate::integrate::shooting::{Shooting, Switches};
+        use crate::job::branch::JobBranch;
+        let mut r = JobResult::empty(3, System::II, [0.0; N_STATE]);
+        let pt = Point {
+            p: 1.5,
+            x: [0.1; N_STATE],
+            xs: vec![[0.1; N_STATE]],
+            multipliers: vec![(0.5, 0.1), (0.5, -0.1)],
+            response: 1.2,
+            switches: Some(Switches { count: 3, nearest: 1e-4 }),
+            outcome: Some(36.0),
+            special: Some(Special::Start),
+            p_err: None,
+            iterations: 1,
+            residual: 1e-15,
+            ds: 0.0,
+            base: None,
+            s: 0.0,
+            tangent: Some(vec![0.0; N_STATE + 1]),
+        };
+        let sh = Shooting::new(10, 256, 1).unwrap();
+        r.branches = vec![
+            JobBranch {
+                branch: 0,
+                parent: None,
+                parameter: "Omega".into(),
+                p0: 1.5,
+                shooting: Some(sh),
+                points: vec![pt],
+                end: "max_points = 1 reached".into(),
+            },
+            JobBranch {
+                branch: 1,
+                parent: Some((0, 0)),
+                parameter: "Omega".into(),
+                p0: 1.5,
+                shooting: None,
+                points: vec![],
+                end: "no orbit".into(),
+            },
+        ];
+        let mut rows = TableRows::new();
+        rows.push(&r, &Params::default(), &RunSettings::default()).unwrap();
+        let t = rows.get("branches");
+        assert_eq!(t.rows(), 2);
+        assert_eq!(t.batch().unwrap().num_columns(), schema::table("branches").unwrap().columns.len());
     }
 
     #[test]
