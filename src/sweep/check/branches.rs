@@ -14,8 +14,8 @@ use crate::store::dir::ResultsDir;
 use crate::store::view::View;
 use crate::store::{job_ids, read_batches};
 use crate::sweep::plan::Plan;
+use arrow_array::RecordBatch;
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
 
 type ByBranch<'a> = BTreeMap<(u64, u32), Vec<&'a BranchRow>>;
 
@@ -33,10 +33,14 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
         return;
     };
     let mut rows = Vec::new();
+    let mut problems = Vec::new();
     if path.exists() {
         let read_all = (|| -> Result<(), String> {
             for b in read_batches(&path, 8192).map_err(|e| e.message)? {
-                rows.extend(read(&b.map_err(|e| e.message)?)?);
+                let b = b.map_err(|e| e.message)?;
+                let batch_rows = read(&b)?;
+                stated_twice(&b, &batch_rows, &mut problems);
+                rows.extend(batch_rows);
             }
             Ok(())
         })();
@@ -53,7 +57,6 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
             }
         }
     }
-    let mut problems = Vec::new();
     let mut by: BTreeMap<(u64, u32), Vec<&BranchRow>> = BTreeMap::new();
     for r in &rows {
         by.entry((r.job_id, r.branch)).or_default().push(r);
@@ -75,7 +78,6 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
         branches += 1;
         check_branch(id, b, rs, &by, &jobs, &cont.job.parameter, &mut counts, &mut problems);
     }
-    stated_twice(&path, &mut problems);
     if problems.is_empty() {
         c.lines.push(format!(
             "branches  {branches} branches of {} jobs, {} points ({} located); each from a start, corrected from an earlier point with a tangent, its end on its last row",
@@ -171,33 +173,27 @@ fn check_branch(
 
 /// The columns stated twice in a row (the stability and the leading multiplier from the
 /// multipliers, the tangent's norm from the tangent) agree bit for bit.
-fn stated_twice(path: &Path, problems: &mut Vec<String>) {
-    // the columns derived from others, stated again in the row
-    if let Ok(batches) = read_batches(path, 8192) {
-        for b in batches.flatten() {
-            let v = View::new("branches", &b);
-            let (Ok(unstable), Ok(mu_max), Ok(norm)) = (v.u32("unstable"), v.f64("mu_max"), v.f64("tangent_norm")) else {
-                continue;
-            };
-            let Ok(rows) = read(&b) else { continue };
-            for (i, r) in rows.iter().enumerate() {
-                let Some(p) = r.point.as_ref() else { continue };
-                let n_out = p.unstable() as u32;
-                let lead = p.multipliers.first().map(|&m| modulus(m));
-                let tn = p.tangent.as_ref().map(|t| crate::store::rows::arc_norm(t));
-                let same = |a: Option<f64>, b: Option<f64>| a.map(f64::to_bits) == b.map(f64::to_bits);
-                let got = |a: &arrow_array::Float64Array| arrow_array::Array::is_valid(a, i).then(|| a.value(i));
-                let agree = arrow_array::Array::is_valid(unstable, i)
-                    && unstable.value(i) == n_out
-                    && same(got(mu_max), lead)
-                    && same(got(norm), tn);
-                if !agree {
-                    problems.push(format!(
-                        "job {} branch {} point {:?}: unstable, mu_max or tangent_norm is not what its multipliers and tangent give",
-                        r.job_id, r.branch, r.index
-                    ));
-                }
-            }
+fn stated_twice(b: &RecordBatch, rows: &[BranchRow], problems: &mut Vec<String>) {
+    let v = View::new("branches", b);
+    let (Ok(unstable), Ok(mu_max), Ok(norm)) = (v.u32("unstable"), v.f64("mu_max"), v.f64("tangent_norm")) else {
+        return;
+    };
+    for (i, r) in rows.iter().enumerate() {
+        let Some(p) = r.point.as_ref() else { continue };
+        let n_out = p.unstable() as u32;
+        let lead = p.multipliers.first().map(|&m| modulus(m));
+        let tn = p.tangent.as_ref().map(|t| crate::store::rows::arc_norm(t));
+        let same = |a: Option<f64>, b: Option<f64>| a.map(f64::to_bits) == b.map(f64::to_bits);
+        let got = |a: &arrow_array::Float64Array| arrow_array::Array::is_valid(a, i).then(|| a.value(i));
+        let agree = arrow_array::Array::is_valid(unstable, i)
+            && unstable.value(i) == n_out
+            && same(got(mu_max), lead)
+            && same(got(norm), tn);
+        if !agree {
+            problems.push(format!(
+                "job {} branch {} point {:?}: unstable, mu_max or tangent_norm is not what its multipliers and tangent give",
+                r.job_id, r.branch, r.index
+            ));
         }
     }
 }
