@@ -99,6 +99,7 @@ fn inspect(dir: &std::path::Path) -> Result<ExitCode, UsageError> {
     motion_counts(&b);
     transition_counts(&rd);
     branch_summary(&rd);
+    curve_summary(&rd);
     let runs_schema = gearsweep::store::schema::table("runs").expect("runs is declared");
     for col in [
         "top_lyapunov",
@@ -205,5 +206,52 @@ fn branch_summary(rd: &gearsweep::store::dir::ResultsDir) {
     }
     if by.len() > BRANCHES_SHOWN {
         println!("  … and {} more branches", by.len() - BRANCHES_SHOWN);
+    }
+}
+
+/// `[continue.curve]`: each curve's kind, its span in both parameters and why it ended,
+/// from curves.parquet.
+fn curve_summary(rd: &gearsweep::store::dir::ResultsDir) {
+    let Ok((b, _)) = gearsweep::store::read_parquet(&rd.table("curves")) else { return };
+    let Ok(rows) = gearsweep::store::curves::read(&b) else { return };
+    let mut by = std::collections::BTreeMap::<(u64, u32), Vec<&gearsweep::store::curves::CurveRow>>::new();
+    for r in &rows {
+        by.entry((r.job_id, r.curve)).or_default().push(r);
+    }
+    println!(
+        "curves    {} curves, {} points; gearsweep plot {} --kind curves draws them",
+        by.len(),
+        rows.iter().filter(|r| r.at.is_some()).count(),
+        sh(&rd.path().display().to_string())
+    );
+    for ((job, cv), rs) in by.iter().take(BRANCHES_SHOWN) {
+        let r0 = rs[0];
+        let end = rs.last().and_then(|r| r.end.clone()).unwrap_or_default();
+        let pts: Vec<_> = rs.iter().filter_map(|r| r.at.as_ref()).collect();
+        let (Some(a), Some(z)) = (pts.first(), pts.last()) else {
+            println!(
+                "  job {job} curve {cv} ({} of branch {} point {}): no point ({end})",
+                r0.kind.as_str(),
+                r0.branch,
+                r0.point
+            );
+            continue;
+        };
+        println!(
+            "  job {job} curve {cv}: the {} of branch {} point {} towards {} = {}: {} points, ({:.9}, {}) … ({:.9}, {}); ended: {end}",
+            r0.kind.as_str(),
+            r0.branch,
+            r0.point,
+            r0.parameter,
+            r0.towards,
+            pts.len(),
+            a.point.p,
+            a.p2,
+            z.point.p,
+            z.p2
+        );
+    }
+    if by.len() > BRANCHES_SHOWN {
+        println!("  … and {} more curves", by.len() - BRANCHES_SHOWN);
     }
 }

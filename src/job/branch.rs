@@ -30,6 +30,8 @@ pub struct Continuation {
     pub switch: u32,
     /// where a switched branch's Newton starts: this far past the doubling in the parameter
     pub switch_delta: f64,
+    /// `[continue.curve]`: the branches' folds and doublings followed in a second parameter
+    pub curve: Option<super::curve::TwoParameter>,
 }
 
 /// One followed branch of a job.

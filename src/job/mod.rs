@@ -4,6 +4,7 @@
 //! The types are in `types` (re-exported here), the recorder in `record`.
 
 pub mod branch;
+pub mod curve;
 pub mod orbit;
 mod record;
 mod types;
@@ -130,6 +131,12 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
         match branch::continue_job(job, &res, c, cancel) {
             Some(b) => res.branches = b,
             None => res.status = Status::Interrupted,
+        }
+        if let Some(t) = c.curve.as_ref().filter(|_| res.status != Status::Interrupted) {
+            match curve::curves_of(job, c, t, &res.branches, cancel) {
+                Some(cv) => res.curves = cv,
+                None => res.status = Status::Interrupted,
+            }
         }
     }
     if !job.outputs.poincare {

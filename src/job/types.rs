@@ -421,6 +421,8 @@ pub struct JobResult {
     pub trajectory: Vec<(u32, f64, State)>,
     /// `[continue]`: the job's branches (empty for a sweep job)
     pub branches: Vec<crate::job::branch::JobBranch>,
+    /// `[continue.curve]`: the two-parameter curves of the branches' special points
+    pub curves: Vec<crate::job::curve::JobCurve>,
     /// why the status is not `ok` where a stop τ does not say it (a panic's message,
     /// the reduction that is not finite), or why an `ok` row's motion is `unresolved`
     pub message: Option<String>,
@@ -484,6 +486,7 @@ impl JobResult {
             rounds: Vec::new(),
             trajectory: Vec::new(),
             branches: Vec::new(),
+            curves: Vec::new(),
             message: None,
             elapsed_s: 0.0,
         }

@@ -1,7 +1,8 @@
 //! `gearsweep plot DIR --kind KIND`: the paper's figure types from a results directory
 //! (PNG, or SVG by extension) and Markdown tables of a runs column. This module parses
 //! the request and hands it to the kind's module (`orbits`: phase, Poincaré, bifurcation,
-//! 3-D spectrum; `map`: state maps; `curves`: lines, tables, mesh, wear, backlash), which
+//! 3-D spectrum; `map`: state maps; `curves`: lines, tables, mesh, wear, backlash;
+//! `branches` and `two_parameter`: continuation), which
 //! read the tables through `data` and draw through `draw` in the colours of `style`.
 
 mod branches;
@@ -11,6 +12,7 @@ pub mod draw;
 mod map;
 mod orbits;
 pub mod style;
+mod two_parameter;
 
 pub(crate) use map::job_cells;
 
@@ -50,6 +52,8 @@ pub enum Kind {
     Map,
     /// [continue]'s branches over their parameter (--y response, mu_max, xh, wear_initial_max_um): stable solid, unstable dashed, special points marked, the sweep's rms_xh beneath
     Branches,
+    /// [continue.curve]'s two-parameter curves of folds and doublings: the branch's parameter across, the second up
+    Curves,
 }
 
 impl Kind {
@@ -67,6 +71,7 @@ impl Kind {
             Kind::Table => "table",
             Kind::Map => "map",
             Kind::Branches => "branches",
+            Kind::Curves => "curves",
         }
     }
 }
@@ -260,6 +265,7 @@ impl Ctx<'_> {
             Kind::Backlash => ctx.backlash()?,
             Kind::Map => ctx.map()?,
             Kind::Branches => ctx.branches()?,
+            Kind::Curves => ctx.two_parameter()?,
             Kind::Table => unreachable!("handled above"),
         })
     }

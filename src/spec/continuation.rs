@@ -4,15 +4,16 @@
 //! its period doublings.
 
 use super::{Axis, Ctx, SpecError};
-use crate::integrate::continuation::Settings;
+use crate::integrate::continuation::{Settings, Special};
 use crate::integrate::shooting::Newton;
 use crate::job::branch::Continuation;
+use crate::job::curve::TwoParameter;
 use crate::job::System;
 use crate::model::{Params, RunSettings};
 use toml::{Table, Value};
 
 /// The keys of `[continue]`.
-pub const CONTINUE_KEYS: [&str; 14] = [
+pub const CONTINUE_KEYS: [&str; 15] = [
     "parameter",
     "range",
     "direction",
@@ -27,7 +28,11 @@ pub const CONTINUE_KEYS: [&str; 14] = [
     "segments",
     "switch",
     "switch_delta",
+    "curve",
 ];
+
+/// The keys of `[continue.curve]`.
+pub const CURVE_KEYS: [&str; 6] = ["parameter", "range", "dp", "dp_min", "margin", "kinds"];
 
 /// The most levels of doubled branches `switch` may ask for.
 pub const MAX_SWITCH: u32 = 4;
@@ -179,7 +184,96 @@ pub(super) fn parse_continue(
         }
     };
     let switch_delta = positive(ctx, t, "switch_delta", ds)?;
+    let curve = match t.get("curve") {
+        None => None,
+        Some(Value::Table(c)) => Some(parse_curve(ctx, c, &parameter, axes, params, ds)?),
+        Some(v) => return Err(ctx.err(format!("[continue] curve = {v}: must be a table, [continue.curve]"))),
+    };
     let settings =
         Settings { p_min, p_max, ds, ds_min, ds_max, max_points, newton: Newton { tol, max_iter }, locate_tol, stop_at: None };
-    Ok(ContinueSpec { from, job: Continuation { parameter, settings, sign, segments, switch, switch_delta } })
+    Ok(ContinueSpec { from, job: Continuation { parameter, settings, sign, segments, switch, switch_delta, curve } })
+}
+
+/// Parses `[continue.curve]`: the second parameter (a model parameter other than the
+/// branch's), its range holding the start, the steps, the slices' margin and the kinds.
+fn parse_curve(ctx: &Ctx, t: &Table, first: &str, axes: &[Axis], params: &Params, ds: f64) -> Result<TwoParameter, SpecError> {
+    for k in t.keys() {
+        if !CURVE_KEYS.contains(&k.as_str()) {
+            return Err(ctx.unknown("[continue.curve] ", k, &CURVE_KEYS));
+        }
+    }
+    let parameter = match t.get("parameter") {
+        Some(Value::String(s)) if s == first => {
+            return Err(ctx.err(format!(
+                "[continue.curve] parameter = \"{s}\" is the branch's own: a curve follows a special point in a second parameter"
+            )))
+        }
+        Some(Value::String(s)) if Params::NAMES.contains(&s.as_str()) => s.clone(),
+        Some(Value::String(s)) => return Err(ctx.unknown("[continue.curve] parameter = ", s, Params::NAMES)),
+        Some(v) => {
+            return Err(ctx.err(format!("[continue.curve] parameter = {v}: must be a parameter name (a string, e.g. \"D\")")))
+        }
+        None => return Err(ctx.err("[continue.curve] needs parameter = \"<name>\" (the second parameter, e.g. \"D\")")),
+    };
+    let range = match t.get("range") {
+        Some(Value::Array(a)) if a.len() == 2 => {
+            let lo = ctx.number("[continue.curve] range[0]", &a[0])?;
+            let hi = ctx.number("[continue.curve] range[1]", &a[1])?;
+            if lo >= hi {
+                return Err(ctx.err(format!("[continue.curve] range = [{lo}, {hi}]: the first value must be below the second")));
+            }
+            (lo, hi)
+        }
+        Some(v) => return Err(ctx.err(format!("[continue.curve] range = {v}: must be [low, high]"))),
+        None => {
+            return Err(ctx.err("[continue.curve] needs range = [low, high]: each curve runs from the job's value to both ends"))
+        }
+    };
+    if axes.iter().any(|a| a.columns.iter().any(|(n, _)| *n == parameter)) {
+        return Err(ctx.err(format!(
+            "[continue.curve] parameter = \"{parameter}\" is swept by the grid: a curve moves it itself; sweep another parameter or none"
+        )));
+    }
+    let p2 = params.get(&parameter).expect("a name of Params");
+    if !(range.0..=range.1).contains(&p2) {
+        return Err(ctx.err(format!(
+            "[continue.curve] range = [{}, {}] does not hold the start, {parameter} = {p2} (the spec's value)",
+            range.0, range.1
+        )));
+    }
+    let num = |key: &str, default: f64| -> Result<f64, SpecError> {
+        match t.get(key).map(|v| ctx.number(&format!("[continue.curve] {key}"), v)).transpose()? {
+            None => Ok(default),
+            Some(x) if x > 0.0 => Ok(x),
+            Some(x) => Err(ctx.err(format!("[continue.curve] {key} = {x}: must be positive"))),
+        }
+    };
+    let width = range.1 - range.0;
+    let dp = num("dp", width / 10.0)?;
+    let dp_min = num("dp_min", dp / 64.0)?;
+    if dp_min > dp {
+        return Err(ctx.err(format!("[continue.curve] dp_min = {dp_min}, dp = {dp}: must be dp_min ≤ dp")));
+    }
+    let margin = num("margin", ds / 5.0)?;
+    let kinds = match t.get("kinds") {
+        None => vec![Special::Fold, Special::PeriodDoubling],
+        Some(Value::Array(a)) if !a.is_empty() => {
+            let mut kinds = Vec::new();
+            for v in a {
+                match v.as_str() {
+                    Some("fold") => kinds.push(Special::Fold),
+                    Some("period_doubling") => kinds.push(Special::PeriodDoubling),
+                    _ => {
+                        return Err(ctx.err(format!(
+                            "[continue.curve] kinds = {}: each must be \"fold\" or \"period_doubling\"",
+                            Value::Array(a.clone())
+                        )))
+                    }
+                }
+            }
+            kinds
+        }
+        Some(v) => return Err(ctx.err(format!("[continue.curve] kinds = {v}: must be a list of \"fold\", \"period_doubling\""))),
+    };
+    Ok(TwoParameter { parameter, range, dp, dp_min, margin, kinds })
 }

@@ -3,6 +3,7 @@
 
 pub mod branches;
 pub mod compare;
+pub mod curves;
 pub mod dir;
 pub mod manifest;
 pub mod rows;

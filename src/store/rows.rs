@@ -10,13 +10,13 @@ use crate::observe::regime::Motion;
 
 /// The tables of a results directory, in writing order (`runs` last: a part is complete
 /// once its runs file exists).
-pub const TABLES: [&str; 7] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "branches", "runs"];
+pub const TABLES: [&str; 8] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "branches", "curves", "runs"];
 
 /// The table derived from the runs rows once a run or merge is whole.
 pub const DERIVED: &str = "bifurcations";
 
 /// Every table file a results directory may hold: [`TABLES`], then [`DERIVED`].
-pub const FILES: [&str; 8] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "branches", "runs", DERIVED];
+pub const FILES: [&str; 9] = ["poincare", "spectrum", "tables", "rounds", "trajectory", "branches", "curves", "runs", DERIVED];
 
 /// The state columns: 9 positions then 9 velocities `d<coord>`.
 pub fn state_columns() -> Vec<String> {
@@ -122,6 +122,49 @@ impl TableRows {
         Ok(())
     }
 
+    /// A job's two-parameter curves: one row per point, one `failed` row for a curve
+    /// without points.
+    fn push_curves(&mut self, r: &JobResult) -> Result<(), SchemaError> {
+        let t = self.get("curves");
+        for c in &r.curves {
+            let last = c.points.len().saturating_sub(1);
+            let rows = c.points.iter().map(Some).enumerate().collect::<Vec<_>>();
+            let rows = if rows.is_empty() { vec![(0, None)] } else { rows };
+            for (i, cp) in rows {
+                let pt = cp.map(|c| &c.point);
+                t.u64("job_id", r.job_id)?;
+                t.u32("curve", Some(c.curve))?;
+                t.u32("branch", Some(c.branch))?;
+                t.u32("point", Some(c.point))?;
+                t.str("kind", Some(c.kind.as_str()))?;
+                t.str("parameter", Some(c.parameter.as_str()))?;
+                t.f64("towards", Some(c.towards))?;
+                t.u32("k", cp.map(|_| i as u32))?;
+                t.f64("p2", cp.map(|c| c.p2))?;
+                t.str("status", Some(if cp.is_some() { "ok" } else { "failed" }))?;
+                t.f64("p", pt.map(|p| p.p))?;
+                t.f64("p_err", pt.and_then(|p| p.p_err))?;
+                t.u32("unstable", pt.map(|p| p.unstable() as u32))?;
+                t.f64("mu_max", pt.and_then(|p| p.multipliers.first()).map(|&m| modulus(m)))?;
+                t.list("mu_re", pt.map(|p| p.multipliers.iter().map(|m| m.0).collect()))?;
+                t.list("mu_im", pt.map(|p| p.multipliers.iter().map(|m| m.1).collect()))?;
+                t.f64("response", pt.map(|p| p.response))?;
+                t.u32("switches", pt.and_then(|p| p.switches).map(|s| s.count as u32))?;
+                t.f64("gap_min", pt.and_then(|p| p.switches).map(|s| s.nearest))?;
+                t.f64("wear_initial_max_um", pt.and_then(|p| p.outcome))?;
+                t.u32("iterations", pt.map(|p| p.iterations))?;
+                t.f64("residual", pt.map(|p| p.residual))?;
+                t.f64("s", pt.map(|p| p.s))?;
+                t.list("xs", pt.map(|p| p.xs.iter().flatten().copied().collect()))?;
+                t.f64("before_p", cp.map(|c| c.before.p))?;
+                t.list("before_xs", cp.map(|c| c.before.xs.iter().flatten().copied().collect()))?;
+                t.str("end", (cp.is_none() || i == last).then_some(c.end.as_str()))?;
+                t.end_row()?;
+            }
+        }
+        Ok(())
+    }
+
     /// Appends one job's rows; `params` and `run` are the job's own values.
     pub fn push(&mut self, r: &JobResult, params: &Params, run: &RunSettings) -> Result<(), SchemaError> {
         let id = r.job_id;
@@ -192,6 +235,7 @@ impl TableRows {
 
         let names = state_columns();
         self.push_branches(r, &names)?;
+        self.push_curves(r)?;
         let p = self.get("poincare");
         for pt in &r.poincare {
             p.u64("job_id", id)?;
@@ -259,18 +303,18 @@ mod tests {
         let r = run_job(&job);
         let mut rows = TableRows::new();
         rows.push(&r, &job.params, &job.run).unwrap();
-        // branches need a [continue] job: the next test fills them
-        for (schema, cols) in rows.iter().filter(|(s, _)| s.name != "branches") {
+        // branches and curves need a [continue] job: the next test fills them
+        for (schema, cols) in rows.iter().filter(|(s, _)| s.name != "branches" && s.name != "curves") {
             assert!(cols.rows() > 0, "{} has no rows", schema.name);
             let b = cols.batch().unwrap();
             assert_eq!(b.num_columns(), schema.columns.len());
         }
     }
 
-    /// A job's branches fill every declared column of `branches`: a point and a branch
-    /// without points.
+    /// A job's branches fill every declared column of `branches`, and its curves every
+    /// column of `curves`: a point and a branch (a curve) without points.
     #[test]
-    fn branches_fill_every_declared_column() {
+    fn branches_and_curves_fill_every_declared_column() {
         use crate::integrate::continuation::{Point, Special};
         use crate::integrate::shooting::{Shooting, Switches};
         use crate::job::branch::JobBranch;
@@ -293,6 +337,19 @@ mod tests {
             tangent: Some(vec![0.0; N_STATE + 1]),
         };
         let sh = Shooting::new(10, 256, 1).unwrap();
+        let located = Point { special: Some(Special::Fold), p_err: Some(1e-9), tangent: None, ..pt.clone() };
+        let cp = crate::integrate::continuation::CurvePoint { p2: 1.5, point: located, before: pt.clone() };
+        let curve = |n, points| crate::job::curve::JobCurve {
+            curve: n,
+            branch: 0,
+            point: 0,
+            parameter: "D".into(),
+            kind: Special::Fold,
+            towards: 1.55,
+            points,
+            end: "reached the end".into(),
+        };
+        r.curves = vec![curve(0, vec![cp]), curve(1, vec![])];
         r.branches = vec![
             JobBranch {
                 branch: 0,
@@ -315,9 +372,11 @@ mod tests {
         ];
         let mut rows = TableRows::new();
         rows.push(&r, &Params::default(), &RunSettings::default()).unwrap();
-        let t = rows.get("branches");
-        assert_eq!(t.rows(), 2);
-        assert_eq!(t.batch().unwrap().num_columns(), schema::table("branches").unwrap().columns.len());
+        for name in ["branches", "curves"] {
+            let t = rows.get(name);
+            assert_eq!(t.rows(), 2, "{name}");
+            assert_eq!(t.batch().unwrap().num_columns(), schema::table(name).unwrap().columns.len(), "{name}");
+        }
     }
 
     #[test]

@@ -366,7 +366,49 @@ const BRANCH_HEAD: [Column; 30] = [
     f("tangent_norm", "", "the tangent's norm over (x_0, p), 1 up to round-off (null with the tangent)", ""),
 ];
 
-fn build() -> [TableSchema; 7] {
+/// The columns of `curves`.
+const CURVE_COLUMNS: [Column; 27] = [
+    JOB_ID,
+    col("curve", Kind::U32, "", "the curve's index in the job", "curve"),
+    col("branch", Kind::U32, "", "the branch (of branches.parquet) whose special point the curve starts from", ""),
+    col("point", Kind::U32, "", "that point's index along the branch", ""),
+    col("kind", Kind::Str, "", "fold or period_doubling: the bifurcation the curve follows", ""),
+    col("parameter", Kind::Str, "", "the second parameter ([continue.curve] parameter)", ""),
+    f("towards", "", "the end of the second parameter's range the curve runs towards", ""),
+    col(
+        "k",
+        Kind::U32,
+        "",
+        "the point's index along the curve, from 0 (the branch's point); null on a curve without points",
+        "k",
+    ),
+    f("p2", "", "the second parameter's value at the point", "second parameter"),
+    col("status", Kind::Str, "", "ok: a located point; failed: the curve has no point (end says why)", ""),
+    f("p", "", "the branch's parameter ([continue] parameter) where the bifurcation is", "continuation parameter"),
+    f("p_err", "", "the location's last change in p", ""),
+    col("unstable", Kind::U32, "", "how many multipliers lie outside the unit circle at the located point", ""),
+    f("mu_max", "", "the leading multiplier's modulus (of the orbit's whole period)", "leading |μ|"),
+    col("mu_re", Kind::ListF64, "", "every multiplier of the orbit's map, real parts, largest modulus first", ""),
+    col("mu_im", Kind::ListF64, "", "their imaginary parts, in the same order", ""),
+    f("response", "", "RMS of Xh over the orbit (step ends)", "RMS of Xh over the orbit"),
+    col("switches", Kind::U32, "", "the orbit's contact-state changes over its period", ""),
+    f("gap_min", "", "the nearest a step end comes to Xh = ±b̄ (b_c units)", ""),
+    f(
+        "wear_initial_max_um",
+        "µm",
+        "System I's largest initial wear at the point (the system's outcome)",
+        "wear initial max (μm)",
+    ),
+    col("iterations", Kind::U32, "", "the corrector's Newton iterations at the located point", ""),
+    f("residual", "", "the largest entry of the shooting residual at the point", ""),
+    f("s", "", "the locator's last arclength in its slice", ""),
+    col("xs", Kind::ListF64, "", "every segment's start state at the point, 18 entries each", ""),
+    f("before_p", "", "p at the regular point of the slice nearest margin before it: where the next slice starts", ""),
+    col("before_xs", Kind::ListF64, "", "every segment's start state there (what verify re-derives the next point from)", ""),
+    col("end", Kind::Str, "", "on a curve's last row: why the curve ended", ""),
+];
+
+fn build() -> [TableSchema; 8] {
     let k_tau = [
         JOB_ID,
         col("k", Kind::U32, "", "recorded period (or round) index, from 0", "recorded period k"),
@@ -422,11 +464,16 @@ fn build() -> [TableSchema; 7] {
             "[continue]: one row per point of a followed branch of periodic orbits: its parameter, stability, multipliers, response and the state at the section",
             &BRANCH_HEAD,
         ),
+        TableSchema {
+            name: "curves",
+            doc: "[continue.curve]: one row per point of a two-parameter curve of a branch's fold or period doubling: both parameters, the located orbit and its multipliers",
+            columns: CURVE_COLUMNS.to_vec(),
+        },
         runs(),
     ]
 }
 
-static SCHEMAS: LazyLock<[TableSchema; 7]> = LazyLock::new(build);
+static SCHEMAS: LazyLock<[TableSchema; 8]> = LazyLock::new(build);
 
 fn build_bifurcations() -> TableSchema {
     let s = |name, doc| col(name, Kind::Str, "", doc, "");
@@ -467,7 +514,7 @@ pub fn bifurcations() -> &'static TableSchema {
 }
 
 /// Every table, in writing order (`runs` last: a part is complete once its runs file exists).
-pub fn tables() -> &'static [TableSchema; 7] {
+pub fn tables() -> &'static [TableSchema; 8] {
     &SCHEMAS
 }
 
@@ -478,7 +525,7 @@ pub fn table(name: &str) -> Option<&'static TableSchema> {
 
 /// The column of that name in the first table that has it (runs first).
 pub fn find_column(name: &str) -> Option<&'static Column> {
-    let runs = std::iter::once(&SCHEMAS[6]);
+    let runs = table("runs").into_iter();
     runs.chain(SCHEMAS.iter()).find_map(|t| t.column(name))
 }
 

@@ -20,6 +20,7 @@ pub(super) fn starts_only(plan: &Plan) -> Plan {
     if let Some(c) = &mut p.spec.continuation {
         c.job.settings.max_points = 1;
         c.job.switch = 0;
+        c.job.curve = None;
     }
     p
 }
@@ -37,10 +38,10 @@ fn by_branch(rows: Vec<BranchRow>) -> Branches {
     m
 }
 
-type Branches = BTreeMap<(u64, u32), Vec<BranchRow>>;
+pub(super) type Branches = BTreeMap<(u64, u32), Vec<BranchRow>>;
 
 /// Counts a difference and keeps its message while fewer than [`MAX_SHOWN`] are kept.
-fn problem(out: &mut Outcome, p: String) {
+pub(super) fn problem(out: &mut Outcome, p: String) {
     out.differences += 1;
     if out.differences <= MAX_SHOWN as u64 {
         out.problems.push(p);
@@ -135,7 +136,7 @@ fn derive(plan: &Plan, branches: &Branches, (r, b, i): (&JobResult, u32, usize))
 
 /// Checks the branches of the re-run jobs `results` against `stored` (the stored rows of
 /// those jobs): every start against the re-run's, then the sampled points re-derived
-/// (on `threads` threads). Returns the summary line.
+/// (on `threads` threads). Returns the summary line and the stored branches.
 pub(super) fn check(
     plan: &Plan,
     results: &[JobResult],
@@ -144,15 +145,15 @@ pub(super) fn check(
     seed: u64,
     threads: usize,
     out: &mut Outcome,
-) -> String {
+) -> (String, Branches) {
     if plan.spec.continuation.is_none() {
-        return String::new();
+        return (String::new(), Branches::new());
     }
     let rows = match stored.map(read).transpose() {
         Ok(r) => r.unwrap_or_default(),
         Err(e) => {
             out.problems.push(format!("branches.parquet: {e}"));
-            return String::new();
+            return (String::new(), Branches::new());
         }
     };
     let branches = by_branch(rows);
@@ -199,9 +200,11 @@ pub(super) fn check(
     }
     let total: usize = branches.values().map(Vec::len).sum();
     out.values += work.len() as u64;
-    format!(
+    let line = format!(
         "branches  {starts} starts re-run; {} of {total} points re-derived from their bases ({located} located){}",
         work.len(),
         if results.iter().all(Result::is_ok) { " bit for bit" } else { "; NOT ALL the same" }
-    )
+    );
+    drop(work);
+    (line, branches)
 }

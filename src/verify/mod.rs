@@ -13,6 +13,7 @@
 
 pub mod archive;
 mod branches;
+mod curves;
 pub mod format;
 mod rerun;
 mod study;

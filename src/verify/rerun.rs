@@ -286,6 +286,10 @@ pub(super) fn rerun_and_compare(
             compare_branches(&rd, plan, &results, &picked, (m, opts, want.is_none()), out, say);
             continue;
         }
+        if t == "curves" {
+            // re-derived with the branches (compare_branches)
+            continue;
+        }
         let want = cols.batch().map_err(|e| VerifyError::Usage(format!("{t}: {e}")))?;
         let path = rd.table(t);
         let file = format!("{t}.parquet");
@@ -349,7 +353,22 @@ fn compare_branches(
             }
         },
     };
-    let line = super::branches::check(plan, results, stored.as_ref(), all, opts.seed, opts.threads, out);
+    let (line, branches) = super::branches::check(plan, results, stored.as_ref(), all, opts.seed, opts.threads, out);
+    if !line.is_empty() {
+        say(&line);
+    }
+    let path = rd.table("curves");
+    let stored = match path.exists() {
+        false => None,
+        true => match stored_rows(&path, picked, &m.spec_hash) {
+            Ok(b) => Some(b),
+            Err(e) => {
+                out.problems.push(format!("curves.parquet: {e}"));
+                return;
+            }
+        },
+    };
+    let line = super::curves::check(plan, picked, &branches, stored.as_ref(), all, opts.seed, opts.threads, out);
     if !line.is_empty() {
         say(&line);
     }

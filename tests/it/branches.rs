@@ -46,6 +46,16 @@ fn continue_table_errors_name_the_key_and_what_is_allowed_issue_39() {
         ("parameter = \"Omega\"\nrange = [1.8, 1.9]\nsegments = 0", "from 1 to"),
         ("parameter = \"Omega\"\nrange = [1.8, 1.9]\nstep = 1", "unknown key [continue] step"),
         ("parameter = \"D\"\nrange = [1.6, 1.7]", "does not hold the start"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\ncurve = 1", "must be a table"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nrange = [1.4, 1.6]", "needs parameter"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"Omega\"\nrange = [1.4, 1.6]", "the branch's own"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"DD\"\nrange = [1.4, 1.6]", "did you mean"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"D\"", "needs range"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"D\"\nrange = [1.6, 1.7]", "does not hold the start, D = 1.5"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"D\"\nrange = [1.4, 1.6]\ndp = -1", "must be positive"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"D\"\nrange = [1.4, 1.6]\ndp = 0.01\ndp_min = 0.1", "dp_min ≤ dp"),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"D\"\nrange = [1.4, 1.6]\nkinds = [\"grazing\"]", "\"fold\" or \"period_doubling\""),
+        ("parameter = \"Omega\"\nrange = [1.8, 1.9]\n[continue.curve]\nparameter = \"D\"\nrange = [1.4, 1.6]\nstep = 1", "unknown key [continue.curve] step"),
     ] {
         let (c, o, e) = run(&["plan", &spec(&d, cont)]);
         assert_eq!(c, 2, "{cont}: {o}{e}");

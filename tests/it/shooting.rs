@@ -16,7 +16,7 @@
 
 use crate::common::oscillator::{Oscillator, HARDENING};
 use gearsweep::integrate::continuation::{
-    curve, follow, from_guess, switch_at_doubling, Branch, CurveSettings, Settings, Special,
+    curve, curve_point_again, follow, from_guess, switch_at_doubling, Branch, CurveSettings, Settings, Special,
 };
 use gearsweep::integrate::floquet::modulus;
 use gearsweep::integrate::oracles::Mathieu;
@@ -429,6 +429,19 @@ fn the_mathieu_doubling_curve_follows_the_tongue_boundary_to_its_tip_issue_39() 
         // the expansion's next terms are O(ε³) and O(ζ²)
         assert!((q.point.p - want).abs() < 2e-6, "ε = {eps}: δ = {}, expansion {want}", q.point.p);
     }
+    // every point again from the points before it, as verify re-derives a stored curve
+    for k in 1..c.points.len() {
+        let again = curve_point_again(
+            &MathieuDelta { zeta, eps: c.points[k].p2 },
+            &sh,
+            Special::PeriodDoubling,
+            &c.points[k.saturating_sub(2)..k],
+            c.points[k].p2,
+            &set.slice,
+        )
+        .unwrap();
+        assert_eq!(again, c.points[k], "point {k} again");
+    }
     let lowest = c.points.last().unwrap().p2;
     assert!(c.end.contains("the curve ends"), "{}", c.end);
     assert!(lowest > 2.0 * zeta && lowest < 2.0 * zeta * 1.05, "the curve ends at ε = {lowest}, the tip is at {}", 2.0 * zeta);
@@ -473,6 +486,12 @@ fn the_hardening_duffing_folds_meet_in_a_cusp_near_harmonic_balance_s_issue_39()
     );
     assert!(cv.end.contains("the curve ends"), "{}", cv.end);
     assert!((last - cusp_hb).abs() < 0.1 * cusp_hb, "the fold curve ends at F = {last}, harmonic balance's cusp at {cusp_hb}");
+    for k in 1..cv.points.len() {
+        let q = &cv.points[k];
+        let again =
+            curve_point_again(&HardeningAt(q.p2), &sh, Special::Fold, &cv.points[k.saturating_sub(2)..k], q.p2, &set.slice);
+        assert_eq!(again.as_ref(), Ok(q), "point {k} again");
+    }
     // along the curve each point is a fold: a multiplier at +1
     for q in &cv.points {
         let near = q.point.multipliers.iter().map(|m| (m.0 - 1.0).hypot(m.1)).fold(f64::INFINITY, f64::min);

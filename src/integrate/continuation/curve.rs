@@ -42,17 +42,85 @@ pub struct CurveSettings {
     pub slice: Settings,
 }
 
+/// The slope dp/dp2 of the curve at its last point (from the last two; 0 with one).
+fn slope(points: &[CurvePoint]) -> f64 {
+    match points {
+        [.., a, b] => (b.point.p - a.point.p) / (b.p2 - a.p2),
+        _ => 0.0,
+    }
+}
+
+/// One slice of a curve: at second parameter `p2`, the branch taken up again
+/// `slice.ds` before where the curve's slope (`slope`, from the points before) puts the
+/// special point, from the state of `last`'s regular point, followed towards it, and the
+/// point of `kind` located again with the regular point before it (about `slice.ds`
+/// from it) where the next slice starts. `Ok(None)`: the slice has no point of `kind`.
+/// A pure function of its arguments, so [`curve_point_again`] gives a stored point the
+/// same bits.
+fn slice<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    kind: Special,
+    last: &CurvePoint,
+    slope: f64,
+    p2: f64,
+    set: &Settings,
+) -> Result<Option<CurvePoint>, Failure> {
+    let gap = last.point.p - last.before.p;
+    let approach = if gap < 0.0 { -1.0 } else { 1.0 };
+    let margin = set.ds;
+    // the slice starts where the last one did, moved by the shift of the special point
+    // the slope predicts (a fold that moves towards the start would otherwise pass it)
+    let p1 = last.point.p + slope * (p2 - last.p2) - approach * margin;
+    let slice = Settings {
+        p_min: p1 - 40.0 * margin,
+        p_max: p1 + 40.0 * margin,
+        ds: 0.5 * margin,
+        ds_max: 2.0 * margin,
+        max_points: 80,
+        stop_at: Some(kind),
+        ..*set
+    };
+    let b = from_guess(fam, sh, p1, &last.before.x, approach, &slice)?;
+    let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else { return Ok(None) };
+    // the next slice starts from the regular point whose distance to it is nearest
+    // `margin` (the state there stands for the state at that distance)
+    let off = |p: &Point| ((p.p - b.points[i].p).abs() - margin).abs();
+    let regular = b.points[..i].iter().filter(|p| matches!(p.special, None | Some(Special::Start)));
+    let before = regular.min_by(|p, q| off(p).total_cmp(&off(q))).unwrap_or(&b.points[0]).clone();
+    Ok(Some(CurvePoint { p2, point: b.points[i].clone(), before }))
+}
+
+/// A stored curve point again from the points before it (`prior`: at least the one
+/// before, and the one before that when there is one) at its stored `p2`: the slice that
+/// found it, as [`curve`] ran it. `verify`'s check of sampled curve points.
+pub fn curve_point_again<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    kind: Special,
+    prior: &[CurvePoint],
+    p2: f64,
+    set: &Settings,
+) -> Result<CurvePoint, String> {
+    let last = prior.last().ok_or("a curve point is re-derived from the one before it")?;
+    match slice(fam, sh, kind, last, slope(prior), p2, set) {
+        Ok(Some(c)) => Ok(c),
+        Ok(None) => Err(format!("no {} in the slice at p2 = {p2}", kind.as_str())),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// The curve of a located fold or period doubling `start` (found at second parameter
 /// `p2_0` on a branch whose regular point before it is `before`) as the second parameter
-/// moves to `set.p2_end`. At each step the branch is taken up again `slice.ds` before
-/// where the curve's slope puts the special point, from the state of the last slice's
-/// regular point about as far from it (Newton where the orbit is regular, not at the
-/// special point, where M − I is singular; `before` should be about as far), followed
-/// towards the special point and the
-/// point of the same kind located again. Where none is found even at the smallest step,
-/// the curve ends: the bifurcation is gone there (a cusp where two folds meet, the tip
-/// of a doubling tongue), or the curve turns back in the second parameter. `make(p2)` is
-/// the one-parameter family at a value of the second.
+/// moves to `set.p2_end`. At each step a [`slice`] takes the branch up again `slice.ds`
+/// before where the curve's slope puts the special point, from the state of the last
+/// slice's regular point about as far from it (Newton where the orbit is regular, not at
+/// the special point, where M − I is singular; `before` should be about as far), follows
+/// it towards the special point and locates the point of the same kind again (a slice
+/// locates only that kind). Where none is found even at the smallest step, the curve
+/// ends: the bifurcation is gone there (a cusp where two folds meet, the tip of a
+/// doubling tongue), or the curve turns back in the second parameter. `make(p2)` is the
+/// one-parameter family at a value of the second.
 pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
     make: M,
     sh: &Shooting,
@@ -74,39 +142,10 @@ pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
             break format!("reached the end of the range at p2 = {:.9}", last.p2);
         }
         let p2 = if (set.p2_end - last.p2).abs() < dp2 { set.p2_end } else { last.p2 + dir * dp2 };
-        let gap = last.point.p - last.before.p;
-        let approach = if gap < 0.0 { -1.0 } else { 1.0 };
-        let margin = set.slice.ds;
-        // the slope of the curve so far: the slice starts where the last one did,
-        // moved by the shift of the special point it predicts (a fold that moves towards
-        // the start would otherwise pass it)
-        let slope = match points.len() {
-            0 | 1 => 0.0,
-            n => (points[n - 1].point.p - points[n - 2].point.p) / (points[n - 1].p2 - points[n - 2].p2),
-        };
-        let p1 = last.point.p + slope * (p2 - last.p2) - approach * margin;
-        let found = make(p2).map_err(Failure::NoSystem).and_then(|fam| {
-            let slice = Settings {
-                p_min: p1 - 40.0 * margin,
-                p_max: p1 + 40.0 * margin,
-                ds: 0.5 * margin,
-                ds_max: 2.0 * margin,
-                max_points: 80,
-                stop_at: Some(kind),
-                ..set.slice
-            };
-            let b = from_guess(&fam, sh, p1, &last.before.x, approach, &slice)?;
-            let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else { return Ok(None) };
-            // the next slice starts from the regular point whose distance to it is nearest
-            // `slice.ds` (the state there stands for the state at that distance)
-            let off = |p: &Point| ((p.p - b.points[i].p).abs() - margin).abs();
-            let regular = b.points[..i].iter().filter(|p| matches!(p.special, None | Some(Special::Start)));
-            let before = regular.min_by(|p, q| off(p).total_cmp(&off(q))).unwrap_or(&b.points[0]).clone();
-            Ok(Some((b.points[i].clone(), before)))
-        });
+        let found =
+            make(p2).map_err(Failure::NoSystem).and_then(|fam| slice(&fam, sh, kind, &last, slope(&points), p2, &set.slice));
         match found {
-            Ok(Some((point, before))) => {
-                let cp = CurvePoint { p2, point, before };
+            Ok(Some(cp)) => {
                 progress(&cp);
                 points.push(cp);
                 dp2 = (dp2 * 1.5).min(set.dp2.abs());

@@ -24,7 +24,7 @@ mod curve;
 mod locate;
 mod switch;
 
-pub use curve::{curve, Curve, CurvePoint, CurveSettings};
+pub use curve::{curve, curve_point_again, Curve, CurvePoint, CurveSettings};
 use locate::{graze, locate};
 pub use switch::{away, switch_at_doubling, switched_again};
 
@@ -54,9 +54,23 @@ pub struct Settings {
     pub newton: Newton,
     /// a special point is located until the parameter moves by at most this
     pub locate_tol: f64,
-    /// end the branch at the first special point of this kind (a two-parameter curve's
-    /// slices); `None`: follow it to its end
+    /// end the branch at the first special point of this kind, locating no other kind (a
+    /// two-parameter curve's slices); `None`: follow it to its end, locating every kind
     pub stop_at: Option<Special>,
+}
+
+impl Settings {
+    /// Whether test function `which` (0: ψ_+, 1: ψ_−, 2: ψ_ns) is located: every one, or
+    /// with `stop_at` only the one of that kind (a slice of a curve passes the others).
+    fn locates(&self, which: usize) -> bool {
+        match self.stop_at {
+            None => true,
+            Some(Special::Fold | Special::BranchPoint) => which == 0,
+            Some(Special::PeriodDoubling) => which == 1,
+            Some(Special::NeimarkSacker) => which == 2,
+            Some(_) => false,
+        }
+    }
 }
 
 /// What is special about a point of a branch.
@@ -377,7 +391,7 @@ pub fn follow_with<F: Family>(
         // a special point that could not be located: the new point itself carries it
         let mut mark: Option<(Special, f64)> = None;
         for which in 0..3 {
-            if ta[which] == 0.0 || tb[which] == 0.0 || (ta[which] < 0.0) == (tb[which] < 0.0) {
+            if ta[which] == 0.0 || tb[which] == 0.0 || (ta[which] < 0.0) == (tb[which] < 0.0) || !set.locates(which) {
                 continue;
             }
             // located, or (when a corrector of the location fails) the far point of the
@@ -422,7 +436,7 @@ pub fn follow_with<F: Family>(
             // go all along a branch; each row's `switches` says so)
             let felt =
                 (spectral_radius(&pt.multipliers).ln() - spectral_radius(&prev.multipliers).ln()).abs() > std::f64::consts::LN_10;
-            if a.count != b.count && felt {
+            if a.count != b.count && felt && set.stop_at.is_none_or(|k| k == Special::Grazing) {
                 match graze(fam, sh, &z, &t, ds, a.count, set, d) {
                     Some(mut g) => {
                         g.base = Some(base);

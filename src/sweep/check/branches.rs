@@ -23,14 +23,14 @@ type ByBranch<'a> = BTreeMap<(u64, u32), Vec<&'a BranchRow>>;
 const SHOWN: usize = 10;
 
 /// The check (see the module header); nothing when the spec has no `[continue]` and the
-/// table is absent.
-pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
+/// table is absent. Returns the rows read (for the curves' check).
+pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) -> Vec<BranchRow> {
     let path = rd.table("branches");
     let Some(cont) = plan.spec.continuation.as_ref() else {
         if path.exists() {
             c.problems.push("branches.parquet: the spec has no [continue], so no job writes branch rows".into());
         }
-        return;
+        return Vec::new();
     };
     let mut rows = Vec::new();
     let mut problems = Vec::new();
@@ -46,7 +46,7 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
         })();
         if let Err(e) = read_all {
             c.problems.push(format!("branches.parquet: {e}"));
-            return;
+            return Vec::new();
         }
     }
     let mut jobs: BTreeSet<u64> = BTreeSet::new();
@@ -92,6 +92,7 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) {
             c.problems.push(format!("branches.parquet: {} more problems", n - SHOWN));
         }
     }
+    rows
 }
 
 /// One branch's rows: from a start, points in order, each corrected from an earlier point

@@ -25,6 +25,7 @@
 //! re-plans `[refine]`'s levels, `rows` the rows, `derived` the derived tables, `branches` the branches, `found` holds what they report.
 
 mod branches;
+mod curves;
 mod derived;
 mod files;
 mod found;
@@ -32,6 +33,7 @@ mod levels;
 mod rows;
 
 use branches::check_branches;
+use curves::check_curves;
 use derived::check_derived;
 use files::check_files;
 pub use files::{hash_file, is_figure};
@@ -95,7 +97,8 @@ pub fn check_dir(dir: &Path, stop: &dyn Fn() -> Option<i32>) -> Result<Checked, 
         let Some((plan, units)) = checked_levels(dir, plan, shard, &mut c) else { return Ok(c) };
         check_rows(dir, &plan, shard, units, &mut c, stop)?;
         check_derived(&ResultsDir::new(dir), &plan, &mut c);
-        check_branches(&ResultsDir::new(dir), &plan, &mut c);
+        let rows = check_branches(&ResultsDir::new(dir), &plan, &mut c);
+        check_curves(&ResultsDir::new(dir), &plan, &rows, &mut c);
         // a shard of a level after the grid cannot re-plan its points without its base
         if !matches!(c.manifest.level, Some(k) if k > 0) {
             c.plan = Some(plan);

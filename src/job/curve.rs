@@ -1,0 +1,147 @@
+//! A job's two-parameter curves (`[continue.curve]`): each fold or period doubling its
+//! branches located (to `locate_tol`) followed in a second parameter, towards both ends
+//! of its range, by `integrate::continuation::curve`. Every curve point keeps what
+//! re-derives it (its second parameter and the regular point its slice ended next to),
+//! so `verify` re-derives sampled points from the points before them bit for bit
+//! ([`curve_point_of`]).
+
+use super::branch::{Continuation, JobBranch};
+use super::orbit::{GearFamily, CANCELLED};
+use super::JobInput;
+use crate::integrate::continuation::{curve, curve_point_again, CurvePoint, CurveSettings, Point, Settings, Special};
+use crate::integrate::shooting::Shooting;
+use std::sync::atomic::AtomicBool;
+
+/// A validated `[continue.curve]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwoParameter {
+    /// the second parameter (a name of `Params`, not the branch's)
+    pub parameter: String,
+    /// its range: a curve runs from the job's value to each end
+    pub range: (f64, f64),
+    /// the largest step of the second parameter
+    pub dp: f64,
+    /// the smallest: where no point is found at it, the curve ends
+    pub dp_min: f64,
+    /// how far before the special point (in the first parameter) each slice starts
+    pub margin: f64,
+    /// the kinds followed (fold, period doubling)
+    pub kinds: Vec<Special>,
+}
+
+/// One curve of a job: a located special point of one of its branches, followed in the
+/// second parameter towards one end of its range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobCurve {
+    /// the curve's index in the job
+    pub curve: u32,
+    /// the branch and point it starts from
+    pub branch: u32,
+    /// see `branch`
+    pub point: u32,
+    /// the second parameter
+    pub parameter: String,
+    /// the kind followed
+    pub kind: Special,
+    /// the end of the second parameter's range it runs towards
+    pub towards: f64,
+    /// its points (the first is the branch's point at the job's value)
+    pub points: Vec<CurvePoint>,
+    /// why it ended
+    pub end: String,
+}
+
+/// The settings every slice of a curve runs with: the branch's, from `margin` before
+/// the special point.
+pub fn slice_settings(c: &Continuation, t: &TwoParameter) -> Settings {
+    Settings { ds: t.margin, ds_min: c.settings.ds_min.min(t.margin / 64.0), stop_at: None, ..c.settings }
+}
+
+/// The job's family with the second parameter at `p2`.
+fn family_at<'c>(
+    job: &JobInput,
+    c: &Continuation,
+    t: &TwoParameter,
+    p2: f64,
+    cancel: Option<&'c AtomicBool>,
+) -> Result<GearFamily<'c>, String> {
+    let mut j = job.clone();
+    j.params.set(&t.parameter, p2).map_err(|e| format!("{} = {p2}: {e}", t.parameter))?;
+    j.params.validate().map_err(|e| e.to_string())?;
+    Ok(GearFamily::new(&j, &c.parameter)?.cancelled_by(cancel))
+}
+
+/// The regular point of `points[..i]` nearest `margin` from `points[i]` in the
+/// parameter (where a curve's first slice starts; its later slices choose alike).
+fn before(points: &[Point], i: usize, margin: f64) -> Option<&Point> {
+    let off = |p: &Point| ((p.p - points[i].p).abs() - margin).abs();
+    points[..i].iter().filter(|p| matches!(p.special, None | Some(Special::Start))).min_by(|p, q| off(p).total_cmp(&off(q)))
+}
+
+/// The curves of a job's branches: every point of a followed kind located to
+/// `locate_tol`, towards each end of the range its value is inside. `None` when `cancel`
+/// was set before they were whole.
+pub fn curves_of(
+    job: &JobInput,
+    c: &Continuation,
+    t: &TwoParameter,
+    branches: &[JobBranch],
+    cancel: Option<&AtomicBool>,
+) -> Option<Vec<JobCurve>> {
+    let p2_0 = job.params.get(&t.parameter)?;
+    let set = slice_settings(c, t);
+    let mut out = Vec::new();
+    for b in branches {
+        let Some(sh) = b.shooting else { continue };
+        for (i, p) in b.points.iter().enumerate() {
+            let Some(kind) = p.special.filter(|k| t.kinds.contains(k)) else { continue };
+            if p.p_err.is_none_or(|e| e > c.settings.locate_tol) {
+                continue;
+            }
+            for towards in [t.range.0, t.range.1] {
+                if towards == p2_0 {
+                    continue;
+                }
+                let curve_no = out.len() as u32;
+                let (points, end) = match before(&b.points, i, t.margin) {
+                    None => (vec![], "no regular point before it on the branch to start the slices from".to_string()),
+                    Some(bp) => {
+                        let cs = CurveSettings { p2_end: towards, dp2: t.dp, dp2_min: t.dp_min, slice: set };
+                        let make = |p2: f64| family_at(job, c, t, p2, cancel);
+                        let cv = curve(make, &sh, bp, p, p2_0, &cs, &mut |_| {});
+                        (cv.points, cv.end)
+                    }
+                };
+                if end.contains(CANCELLED) {
+                    return None;
+                }
+                out.push(JobCurve {
+                    curve: curve_no,
+                    branch: b.branch,
+                    point: i as u32,
+                    parameter: t.parameter.clone(),
+                    kind,
+                    towards,
+                    points,
+                    end,
+                });
+            }
+        }
+    }
+    Some(out)
+}
+
+/// A stored curve point again from the points before it (`prior`: the one before and, when
+/// there is one, the one before that) at its second parameter `p2`: `verify`'s check.
+pub fn curve_point_of(
+    job: &JobInput,
+    c: &Continuation,
+    t: &TwoParameter,
+    sh: &Shooting,
+    kind: Special,
+    prior: &[CurvePoint],
+    p2: f64,
+) -> Result<CurvePoint, String> {
+    let fam = family_at(job, c, t, p2, None)?;
+    curve_point_again(&fam, sh, kind, prior, p2, &slice_settings(c, t))
+}
