@@ -41,7 +41,7 @@
     const buf = await new Response(stream).arrayBuffer();
     return new Float64Array(buf);
   }
-  const T = { runs: {}, poincare: {}, spectrum: {}, cells: {} };
+  const T = { runs: {}, poincare: {}, spectrum: {}, cells: {}, branches: {}, curves: {} };
   const text = meta.text || {};
   let rowOf = new Map(); // job id -> runs row
   let pRows = new Map(); // job id -> poincare rows
@@ -122,6 +122,8 @@
     if (meta.map_axes) v.push(['map', meta.view === 'map' && varying.some((a) => a.column.startsWith('x0_')) ? 'basin map' : 'state map']);
     if (varying.length > 0) v.push(['lines', 'a runs column over an axis']);
     if (meta.rows.poincare > 0) v.push(['poincare', 'Poincaré sections']);
+    if (meta.rows.branches > 0) v.push(['branches', 'continuation branches']);
+    if (meta.rows.curves > 0) v.push(['curves', 'two-parameter curves']);
     v.push(['table', 'runs table']);
     return v;
   }
@@ -151,6 +153,10 @@
       state.y = state.y || (varyingCols.includes(dflt) ? dflt : varyingCols[0]);
       nav.append(select('y', varyingCols.map((c) => [c, c]), state.y, (c) => { state.y = c; draw(); }, 'y'));
     }
+    if (v === 'branches') {
+      state.y = state.y === 'mu_max' ? 'mu_max' : 'response';
+      nav.append(select('y', [['response', 'response (RMS of Xh)'], ['mu_max', 'log10 |μ1|']], state.y, (c) => { state.y = c; draw(); }, 'y'));
+    }
     if (v === 'bifurcation') {
       const opts = [['motion', 'motion']];
       if (meta.hysteresis) opts.push(['direction', 'sweep direction']);
@@ -168,7 +174,7 @@
       nav.append(select('color', opts, state.color, (c) => { state.color = c; draw(); }, 'colour'));
     }
     // the other axes: one value each (what --select does on the command line)
-    const fixed = v === 'table' ? [] : varying.filter((a) => v === 'poincare' || (a.column !== state.x && !(v === 'map' && a.column === state.y)));
+    const fixed = v === 'table' || v === 'branches' || v === 'curves' ? [] : varying.filter((a) => v === 'poincare' || (a.column !== state.x && !(v === 'map' && a.column === state.y)));
     for (const a of fixed) {
       const vals = uniq(a.column, allRows());
       if (!(a.column in state.sel) || !vals.includes(state.sel[a.column])) state.sel[a.column] = vals[0];
@@ -689,6 +695,42 @@
     R.main = { view: 'table', drawn: Math.min(rows.length, 2000), points: rows.length };
   }
 
+  /// `[continue]`'s branches over their parameter: stable and unstable points, the
+  /// located special points in their kinds' colours (as `plot --kind branches`)
+  function branches() {
+    const B = T.branches, C = meta.continuation;
+    const kinds = Object.keys(C.colours);
+    const cats = [['stable', meta.palette[0]], ['unstable', [200, 60, 60]], ...kinds.map((k) => [k, C.colours[k]])];
+    const yOf = (i) => (state.y === 'mu_max' ? Math.log10(B.mu_max[i]) : B.response[i]);
+    const idx = [...Array(meta.rows.branches).keys()].filter((i) => finite(B.p[i]) && finite(yOf(i))).sort((a, b) => B.p[a] - B.p[b] || a - b);
+    const cat = idx.map((i) => { const k = C.special[i] ? kinds.indexOf(C.special[i]) : -1; return k >= 0 ? 2 + k : B.unstable[i] > 0 ? 1 : 0; });
+    const xs = idx.map((i) => B.p[i]), ys = idx.map(yOf);
+    const yLabel = state.y === 'mu_max' ? 'log10 of the leading |μ| (over the orbit\'s period)' : 'RMS of Xh over the orbit';
+    const sc = scatter($('chart-main'), { xs, ys, cat, cats, xLabel: label(C.parameter), yLabel, height: 460, size: 5 });
+    charts.push(sc.u);
+    wheelPan(sc.u, ['x', 'y']);
+    interact(sc.u, (l, t) => { const i = sc.nearest(l, t); return i < 0 ? -1 : rowOf.get(B.job_id[idx[i]]) ?? -1; });
+    legend(cats, sc.counts);
+    R.main = { view: 'branches', selection: {}, get drawn() { return sc.stat.drawn; }, points: idx.length, u: sc.u,
+      pointPx: (job, b, p) => { const i = idx.findIndex((r) => B.job_id[r] === job && B.branch[r] === b && B.point[r] === p); return i < 0 ? null : pagePx(sc.u, xs[i], ys[i]); } };
+  }
+
+  /// `[continue.curve]`'s curves: the branch's parameter across, the second up
+  function curves() {
+    const K = T.curves, C = meta.continuation;
+    const kinds = Object.keys(C.colours);
+    const cats = kinds.map((k) => [k, C.colours[k]]);
+    const idx = [...Array(meta.rows.curves).keys()].filter((i) => finite(K.p[i]) && finite(K.p2[i])).sort((a, b) => K.p[a] - K.p[b] || a - b);
+    const cat = idx.map((i) => Math.max(0, kinds.indexOf(C.kind[i])));
+    const xs = idx.map((i) => K.p[i]), ys = idx.map((i) => K.p2[i]);
+    const sc = scatter($('chart-main'), { xs, ys, cat, cats, xLabel: label(C.parameter), yLabel: label(C.second || 'p2'), height: 460, size: 6 });
+    charts.push(sc.u);
+    wheelPan(sc.u, ['x', 'y']);
+    interact(sc.u, (l, t) => { const i = sc.nearest(l, t); return i < 0 ? -1 : rowOf.get(K.job_id[idx[i]]) ?? -1; });
+    legend(cats, sc.counts);
+    R.main = { view: 'curves', selection: {}, get drawn() { return sc.stat.drawn; }, points: idx.length, u: sc.u };
+  }
+
   // ---- the panel of one job -----------------------------------------------------------
   function rerun(r) {
     const rr = meta.rerun;
@@ -772,7 +814,7 @@
   function draw() {
     destroy();
     controls();
-    ({ bifurcation, map, lines, poincare: sections, table })[state.view]();
+    ({ bifurcation, map, lines, poincare: sections, table, branches, curves })[state.view]();
   }
 
   async function main() {

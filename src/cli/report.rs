@@ -35,7 +35,12 @@ pub fn run(args: gearsweep::report::ReportArgs) -> Result<ExitCode, UsageError> 
                 r.view,
                 r.jobs,
                 r.points,
-                if r.view == "map" { "cells" } else { "Poincaré points" },
+                match r.view.as_str() {
+                    "map" => "cells",
+                    "branches" => "branch rows",
+                    "bifurcation" | "poincare" => "Poincaré points",
+                    _ => "rows",
+                },
                 r.bytes as f64 / 1e6,
                 t.elapsed().as_secs_f64()
             );

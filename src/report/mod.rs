@@ -126,7 +126,7 @@ struct Meta<'a> {
     format: u32,
     study: Study<'a>,
     profile: Option<&'a str>,
-    /// the main view: map, bifurcation, poincare, lines or table
+    /// the main view: map, bifurcation, poincare, lines, table or branches
     view: &'a str,
     map_axes: Option<[&'a str; 2]>,
     /// the runs hold an up and a down sweep
@@ -152,6 +152,9 @@ struct Meta<'a> {
     /// each runs row's leading orbit multipliers (re, im), at most [`PANEL_MULTIPLIERS`]
     /// (null where the row has none)
     multipliers: Vec<Option<Vec<[f64; 2]>>>,
+    /// `[continue]`: the branches' and curves' text columns and parameters (their numbers
+    /// are in the blob); null without them
+    continuation: Option<Continuation<'a>>,
     rerun: Rerun<'a>,
     uplot: &'a str,
     generator: String,
@@ -197,7 +200,30 @@ struct Rows {
     runs: usize,
     poincare: usize,
     spectrum: usize,
+    branches: usize,
+    curves: usize,
 }
+
+/// What the branch and curve views read besides the blob's numbers.
+#[derive(Serialize)]
+struct Continuation<'a> {
+    /// the branches' parameter and the curves' second one
+    parameter: &'a str,
+    second: Option<&'a str>,
+    /// each branch row's `special` (null for a regular point)
+    special: &'a [Option<String>],
+    /// each curve row's `kind`
+    kind: &'a [Option<String>],
+    /// the marker colour of each special kind
+    colours: BTreeMap<&'static str, [u8; 3]>,
+}
+
+/// The numeric columns of `branches` and `curves` the page draws from.
+const BRANCH_COLUMNS: [&str; 7] = ["job_id", "branch", "point", "p", "response", "mu_max", "unstable"];
+const CURVE_COLUMNS: [&str; 5] = ["job_id", "curve", "k", "p", "p2"];
+
+/// The special kinds the branch view colours.
+const SPECIAL_KINDS: [&str; 5] = ["fold", "branch_point", "period_doubling", "neimark_sacker", "grazing"];
 
 #[derive(Serialize)]
 struct Label {
@@ -319,6 +345,8 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
     let hysteresis = both("up") && both("down");
     let has_poincare = poincare.rows > 0;
     let (view, map_axes) = main_view(&varying, &initial, has_poincare);
+    // a [continue] run opens on its branches
+    let view = if res.table("branches")?.rows > 0 { "branches" } else { view };
     let mut blob = Blob::default();
     blob.frame("runs", &res.runs, &[]);
     if let Some((x, y)) = &map_axes {
@@ -331,6 +359,25 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
     }
     blob.frame("poincare", &poincare, &[]);
     blob.frame("spectrum", &spectrum, &[]);
+    let branches = res.table("branches")?;
+    let curves = res.table("curves")?;
+    for (table, f, cols) in [("branches", &branches, &BRANCH_COLUMNS[..]), ("curves", &curves, &CURVE_COLUMNS[..])] {
+        for c in cols {
+            if let Some(v) = f.num.get(*c) {
+                blob.push(table, c, v);
+            }
+        }
+    }
+    let no_text = Vec::new();
+    let first_text = |f: &'_ Frame, c: &str| f.text.get(c).and_then(|v| v.iter().flatten().next().cloned());
+    let (parameter, second) = (first_text(&branches, "parameter"), first_text(&curves, "parameter"));
+    let continuation = (branches.rows > 0).then(|| Continuation {
+        parameter: parameter.as_deref().unwrap_or("p"),
+        second: second.as_deref(),
+        special: branches.text.get("special").unwrap_or(&no_text),
+        kind: curves.text.get("kind").unwrap_or(&no_text),
+        colours: SPECIAL_KINDS.iter().map(|&k| (k, rgb(style::special_color(k)))).collect(),
+    });
     let data = blob.encode().map_err(|e| PlotError(format!("the report's data: {e}")))?;
 
     let labels = res
@@ -360,6 +407,7 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
     let study = study(res, manifest);
     let points = match view {
         "map" => res.runs.rows,
+        "branches" => branches.rows,
         "bifurcation" | "poincare" => poincare.rows,
         _ => res.runs.rows,
     };
@@ -375,7 +423,13 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
         refined: spec.refine.is_some(),
         axes,
         columns: &blob.index,
-        rows: Rows { runs: res.runs.rows, poincare: poincare.rows, spectrum: spectrum.rows },
+        rows: Rows {
+            runs: res.runs.rows,
+            poincare: poincare.rows,
+            spectrum: spectrum.rows,
+            branches: branches.rows,
+            curves: curves.rows,
+        },
         text,
         labels,
         state: &STATE_NAMES,
@@ -388,6 +442,7 @@ fn build(res: &Results, manifest: Option<&Manifest>) -> PResult<Page> {
         none_colours: NoneColours { rest: rgb(style::REST), none: rgb(style::NONE), no_direction: rgb(style::NO_DIRECTION) },
         bifurcations: frame_rows(&bif),
         multipliers: multipliers(res)?,
+        continuation,
         rerun: rerun(res),
         uplot: UPLOT_VERSION,
         generator: format!("gearsweep {}", env!("CARGO_PKG_VERSION")),

@@ -10,7 +10,8 @@ job's runs row (job id, grid values, motion, motion_n, λ1, K, spread, bit for b
 clicking it opens a panel whose Poincaré points are exactly that job's (xh, dxh) rows;
 the page made no network request and logged no error; a screenshot is saved. --smoke
 (any report): it opens, draws as many points or cells as its main view holds (the
-poincare rows, or the runs rows of a map), and logs no error nor request.
+poincare rows, the runs rows of a map, a [continue] run's converged branch points), and
+logs no error nor request.
 Exit 0 when every check holds, 1 with the failures listed.
 """
 
@@ -105,6 +106,11 @@ def main():
         elif view == "lines":
             if drawn != len(keep):
                 failures.append(f"{drawn} points drawn, runs.parquet has {len(keep)} rows in the selection")
+        elif view == "branches":
+            rows = pq.read_table(d / "branches.parquet").to_pylist()
+            ok = [r for r in rows if r["status"] == "ok" and r["response"] is not None and math.isfinite(r["response"])]
+            if drawn != len(ok) or not ok:
+                failures.append(f"{drawn} branch points drawn, branches.parquet has {len(ok)} converged points")
         if a.smoke:
             # every other view the menu offers opens and draws something, without error
             for v in page.eval_on_selector_all("#sel-view option", "os => os.map(o => o.value)"):
