@@ -31,7 +31,24 @@ pub struct Continuation {
     /// where a switched branch's Newton starts: this far past the doubling in the parameter
     pub switch_delta: f64,
     /// `[continue.curve]`: the branches' folds and doublings followed in a second parameter
-    pub curve: Option<super::curve::TwoParameter>,
+    pub curve: Option<TwoParameter>,
+}
+
+/// A validated `[continue.curve]` table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwoParameter {
+    /// the second parameter (a name of `Params`, not the branch's)
+    pub parameter: String,
+    /// its range: a curve runs from the job's value to each end
+    pub range: (f64, f64),
+    /// the largest step of the second parameter
+    pub dp: f64,
+    /// the smallest: where no point is found at it, the curve ends
+    pub dp_min: f64,
+    /// how far before the special point (in the first parameter) each slice starts
+    pub margin: f64,
+    /// the kinds followed (fold, period doubling)
+    pub kinds: Vec<Special>,
 }
 
 /// One followed branch of a job.

@@ -5,29 +5,12 @@
 //! so `verify` re-derives sampled points from the points before them bit for bit
 //! ([`curve_point_of`]).
 
-use super::branch::{Continuation, JobBranch};
+use super::branch::{Continuation, JobBranch, TwoParameter};
 use super::orbit::{GearFamily, CANCELLED};
 use super::JobInput;
 use crate::integrate::continuation::{curve, curve_point_again, CurvePoint, CurveSettings, Point, Settings, Special};
 use crate::integrate::shooting::Shooting;
 use std::sync::atomic::AtomicBool;
-
-/// A validated `[continue.curve]` table.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TwoParameter {
-    /// the second parameter (a name of `Params`, not the branch's)
-    pub parameter: String,
-    /// its range: a curve runs from the job's value to each end
-    pub range: (f64, f64),
-    /// the largest step of the second parameter
-    pub dp: f64,
-    /// the smallest: where no point is found at it, the curve ends
-    pub dp_min: f64,
-    /// how far before the special point (in the first parameter) each slice starts
-    pub margin: f64,
-    /// the kinds followed (fold, period doubling)
-    pub kinds: Vec<Special>,
-}
 
 /// One curve of a job: a located special point of one of its branches, followed in the
 /// second parameter towards one end of its range.

@@ -6,8 +6,7 @@
 use super::{Axis, Ctx, SpecError};
 use crate::integrate::continuation::{Settings, Special};
 use crate::integrate::shooting::Newton;
-use crate::job::branch::Continuation;
-use crate::job::curve::TwoParameter;
+use crate::job::branch::{Continuation, TwoParameter};
 use crate::job::System;
 use crate::model::{Params, RunSettings};
 use toml::{Table, Value};

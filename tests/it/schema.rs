@@ -35,8 +35,9 @@ fn every_written_table_has_the_declared_columns() {
     let out = dir.join("out");
     let (c, _, err) = run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(c, 0, "{err}");
-    // branches.parquet needs a [continue] table: tests/it/branches.rs reads it back
-    for t in schema::tables().iter().filter(|t| t.name != "branches") {
+    // branches.parquet needs a [continue] table: tests/it/branches.rs reads it back; curves.parquet
+    // a [continue.curve] that reaches a fold (store::rows' unit test fills every column)
+    for t in schema::tables().iter().filter(|t| t.name != "branches" && t.name != "curves") {
         let (b, _) = read_parquet(&out.join(format!("{}.parquet", t.name))).unwrap();
         let got: Vec<(String, String, bool)> =
             b.schema().fields().iter().map(|f| (f.name().clone(), f.data_type().to_string(), f.is_nullable())).collect();

@@ -9,7 +9,7 @@
 
 use super::found::Checked;
 use crate::integrate::floquet::modulus;
-use crate::job::curve::TwoParameter;
+use crate::job::branch::TwoParameter;
 use crate::store::branches::BranchRow;
 use crate::store::curves::{read, CurveRow};
 use crate::store::dir::ResultsDir;
