@@ -3,6 +3,7 @@
 
 use super::schema::{self, TableSchema};
 use super::{Columns, SchemaError};
+use crate::integrate::continuation::Point;
 use crate::integrate::floquet::modulus;
 use crate::job::JobResult;
 use crate::model::{Params, RunSettings, State, COORDS, N_COORDS, N_STATE, XH};
@@ -39,6 +40,21 @@ impl Default for TableRows {
 pub fn arc_norm(t: &[f64]) -> f64 {
     let n = t.len();
     (t[..N_STATE.min(n - 1)].iter().map(|v| v * v).sum::<f64>() + t[n - 1] * t[n - 1]).sqrt()
+}
+
+/// The orbit's columns (schema's `ORBIT`) of a point, or nulls.
+fn orbit_columns(t: &mut Columns, pt: Option<&Point>) -> Result<(), SchemaError> {
+    t.u32("unstable", pt.map(|p| p.unstable() as u32))?;
+    t.f64("mu_max", pt.and_then(|p| p.multipliers.first()).map(|&m| modulus(m)))?;
+    t.list("mu_re", pt.map(|p| p.multipliers.iter().map(|m| m.0).collect()))?;
+    t.list("mu_im", pt.map(|p| p.multipliers.iter().map(|m| m.1).collect()))?;
+    t.f64("response", pt.map(|p| p.response))?;
+    t.u32("switches", pt.and_then(|p| p.switches).map(|s| s.count as u32))?;
+    t.f64("gap_min", pt.and_then(|p| p.switches).map(|s| s.nearest))?;
+    t.f64("wear_initial_max_um", pt.and_then(|p| p.outcome))?;
+    t.u32("iterations", pt.map(|p| p.iterations))?;
+    t.f64("residual", pt.map(|p| p.residual))?;
+    Ok(())
 }
 
 fn state_nulls(t: &mut Columns, names: &[String]) -> Result<(), SchemaError> {
@@ -96,16 +112,7 @@ impl TableRows {
                 t.u32("periods", sh.map(|s| s.periods as u32))?;
                 t.u32("segments", sh.map(|s| s.segments as u32))?;
                 t.u64("section_period", sh.map_or(r.final_period, |s| s.n0))?;
-                t.u32("unstable", pt.map(|p| p.unstable() as u32))?;
-                t.f64("mu_max", pt.and_then(|p| p.multipliers.first()).map(|&m| modulus(m)))?;
-                t.list("mu_re", pt.map(|p| p.multipliers.iter().map(|m| m.0).collect()))?;
-                t.list("mu_im", pt.map(|p| p.multipliers.iter().map(|m| m.1).collect()))?;
-                t.f64("response", pt.map(|p| p.response))?;
-                t.u32("switches", pt.and_then(|p| p.switches).map(|s| s.count as u32))?;
-                t.f64("gap_min", pt.and_then(|p| p.switches).map(|s| s.nearest))?;
-                t.f64("wear_initial_max_um", pt.and_then(|p| p.outcome))?;
-                t.u32("iterations", pt.map(|p| p.iterations))?;
-                t.f64("residual", pt.map(|p| p.residual))?;
+                orbit_columns(t, pt)?;
                 t.f64("ds", pt.map(|p| p.ds))?;
                 t.f64("s", pt.map(|p| p.s))?;
                 t.u32("base", pt.and_then(|p| p.base).map(|b| b as u32))?;
@@ -144,16 +151,7 @@ impl TableRows {
                 t.str("status", Some(if cp.is_some() { "ok" } else { "failed" }))?;
                 t.f64("p", pt.map(|p| p.p))?;
                 t.f64("p_err", pt.and_then(|p| p.p_err))?;
-                t.u32("unstable", pt.map(|p| p.unstable() as u32))?;
-                t.f64("mu_max", pt.and_then(|p| p.multipliers.first()).map(|&m| modulus(m)))?;
-                t.list("mu_re", pt.map(|p| p.multipliers.iter().map(|m| m.0).collect()))?;
-                t.list("mu_im", pt.map(|p| p.multipliers.iter().map(|m| m.1).collect()))?;
-                t.f64("response", pt.map(|p| p.response))?;
-                t.u32("switches", pt.and_then(|p| p.switches).map(|s| s.count as u32))?;
-                t.f64("gap_min", pt.and_then(|p| p.switches).map(|s| s.nearest))?;
-                t.f64("wear_initial_max_um", pt.and_then(|p| p.outcome))?;
-                t.u32("iterations", pt.map(|p| p.iterations))?;
-                t.f64("residual", pt.map(|p| p.residual))?;
+                orbit_columns(t, pt)?;
                 t.f64("s", pt.map(|p| p.s))?;
                 t.list("xs", pt.map(|p| p.xs.iter().flatten().copied().collect()))?;
                 t.f64("before_p", cp.map(|c| c.before.p))?;

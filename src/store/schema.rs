@@ -291,8 +291,40 @@ fn with_state(name: &'static str, doc: &'static str, head: &[Column]) -> TableSc
     TableSchema { name, doc, columns }
 }
 
-/// The columns of `branches` before the state at the section.
-const BRANCH_HEAD: [Column; 30] = [
+/// The columns of a converged orbit, in `branches` and `curves` alike: its stability,
+/// multipliers, response, contacts, System I's outcome and the corrector's last step.
+const ORBIT: [Column; 10] = [
+    col("unstable", Kind::U32, "", "how many multipliers lie outside the unit circle (0: stable)", "unstable multipliers"),
+    f("mu_max", "", "the leading multiplier's modulus (of the orbit's whole period)", "leading |μ|"),
+    col(
+        "mu_re",
+        Kind::ListF64,
+        "",
+        "every multiplier of the orbit's map (its whole period), real parts, largest modulus first",
+        "",
+    ),
+    col("mu_im", Kind::ListF64, "", "their imaginary parts, in the same order", ""),
+    f("response", "", "RMS of Xh over the orbit (step ends)", "RMS of Xh over the orbit"),
+    col(
+        "switches",
+        Kind::U32,
+        "",
+        "the orbit's contact-state changes (Xh through ±b̄ at the step ends, over its period)",
+        "contact-state changes",
+    ),
+    f("gap_min", "", "the nearest a step end comes to Xh = ±b̄ (b_c units)", ""),
+    f(
+        "wear_initial_max_um",
+        "µm",
+        "System I's largest initial wear at the point's parameter (the system's outcome)",
+        "wear initial max (μm)",
+    ),
+    col("iterations", Kind::U32, "", "the corrector's Newton iterations", ""),
+    f("residual", "", "the largest entry of the shooting residual at the point", ""),
+];
+
+/// The columns of `branches` before the orbit's.
+const BRANCH_FIRST: [Column; 13] = [
     JOB_ID,
     col(
         "branch",
@@ -330,33 +362,10 @@ const BRANCH_HEAD: [Column; 30] = [
         "the mesh period n0 of the section the orbit is shot from (its phase in the forcing)",
         "",
     ),
-    col("unstable", Kind::U32, "", "how many multipliers lie outside the unit circle (0: stable)", "unstable multipliers"),
-    f("mu_max", "", "the leading multiplier's modulus (of the orbit's whole period)", "leading |μ|"),
-    col(
-        "mu_re",
-        Kind::ListF64,
-        "",
-        "every multiplier of the orbit's map (its whole period), real parts, largest modulus first",
-        "",
-    ),
-    col("mu_im", Kind::ListF64, "", "their imaginary parts, in the same order", ""),
-    f("response", "", "RMS of Xh over the orbit (step ends)", "RMS of Xh over the orbit"),
-    col(
-        "switches",
-        Kind::U32,
-        "",
-        "the orbit's contact-state changes (Xh through ±b̄ at the step ends, over its period)",
-        "contact-state changes",
-    ),
-    f("gap_min", "", "the nearest a step end comes to Xh = ±b̄ (b_c units)", ""),
-    f(
-        "wear_initial_max_um",
-        "µm",
-        "System I's largest initial wear at the point's parameter (the system's outcome)",
-        "wear initial max (μm)",
-    ),
-    col("iterations", Kind::U32, "", "the corrector's Newton iterations", ""),
-    f("residual", "", "the largest entry of the shooting residual at the point", ""),
+];
+
+/// The columns of `branches` after the orbit's, before the state at the section.
+const BRANCH_LAST: [Column; 7] = [
     f("ds", "", "the arclength step that reached the point (over x_0 and p)", ""),
     f("s", "", "the predictor's arclength from base (a located point's: the locator's last)", ""),
     col("base", Kind::U32, "", "the point this one was corrected from (the last regular point before it); null for a start", ""),
@@ -366,8 +375,8 @@ const BRANCH_HEAD: [Column; 30] = [
     f("tangent_norm", "", "the tangent's norm over (x_0, p), 1 up to round-off (null with the tangent)", ""),
 ];
 
-/// The columns of `curves`.
-const CURVE_COLUMNS: [Column; 27] = [
+/// The columns of `curves` before the orbit's.
+const CURVE_FIRST: [Column; 12] = [
     JOB_ID,
     col("curve", Kind::U32, "", "the curve's index in the job", "curve"),
     col("branch", Kind::U32, "", "the branch (of branches.parquet) whose special point the curve starts from", ""),
@@ -386,21 +395,10 @@ const CURVE_COLUMNS: [Column; 27] = [
     col("status", Kind::Str, "", "ok: a located point; failed: the curve has no point (end says why)", ""),
     f("p", "", "the branch's parameter ([continue] parameter) where the bifurcation is", "continuation parameter"),
     f("p_err", "", "the location's last change in p", ""),
-    col("unstable", Kind::U32, "", "how many multipliers lie outside the unit circle at the located point", ""),
-    f("mu_max", "", "the leading multiplier's modulus (of the orbit's whole period)", "leading |μ|"),
-    col("mu_re", Kind::ListF64, "", "every multiplier of the orbit's map, real parts, largest modulus first", ""),
-    col("mu_im", Kind::ListF64, "", "their imaginary parts, in the same order", ""),
-    f("response", "", "RMS of Xh over the orbit (step ends)", "RMS of Xh over the orbit"),
-    col("switches", Kind::U32, "", "the orbit's contact-state changes over its period", ""),
-    f("gap_min", "", "the nearest a step end comes to Xh = ±b̄ (b_c units)", ""),
-    f(
-        "wear_initial_max_um",
-        "µm",
-        "System I's largest initial wear at the point (the system's outcome)",
-        "wear initial max (μm)",
-    ),
-    col("iterations", Kind::U32, "", "the corrector's Newton iterations at the located point", ""),
-    f("residual", "", "the largest entry of the shooting residual at the point", ""),
+];
+
+/// The columns of `curves` after the orbit's.
+const CURVE_LAST: [Column; 5] = [
     f("s", "", "the locator's last arclength in its slice", ""),
     col("xs", Kind::ListF64, "", "every segment's start state at the point, 18 entries each", ""),
     f("before_p", "", "p at the regular point of the slice nearest margin before it: where the next slice starts", ""),
@@ -462,12 +460,12 @@ fn build() -> [TableSchema; 8] {
         with_state(
             "branches",
             "[continue]: one row per point of a followed branch of periodic orbits: its parameter, stability, multipliers, response and the state at the section",
-            &BRANCH_HEAD,
+            &[&BRANCH_FIRST[..], &ORBIT, &BRANCH_LAST].concat(),
         ),
         TableSchema {
             name: "curves",
             doc: "[continue.curve]: one row per point of a two-parameter curve of a branch's fold or period doubling: both parameters, the located orbit and its multipliers",
-            columns: CURVE_COLUMNS.to_vec(),
+            columns: [&CURVE_FIRST[..], &ORBIT, &CURVE_LAST].concat(),
         },
         runs(),
     ]

@@ -22,6 +22,26 @@ type ByBranch<'a> = BTreeMap<(u64, u32), Vec<&'a BranchRow>>;
 /// At most this many problems of the table are listed.
 const SHOWN: usize = 10;
 
+/// The rows of the table at `path` (none when it is absent), each batch read by `read`
+/// and its columns stated twice checked by `twice` on the batch it came from.
+pub(super) fn read_checked<R>(
+    path: &std::path::Path,
+    read: fn(&RecordBatch) -> Result<Vec<R>, String>,
+    twice: fn(&RecordBatch, &[R], &mut Vec<String>),
+    problems: &mut Vec<String>,
+) -> Result<Vec<R>, String> {
+    let mut rows = Vec::new();
+    if path.exists() {
+        for b in read_batches(path, 8192).map_err(|e| e.message)? {
+            let b = b.map_err(|e| e.message)?;
+            let batch_rows = read(&b)?;
+            twice(&b, &batch_rows, problems);
+            rows.extend(batch_rows);
+        }
+    }
+    Ok(rows)
+}
+
 /// The check (see the module header); nothing when the spec has no `[continue]` and the
 /// table is absent. Returns the rows read (for the curves' check).
 pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) -> Vec<BranchRow> {
@@ -32,23 +52,14 @@ pub(super) fn check_branches(rd: &ResultsDir, plan: &Plan, c: &mut Checked) -> V
         }
         return Vec::new();
     };
-    let mut rows = Vec::new();
     let mut problems = Vec::new();
-    if path.exists() {
-        let read_all = (|| -> Result<(), String> {
-            for b in read_batches(&path, 8192).map_err(|e| e.message)? {
-                let b = b.map_err(|e| e.message)?;
-                let batch_rows = read(&b)?;
-                stated_twice(&b, &batch_rows, &mut problems);
-                rows.extend(batch_rows);
-            }
-            Ok(())
-        })();
-        if let Err(e) = read_all {
+    let rows = match read_checked(&path, read, stated_twice, &mut problems) {
+        Ok(rows) => rows,
+        Err(e) => {
             c.problems.push(format!("branches.parquet: {e}"));
             return Vec::new();
         }
-    }
+    };
     let mut jobs: BTreeSet<u64> = BTreeSet::new();
     if let Ok(batches) = read_batches(&rd.runs(), 8192) {
         for b in batches.flatten() {

@@ -7,13 +7,13 @@
 //! multiplier agree with the multipliers. `verify` re-derives sampled points from the
 //! ones before them.
 
+use super::branches::read_checked;
 use super::found::Checked;
 use crate::integrate::floquet::modulus;
 use crate::job::branch::TwoParameter;
 use crate::store::branches::BranchRow;
 use crate::store::curves::{read, CurveRow};
 use crate::store::dir::ResultsDir;
-use crate::store::read_batches;
 use crate::store::view::View;
 use crate::sweep::plan::Plan;
 use std::collections::BTreeMap;
@@ -50,23 +50,14 @@ pub(super) fn check_curves(rd: &ResultsDir, plan: &Plan, branches: &[BranchRow],
         }
         return;
     };
-    let mut rows = Vec::new();
     let mut problems = Vec::new();
-    if path.exists() {
-        let read_all = (|| -> Result<(), String> {
-            for b in read_batches(&path, 8192).map_err(|e| e.message)? {
-                let b = b.map_err(|e| e.message)?;
-                let batch_rows = read(&b)?;
-                stated_twice(&b, &batch_rows, &mut problems);
-                rows.extend(batch_rows);
-            }
-            Ok(())
-        })();
-        if let Err(e) = read_all {
+    let rows = match read_checked(&path, read, stated_twice, &mut problems) {
+        Ok(rows) => rows,
+        Err(e) => {
             c.problems.push(format!("curves.parquet: {e}"));
             return;
         }
-    }
+    };
     let mut by_job: BTreeMap<u64, Vec<&BranchRow>> = BTreeMap::new();
     for r in branches {
         by_job.entry(r.job_id).or_default().push(r);
