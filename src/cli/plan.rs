@@ -129,5 +129,18 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
             "continue  {branches} branches in {} over [{}, {}], up to {} points each; not in the estimate: a point costs a few Newton linearisations of the orbit's map (its period times 19 tangents, on the pool with segments = {})",
             c.job.parameter, c.job.settings.p_min, c.job.settings.p_max, c.job.settings.max_points, c.job.segments
         );
+        if let Some(t) = &c.job.curve {
+            let kinds: Vec<&str> = t.kinds.iter().map(|k| k.as_str()).collect();
+            println!(
+                "curves    each located {} followed in {} towards {} and {} (steps {} … {}); not in the estimate: a curve point is one slice of its branch, {} before the point, with the point located again",
+                kinds.join(" and "),
+                t.parameter,
+                t.range.0,
+                t.range.1,
+                t.dp_min,
+                t.dp,
+                t.margin
+            );
+        }
     }
 }
