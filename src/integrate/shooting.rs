@@ -113,7 +113,10 @@ impl Shooting {
 /// of the last Newton step are at most `tol`; give up after `max_iter` iterations.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Newton {
-    /// tolerance on the residual and on the step (state units)
+    /// tolerance on the residual and on the step (state units): converged when the last
+    /// step and the residual are within it, or (an unstable orbit, whose residual has a
+    /// round-off floor) when the last step and the step still asked for are, and the
+    /// residual is within it times the segments' growth ([`Linearised::growth`])
     pub tol: f64,
     /// most Newton iterations per point
     pub max_iter: u32,
@@ -216,6 +219,15 @@ impl Linearised {
             r.extend((0..d).map(|k| self.ends[i][k] - next[k]));
         }
         r
+    }
+
+    /// The segments' growth: the largest ∞-norm of their M_i (at least 1). Round-off in a
+    /// segment's start reaches its end multiplied by up to this, so an unstable orbit's
+    /// residual has a floor about this many times the stable one's.
+    pub fn growth(&self) -> f64 {
+        let d = self.dim;
+        let norm = |m: &Vec<State>| (0..d).map(|r| m.iter().map(|c| c[r].abs()).sum::<f64>()).fold(0.0f64, f64::max);
+        self.monos.iter().map(norm).fold(1.0f64, f64::max)
     }
 
     /// The Jacobian of the residual in the segments' starts (m·d square) with, when
@@ -328,8 +340,13 @@ pub fn linearise<F: Family>(fam: &F, sh: &Shooting, orbit: &Orbit, with_dp: bool
     let rk = fam.at(orbit.p).map_err(Failure::NoSystem)?;
     let d = rk.system().dim();
     let len = sh.segment_periods();
-    let segs: Vec<Result<(State, Vec<State>), Failure>> =
-        orbit.xs.par_iter().enumerate().map(|(i, x)| segment(&mut rk.clone(), sh.segment_start(i), x, len, d, i)).collect();
+    let h = dp_step(orbit.p);
+    // the system at p + h is built while the segments run (the gear's System I is one
+    // serial run: on its own it would leave the other cores idle)
+    let (segs, rk2): (Vec<Result<(State, Vec<State>), Failure>>, _) = rayon::join(
+        || orbit.xs.par_iter().enumerate().map(|(i, x)| segment(&mut rk.clone(), sh.segment_start(i), x, len, d, i)).collect(),
+        || with_dp.then(|| fam.at(orbit.p + h)),
+    );
     let mut ends = Vec::with_capacity(segs.len());
     let mut monos = Vec::with_capacity(segs.len());
     for s in segs {
@@ -337,9 +354,8 @@ pub fn linearise<F: Family>(fam: &F, sh: &Shooting, orbit: &Orbit, with_dp: bool
         ends.push(e);
         monos.push(m);
     }
-    let dp = if with_dp {
-        let h = dp_step(orbit.p);
-        let rk2 = fam.at(orbit.p + h).map_err(Failure::NoSystem)?;
+    let dp = if let Some(rk2) = rk2 {
+        let rk2 = rk2.map_err(Failure::NoSystem)?;
         let moved: Vec<Result<State, Stop>> =
             orbit.xs.par_iter().enumerate().map(|(i, x)| flow(&mut rk2.clone(), sh.segment_start(i), x, len)).collect();
         let mut dp = Vec::with_capacity(moved.len());
@@ -410,9 +426,6 @@ pub fn newton<F: Family>(
             return Err(Failure::Diverging { iterations: it, residual: res });
         }
         best = best.min(res);
-        if it == set.max_iter {
-            return Err(Failure::NotConverged { iterations: it, residual: res });
-        }
         let d = lin.dim;
         let m = orbit.xs.len();
         let mut rhs: Vec<f64> = r.iter().map(|v| -v).collect();
@@ -424,7 +437,18 @@ pub fn newton<F: Family>(
                 lin.jacobian(Some(t))
             }
         };
-        let dz = solve(&j, &rhs).ok_or(Failure::Singular)?;
+        let step = solve(&j, &rhs);
+        // an unstable orbit: its residual has a floor `growth` times the stable one's
+        // (round-off amplified along a segment), while the step it still asks for is
+        // below the tolerance: the orbit is fixed to `tol`, as far as Newton can tell
+        let fixed = step.as_ref().is_some_and(|dz| last_step <= set.tol && max_abs(dz) <= set.tol);
+        if fixed && res <= set.tol * lin.growth() {
+            return Ok(Converged { orbit, lin, iterations: it, residual: res });
+        }
+        if it == set.max_iter {
+            return Err(Failure::NotConverged { iterations: it, residual: res });
+        }
+        let dz = step.ok_or(Failure::Singular)?;
         for i in 0..m {
             for k in 0..d {
                 orbit.xs[i][k] += dz[i * d + k];

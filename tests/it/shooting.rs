@@ -20,7 +20,7 @@ use gearsweep::integrate::continuation::{
 };
 use gearsweep::integrate::floquet::modulus;
 use gearsweep::integrate::oracles::Mathieu;
-use gearsweep::integrate::shooting::{flow, guess, newton, Family, Newton, Shooting};
+use gearsweep::integrate::shooting::{flow, guess, newton, Family, Newton, Orbit, Shooting};
 use gearsweep::integrate::Rk4;
 use gearsweep::model::{State, N_STATE};
 
@@ -387,6 +387,48 @@ fn newton_says_why_it_fails_issue_39() {
     assert!(msg.contains("diverged") || msg.contains("did not converge") || msg.contains("stopped"), "{msg}");
     assert!(Shooting::new(0, 256, 3).unwrap_err().contains("must divide"));
     assert!(Shooting::new(0, 256, 0).unwrap_err().contains("must divide"));
+}
+
+/// x'' − 0.6x' + x = cos(1.3t): negative damping, so its one periodic orbit is unstable,
+/// its multipliers per period e^{0.6π/1.3} ≈ 4.3 in modulus.
+struct AntiDamped;
+impl Family for AntiDamped {
+    type Sys = Oscillator;
+    fn at(&self, p: f64) -> Result<Rk4<Oscillator>, String> {
+        Ok(Rk4::new(Oscillator::linear(-0.3, 1.0, p, 200, 2.0 * std::f64::consts::PI / p / 200.0)))
+    }
+}
+
+#[test]
+fn an_unstable_orbit_converges_at_its_round_off_floor_issue_39() {
+    // over 16 periods one segment grows errors ~1.5e10-fold: the residual of single
+    // shooting cannot get below about 1e-16 times that, far above tol, though the orbit
+    // is fixed (the step Newton asks for is far below tol). 16 one-period segments grow
+    // errors only 4.3-fold: there the plain test holds, and gives the orbit to compare.
+    let nt = Newton { tol: 1e-11, max_iter: 20 };
+    // the orbit is the forced response, unstable: (1 − ω²)A − 0.6ωB = 1, (1 − ω²)B + 0.6ωA = 0
+    let (w, z) = (1.3f64, -0.3f64);
+    let det = (1.0 - w * w).powi(2) + (2.0 * z * w).powi(2);
+    let (a, b) = ((1.0 - w * w) / det, 2.0 * z * w / det);
+    // started on the continuous orbit (its period-1 points, which every segment shares),
+    // about RK4's error (1e-7) from the discrete one: over 16 periods that grows to 1e3,
+    // and from further off the state would leave the 1e6 a run may reach
+    let mut x0 = [0.0; N_STATE];
+    (x0[0], x0[1]) = (a, b * w);
+    let orbit = |m: usize| Orbit { p: w, xs: vec![x0; m] };
+    let one = Shooting::new(0, 16, 1).unwrap();
+    let many = Shooting::new(0, 16, 16).unwrap();
+    let c1 = newton(&AntiDamped, &one, orbit(1), None, &nt).unwrap();
+    let c16 = newton(&AntiDamped, &many, orbit(16), None, &nt).unwrap();
+    let growth = c1.lin.growth();
+    assert!(growth > 1e9, "one segment over 16 periods grows {growth:.1e}-fold");
+    assert!(c1.residual > nt.tol && c1.residual <= nt.tol * growth, "residual {:.1e}, growth {growth:.1e}", c1.residual);
+    assert!(c16.residual <= nt.tol && c16.lin.growth() < 10.0, "{} {}", c16.residual, c16.lin.growth());
+    let d = (0..2).fold(0.0f64, |m, k| m.max((c1.orbit.xs[0][k] - c16.orbit.xs[0][k]).abs()));
+    assert!(d < 1e-10, "single and multiple shooting {d:.1e} apart");
+    assert!((c16.orbit.xs[0][0] - a).abs() < 1e-5, "x(0) = {} against {a} (RK4 at 200 steps per period)", c16.orbit.xs[0][0]);
+    let m = c16.lin.multipliers().unwrap();
+    assert!((modulus(m[0]) - (-z * 2.0 * std::f64::consts::PI / w * 16.0).exp()).abs() < 1e-3 * modulus(m[0]), "{m:?}");
 }
 
 /// The hardening oscillator at forcing amplitude `f` over ω.

@@ -42,6 +42,15 @@ pub struct CurveSettings {
     pub slice: Settings,
 }
 
+/// How far past its predicted place (in margins) a slice looks for the point.
+const AHEAD: f64 = 4.0;
+/// How far back from its start (in margins) a slice may go (a branch that sets off away
+/// from the point).
+const BEHIND: f64 = 2.0;
+/// At most this many points per slice (the arclength counts the state too, so near a
+/// fold, where the state moves fast, a margin in the parameter takes many steps).
+const SLICE_POINTS: usize = 80;
+
 /// The slope dp/dp2 of the curve at its last point (from the last two; 0 with one).
 fn slope(points: &[CurvePoint]) -> f64 {
     match points {
@@ -72,12 +81,16 @@ fn slice<F: Family>(
     // the slice starts where the last one did, moved by the shift of the special point
     // the slope predicts (a fold that moves towards the start would otherwise pass it)
     let p1 = last.point.p + slope * (p2 - last.p2) - approach * margin;
+    // the slice looks for the point up to AHEAD margins past where it is predicted and
+    // BEHIND margins back from its start: a slice that has no point there is a miss, and
+    // the curve halves its step (the prediction improves as the square of the step)
+    let (ahead, behind) = (p1 + approach * (1.0 + AHEAD) * margin, p1 - approach * BEHIND * margin);
     let slice = Settings {
-        p_min: p1 - 40.0 * margin,
-        p_max: p1 + 40.0 * margin,
+        p_min: ahead.min(behind),
+        p_max: ahead.max(behind),
         ds: 0.5 * margin,
         ds_max: 2.0 * margin,
-        max_points: 80,
+        max_points: SLICE_POINTS,
         stop_at: Some(kind),
         ..*set
     };
