@@ -299,15 +299,11 @@ impl Linearised {
     }
 }
 
+/// A segment's end and the columns of its derivative.
+type Segment = (State, Vec<State>);
+
 /// One segment: its end and the columns of its derivative, unscaled.
-fn segment<S: System>(
-    rk: &mut Rk4<S>,
-    n0: u64,
-    x: &State,
-    periods: u64,
-    d: usize,
-    i: usize,
-) -> Result<(State, Vec<State>), Failure> {
+fn segment<S: System>(rk: &mut Rk4<S>, n0: u64, x: &State, periods: u64, d: usize, i: usize) -> Result<Segment, Failure> {
     let mut cols = vec![[0.0; N_STATE]; d];
     let (end, e) = ready(scaled_flow_with(rk, n0, x, periods, &mut cols, &OneJob)).map_err(Failure::Stopped)?;
     if e.abs() > 1000 {
@@ -343,7 +339,7 @@ pub fn linearise<F: Family>(fam: &F, sh: &Shooting, orbit: &Orbit, with_dp: bool
     let h = dp_step(orbit.p);
     // the system at p + h is built while the segments run (the gear's System I is one
     // serial run: on its own it would leave the other cores idle)
-    let (segs, rk2): (Vec<Result<(State, Vec<State>), Failure>>, _) = rayon::join(
+    let (segs, rk2): (Vec<Result<Segment, Failure>>, _) = rayon::join(
         || orbit.xs.par_iter().enumerate().map(|(i, x)| segment(&mut rk.clone(), sh.segment_start(i), x, len, d, i)).collect(),
         || with_dp.then(|| fam.at(orbit.p + h)),
     );

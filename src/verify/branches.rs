@@ -205,6 +205,5 @@ pub(super) fn check(
         work.len(),
         if results.iter().all(Result::is_ok) { " bit for bit" } else { "; NOT ALL the same" }
     );
-    drop(work);
     (line, branches)
 }
