@@ -86,8 +86,9 @@ pub enum Special {
     PeriodDoubling,
     /// a complex pair through the unit circle
     NeimarkSacker,
-    /// the orbit's switches change (a contact state appears or goes): the map is not
-    /// smooth here
+    /// the map is not smooth here: the orbit's switches change (a contact state appears
+    /// or goes), or a test function changes sign across a jump of the multipliers (no
+    /// real multiplier near +1 or −1 at the located point)
     Grazing,
     /// where the branch ends (the reason is the branch's)
     End,
@@ -334,6 +335,40 @@ fn outcome_jumps(a: f64, b: f64, dp: f64, rate: Option<f64>) -> bool {
 /// `model_change`).
 pub const MODEL_CHANGE: f64 = 0.05;
 
+/// How near a real multiplier must be to +1 (a fold, a branch point) or −1 (a period
+/// doubling) at the located point for that kind to be claimed. Where none is, the test
+/// function changed sign across a jump of the multipliers (on the gear's unstable 2T
+/// branch: +1106 → −1115 within 2·10⁻¹⁰ in Ω), which is the map being nonsmooth there,
+/// not a multiplier passing ±1: the point is `grazing`. At a located smooth crossing the
+/// multiplier is within 10⁻² of ±1 (the gear's fold: 0.9967; the oracles': 10⁻⁶).
+pub const AT_POINT: f64 = 0.1;
+
+/// Whether a real multiplier of `mu` is within [`AT_POINT`] of `target`.
+fn real_near(mu: &[Multiplier], target: f64) -> bool {
+    mu.iter().any(|&(re, im)| im.abs() <= AT_POINT && (re - target).abs() <= AT_POINT)
+}
+
+/// The kind of a sign change of test function `which` (0: ψ_+, 1: ψ_−, 2: ψ_ns) whose
+/// located point has multipliers `mu`, where the parameter `turned` between the
+/// bracket's points. A ψ_± change with no real multiplier near ±1 at its located point
+/// is a jump (`grazing`); one whose location failed (`fell_back`: `mu` are the far
+/// point's) keeps the kind of its test function, to its bracket. `None`: a ψ_ns change
+/// whose pair on the circle is real (a neutral saddle).
+fn kind_of(which: usize, mu: &[Multiplier], turned: bool, fell_back: bool) -> Option<Special> {
+    match which {
+        0 | 1 if !fell_back && !real_near(mu, if which == 0 { 1.0 } else { -1.0 }) => Some(Special::Grazing),
+        0 if turned => Some(Special::Fold),
+        0 => Some(Special::BranchPoint),
+        1 => Some(Special::PeriodDoubling),
+        _ => on_circle_pair_is_complex(mu).then_some(Special::NeimarkSacker),
+    }
+}
+
+/// A branch that takes this many points in a row at `ds_min`, each needing more than 6
+/// corrector iterations, ends: Newton converges only linearly there (on the gear: where
+/// the map is not smooth), and the branch would crawl to `max_points`.
+pub const STALL: usize = 10;
+
 /// [`follow`] that hands each point to `progress` as it is found. One unit: the
 /// predictor–corrector loop with its step control, the test functions' sign changes
 /// located between two points, grazing and the model-change stop share its state.
@@ -360,6 +395,8 @@ pub fn follow_with<F: Family>(
     let mut outcome_rate: Option<f64> = None;
     let mut z = pack(&start.orbit, d);
     let mut ds = set.ds;
+    // points in a row at ds_min that needed more than 6 iterations
+    let mut crawl = 0usize;
     let end = loop {
         if points.len() >= set.max_points {
             break format!("max_points = {} reached", set.max_points);
@@ -404,12 +441,14 @@ pub fn follow_with<F: Family>(
             let fell_back = located.is_err();
             let (mut sp, err, at) = located.unwrap_or_else(|_| (pt.clone(), (pt.p - prev.p).abs(), ds));
             sp.base = Some(base);
-            let kind = match which {
-                0 if (t[n - 1] < 0.0) != (t_new[n - 1] < 0.0) => Some(Special::Fold),
-                0 => Some(Special::BranchPoint),
-                1 => Some(Special::PeriodDoubling),
-                _ => on_circle_pair_is_complex(&sp.multipliers).then_some(Special::NeimarkSacker),
-            };
+            let turned = (t[n - 1] < 0.0) != (t_new[n - 1] < 0.0);
+            let kind = kind_of(which, &sp.multipliers, turned, fell_back).filter(|&k| {
+                // a jump seen by both test functions is one nonsmooth point
+                k != Special::Grazing
+                    || !found.iter().any(|(_, f): &(f64, Point)| {
+                        f.special == Some(Special::Grazing) && (f.p - sp.p).abs() <= 10.0 * set.locate_tol
+                    })
+            });
             match kind {
                 Some(kind) if fell_back => mark = Some((kind, err)),
                 Some(kind) => {
@@ -480,6 +519,13 @@ pub fn follow_with<F: Family>(
         if leaving {
             break format!("left the range [{}, {}] at p = {p:.9}", set.p_min, set.p_max);
         }
+        crawl = if ds <= set.ds_min && c.iterations > 6 { crawl + 1 } else { 0 };
+        if crawl >= STALL {
+            break format!(
+                "stalled: {STALL} points in a row at the smallest step ds_min = {:.2e}, each needing more than 6 corrector iterations (p = {p:.9}): Newton converges only linearly here, as where the map is not smooth",
+                set.ds_min
+            );
+        }
         // step control: fast convergence lengthens the step, slow shortens it
         ds = match c.iterations {
             0..=3 => (ds * 1.5).min(set.ds_max),
@@ -510,4 +556,29 @@ pub fn from_guess<F: Family>(fam: &F, sh: &Shooting, p: f64, x: &State, sign: f6
     let g = super::shooting::guess(fam, sh, p, x)?;
     let c = newton(fam, sh, g, None, &set.newton)?;
     Ok(follow(fam, sh, c, sign, set))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{kind_of, Special};
+
+    #[test]
+    fn a_kind_is_claimed_only_with_its_multiplier_at_the_point_issue_39() {
+        let tiny = (4e-6, 0.0);
+        // the gear's fold (located, 0.9967) and an oracle's doubling (−1 + 1e-6)
+        assert_eq!(kind_of(0, &[(0.9967, 0.0), tiny], true, false), Some(Special::Fold));
+        assert_eq!(kind_of(0, &[(1.0 + 1e-6, 0.0), tiny], false, false), Some(Special::BranchPoint));
+        assert_eq!(kind_of(1, &[(-1.0 + 1e-6, 0.0), tiny], false, false), Some(Special::PeriodDoubling));
+        // the gear's unstable 2T branch: +1106 → −1115 (both tests change sign), and
+        // −1.75 / 1.38 at the located points of a jump through 0
+        assert_eq!(kind_of(0, &[(1106.41, 0.0), tiny], true, false), Some(Special::Grazing));
+        assert_eq!(kind_of(1, &[(1106.41, 0.0), tiny], true, false), Some(Special::Grazing));
+        assert_eq!(kind_of(1, &[(-1.7512, 0.0), tiny], false, false), Some(Special::Grazing));
+        assert_eq!(kind_of(0, &[(1.3816, 0.0), tiny], true, false), Some(Special::Grazing));
+        // a complex pair near +1 is not a real multiplier at +1
+        assert_eq!(kind_of(0, &[(1.0, 0.5), (1.0, -0.5)], true, false), Some(Special::Grazing));
+        // a location that failed keeps its test function's kind, to its bracket
+        assert_eq!(kind_of(0, &[(1106.41, 0.0)], true, true), Some(Special::Fold));
+        assert_eq!(kind_of(1, &[(1106.41, 0.0)], false, true), Some(Special::PeriodDoubling));
+    }
 }
