@@ -339,8 +339,9 @@ pub const MODEL_CHANGE: f64 = 0.05;
 /// doubling) at the located point for that kind to be claimed. Where none is, the test
 /// function changed sign across a jump of the multipliers (on the gear's unstable 2T
 /// branch: +1106 → −1115 within 2·10⁻¹⁰ in Ω), which is the map being nonsmooth there,
-/// not a multiplier passing ±1: the point is `grazing`. At a located smooth crossing the
-/// multiplier is within 10⁻² of ±1 (the gear's fold: 0.9967; the oracles': 10⁻⁶).
+/// not a multiplier passing ±1: the point is `grazing`. The located smooth crossings seen
+/// so far came within 10⁻² of ±1 (the gear's fold: 0.9967; the oracles': 10⁻⁶); a
+/// steeper smooth one could land farther, so this is a measured margin, not a bound.
 pub const AT_POINT: f64 = 0.1;
 
 /// Whether a real multiplier of `mu` is within [`AT_POINT`] of `target`.
