@@ -256,4 +256,11 @@ impl gearsweep::sweep::Report for CliReport {
     fn note(&self, message: &str) {
         eprintln!("note: {message}");
     }
+    fn progress(&self, line: &str) {
+        match self.bar.borrow().as_ref() {
+            Some(b) => b.println(line),
+            None if !self.quiet => eprintln!("{line}"),
+            None => {}
+        }
+    }
 }

@@ -6,11 +6,11 @@
 //! bit ([`point_again`], [`start_again`], [`switched_again`]).
 
 use super::orbit::{GearFamily, CANCELLED};
-use super::{JobInput, JobResult, Status};
+use super::{Hooks, JobInput, JobResult, Status};
 use crate::integrate::continuation::{
-    away, follow_with, point_again, start_again, switch_at_doubling, switched_again, Point, Settings, Special,
+    away, follow_on, follow_with, point_again, start_again, switch_at_doubling, switched_again, Point, Settings, Special,
 };
-use crate::integrate::shooting::{guess, newton, Shooting};
+use crate::integrate::shooting::{guess, newton, spectral_radius, Converged, Shooting};
 use crate::model::period::orbit_period;
 use crate::observe::regime::Motion;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -90,21 +90,26 @@ pub fn job_shooting(fam: &GearFamily, res: &JobResult, c: &Continuation) -> Resu
 
 /// The branches of job `job` whose run gave `res`: branch 0 from the job's final state,
 /// then (with `switch`) the doubled branches at each period doubling, level by level.
-/// `None` when `cancel` was set before they were whole (the job runs again on resume).
-pub fn continue_job(job: &JobInput, res: &JobResult, c: &Continuation, cancel: Option<&AtomicBool>) -> Option<Vec<JobBranch>> {
+/// `None` when `cancel` was set before they were whole (the job runs again on resume,
+/// from what `hooks.checkpoint` last took).
+pub fn continue_job(
+    job: &JobInput,
+    res: &JobResult,
+    c: &Continuation,
+    cancel: Option<&AtomicBool>,
+    hooks: Hooks<'_>,
+) -> Option<Vec<JobBranch>> {
     let p0 = job.params.get(&c.parameter).unwrap_or(f64::NAN);
-    let parameter = c.parameter.clone();
-    let failed = |end: String| {
-        Some(vec![JobBranch {
-            branch: 0,
-            parent: None,
-            parameter: parameter.clone(),
-            p0,
-            shooting: None,
-            points: Vec::new(),
-            end,
-        }])
+    let meta = JobBranch {
+        branch: 0,
+        parent: None,
+        parameter: c.parameter.clone(),
+        p0,
+        shooting: None,
+        points: Vec::new(),
+        end: String::new(),
     };
+    let failed = |end: String| Some(vec![JobBranch { end, ..meta.clone() }]);
     if res.status != Status::Ok {
         return failed(format!("the job's run ended {}: no orbit to start from", res.status.as_str()));
     }
@@ -117,25 +122,12 @@ pub fn continue_job(job: &JobInput, res: &JobResult, c: &Continuation, cancel: O
         Err(e) => return failed(e),
     };
     let cancelled = || cancel.is_some_and(|f| f.load(Ordering::Relaxed));
-    let start = guess(&fam, &sh, p0, &res.final_state).and_then(|g| newton(&fam, &sh, g, None, &c.settings.newton));
-    let first = match start {
-        Ok(conv) => follow_with(&fam, &sh, conv, c.sign, &c.settings, &mut |_| {}),
-        Err(e) => {
-            return (!cancelled()).then(|| {
-                vec![JobBranch {
-                    shooting: Some(sh),
-                    end: format!("no orbit: {e}"),
-                    ..failed(String::new()).expect("a branch").remove(0)
-                }]
-            })
-        }
+    let start = || {
+        let conv = guess(&fam, &sh, p0, &res.final_state).and_then(|g| newton(&fam, &sh, g, None, &c.settings.newton));
+        conv.map(|conv| (sh, conv, c.sign)).map_err(|e| format!("no orbit: {e}"))
     };
-    let mut out = vec![JobBranch {
-        shooting: Some(sh),
-        points: first.points,
-        end: first.end,
-        ..failed(String::new()).expect("a branch").remove(0)
-    }];
+    let b0 = JobBranch { shooting: Some(sh), ..meta.clone() };
+    let mut out = vec![branch_of(job, &fam, c, b0, &[], start, cancel, hooks)];
     // the doubled branches, level by level, in the order of their doublings
     let mut level = (0, 1);
     for _ in 0..c.switch {
@@ -149,39 +141,124 @@ pub fn continue_job(job: &JobInput, res: &JobResult, c: &Continuation, cancel: O
                 .map(|(i, p)| (i as u32, p.clone()))
                 .collect();
             for (i, pd) in doublings {
-                let parent = Some((out[b].branch, i));
-                let branch = out.len() as u32;
-                let found = switch_at_doubling(&fam, &sh, &pd, c.switch_delta, &c.settings.newton);
-                let next = match found {
-                    Ok((doubled, conv)) => {
-                        let sign = away(conv.orbit.p, pd.p);
-                        let b2 = follow_with(&fam, &doubled, conv, sign, &c.settings, &mut |_| {});
-                        JobBranch {
-                            branch,
-                            parent,
-                            parameter: parameter.clone(),
-                            p0: pd.p,
-                            shooting: Some(doubled),
-                            points: b2.points,
-                            end: b2.end,
-                        }
-                    }
-                    Err(e) => JobBranch {
-                        branch,
-                        parent,
-                        parameter: parameter.clone(),
-                        p0: pd.p,
-                        shooting: Some(sh.doubled()),
-                        points: Vec::new(),
-                        end: e,
-                    },
+                let next = JobBranch {
+                    branch: out.len() as u32,
+                    parent: Some((out[b].branch, i)),
+                    p0: pd.p,
+                    shooting: Some(sh.doubled()),
+                    ..meta.clone()
                 };
+                let start = || {
+                    let (doubled, conv) = switch_at_doubling(&fam, &sh, &pd, c.switch_delta, &c.settings.newton)?;
+                    let sign = away(conv.orbit.p, pd.p);
+                    Ok((doubled, conv, sign))
+                };
+                let next = branch_of(job, &fam, c, next, &out, start, cancel, hooks);
                 out.push(next);
             }
         }
         level = (level.1, out.len());
     }
-    (!cancelled() && !out.iter().any(|b| b.end.contains(CANCELLED))).then_some(out)
+    let whole = !cancelled() && !out.iter().any(|b| b.end.contains(CANCELLED));
+    if let Some(keep) = hooks.checkpoint.filter(|_| whole) {
+        keep(&out, &[]);
+    }
+    whole.then_some(out)
+}
+
+/// Branch `meta` (no points yet) of a job whose branches before it are `done`: as an
+/// interrupted run left it when that holds it whole, else followed on from the last
+/// point it left, else followed from the orbit `start` converges (its shooting, the
+/// converged orbit and the parameter's first direction; `Err`: why there is none).
+#[allow(clippy::too_many_arguments)]
+fn branch_of(
+    job: &JobInput,
+    fam: &GearFamily,
+    c: &Continuation,
+    meta: JobBranch,
+    done: &[JobBranch],
+    start: impl FnOnce() -> Result<(Shooting, Converged, f64), String>,
+    cancel: Option<&AtomicBool>,
+    hooks: Hooks<'_>,
+) -> JobBranch {
+    let left = hooks.resume.and_then(|r| {
+        r.branches
+            .iter()
+            .find(|x| x.branch == meta.branch && x.parent == meta.parent && x.shooting == meta.shooting && !x.points.is_empty())
+    });
+    let say = |line: String| hooks.progress.inspect(|p| p(line));
+    if let Some(whole) = left.filter(|l| !l.end.is_empty()) {
+        say(format!(
+            "job {} branch {} taken whole from the interrupted run: {} points",
+            job.job_id,
+            meta.branch,
+            whole.points.len()
+        ));
+        return whole.clone();
+    }
+    let mut tell = tell(job, &meta, done, left.map_or(0, |l| l.points.len()), cancel, hooks);
+    let b = match left {
+        Some(l) => {
+            let last = l.points.last().expect("a left branch holds points");
+            say(format!(
+                "job {} branch {} resumed after point {}: {} = {:.9}",
+                job.job_id,
+                meta.branch,
+                l.points.len() - 1,
+                meta.parameter,
+                last.p
+            ));
+            follow_on(fam, &l.shooting.expect("matched on its shooting"), l.points.clone(), &c.settings, &mut tell)
+        }
+        None => match start() {
+            Ok((sh, conv, sign)) => follow_with(fam, &sh, conv, sign, &c.settings, &mut tell),
+            Err(end) => return JobBranch { end, ..meta },
+        },
+    };
+    say(format!("job {} branch {} ended after {} points: {}", job.job_id, meta.branch, b.points.len(), b.end));
+    JobBranch { shooting: Some(b.shooting), points: b.points, end: b.end, ..meta }
+}
+
+/// The progress line of point `k` of branch `branch` of `job`: where it is, whether it
+/// is stable, its leading multiplier's modulus and what is special about it.
+pub fn point_line(job: u64, branch: u32, k: usize, parameter: &str, p: &Point) -> String {
+    let kind = p.special.map(|s| format!(", {}", s.as_str())).unwrap_or_default();
+    let stability = if p.stable() { "stable" } else { "unstable" };
+    let mu = spectral_radius(&p.multipliers);
+    format!("job {job} branch {branch} point {k}: {parameter} = {:.9}, {stability}, |mu|max {mu:.4e}{kind}", p.p)
+}
+
+/// A branch's progress from its point `from` on: each point's [`point_line`], and after
+/// each regular point (one that keeps its tangent) the job's branches so far (`done`,
+/// then this one unfinished) to the checkpoint, unless the job is cancelled (a point made
+/// while it stops may stand for a failure the stop caused).
+fn tell<'a>(
+    job: &'a JobInput,
+    meta: &JobBranch,
+    done: &'a [JobBranch],
+    from: usize,
+    cancel: Option<&'a AtomicBool>,
+    hooks: Hooks<'a>,
+) -> impl FnMut(&Point) + 'a {
+    let mut k = from;
+    let mut so_far = JobBranch { points: Vec::new(), ..meta.clone() };
+    let left = hooks.resume.and_then(|r| r.branches.iter().find(|x| x.branch == meta.branch && x.parent == meta.parent));
+    if let Some(l) = left.filter(|_| from > 0) {
+        so_far.points = l.points.clone();
+    }
+    move |p: &Point| {
+        if let Some(say) = hooks.progress {
+            say(point_line(job.job_id, so_far.branch, k, &so_far.parameter, p));
+        }
+        k += 1;
+        let Some(keep) = hooks.checkpoint else { return };
+        so_far.points.push(p.clone());
+        if p.tangent.is_some() && !cancel.is_some_and(|f| f.load(Ordering::Relaxed)) {
+            let mut all = done.to_vec();
+            all.push(so_far.clone());
+            keep(&all, &[]);
+        }
+    }
 }
 
 /// What a stored point is re-derived from.

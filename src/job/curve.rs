@@ -7,10 +7,10 @@
 
 use super::branch::{Continuation, JobBranch, TwoParameter};
 use super::orbit::{GearFamily, CANCELLED};
-use super::JobInput;
-use crate::integrate::continuation::{curve, curve_point_again, CurvePoint, CurveSettings, Point, Settings, Special};
+use super::{Hooks, JobInput};
+use crate::integrate::continuation::{curve, curve_on, curve_point_again, CurvePoint, CurveSettings, Point, Settings, Special};
 use crate::integrate::shooting::Shooting;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// One curve of a job: a located special point of one of its branches, followed in the
 /// second parameter towards one end of its range.
@@ -63,17 +63,21 @@ fn before(points: &[Point], i: usize, margin: f64) -> Option<&Point> {
 
 /// The curves of a job's branches: every point of a followed kind located to
 /// `locate_tol`, towards each end of the range its value is inside. `None` when `cancel`
-/// was set before they were whole.
+/// was set before they were whole. Each curve point goes to `hooks.progress` as it is
+/// found, and the curves so far to `hooks.checkpoint` after it; a curve an interrupted
+/// run left (`hooks.resume`) is taken whole or followed on from its last point.
 pub fn curves_of(
     job: &JobInput,
     c: &Continuation,
     t: &TwoParameter,
     branches: &[JobBranch],
     cancel: Option<&AtomicBool>,
+    hooks: Hooks<'_>,
 ) -> Option<Vec<JobCurve>> {
     let p2_0 = job.params.get(&t.parameter)?;
     let set = slice_settings(c, t);
-    let mut out = Vec::new();
+    let cancelled = || cancel.is_some_and(|f| f.load(Ordering::Relaxed));
+    let mut out: Vec<JobCurve> = Vec::new();
     for b in branches {
         let Some(sh) = b.shooting else { continue };
         for (i, p) in b.points.iter().enumerate() {
@@ -85,33 +89,75 @@ pub fn curves_of(
                 if towards == p2_0 {
                     continue;
                 }
-                let curve_no = out.len() as u32;
-                let (points, end) = match before(&b.points, i, t.margin) {
-                    None => (vec![], "no regular point before it on the branch to start the slices from".to_string()),
-                    Some(bp) => {
-                        let cs = CurveSettings { p2_end: towards, dp2: t.dp, dp2_min: t.dp_min, slice: set };
-                        let make = |p2: f64| family_at(job, c, t, p2, cancel);
-                        let cv = curve(make, &sh, bp, p, p2_0, &cs, &mut |_| {});
-                        (cv.points, cv.end)
-                    }
-                };
-                if end.contains(CANCELLED) {
-                    return None;
-                }
-                out.push(JobCurve {
-                    curve: curve_no,
+                let meta = JobCurve {
+                    curve: out.len() as u32,
                     branch: b.branch,
                     point: i as u32,
                     parameter: t.parameter.clone(),
                     kind,
                     towards,
-                    points,
-                    end,
-                });
+                    points: Vec::new(),
+                    end: String::new(),
+                };
+                let left = hooks.resume.and_then(|r| r.curves.iter().find(|x| same_curve(x, &meta) && !x.points.is_empty()));
+                if let Some(whole) = left.filter(|l| !l.end.is_empty()) {
+                    out.push(whole.clone());
+                    continue;
+                }
+                let cs = CurveSettings { p2_end: towards, dp2: t.dp, dp2_min: t.dp_min, slice: set };
+                let make = |p2: f64| family_at(job, c, t, p2, cancel);
+                let mut so_far = JobCurve { points: left.map(|l| l.points.clone()).unwrap_or_default(), ..meta.clone() };
+                let mut tell = |cp: &CurvePoint| {
+                    if let Some(say) = hooks.progress {
+                        say(format!(
+                            "job {} curve {} ({} in {}, towards {towards}): {} = {:.9}, {} = {:.9}",
+                            job.job_id,
+                            meta.curve,
+                            kind.as_str(),
+                            t.parameter,
+                            t.parameter,
+                            cp.p2,
+                            c.parameter,
+                            cp.point.p
+                        ));
+                    }
+                    so_far.points.push(cp.clone());
+                    if let Some(keep) = hooks.checkpoint.filter(|_| !cancelled()) {
+                        let mut all = out.clone();
+                        all.push(so_far.clone());
+                        keep(branches, &all);
+                    }
+                };
+                let (points, end) = match (left, before(&b.points, i, t.margin)) {
+                    (Some(l), _) => {
+                        let cv = curve_on(make, &sh, kind, l.points.clone(), &cs, &mut tell);
+                        (cv.points, cv.end)
+                    }
+                    (None, None) => (vec![], "no regular point before it on the branch to start the slices from".to_string()),
+                    (None, Some(bp)) => {
+                        let cv = curve(make, &sh, bp, p, p2_0, &cs, &mut tell);
+                        (cv.points, cv.end)
+                    }
+                };
+                if end.contains(CANCELLED) || cancelled() {
+                    return None;
+                }
+                out.push(JobCurve { points, end, ..meta });
+                if let Some(keep) = hooks.checkpoint {
+                    keep(branches, &out);
+                }
             }
         }
     }
     Some(out)
+}
+
+/// Whether a curve an interrupted run left is the one `meta` starts (the same branch
+/// point, kind, second parameter and end).
+fn same_curve(left: &JobCurve, meta: &JobCurve) -> bool {
+    (left.curve, left.branch, left.point, left.kind, &left.parameter)
+        == (meta.curve, meta.branch, meta.point, meta.kind, &meta.parameter)
+        && left.towards.to_bits() == meta.towards.to_bits()
 }
 
 /// A stored curve point again from the points before it (`prior`: the one before and, when

@@ -49,13 +49,14 @@ pub fn panic_message(e: &(dyn std::any::Any + Send)) -> String {
 /// Runs one job: System I, then II or III from System I's final state (section 10), with
 /// the reductions of section 11.
 pub fn run_job(job: &JobInput) -> JobResult {
-    ready(run_job_with(job, None, &OneJob))
+    ready(run_job_with(job, None, Hooks::default(), &OneJob))
 }
 
 /// [`run_job`] that stops at the next period boundary once `cancel` is set, and then
-/// returns `None` (a cancelled job is not a result; it runs again on `--resume`).
-pub fn run_job_cancellable(job: &JobInput, cancel: &AtomicBool) -> Option<JobResult> {
-    let r = ready(run_job_with(job, Some(cancel), &OneJob));
+/// returns `None` (a cancelled job is not a result; it runs again on `--resume`). A
+/// continuation job reports to, checkpoints to and resumes from `hooks`.
+pub fn run_job_cancellable(job: &JobInput, cancel: &AtomicBool, hooks: Hooks<'_>) -> Option<JobResult> {
+    let r = ready(run_job_with(job, Some(cancel), hooks, &OneJob));
     (r.status != Status::Interrupted).then_some(r)
 }
 
@@ -65,6 +66,7 @@ pub fn run_job_cancellable(job: &JobInput, cancel: &AtomicBool) -> Option<JobRes
 pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     job: &JobInput,
     cancel: Option<&AtomicBool>,
+    hooks: Hooks<'_>,
     engine: &E,
 ) -> JobResult {
     let started = Instant::now();
@@ -128,12 +130,12 @@ pub async fn run_job_with<E: StepEngine<GearSystem> + ?Sized>(
     if let Some(c) = job.continuation.as_ref().filter(|_| job.system == System::II) {
         // the branches start from the orbit the run ended on; a cancel before they are
         // whole makes the job interrupted (it runs again on resume)
-        match branch::continue_job(job, &res, c, cancel) {
+        match branch::continue_job(job, &res, c, cancel, hooks) {
             Some(b) => res.branches = b,
             None => res.status = Status::Interrupted,
         }
         if let Some(t) = c.curve.as_ref().filter(|_| res.status != Status::Interrupted) {
-            match curve::curves_of(job, c, t, &res.branches, cancel) {
+            match curve::curves_of(job, c, t, &res.branches, cancel, hooks) {
                 Some(cv) => res.curves = cv,
                 None => res.status = Status::Interrupted,
             }
@@ -578,7 +580,7 @@ fn run_lanes<const L: usize>(jobs: &[JobInput], kernel: Kernel) -> Vec<Result<Jo
                 next += 1;
                 current_ref.borrow_mut()[l] = i;
                 Box::pin(async move {
-                    let r = run_job_with(&jobs[i], None, &LaneEngine::new(batch_ref, l)).await;
+                    let r = run_job_with(&jobs[i], None, Hooks::default(), &LaneEngine::new(batch_ref, l)).await;
                     out_ref.borrow_mut()[i] = Some(Ok(r));
                 }) as LaneTask<'_>
             })

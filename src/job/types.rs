@@ -492,3 +492,38 @@ impl JobResult {
         }
     }
 }
+
+/// Where a long job (a `[continue]` job's branches and curves) says how far it has come,
+/// a line at a time; the sweep's writer hands the lines to its report.
+pub type Progress<'a> = &'a (dyn Fn(String) + Sync);
+
+/// Where a `[continue]` job leaves its branches and curves so far ([`Hooks::checkpoint`]).
+pub type Keep<'a> = &'a (dyn Fn(&[crate::job::branch::JobBranch], &[crate::job::curve::JobCurve]) + Sync);
+
+/// What an interrupted run of a `[continue]` job left: its branches and curves as its
+/// last checkpoint held them (an unfinished one's `end` is empty).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Left {
+    /// the branches so far
+    pub branches: Vec<crate::job::branch::JobBranch>,
+    /// the curves so far (only once every branch is whole)
+    pub curves: Vec<crate::job::curve::JobCurve>,
+}
+
+/// What a sweep hands a `[continue]` job besides its input and cancel flag: where it
+/// says how far it has come, where it leaves what resumes it, and what an interrupted run
+/// of it left. The default hands nothing (a job run alone, `verify`'s re-runs).
+#[derive(Clone, Copy, Default)]
+pub struct Hooks<'a> {
+    /// each point's line as it is found, and each branch's end
+    pub progress: Option<Progress<'a>>,
+    /// the job's branches and curves so far, after each regular point of a branch, each
+    /// point of a curve, and once they are whole; never once the job is cancelled, so what
+    /// it holds is what an uninterrupted run makes
+    pub checkpoint: Option<Keep<'a>>,
+    /// the last checkpoint of an interrupted run of this job: a whole branch or curve is
+    /// taken as it is, an unfinished one is followed on from its last point
+    /// (`integrate::continuation::{follow_on, curve_on}`), the same bits as a run that
+    /// never stopped
+    pub resume: Option<&'a Left>,
+}

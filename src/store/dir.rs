@@ -59,6 +59,11 @@ impl ResultsDir {
     pub fn part(&self, seq: u64, table: &str) -> PathBuf {
         self.parts().join(format!("part-{seq:06}-{table}.parquet"))
     }
+    /// `.parts/continue-JOB-TABLE.parquet` (`branches`, `curves`): the last checkpoint of
+    /// a `[continue]` job (what resumes it after an interruption).
+    pub fn checkpoint(&self, job: u64, table: &str) -> PathBuf {
+        self.parts().join(format!("continue-{job:012}-{table}.parquet"))
+    }
     /// `.parts/spec.toml`, `.parts/spec_hash`, `.parts/shard`: what the parts belong to.
     pub fn parts_file(&self, which: PartsFile) -> PathBuf {
         self.parts().join(match which {

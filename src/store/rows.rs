@@ -129,6 +129,19 @@ impl TableRows {
         Ok(())
     }
 
+    /// The `branches` and `curves` rows of job `job_id`'s branches and curves so far alone
+    /// (a checkpoint of an unfinished `[continue]` job: `sweep::parts::write_checkpoint`),
+    /// as its rows in a part would hold them.
+    pub fn left_only(job_id: u64, left: &crate::job::Left) -> Result<[arrow_array::RecordBatch; 2], SchemaError> {
+        let mut r = JobResult::empty(job_id, crate::job::System::II, [f64::NAN; crate::model::N_STATE]);
+        r.branches = left.branches.clone();
+        r.curves = left.curves.clone();
+        let mut rows = TableRows::new();
+        rows.push_branches(&r, &state_columns())?;
+        rows.push_curves(&r)?;
+        Ok([rows.get("branches").batch()?, rows.get("curves").batch()?])
+    }
+
     /// A job's two-parameter curves: one row per point, one `failed` row for a curve
     /// without points.
     fn push_curves(&mut self, r: &JobResult) -> Result<(), SchemaError> {

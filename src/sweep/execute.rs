@@ -11,14 +11,16 @@ use super::test_hooks;
 use super::{Report, RunError};
 use crate::integrate::lanes::{drive, Batch, Kernel, LaneEngine, LaneTask, Lanes};
 use crate::integrate::GearSystem;
+use crate::job::branch::JobBranch;
+use crate::job::curve::JobCurve;
 use crate::job::Status;
-use crate::job::{run_job_cancellable, run_job_with, JobInput, JobResult, Seed};
+use crate::job::{run_job_cancellable, run_job_with, Hooks, JobInput, JobResult, Left, Seed};
 use crate::signals::Signals;
 use crate::store::dir::{remove_stale_tmp, shard_text, DirLock, Mode, PartsFile, ResultsDir, Start};
 use crate::store::manifest::{Machine, Manifest, PanicRow};
 use crate::store::rows::TableRows;
 use crate::store::{write_text, StoreError};
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicU64;
@@ -80,14 +82,34 @@ pub struct RunSummary {
 /// Flush parts once the rows held reach this many (a few jobs with long recordings).
 pub const FLUSH_ROWS: usize = 1 << 20;
 
-pub(crate) fn run_one(plan: &Plan, id: u64, seed: Option<Seed>, panic_id: Option<u64>, stop: &AtomicBool) -> Option<JobResult> {
+/// What a worker hands the writer: a finished job at its place in the run order, or a
+/// progress line of a long job.
+pub(crate) enum Msg {
+    /// job (slot, index in its chain) finished
+    Done((u64, usize), Box<JobResult>),
+    /// a line of a running job's progress (a continuation's points)
+    Progress(String),
+    /// a `[continue]` job's branches and curves so far (what resumes it: [`Hooks::resume`])
+    Checkpoint(u64, Left),
+}
+
+pub(crate) fn run_one(
+    plan: &Plan,
+    id: u64,
+    seed: Option<Seed>,
+    panic_id: Option<u64>,
+    stop: &AtomicBool,
+    hooks: Hooks<'_>,
+) -> Option<JobResult> {
     // a chain's seed replaces the start state and period; the chain's first job keeps the
     // plan's (section 6's, or the x0_* axes', at period 0)
     let job = plan.job(id).seeded(seed);
-    let r = std::panic::catch_unwind(|| {
+    // a panic leaves nothing behind that the progress sink (a channel's sender) would see
+    // half-changed
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         test_hooks::maybe_panic(panic_id, id);
-        run_job_cancellable(&job, stop)
-    });
+        run_job_cancellable(&job, stop, hooks)
+    }));
     match r {
         Ok(result) => result,
         Err(e) => Some(panic_result(&job, e)),
@@ -111,8 +133,10 @@ struct Worker<'a> {
     next: &'a AtomicU64,
     stop: &'a AtomicBool,
     done: &'a HashSet<u64>,
-    tx: mpsc::Sender<((u64, usize), JobResult)>,
+    tx: mpsc::Sender<Msg>,
     panic_id: Option<u64>,
+    /// what interrupted runs of `[continue]` jobs left (their last checkpoints)
+    resume: &'a HashMap<u64, Left>,
 }
 
 impl Worker<'_> {
@@ -132,13 +156,20 @@ impl Worker<'_> {
 
     /// The scalar worker: one job at a time.
     fn scalar(&self) {
+        let progress = |line: String| {
+            let _ = self.tx.send(Msg::Progress(line));
+        };
         while let Some((slot, ids)) = self.next_chain() {
             let mut state = None;
             for (i, id) in ids.into_iter().enumerate() {
                 if self.stop.load(Ordering::Relaxed) {
                     return;
                 }
-                let Some(r) = run_one(self.plan, id, state, self.panic_id, self.stop) else { return };
+                let keep = |branches: &[JobBranch], curves: &[JobCurve]| {
+                    let _ = self.tx.send(Msg::Checkpoint(id, Left { branches: branches.to_vec(), curves: curves.to_vec() }));
+                };
+                let hooks = Hooks { progress: Some(&progress), checkpoint: Some(&keep), resume: self.resume.get(&id) };
+                let Some(r) = run_one(self.plan, id, state, self.panic_id, self.stop, hooks) else { return };
                 if !self.send(slot, i, id, r, &mut state) {
                     return;
                 }
@@ -150,7 +181,7 @@ impl Worker<'_> {
     /// state and period as the chain's next seed; false when the writer is gone.
     fn send(&self, slot: u64, i: usize, id: u64, r: JobResult, state: &mut Option<Seed>) -> bool {
         *state = self.plan.spec.seed_from_previous.then(|| r.seed());
-        self.done.contains(&id) || self.tx.send(((slot, i), r)).is_ok()
+        self.done.contains(&id) || self.tx.send(Msg::Done((slot, i), Box::new(r))).is_ok()
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -172,7 +203,7 @@ impl Worker<'_> {
             }
             at.set((i, state));
             test_hooks::maybe_panic(self.panic_id, id);
-            let r = run_job_with(&self.job(id, state), Some(self.stop), &LaneEngine::new(batch, lane)).await;
+            let r = run_job_with(&self.job(id, state), Some(self.stop), Hooks::default(), &LaneEngine::new(batch, lane)).await;
             if r.status == Status::Interrupted || !self.send(slot, i, id, r, &mut state) {
                 return;
             }
@@ -262,6 +293,8 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
     let scan = scan_parts(&parts, &plan.spec.hash, &in_shard, &me, &key, report)?;
     let skipped = scan.done.len() as u64;
     let (mut done, mut next_seq) = (scan.done, scan.next_seq);
+    // what interrupted [continue] jobs left, for the jobs still to run
+    let resume = Arc::new(super::parts::checkpoints(&dir, &plan, &done, report)?);
     let mut verdicts = super::refine::Verdicts::new();
     let mut read_from = 0;
     loop {
@@ -292,8 +325,8 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
         let level_total = units.jobs(&plan);
         let level_done = done.iter().filter(|&&id| units.contains(&plan, id)).count() as u64;
         let done_arc = Arc::new(std::mem::take(&mut done));
-        let (tx, rx) = mpsc::channel::<((u64, usize), JobResult)>();
-        let worker = spawn_workers(&plan, opts, units, &stop, &done_arc, tx)?;
+        let (tx, rx) = mpsc::channel::<Msg>();
+        let worker = spawn_workers(&plan, opts, units, &stop, &done_arc, &resume, tx)?;
         report.start(level_total - level_done);
         let mut writer = Writer::new(&plan, &dir, next_seq);
         // a storage failure returns at once: the workers stop when their results have no receiver
@@ -417,7 +450,8 @@ fn spawn_workers(
     units: Units,
     stop: &Arc<AtomicBool>,
     done: &Arc<HashSet<u64>>,
-    tx: mpsc::Sender<((u64, usize), JobResult)>,
+    resume: &Arc<HashMap<u64, Left>>,
+    tx: mpsc::Sender<Msg>,
 ) -> Result<std::thread::JoinHandle<()>, RunError> {
     let panic_id = test_hooks::panic_job();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -427,6 +461,7 @@ fn spawn_workers(
     let plan = plan.clone();
     let stop = Arc::clone(stop);
     let done = Arc::clone(done);
+    let resume = Arc::clone(resume);
     let threads = opts.threads;
     // no batch wider than its thread's share of the chains left
     let todo = (0..units.slots()).filter(|&slot| !units.ids(&plan, slot).iter().all(|id| done.contains(id))).count();
@@ -437,9 +472,9 @@ fn spawn_workers(
         pool.scope(|s| {
             for _ in 0..threads {
                 let tx = tx.clone();
-                let (next, plan, stop, done) = (&next, &plan, &*stop, &*done);
+                let (next, plan, stop, done, resume) = (&next, &plan, &*stop, &*done, &*resume);
                 s.spawn(move |_| {
-                    let w = Worker { plan, units, next, stop, done, tx, panic_id };
+                    let w = Worker { plan, units, next, stop, done, tx, panic_id, resume };
                     match kernel {
                         None => w.scalar(),
                         Some(k) => w.lanes(k),
@@ -492,7 +527,7 @@ impl<'a> Writer<'a> {
     #[allow(clippy::too_many_arguments)]
     fn write_in_run_order(
         &mut self,
-        rx: &mpsc::Receiver<((u64, usize), JobResult)>,
+        rx: &mpsc::Receiver<Msg>,
         units: Units,
         done: &Arc<HashSet<u64>>,
         stop: &AtomicBool,
@@ -503,6 +538,8 @@ impl<'a> Writer<'a> {
         let plan = self.plan;
         let parts = self.dir.parts();
         let interrupt_after = test_hooks::interrupt_after();
+        let interrupt_at_point = test_hooks::interrupt_after_points();
+        let mut checkpoints = 0u64;
         let mut order = (0..units.slots())
             .flat_map(|slot| {
                 let done = Arc::clone(done);
@@ -521,9 +558,17 @@ impl<'a> Writer<'a> {
         let mut signal = None;
         loop {
             match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok((pos, f)) => {
+                Ok(Msg::Done(pos, f)) => {
                     self.ran += 1;
-                    waiting.insert(pos, f);
+                    waiting.insert(pos, *f);
+                }
+                Ok(Msg::Progress(line)) => report.progress(&line),
+                Ok(Msg::Checkpoint(id, left)) => {
+                    super::parts::write_checkpoint(self.dir, id, &left, &self.meta)?;
+                    checkpoints += 1;
+                    if interrupt_at_point.is_some_and(|n| checkpoints >= n) {
+                        signals.raise_int();
+                    }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {}
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,

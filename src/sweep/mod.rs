@@ -56,6 +56,8 @@ pub trait Report {
     /// Something the user should know that is not an error (a stale lock taken over, a
     /// broken part dropped).
     fn note(&self, _message: &str) {}
+    /// A line of a running job's progress (a continuation's points, as they are found).
+    fn progress(&self, _line: &str) {}
 }
 
 /// A [`Report`] that drops everything.

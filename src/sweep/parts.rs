@@ -2,12 +2,16 @@
 //! that finds which jobs are done when a run resumes or completes, and the groups in
 //! which compaction reads the parts back in run order.
 
+use super::plan::Plan;
 use super::{Report, RunError};
+use crate::job::branch::JobBranch;
+use crate::job::curve::JobCurve;
+use crate::job::Left;
 use crate::store::dir::{shard_flag, ResultsDir};
 use crate::store::manifest::short;
 use crate::store::rows::TableRows;
 use crate::store::{job_ids, read_parquet, write_parquet, StoreError};
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 /// A part's number and the first and last run key of its jobs.
@@ -178,4 +182,164 @@ pub(super) fn runs_batches(
         .collect();
     files.sort();
     Ok(files.into_iter().map(|f| read_parquet(&f).map(|(b, _)| b)))
+}
+
+/// Writes the checkpoint of job `id`'s branches and curves so far
+/// (`.parts/continue-ID-branches.parquet`, then `…-curves.parquet`, each atomically),
+/// replacing the one before. The curves come only once every branch is whole, so a stop
+/// between the two files leaves whole branches and the curves of the checkpoint before.
+pub(super) fn write_checkpoint(dir: &ResultsDir, id: u64, left: &Left, meta: &[(String, String)]) -> Result<(), StoreError> {
+    let [branches, curves] = TableRows::left_only(id, left).map_err(|e| StoreError::at(&dir.checkpoint(id, "branches"), e))?;
+    write_parquet(&dir.checkpoint(id, "branches"), &branches, meta)?;
+    write_parquet(&dir.checkpoint(id, "curves"), &curves, meta)
+}
+
+/// The last checkpoints of the `[continue]` jobs of `plan` not in `done`: each job's
+/// branches as its interrupted run left them, read through the `branches` schema. A
+/// checkpoint that cannot be read, or that another spec wrote, is dropped with a note
+/// (its job follows its branches from their starts again).
+pub(super) fn checkpoints(
+    dir: &ResultsDir,
+    plan: &Plan,
+    done: &HashSet<u64>,
+    report: &dyn Report,
+) -> Result<HashMap<u64, Left>, RunError> {
+    let mut out = HashMap::new();
+    if plan.spec.continuation.is_none() {
+        return Ok(out);
+    }
+    let parts = dir.parts();
+    let entries: Vec<_> = std::fs::read_dir(&parts).map_err(|e| StoreError::at(&parts, e))?.flatten().collect();
+    for e in entries {
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(id) =
+            name.strip_prefix("continue-").and_then(|r| r.strip_suffix("-branches.parquet")).and_then(|n| n.parse::<u64>().ok())
+        else {
+            continue;
+        };
+        if done.contains(&id) || id >= plan.total() {
+            continue;
+        }
+        let hashed = |path: &Path| {
+            let (batch, meta) = read_parquet(path).map_err(|e| e.to_string())?;
+            let h = meta.iter().find(|(k, _)| k == "spec_hash").map(|(_, v)| v.as_str()).unwrap_or("");
+            if h != plan.spec.hash {
+                return Err(format!("{}: written by another spec (hash {}…)", path.display(), short(h)));
+            }
+            Ok(batch)
+        };
+        let curves_path = dir.checkpoint(id, "curves");
+        let read = hashed(&e.path()).and_then(|batch| {
+            let rows = crate::store::branches::read(&batch)?;
+            let p0 = rows.first().and_then(|r| plan.job(id).params.get(&r.parameter));
+            let branches = as_branches(id, p0, rows).map_err(|m| format!("{}: {m}", e.path().display()))?;
+            let curves = match curves_path.exists() {
+                false => Vec::new(),
+                true => {
+                    let rows = crate::store::curves::read(&hashed(&curves_path)?)?;
+                    as_curves(id, rows).map_err(|m| format!("{}: {m}", curves_path.display()))?
+                }
+            };
+            Ok(Left { branches, curves })
+        });
+        match read {
+            Ok(left) => {
+                out.insert(id, left);
+            }
+            Err(m) => {
+                report.note(&format!("{m}; job {id} follows its branches from their starts again"));
+                for f in [e.path(), curves_path] {
+                    if f.exists() {
+                        std::fs::remove_file(&f).map_err(|err| StoreError::at(&f, err))?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A checkpoint's curve rows (job `id`'s) as the job's curves: one per curve number, in
+/// order, each with its points; a curve whose last row states no `end` is unfinished.
+fn as_curves(id: u64, rows: Vec<crate::store::curves::CurveRow>) -> Result<Vec<JobCurve>, String> {
+    let mut out: Vec<JobCurve> = Vec::new();
+    for r in rows {
+        if r.job_id != id {
+            return Err(format!("holds a row of job {}", r.job_id));
+        }
+        if out.last().is_none_or(|c| c.curve != r.curve) {
+            if r.curve != out.len() as u32 {
+                return Err(format!("curve {} is not the next curve ({})", r.curve, out.len()));
+            }
+            out.push(JobCurve {
+                curve: r.curve,
+                branch: r.branch,
+                point: r.point,
+                parameter: r.parameter.clone(),
+                kind: r.kind,
+                towards: r.towards,
+                points: Vec::new(),
+                end: String::new(),
+            });
+        }
+        let c = out.last_mut().expect("pushed above");
+        if !c.end.is_empty() {
+            return Err(format!("curve {}: rows after its end", r.curve));
+        }
+        match r.at {
+            Some(cp) => c.points.push(cp),
+            None if c.points.is_empty() => {}
+            None => return Err(format!("curve {}: a failed row after its points", r.curve)),
+        }
+        c.end = r.end.unwrap_or_default();
+    }
+    Ok(out)
+}
+
+/// A checkpoint's rows (job `id`'s, whose followed parameter is `p0` there) as the
+/// job's branches: one per branch number, in order, each with its points; a branch whose
+/// last row states no `end` is unfinished (its `end` is empty).
+fn as_branches(id: u64, p0: Option<f64>, rows: Vec<crate::store::branches::BranchRow>) -> Result<Vec<JobBranch>, String> {
+    let mut out: Vec<JobBranch> = Vec::new();
+    for r in rows {
+        if r.job_id != id {
+            return Err(format!("holds a row of job {}", r.job_id));
+        }
+        if out.last().is_none_or(|b| b.branch != r.branch) {
+            if r.branch != out.len() as u32 {
+                return Err(format!("branch {} is not the next branch ({})", r.branch, out.len()));
+            }
+            // a failed branch's one row states its p0; a followed one starts at the job's
+            // value or at its parent's doubling
+            let start = match (&r.point, r.parent) {
+                (None, _) => r.p,
+                (Some(_), None) => p0.unwrap_or(f64::NAN),
+                (Some(_), Some((b, k))) => out
+                    .get(b as usize)
+                    .and_then(|x| x.points.get(k as usize))
+                    .map(|x| x.p)
+                    .ok_or_else(|| format!("branch {}: its parent point {k} of branch {b} is not before it", r.branch))?,
+            };
+            out.push(JobBranch {
+                branch: r.branch,
+                parent: r.parent,
+                parameter: r.parameter.clone(),
+                p0: start,
+                shooting: r.shooting,
+                points: Vec::new(),
+                end: String::new(),
+            });
+        }
+        let b = out.last_mut().expect("pushed above");
+        if b.shooting != r.shooting || !b.end.is_empty() {
+            return Err(format!("branch {}: rows after its end, or shot two ways", r.branch));
+        }
+        match r.point {
+            Some(pt) => b.points.push(pt),
+            None if b.points.is_empty() => {}
+            None => return Err(format!("branch {}: a failed row after its points", r.branch)),
+        }
+        b.end = r.end.unwrap_or_default();
+    }
+    Ok(out)
 }

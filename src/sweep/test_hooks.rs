@@ -11,6 +11,10 @@ pub const PANIC_ENV: &str = "GEARSWEEP_TEST_PANIC_JOB";
 /// (to leave parts behind deterministically, for the truncation property).
 pub const INTERRUPT_ENV: &str = "GEARSWEEP_TEST_INTERRUPT_AFTER";
 
+/// After this many checkpoints of `[continue]` jobs' branches are written the run
+/// behaves as if SIGINT arrived (a branch interrupted part way, for its resume).
+pub const INTERRUPT_POINTS_ENV: &str = "GEARSWEEP_TEST_INTERRUPT_AFTER_POINTS";
+
 /// `run --shard K/N` of this K fails at once (the Slurm failure path).
 pub const FAIL_SHARD_ENV: &str = "GEARSWEEP_TEST_FAIL_SHARD";
 
@@ -33,6 +37,11 @@ pub fn maybe_panic(panic_job: Option<u64>, id: u64) {
 /// The job count of [`INTERRUPT_ENV`].
 pub fn interrupt_after() -> Option<u64> {
     number(INTERRUPT_ENV)
+}
+
+/// The checkpoint count of [`INTERRUPT_POINTS_ENV`].
+pub fn interrupt_after_points() -> Option<u64> {
+    number(INTERRUPT_POINTS_ENV)
 }
 
 /// Whether shard `k` is the one [`FAIL_SHARD_ENV`] fails.

@@ -401,8 +401,9 @@ fn rerun(
             }
         })
     };
-    let done: Vec<Option<JobResult>> =
-        pool.install(|| work.par_iter().map(|&id| run_one(plan, id, seeds.get(&id).copied(), None, &stop)).collect());
+    let done: Vec<Option<JobResult>> = pool.install(|| {
+        work.par_iter().map(|&id| run_one(plan, id, seeds.get(&id).copied(), None, &stop, crate::job::Hooks::default())).collect()
+    });
     let interrupted = stop.swap(true, Ordering::Relaxed);
     let _ = watcher.join();
     if interrupted || done.iter().any(Option::is_none) {

@@ -3,7 +3,7 @@
 //! by `inspect`, re-derived by `verify` bit for bit, drawn by `plot`, and two forgeries
 //! (a value the re-derivation sees, a stated-twice column the directory check sees).
 
-use crate::common::{run, tmp};
+use crate::common::{bin, result_tables, run, tmp};
 use crate::verify::rewrite_value;
 use gearsweep::store::branches::read;
 use std::path::Path;
@@ -85,6 +85,15 @@ fn a_gear_branch_is_stored_checked_rederived_and_drawn_issue_39() {
     let rows = read(&b).unwrap();
     // the chain's end (job 1, Omega 1.86) alone starts a branch: 4 points from a start
     assert_eq!(rows.len(), 4, "{rows:?}");
+    // each point was said on stderr as it was found, in order, with what its row says
+    let said: Vec<&str> = e.lines().filter(|l| l.starts_with("job 1 branch 0 point ")).collect();
+    assert_eq!(said.len(), 4, "{e}");
+    for (k, (line, r)) in said.iter().zip(&rows).enumerate() {
+        let p = r.point.as_ref().unwrap();
+        assert!(line.starts_with(&format!("job 1 branch 0 point {k}: Omega = {:.9}, stable, |mu|max ", p.p)), "{line}");
+    }
+    assert!(said[0].ends_with(", start"), "{said:?}");
+    assert!(e.contains("job 1 branch 0 ended after 4 points: max_points = 4 reached"), "{e}");
     assert!(rows.iter().all(|r| r.job_id == 1 && r.branch == 0 && r.parameter == "Omega"));
     let pts: Vec<_> = rows.iter().map(|r| r.point.as_ref().unwrap()).collect();
     assert_eq!(pts[0].p, 1.86);
@@ -115,6 +124,20 @@ fn a_gear_branch_is_stored_checked_rederived_and_drawn_issue_39() {
     let (c, _, e) = run(&["plot", o, "--kind", "branches", "--y", "rms_xh", "--out", png.to_str().unwrap()]);
     assert_eq!(c, 2);
     assert!(e.contains("response, mu_max, xh, wear_initial_max_um"), "{e}");
+
+    // interrupted once the second point's checkpoint is written, then resumed: the job's
+    // branch goes on from the last point it left, and every table is the same bits as the
+    // run that never stopped
+    let cut = d.join("cut");
+    let cu = cut.to_str().unwrap();
+    let o = bin().args(["run", &s, "--out", cu]).env("GEARSWEEP_TEST_INTERRUPT_AFTER_POINTS", "2").output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(cut.join(".parts/continue-000000000001-branches.parquet").exists());
+    let (c, so, e) = run(&["run", &s, "--out", cu, "--resume"]);
+    assert_eq!(c, 0, "{so}{e}");
+    assert!(e.contains("job 1 branch 0 resumed after point "), "{e}");
+    assert!(!e.contains("job 1 branch 0 point 0:"), "the start is not found again: {e}");
+    assert_eq!(result_tables(&cut), result_tables(&out));
 
     // a forged parameter value of the start: the checksum re-stamped, the rows still in
     // order; only the re-run sees it

@@ -16,7 +16,8 @@
 
 use crate::common::oscillator::{Oscillator, HARDENING};
 use gearsweep::integrate::continuation::{
-    curve, curve_point_again, follow, from_guess, switch_at_doubling, Branch, CurveSettings, Settings, Special,
+    curve, curve_on, curve_point_again, follow, follow_on, from_guess, switch_at_doubling, Branch, CurveSettings, Settings,
+    Special,
 };
 use gearsweep::integrate::floquet::modulus;
 use gearsweep::integrate::oracles::Mathieu;
@@ -538,5 +539,19 @@ fn the_hardening_duffing_folds_meet_in_a_cusp_near_harmonic_balance_s_issue_39()
     for q in &cv.points {
         let near = q.point.multipliers.iter().map(|m| (m.0 - 1.0).hypot(m.1)).fold(f64::INFINITY, f64::min);
         assert!(near < 1e-5, "F = {}: {:?}", q.p2, q.point.multipliers);
+    }
+    // a curve cut after any of its points and followed on from there (what a resumed run
+    // does) is the same bits as the curve that never stopped
+    assert!(cv.points.len() >= 4, "{} points", cv.points.len());
+    for cut in [1, 2, cv.points.len() - 1] {
+        let on = curve_on(|f| Ok(HardeningAt(f)), &sh, Special::Fold, cv.points[..cut].to_vec(), &set, &mut |_| {});
+        assert_eq!(on, cv, "the curve followed on after point {}", cut - 1);
+    }
+    // and so is the branch cut after any regular point (one that keeps its tangent)
+    let regular: Vec<usize> = (0..br.points.len()).filter(|&k| br.points[k].tangent.is_some()).collect();
+    assert!(regular.len() > 10);
+    for &cut in [regular[0], regular[1], regular[regular.len() / 2], regular[regular.len() - 2]].iter() {
+        let on = follow_on(&Hardening, &sh, br.points[..=cut].to_vec(), &settings(0.8, 2.2, 0.02, 0.1), &mut |_| {});
+        assert_eq!(on, br, "the branch followed on after point {cut}");
     }
 }

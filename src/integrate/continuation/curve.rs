@@ -146,9 +146,31 @@ pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
     let kind = start.special.unwrap_or(Special::Fold);
     let first = CurvePoint { p2: p2_0, point: start.clone(), before: before.clone() };
     progress(&first);
-    let mut points = vec![first];
+    curve_on(make, sh, kind, vec![first], set, progress)
+}
+
+/// The curve `points` (its start, then the points [`curve`] made after it) followed on
+/// from its last point, as [`curve`] would have gone on: the step of the second
+/// parameter after a found point is 1.5 times the step that found it (at most `set.dp2`),
+/// and the slope and the next slice's start come from the points, so a curve resumed from
+/// what an interrupted run stored is the same bits as one that never stopped.
+pub fn curve_on<F: Family, M: Fn(f64) -> Result<F, String>>(
+    make: M,
+    sh: &Shooting,
+    kind: Special,
+    mut points: Vec<CurvePoint>,
+    set: &CurveSettings,
+    progress: &mut dyn FnMut(&CurvePoint),
+) -> Curve {
+    let Some(p2_0) = points.first().map(|c| c.p2) else {
+        return Curve { kind, points, end: "a curve goes on only from its start".into() };
+    };
     let dir = (set.p2_end - p2_0).signum();
-    let mut dp2 = set.dp2.abs();
+    let grown = |pts: &[CurvePoint]| match pts {
+        [.., a, b] => ((b.p2 - a.p2).abs() * 1.5).min(set.dp2.abs()),
+        _ => set.dp2.abs(),
+    };
+    let mut dp2 = grown(&points);
     let end = loop {
         let last = points.last().expect("the start is there").clone();
         if (set.p2_end - last.p2) * dir <= 0.0 {
@@ -161,7 +183,7 @@ pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
             Ok(Some(cp)) => {
                 progress(&cp);
                 points.push(cp);
-                dp2 = (dp2 * 1.5).min(set.dp2.abs());
+                dp2 = grown(&points);
             }
             Ok(None) | Err(_) if dp2 * 0.5 >= set.dp2_min => {
                 dp2 *= 0.5

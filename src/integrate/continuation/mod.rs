@@ -24,7 +24,7 @@ mod curve;
 mod locate;
 mod switch;
 
-pub use curve::{curve, curve_point_again, Curve, CurvePoint, CurveSettings};
+pub use curve::{curve, curve_on, curve_point_again, Curve, CurvePoint, CurveSettings};
 use locate::{graze, locate};
 pub use switch::{away, switch_at_doubling, switched_again};
 
@@ -370,9 +370,8 @@ fn kind_of(which: usize, mu: &[Multiplier], turned: bool, fell_back: bool) -> Op
 /// the map is not smooth), and the branch would crawl to `max_points`.
 pub const STALL: usize = 10;
 
-/// [`follow`] that hands each point to `progress` as it is found. One unit: the
-/// predictor–corrector loop with its step control, the test functions' sign changes
-/// located between two points, grazing and the model-change stop share its state.
+/// [`follow`] that hands each point to `progress` as it is found, in the order of the
+/// branch's points.
 pub fn follow_with<F: Family>(
     fam: &F,
     sh: &Shooting,
@@ -381,23 +380,69 @@ pub fn follow_with<F: Family>(
     set: &Settings,
     progress: &mut dyn FnMut(&Point),
 ) -> Branch {
-    let d = start.lin.dim;
-    let n = start.orbit.xs.len() * d + 1;
-    let mut points = Vec::new();
     let first = match start_point(fam, sh, &start, sign) {
         Ok((p, _)) => p,
-        Err(end) => return Branch { shooting: *sh, points, end },
+        Err(end) => return Branch { shooting: *sh, points: Vec::new(), end },
     };
-    let mut t = first.tangent.clone().expect("a start holds its tangent");
     progress(&first);
-    points.push(first);
+    follow_on(fam, sh, vec![first], set, progress)
+}
+
+/// The step after a regular point reached with step `ds` in `iterations` corrector
+/// iterations: fast convergence lengthens it, slow shortens it.
+fn next_step(ds: f64, iterations: u32, set: &Settings) -> f64 {
+    match iterations {
+        0..=3 => (ds * 1.5).min(set.ds_max),
+        4..=6 => ds,
+        _ => (ds * 0.7).max(set.ds_min),
+    }
+}
+
+/// Whether a regular point counts towards [`STALL`]: reached at `ds_min` in more than 6
+/// corrector iterations.
+fn crawls(p: &Point, set: &Settings) -> bool {
+    p.ds <= set.ds_min && p.iterations > 6
+}
+
+/// The branch `points` followed on from its last point, as [`follow_with`] would have
+/// gone on: `points` is a branch's start and the points `follow_with` made after it, up
+/// to a regular point (one that keeps a tangent). Everything the loop carries from one
+/// point to the next (the base and its tangent, the next step, the outcome's rate, the
+/// crawl count) is a function of those points, so a branch resumed from what an
+/// interrupted run stored is the same bits as one that never stopped. One unit: the
+/// predictor–corrector loop with its step control, the test functions' sign changes
+/// located between two points, grazing and the model-change stop share its state.
+pub fn follow_on<F: Family>(
+    fam: &F,
+    sh: &Shooting,
+    mut points: Vec<Point>,
+    set: &Settings,
+    progress: &mut dyn FnMut(&Point),
+) -> Branch {
+    let Some(last) = points.last().filter(|p| p.tangent.is_some()) else {
+        return Branch { shooting: *sh, points, end: "a branch goes on only from a point that keeps its tangent".into() };
+    };
+    let mut t = last.tangent.clone().expect("filtered on its tangent");
+    let n = t.len();
+    let d = (n - 1) / last.xs.len().max(1);
     // the point later points are corrected from
-    let mut base = 0usize;
-    let mut outcome_rate: Option<f64> = None;
-    let mut z = pack(&start.orbit, d);
-    let mut ds = set.ds;
-    // points in a row at ds_min that needed more than 6 iterations
-    let mut crawl = 0usize;
+    let mut base = points.len() - 1;
+    let mut z = pack(&Orbit { p: last.p, xs: last.xs.clone() }, d);
+    let (mut ds, mut outcome_rate) = match last.base {
+        // a start: the first step, no rate yet
+        None => (set.ds, None),
+        Some(b) => {
+            let rate = match (points[b].outcome, last.outcome) {
+                (Some(a), Some(o)) => Some((o - a).abs() / (last.p - points[b].p).abs().max(f64::MIN_POSITIVE)),
+                _ => None,
+            };
+            (next_step(last.ds, last.iterations, set), rate)
+        }
+    };
+    // points in a row at ds_min that needed more than 6 iterations (the regular points
+    // after the start, from the end)
+    let regular = points.iter().skip(1).filter(|p| p.tangent.is_some());
+    let mut crawl = regular.rev().take_while(|p| crawls(p, set)).count();
     let end = loop {
         if points.len() >= set.max_points {
             break format!("max_points = {} reached", set.max_points);
@@ -488,17 +533,20 @@ pub fn follow_with<F: Family>(
             }
         }
         found.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for f in &found {
-            progress(&f.1);
-        }
         let stop = set.stop_at.and_then(|k| found.iter().position(|f| f.1.special == Some(k)));
         if let Some(i) = stop {
             let kind = found[i].1.special.map_or("", |k| k.as_str());
             let at = found[i].1.p;
-            points.extend(found.into_iter().take(i + 1).map(|f| f.1));
+            for f in found.into_iter().take(i + 1) {
+                progress(&f.1);
+                points.push(f.1);
+            }
             break format!("stopped at the {kind} at p = {at:.9}");
         }
-        points.extend(found.into_iter().map(|f| f.1));
+        for f in found {
+            progress(&f.1);
+            points.push(f.1);
+        }
         if let Some((kind, err)) = mark {
             pt.special = Some(kind);
             pt.p_err = Some(err);
@@ -520,7 +568,7 @@ pub fn follow_with<F: Family>(
         if leaving {
             break format!("left the range [{}, {}] at p = {p:.9}", set.p_min, set.p_max);
         }
-        crawl = if ds <= set.ds_min && c.iterations > 6 { crawl + 1 } else { 0 };
+        crawl = if crawls(&points[base], set) { crawl + 1 } else { 0 };
         if crawl >= STALL {
             break format!(
                 "stalled: {STALL} points in a row at the smallest step ds_min = {:.2e}, each needing more than 6 corrector iterations (p = {p:.9}): Newton converges only linearly here, as where the map is not smooth",
@@ -528,11 +576,7 @@ pub fn follow_with<F: Family>(
             );
         }
         // step control: fast convergence lengthens the step, slow shortens it
-        ds = match c.iterations {
-            0..=3 => (ds * 1.5).min(set.ds_max),
-            4..=6 => ds,
-            _ => (ds * 0.7).max(set.ds_min),
-        };
+        ds = next_step(ds, c.iterations, set);
         z = pack(&c.orbit, d);
         t = t_new;
     };

@@ -101,7 +101,7 @@ pub fn vecf(v: &Value) -> Vec<f64> {
 /// comparing runs that must be identical.
 pub fn result_tables(dir: &std::path::Path) -> Vec<(String, arrow_array::RecordBatch)> {
     let mut out = vec![];
-    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory", "bifurcations"] {
+    for t in ["runs", "poincare", "spectrum", "tables", "rounds", "trajectory", "bifurcations", "branches", "curves"] {
         let p = dir.join(format!("{t}.parquet"));
         if p.exists() {
             let (mut b, _) = gearsweep::store::read_parquet(&p).unwrap();
