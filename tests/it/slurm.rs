@@ -178,3 +178,39 @@ fn refinement_levels_run_as_chained_arrays_issue_24() {
     drop(cluster);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// Issue 39: a `[continue]` spec's branches run in their shards (one chain each) and the
+/// merge gives the single-process run's `branches.parquet`, bit for bit; the merged
+/// directory verifies (its sampled points re-derived from their bases).
+#[test]
+#[ignore = "needs slurm-wlm and munge; .ci/run runs it"]
+fn continuation_shards_merge_to_the_unsharded_branches_issue_39() {
+    let root = std::env::temp_dir().join(format!("gearsweep-slurm-continue-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let cluster = Cluster::start(&root.join("slurm"));
+    let spec = root.join("spec.toml");
+    std::fs::write(
+        &spec,
+        "name = \"slurm-continue\"\nsystem = \"II\"\n[params]\nD = 1.5\ne_p = 0.0\ne_g = 0.0\n[run]\ntransient = 400\nrecord = 64\n\
+         [grid]\nOmega = [1.84, 1.86]\n[continue]\nparameter = \"Omega\"\nrange = [1.80, 1.95]\nds = 0.005\nsegments = 2\nmax_points = 3\n",
+    )
+    .unwrap();
+    let s = spec.to_str().unwrap();
+    let whole = root.join("whole");
+    let (c, _, e) = gearsweep(&cluster, &["run", s, "--out", whole.to_str().unwrap(), "--quiet"], &[]);
+    assert_eq!(c, 0, "{e}");
+    let (b, _) = gearsweep::store::read_parquet(&whole.join("branches.parquet")).unwrap();
+    let rows = gearsweep::store::branches::read(&b).unwrap();
+    assert_eq!(rows.iter().filter(|r| r.index == Some(0)).count(), 2, "a branch from each job: {rows:?}");
+    let out = root.join("array");
+    let (c, o, e) = gearsweep(&cluster, &["slurm", s, "--shards", "2", "--out", out.to_str().unwrap(), "--submit"], &[]);
+    assert_eq!(c, 0, "{e}");
+    assert_eq!(wait_job(&cluster, &job_id(&o, "merge")), "COMPLETED");
+    assert_eq!(result_tables(&out), result_tables(&whole), "merged branches differ from the single-process run");
+    let (c, o, e) = gearsweep(&cluster, &["verify", out.to_str().unwrap()], &[]);
+    assert_eq!(c, 0, "{o}{e}");
+    assert!(o.contains("branches  2 starts re-run"), "{o}");
+    drop(cluster);
+    let _ = std::fs::remove_dir_all(&root);
+}
