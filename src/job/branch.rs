@@ -88,6 +88,49 @@ pub fn job_shooting(fam: &GearFamily, res: &JobResult, c: &Continuation) -> Resu
     Shooting::new(res.final_period, periods, c.segments).map_err(|e| e.to_string())
 }
 
+/// What one corrector (Newton) iteration of a `[continue]` job costs on this machine,
+/// measured by [`iteration_cost`]: `plan`'s estimate of a branch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationCost {
+    /// System I at one value of the parameter (a linearisation builds the system at p
+    /// and at p + δ, the second beside the segments), s
+    pub system_i_s: f64,
+    /// one period of the orbit's map with its exact tangents, on one thread, s
+    pub tangent_period_s: f64,
+    /// the forcing's period T̄_F / T̄ (the shortest period an orbit is shot over)
+    pub periods: u64,
+}
+
+impl IterationCost {
+    /// One iteration with `segments` segments on `threads` threads: System I at the new
+    /// p, then the segments' tangents beside System I at p + δ.
+    pub fn iteration_s(&self, segments: u64, threads: usize) -> f64 {
+        let par = segments.min(threads as u64).max(1) as f64;
+        self.system_i_s + self.system_i_s.max(self.periods as f64 * self.tangent_period_s / par)
+    }
+}
+
+/// [`IterationCost`] of job `job`'s continuation `c`, measured once: System I at the
+/// job's value of the parameter, and `probe` periods of the map with its tangents (and
+/// the parameter column) from the model's start state on one thread. `Err`: why the
+/// job's family has no period to shoot over.
+pub fn iteration_cost(job: &JobInput, c: &Continuation, probe: u64) -> Result<IterationCost, String> {
+    let fam = GearFamily::new(job, &c.parameter)?;
+    let periods = fam.forcing_period().ok_or("the forcing is quasi-periodic (MODEL.md section 6): no period to shoot over")?;
+    let p = job.params.get(&c.parameter).ok_or("no such parameter")?;
+    let t = std::time::Instant::now();
+    fam.system(p)?;
+    let system_i_s = t.elapsed().as_secs_f64();
+    let sh = Shooting::new(0, probe.max(1), 1).map_err(|e| e.to_string())?;
+    let x0 = crate::model::Model::new(&job.params).initial_state();
+    let orbit = crate::integrate::shooting::Orbit { p, xs: vec![x0] };
+    let t = std::time::Instant::now();
+    // System I at p is cached above: this is the probe's tangents alone
+    crate::integrate::shooting::linearise(&fam, &sh, &orbit, false).map_err(|e| e.to_string())?;
+    let tangent_period_s = t.elapsed().as_secs_f64() / probe.max(1) as f64;
+    Ok(IterationCost { system_i_s, tangent_period_s, periods })
+}
+
 /// The branches of job `job` whose run gave `res`: branch 0 from the job's final state,
 /// then (with `switch`) the doubled branches at each period doubling, level by level.
 /// `None` when `cancel` was set before they were whole (the job runs again on resume,

@@ -167,3 +167,23 @@ fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+#[test]
+fn plan_measures_a_newton_iteration_of_the_branches_issue_39() {
+    let d = tmp("continue-plan");
+    let s = spec(&d, "parameter = \"Omega\"\nrange = [1.80, 1.95]\nfrom = \"chain_end\"\nsegments = 2\nmax_points = 30");
+    let (c, so, e) = run(&["plan", &s, "--threads", "2"]);
+    assert_eq!(c, 0, "{so}{e}");
+    assert!(so.contains("continue  1 branches in Omega over [1.8, 1.95], up to 30 points each, segments = 2"), "{so}");
+    // the iteration is measured (System I once, 16 periods of the map with its tangents)
+    // and is System I's time plus the larger of it and the 256-period map's tangents
+    let line = so.lines().find(|l| l.contains("a Newton iteration ≈")).unwrap_or_else(|| panic!("{so}"));
+    let num = |after: &str| -> f64 {
+        let rest = &line[line.find(after).unwrap_or_else(|| panic!("{after} in {line}")) + after.len()..];
+        rest.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let (it, sys, tan) = (num("a Newton iteration ≈ "), num("(System I "), num("the 256-period map's tangents "));
+    assert!(sys > 0.0 && tan > 0.0, "{line}");
+    assert!((it - (sys + sys.max(tan))).abs() <= 0.011, "{line}");
+    assert!(line.contains("on 2 threads"), "{line}");
+}
