@@ -124,47 +124,53 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         describe(kernel)
     );
     if let Some(c) = &s.continuation {
-        let branches = (0..plan.count).filter(|&id| plan.continuation(id).is_some()).count();
-        let (m, max) = (c.job.segments, c.job.settings.max_points);
-        println!(
-            "continue  {branches} branches in {} over [{}, {}], up to {max} points each, segments = {m}",
-            c.job.parameter, c.job.settings.p_min, c.job.settings.p_max
-        );
-        let first = (0..plan.count).find(|&id| plan.continuation(id).is_some());
-        match first.map(|id| gearsweep::job::branch::iteration_cost(&plan.job(id), &c.job, 16)) {
-            Some(Ok(cost)) => {
-                let it = cost.iteration_s(m, threads);
-                // a regular point took 3.5 corrector iterations on the gear's stable 2T
-                // branch and 8-12 where it crawls; each located special point about 10 more
-                let (lo, hi) = (3.5 * it, 10.0 * it);
-                println!(
-                    "          a Newton iteration ≈ {it:.2} s here (System I {:.2} s at p and at p + δ, the {}-period map's tangents {:.2} s on {} thread{}), a point ≈ {lo:.0}–{hi:.0} s (3.5–10 iterations), so up to {}–{} per branch of {max} points and {} for all on {threads} thread{} (a branch may end sooner; each located special point costs about 10 iterations more)",
-                    cost.system_i_s,
-                    cost.periods,
-                    cost.periods as f64 * cost.tangent_period_s / m.min(threads as u64).max(1) as f64,
-                    m.min(threads as u64),
-                    if m.min(threads as u64) == 1 { "" } else { "s" },
-                    gearsweep::sweep::human_duration(lo * max as f64),
-                    gearsweep::sweep::human_duration(hi * max as f64),
-                    gearsweep::sweep::human_duration(hi * max as f64 * branches as f64),
-                    if threads == 1 { "" } else { "s" },
-                );
-            }
-            Some(Err(e)) => println!("          no estimate of a Newton iteration: {e}"),
-            None => {}
-        }
-        if let Some(t) = &c.job.curve {
-            let kinds: Vec<&str> = t.kinds.iter().map(|k| k.as_str()).collect();
+        print_continuation(plan, c, threads);
+    }
+}
+
+/// `plan`'s lines for a `[continue]` spec: its branches, one Newton iteration measured
+/// here and the budget from it, and its curves.
+fn print_continuation(plan: &Plan, c: &gearsweep::spec::ContinueSpec, threads: usize) {
+    let branches = (0..plan.count).filter(|&id| plan.continuation(id).is_some()).count();
+    let (m, max) = (c.job.segments, c.job.settings.max_points);
+    println!(
+        "continue  {branches} branches in {} over [{}, {}], up to {max} points each, segments = {m}",
+        c.job.parameter, c.job.settings.p_min, c.job.settings.p_max
+    );
+    let first = (0..plan.count).find(|&id| plan.continuation(id).is_some());
+    match first.map(|id| gearsweep::job::branch::iteration_cost(&plan.job(id), &c.job, 16)) {
+        Some(Ok(cost)) => {
+            let it = cost.iteration_s(m, threads);
+            // a regular point took 3.5 corrector iterations on the gear's stable 2T
+            // branch and 8-12 where it crawls; each located special point about 10 more
+            let (lo, hi) = (3.5 * it, 10.0 * it);
             println!(
-                "curves    each located {} followed in {} towards {} and {} (steps {} … {}); not in the estimate: a curve point is one slice of its branch, {} before the point, with the point located again (on the gear 60 s to 18 min of the iterations above each, more where a slice misses and the step halves: docs/REPRODUCTION.md)",
-                kinds.join(" and "),
-                t.parameter,
-                t.range.0,
-                t.range.1,
-                t.dp_min,
-                t.dp,
-                t.margin
+                "          a Newton iteration ≈ {it:.2} s here (System I {:.2} s at p and at p + δ, the {}-period map's tangents {:.2} s on {} thread{}), a point ≈ {lo:.0}–{hi:.0} s (3.5–10 iterations), so up to {}–{} per branch of {max} points and {} for all on {threads} thread{} (a branch may end sooner; each located special point costs about 10 iterations more)",
+                cost.system_i_s,
+                cost.periods,
+                cost.periods as f64 * cost.tangent_period_s / m.min(threads as u64).max(1) as f64,
+                m.min(threads as u64),
+                if m.min(threads as u64) == 1 { "" } else { "s" },
+                gearsweep::sweep::human_duration(lo * max as f64),
+                gearsweep::sweep::human_duration(hi * max as f64),
+                gearsweep::sweep::human_duration(hi * max as f64 * branches as f64),
+                if threads == 1 { "" } else { "s" },
             );
         }
+        Some(Err(e)) => println!("          no estimate of a Newton iteration: {e}"),
+        None => {}
+    }
+    if let Some(t) = &c.job.curve {
+        let kinds: Vec<&str> = t.kinds.iter().map(|k| k.as_str()).collect();
+        println!(
+            "curves    each located {} followed in {} towards {} and {} (steps {} … {}); not in the estimate: a curve point is one slice of its branch, {} before the point, with the point located again (on the gear 60 s to 18 min of the iterations above each, more where a slice misses and the step halves: docs/REPRODUCTION.md)",
+            kinds.join(" and "),
+            t.parameter,
+            t.range.0,
+            t.range.1,
+            t.dp_min,
+            t.dp,
+            t.margin
+        );
     }
 }
