@@ -283,15 +283,7 @@ fn as_curves(id: u64, rows: Vec<crate::store::curves::CurveRow>) -> Result<Vec<J
             });
         }
         let c = out.last_mut().expect("pushed above");
-        if !c.end.is_empty() {
-            return Err(format!("curve {}: rows after its end", r.curve));
-        }
-        match r.at {
-            Some(cp) => c.points.push(cp),
-            None if c.points.is_empty() => {}
-            None => return Err(format!("curve {}: a failed row after its points", r.curve)),
-        }
-        c.end = r.end.unwrap_or_default();
+        append(&mut c.points, &mut c.end, r.at, r.end).map_err(|m| format!("curve {}: {m}", r.curve))?;
     }
     Ok(out)
 }
@@ -331,15 +323,26 @@ fn as_branches(id: u64, p0: Option<f64>, rows: Vec<crate::store::branches::Branc
             });
         }
         let b = out.last_mut().expect("pushed above");
-        if b.shooting != r.shooting || !b.end.is_empty() {
-            return Err(format!("branch {}: rows after its end, or shot two ways", r.branch));
+        if b.shooting != r.shooting {
+            return Err(format!("branch {}: shot two ways", r.branch));
         }
-        match r.point {
-            Some(pt) => b.points.push(pt),
-            None if b.points.is_empty() => {}
-            None => return Err(format!("branch {}: a failed row after its points", r.branch)),
-        }
-        b.end = r.end.unwrap_or_default();
+        append(&mut b.points, &mut b.end, r.point, r.end).map_err(|m| format!("branch {}: {m}", r.branch))?;
     }
     Ok(out)
+}
+
+/// A checkpoint row's point (`None`: a failed branch's or curve's one row) and `end`
+/// added to the branch or curve it belongs to: no row after its end, no failed row after
+/// its points.
+fn append<T>(points: &mut Vec<T>, end: &mut String, point: Option<T>, row_end: Option<String>) -> Result<(), String> {
+    if !end.is_empty() {
+        return Err("rows after its end".into());
+    }
+    match point {
+        Some(p) => points.push(p),
+        None if points.is_empty() => {}
+        None => return Err("a failed row after its points".into()),
+    }
+    *end = row_end.unwrap_or_default();
+    Ok(())
 }

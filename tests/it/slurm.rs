@@ -94,12 +94,7 @@ spectrum = true
 #[test]
 #[ignore = "needs slurm-wlm and munge; .ci/run runs it"]
 fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
-    let root = std::env::temp_dir().join(format!("gearsweep-slurm-test-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&root).unwrap();
-    let cluster = Cluster::start(&root.join("slurm"));
-    let spec = root.join("spec.toml");
-    std::fs::write(&spec, SPEC).unwrap();
+    let (root, cluster, spec) = cluster_with("test", SPEC);
     let s = spec.to_str().unwrap();
     let whole = root.join("whole");
     let (c, _, e) = gearsweep(&cluster, &["run", s, "--out", whole.to_str().unwrap(), "--quiet"], &[]);
@@ -152,13 +147,8 @@ fn job_array_merges_to_the_unsharded_tables_and_failed_shards_resubmit() {
 #[test]
 #[ignore = "needs slurm-wlm and munge; .ci/run runs it"]
 fn refinement_levels_run_as_chained_arrays_issue_24() {
-    let root = std::env::temp_dir().join(format!("gearsweep-slurm-refine-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&root).unwrap();
-    let cluster = Cluster::start(&root.join("slurm"));
-    let spec = root.join("spec.toml");
     // the refinement tests' line, 2 levels
-    std::fs::write(&spec, crate::refine::LINE.replace("levels = 3", "levels = 2")).unwrap();
+    let (root, cluster, spec) = cluster_with("refine", &crate::refine::LINE.replace("levels = 3", "levels = 2"));
     let s = spec.to_str().unwrap();
     let whole = root.join("whole");
     let (c, _, e) = gearsweep(&cluster, &["run", s, "--out", whole.to_str().unwrap(), "--quiet"], &[]);
@@ -185,17 +175,11 @@ fn refinement_levels_run_as_chained_arrays_issue_24() {
 #[test]
 #[ignore = "needs slurm-wlm and munge; .ci/run runs it"]
 fn continuation_shards_merge_to_the_unsharded_branches_issue_39() {
-    let root = std::env::temp_dir().join(format!("gearsweep-slurm-continue-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&root).unwrap();
-    let cluster = Cluster::start(&root.join("slurm"));
-    let spec = root.join("spec.toml");
-    std::fs::write(
-        &spec,
+    let (root, cluster, spec) = cluster_with(
+        "continue",
         "name = \"slurm-continue\"\nsystem = \"II\"\n[params]\nD = 1.5\ne_p = 0.0\ne_g = 0.0\n[run]\ntransient = 400\nrecord = 64\n\
          [grid]\nOmega = [1.84, 1.86]\n[continue]\nparameter = \"Omega\"\nrange = [1.80, 1.95]\nds = 0.005\nsegments = 2\nmax_points = 3\n",
-    )
-    .unwrap();
+    );
     let s = spec.to_str().unwrap();
     let whole = root.join("whole");
     let (c, _, e) = gearsweep(&cluster, &["run", s, "--out", whole.to_str().unwrap(), "--quiet"], &[]);
@@ -213,4 +197,15 @@ fn continuation_shards_merge_to_the_unsharded_branches_issue_39() {
     assert!(o.contains("branches  2 starts re-run"), "{o}");
     drop(cluster);
     let _ = std::fs::remove_dir_all(&root);
+}
+
+/// A fresh directory for a Slurm test named `name`, its cluster, and `spec` written there.
+fn cluster_with(name: &str, spec: &str) -> (std::path::PathBuf, Cluster, std::path::PathBuf) {
+    let root = std::env::temp_dir().join(format!("gearsweep-slurm-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let cluster = Cluster::start(&root.join("slurm"));
+    let path = root.join("spec.toml");
+    std::fs::write(&path, spec).unwrap();
+    (root, cluster, path)
 }
