@@ -239,7 +239,7 @@ fn branch_of(
         ));
         return whole.clone();
     }
-    let mut tell = tell(job, &meta, done, left.map_or(0, |l| l.points.len()), cancel, hooks);
+    let mut tell = tell(job, &meta, done, left.map_or(&[][..], |l| &l.points), cancel, hooks);
     let b = match left {
         Some(l) => {
             let last = l.points.last().expect("a left branch holds points");
@@ -271,24 +271,20 @@ pub fn point_line(job: u64, branch: u32, k: usize, parameter: &str, p: &Point) -
     format!("job {job} branch {branch} point {k}: {parameter} = {:.9}, {stability}, |mu|max {mu:.4e}{kind}", p.p)
 }
 
-/// A branch's progress from its point `from` on: each point's [`point_line`], and after
-/// each regular point (one that keeps its tangent) the job's branches so far (`done`,
-/// then this one unfinished) to the checkpoint, unless the job is cancelled (a point made
+/// A branch's progress after the points an interrupted run `left` of it: each point's
+/// [`point_line`], and after each regular point (one that keeps its tangent) the job's
+/// branches so far (`done`, then this one unfinished) to the checkpoint, unless the job is cancelled (a point made
 /// while it stops may stand for a failure the stop caused).
 fn tell<'a>(
     job: &'a JobInput,
     meta: &JobBranch,
     done: &'a [JobBranch],
-    from: usize,
+    left: &[Point],
     cancel: Option<&'a AtomicBool>,
     hooks: Hooks<'a>,
 ) -> impl FnMut(&Point) + 'a {
-    let mut k = from;
-    let mut so_far = JobBranch { points: Vec::new(), ..meta.clone() };
-    let left = hooks.resume.and_then(|r| r.branches.iter().find(|x| x.branch == meta.branch && x.parent == meta.parent));
-    if let Some(l) = left.filter(|_| from > 0) {
-        so_far.points = l.points.clone();
-    }
+    let mut k = left.len();
+    let mut so_far = JobBranch { points: left.to_vec(), ..meta.clone() };
     move |p: &Point| {
         if let Some(say) = hooks.progress {
             say(point_line(job.job_id, so_far.branch, k, &so_far.parameter, p));
