@@ -84,48 +84,92 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         String::new()
     };
     println!("lanes     {} jobs at once per thread{narrowed}", lanes.describe());
-    // Calibration: time a short System I of job 0 on the path the run takes (a batch of
-    // that many copies in lanes, or one job scalar) and scale by the periods of one job.
-    let mut job = plan.job(0);
     let r = &s.run;
-    let cal = r.sample_period.min(40);
-    job.run.sample_period = cal;
-    job.run.sample_average = 1;
-    job.system = gearsweep::job::System::I;
-    job.continuation = None;
-    let copies = kernel.map_or(1, |k| k.width());
-    let jobs = vec![job; copies];
-    let t = std::time::Instant::now();
-    let _ = run_jobs(&jobs, kernel);
-    let per_period = t.elapsed().as_secs_f64() / (cal as f64 * copies as f64);
-    let lyap = if s.outputs.lyapunov_spectrum > 0 {
-        2.5 * s.outputs.lyapunov_spectrum as f64
-    } else if s.outputs.lyapunov {
-        2.5
-    } else {
-        1.0
+    let Calibration { cal, plain_s, recorded_s, fixed } = calibrate(plan, kernel);
+    let (plain, recorded) = match s.system {
+        System::I => {
+            let rec = r.record.min(r.sample_period);
+            (r.sample_period - rec, rec)
+        }
+        System::II => (r.sample_period + r.transient, r.record),
+        System::III => (r.sample_period + r.discard_rounds, r.rounds - r.discard_rounds),
     };
-    let periods = r.sample_period as f64
-        + match s.system {
-            System::I => (lyap - 1.0) * r.record.min(r.sample_period) as f64,
-            System::II => r.transient as f64 + lyap * r.record as f64,
-            System::III => r.discard_rounds as f64 + lyap * (r.rounds - r.discard_rounds) as f64,
-        };
-    let total = per_period * periods * plan.count as f64 / threads as f64;
+    let per_job = fixed + plain_s * plain as f64 + recorded_s * recorded as f64;
+    // the threads the run can use: one per chain (a chain's jobs run in order)
+    let busy = threads.min(units.max(1) as usize) as f64;
+    let total = per_job * plan.count as f64 / busy;
     let worst = s.refine.as_ref().map_or(String::new(), |_| {
-        let w = per_period * periods * plan.lattice().worst_case() as f64 / threads as f64;
+        let w = per_job * plan.lattice().worst_case() as f64 / threads as f64;
         format!(" for level 0, at most {} for every level", gearsweep::sweep::human_duration(w))
     });
+    let used = if (busy as usize) < threads { format!(" ({} used: one per chain)", busy as usize) } else { String::new() };
     println!(
-        "estimate  {:.1} s per job, {}{worst} on {threads} thread{} (from a {cal}-period calibration on {})",
-        per_period * periods,
+        "estimate  {:.2} s per job, {}{worst} on {threads} thread{}{used} (from the best of {PROBES} calibrations of {cal} and {} periods on {}: {:.1} µs a period, {:.1} recorded, {:.0} ms a job besides)",
+        per_job,
         gearsweep::sweep::human_duration(total),
         if threads == 1 { "" } else { "s" },
-        describe(kernel)
+        2 * cal,
+        describe(kernel),
+        plain_s * 1e6,
+        recorded_s * 1e6,
+        fixed * 1e3
     );
     if let Some(c) = &s.continuation {
         print_continuation(plan, c, threads);
     }
+}
+
+/// What `plan`'s calibration measured: the probe's length (periods), the cost of a plain
+/// and of a recorded period and a job's fixed cost (s, per job).
+struct Calibration {
+    cal: u32,
+    plain_s: f64,
+    recorded_s: f64,
+    fixed: f64,
+}
+
+/// How many times the calibration runs; the estimate takes the fastest.
+const PROBES: usize = 3;
+
+/// The calibration of `plan`'s estimate on `kernel` (the path the run takes).
+fn calibrate(plan: &Plan, kernel: Option<gearsweep::integrate::lanes::Kernel>) -> Calibration {
+    // Calibration (issue 40): time short System I runs of job 0 on the path the run takes
+    // (a batch of that many copies in lanes, or one job scalar), each the best of PROBES
+    // runs so the figure does not swing with what else the machine did during one (a
+    // single run swung 1.1-5.4 s a job between calls): plain periods at two lengths, whose
+    // difference is a period's cost and the rest of the shorter the job's fixed cost, and
+    // recorded periods with the spec's own outputs (the Lyapunov tangents cost most).
+    // Before issue 40 one 40-period probe that was all recorded (System I records its last
+    // `record` periods) stood for every period: 3x the quickstart's run time.
+    let mut job = plan.job(0);
+    let cal = plan.spec.run.sample_period.min(40);
+    job.run.sample_average = 1;
+    job.system = gearsweep::job::System::I;
+    job.continuation = None;
+    let copies = kernel.map_or(1, |k| k.width());
+    let probe = |periods: u32, recorded: bool| {
+        let mut j = job.clone();
+        j.run.sample_period = periods;
+        if recorded {
+            j.run.record = periods;
+        } else {
+            j.run.record = 1;
+            j.outputs = gearsweep::job::Outputs { lyapunov: false, lyapunov_spectrum: 0, spectrum: false, ..j.outputs };
+        }
+        let jobs = vec![j; copies];
+        (0..PROBES)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                let _ = run_jobs(&jobs, kernel);
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+            / copies as f64
+    };
+    let (short, long, rec) = (probe(cal, false), probe(2 * cal, false), probe(2 * cal, true));
+    let plain_s = ((long - short) / cal as f64).max(0.0);
+    let fixed = (short - plain_s * cal as f64).max(0.0);
+    Calibration { cal, plain_s, recorded_s: ((rec - fixed) / (2 * cal) as f64).max(plain_s), fixed }
 }
 
 /// `plan`'s lines for a `[continue]` spec: its branches, one Newton iteration measured

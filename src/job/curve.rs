@@ -8,9 +8,13 @@
 use super::branch::{Continuation, JobBranch, TwoParameter};
 use super::orbit::{GearFamily, CANCELLED};
 use super::{Hooks, JobInput};
-use crate::integrate::continuation::{curve, curve_on, curve_point_again, CurvePoint, CurveSettings, Point, Settings, Special};
+use crate::integrate::continuation::{
+    curve, curve_on, curve_point_again, CurvePoint, CurveSettings, CurveStep, Point, Settings, Special,
+};
 use crate::integrate::shooting::Shooting;
+use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 
 /// One curve of a job: a located special point of one of its branches, followed in the
 /// second parameter towards one end of its range.
@@ -62,10 +66,13 @@ fn before(points: &[Point], i: usize, margin: f64) -> Option<&Point> {
 }
 
 /// The curves of a job's branches: every point of a followed kind located to
-/// `locate_tol`, towards each end of the range its value is inside. `None` when `cancel`
-/// was set before they were whole. Each curve point goes to `hooks.progress` as it is
-/// found, and the curves so far to `hooks.checkpoint` after it; a curve an interrupted
-/// run left (`hooks.resume`) is taken whole or followed on from its last point.
+/// `locate_tol`, towards each end of the range its value is inside. The curves are
+/// independent and run in parallel on the pool; each is a pure function of its branch
+/// point, so the result does not depend on the thread count. `None` when `cancel` was
+/// set before they were whole. Each curve point goes to `hooks.progress` as it is found
+/// (with each miss of a slice and each curve's end), and the curves so far to
+/// `hooks.checkpoint` after it; a curve an interrupted run left (`hooks.resume`) is taken
+/// whole or followed on from its last point.
 pub fn curves_of(
     job: &JobInput,
     c: &Continuation,
@@ -75,81 +82,119 @@ pub fn curves_of(
     hooks: Hooks<'_>,
 ) -> Option<Vec<JobCurve>> {
     let p2_0 = job.params.get(&t.parameter)?;
-    let set = slice_settings(c, t);
-    let cancelled = || cancel.is_some_and(|f| f.load(Ordering::Relaxed));
-    let mut out: Vec<JobCurve> = Vec::new();
+    let mut todo: Vec<(JobCurve, &Point)> = Vec::new();
     for b in branches {
-        let Some(sh) = b.shooting else { continue };
         for (i, p) in b.points.iter().enumerate() {
             let Some(kind) = p.special.filter(|k| t.kinds.contains(k)) else { continue };
-            if p.p_err.is_none_or(|e| e > c.settings.locate_tol) {
+            if b.shooting.is_none() || p.p_err.is_none_or(|e| e > c.settings.locate_tol) {
                 continue;
             }
-            for towards in [t.range.0, t.range.1] {
-                if towards == p2_0 {
-                    continue;
-                }
-                let meta = JobCurve {
-                    curve: out.len() as u32,
-                    branch: b.branch,
-                    point: i as u32,
-                    parameter: t.parameter.clone(),
-                    kind,
-                    towards,
-                    points: Vec::new(),
-                    end: String::new(),
-                };
-                let left = hooks.resume.and_then(|r| r.curves.iter().find(|x| same_curve(x, &meta) && !x.points.is_empty()));
-                if let Some(whole) = left.filter(|l| !l.end.is_empty()) {
-                    out.push(whole.clone());
-                    continue;
-                }
-                let cs = CurveSettings { p2_end: towards, dp2: t.dp, dp2_min: t.dp_min, slice: set };
-                let make = |p2: f64| family_at(job, c, t, p2, cancel);
-                let mut so_far = JobCurve { points: left.map(|l| l.points.clone()).unwrap_or_default(), ..meta.clone() };
-                let mut tell = |cp: &CurvePoint| {
-                    if let Some(say) = hooks.progress {
-                        say(format!(
-                            "job {} curve {} ({} in {}, towards {towards}): {} = {:.9}, {} = {:.9}",
-                            job.job_id,
-                            meta.curve,
-                            kind.as_str(),
-                            t.parameter,
-                            t.parameter,
-                            cp.p2,
-                            c.parameter,
-                            cp.point.p
-                        ));
-                    }
-                    so_far.points.push(cp.clone());
-                    if let Some(keep) = hooks.checkpoint.filter(|_| !cancelled()) {
-                        let mut all = out.clone();
-                        all.push(so_far.clone());
-                        keep(branches, &all);
-                    }
-                };
-                let (points, end) = match (left, before(&b.points, i, t.margin)) {
-                    (Some(l), _) => {
-                        let cv = curve_on(make, &sh, kind, l.points.clone(), &cs, &mut tell);
-                        (cv.points, cv.end)
-                    }
-                    (None, None) => (vec![], "no regular point before it on the branch to start the slices from".to_string()),
-                    (None, Some(bp)) => {
-                        let cv = curve(make, &sh, bp, p, p2_0, &cs, &mut tell);
-                        (cv.points, cv.end)
-                    }
-                };
-                if end.contains(CANCELLED) || cancelled() {
-                    return None;
-                }
-                out.push(JobCurve { points, end, ..meta });
-                if let Some(keep) = hooks.checkpoint {
-                    keep(branches, &out);
-                }
+            for towards in [t.range.0, t.range.1].into_iter().filter(|&e| e != p2_0) {
+                let curve = todo.len() as u32;
+                let parameter = t.parameter.clone();
+                let (points, end) = (Vec::new(), String::new());
+                todo.push((JobCurve { curve, branch: b.branch, point: i as u32, parameter, kind, towards, points, end }, p));
             }
         }
     }
-    Some(out)
+    // every curve so far (a finished one with its end, a running one once it has a point),
+    // in curve order: what each checkpoint holds
+    let left_of =
+        |meta: &JobCurve| hooks.resume.and_then(|r| r.curves.iter().find(|x| same_curve(x, meta) && !x.points.is_empty()));
+    let so_far: Mutex<Vec<JobCurve>> = Mutex::new(todo.iter().map(|(m, _)| left_of(m).unwrap_or(m).clone()).collect());
+    let snapshot = |all: &[JobCurve]| -> Vec<JobCurve> {
+        all.iter().filter(|x| !x.end.is_empty() || !x.points.is_empty()).cloned().collect()
+    };
+    let cancelled = || cancel.is_some_and(|f| f.load(Ordering::Relaxed));
+    let run = |(meta, p): &(JobCurve, &Point)| -> Option<JobCurve> {
+        let left = left_of(meta);
+        if let Some(whole) = left.filter(|l| !l.end.is_empty()) {
+            return Some(whole.clone());
+        }
+        let b = branches.iter().find(|b| b.branch == meta.branch)?;
+        let (points, end) = follow_curve(
+            job,
+            c,
+            t,
+            b,
+            meta,
+            p,
+            left,
+            &|cp: &CurvePoint| {
+                let mut all = so_far.lock().expect("no panic holds the curves");
+                all[meta.curve as usize].points.push(cp.clone());
+                if let Some(keep) = hooks.checkpoint.filter(|_| !cancelled()) {
+                    keep(branches, &snapshot(&all));
+                }
+            },
+            cancel,
+            hooks,
+        );
+        if end.contains(CANCELLED) || cancelled() {
+            return None;
+        }
+        let done = JobCurve { points, end, ..meta.clone() };
+        let mut all = so_far.lock().expect("no panic holds the curves");
+        all[meta.curve as usize] = done.clone();
+        if let Some(keep) = hooks.checkpoint {
+            keep(branches, &snapshot(&all));
+        }
+        Some(done)
+    };
+    todo.par_iter().map(run).collect()
+}
+
+/// One curve of a job (`meta`, from branch `b`'s located point `p`), started or followed
+/// on from what an interrupted run `left`: its points and why it ended. Each found point
+/// goes to `found` and, with each miss and the end, to `hooks.progress` as a line.
+#[allow(clippy::too_many_arguments)]
+fn follow_curve(
+    job: &JobInput,
+    c: &Continuation,
+    t: &TwoParameter,
+    b: &JobBranch,
+    meta: &JobCurve,
+    p: &Point,
+    left: Option<&JobCurve>,
+    found: &(dyn Fn(&CurvePoint) + Sync),
+    cancel: Option<&AtomicBool>,
+    hooks: Hooks<'_>,
+) -> (Vec<CurvePoint>, String) {
+    let Some(sh) = b.shooting else { return (vec![], "the branch has no orbit".into()) };
+    let (kind, towards) = (meta.kind, meta.towards);
+    let head = format!("job {} curve {} ({} in {}, towards {towards})", job.job_id, meta.curve, kind.as_str(), t.parameter);
+    let say = |line: String| {
+        if let Some(say) = hooks.progress {
+            say(line)
+        }
+    };
+    let mut tell = |step: CurveStep<'_>| match step {
+        CurveStep::Found(cp) => {
+            say(format!("{head}: {} = {:.9}, {} = {:.9}", t.parameter, cp.p2, c.parameter, cp.point.p));
+            found(cp);
+        }
+        CurveStep::Missed { p2, step, why } => {
+            say(format!("{head}: no {} in the slice at {} = {p2:.9} (step {step:.1e}): {why}", kind.as_str(), t.parameter))
+        }
+    };
+    let cs = CurveSettings { p2_end: towards, dp2: t.dp, dp2_min: t.dp_min, slice: slice_settings(c, t) };
+    let make = |p2: f64| family_at(job, c, t, p2, cancel);
+    let i = meta.point as usize;
+    let (points, end) = match (left, before(&b.points, i, t.margin)) {
+        (Some(l), _) => {
+            let cv = curve_on(make, &sh, kind, l.points.clone(), &cs, &mut tell);
+            (cv.points, cv.end)
+        }
+        (None, None) => (vec![], "no regular point before it on the branch to start the slices from".to_string()),
+        (None, Some(bp)) => {
+            let cv = curve(make, &sh, bp, p, job.params.get(&t.parameter).unwrap_or(f64::NAN), &cs, &mut tell);
+            (cv.points, cv.end)
+        }
+    };
+    if !end.contains(CANCELLED) {
+        say(format!("{head} ended after {} points: {end}", points.len()));
+    }
+    (points, end)
 }
 
 /// Whether a curve an interrupted run left is the one `meta` starts (the same branch

@@ -84,12 +84,7 @@ fn disk_full_is_a_clear_error_and_resume_completes_after_space_returns() {
     std::fs::create_dir_all(&mnt).unwrap();
     // Mounting a tmpfs needs root: a user without it skips this one case, saying so;
     // CI runs as root, where a failed mount is a failure.
-    if !is_root() {
-        // straight to stderr, past the test harness's capture, so the reason is seen
-        use std::io::Write;
-        let _ = std::io::stderr().write_all(
-            b"skipped disk_full_is_a_clear_error_and_resume_completes_after_space_returns: mounting a size-limited tmpfs needs root (CI runs it as root)\n",
-        );
+    if !root_or_skip("disk_full_is_a_clear_error_and_resume_completes_after_space_returns", "mounting a size-limited tmpfs") {
         return;
     }
     let st = Command::new("mount").args(["-t", "tmpfs", "-o", "size=2m", "tmpfs", mnt.to_str().unwrap()]).output().unwrap();

@@ -2,7 +2,7 @@
 //! second parameter moves, one slice of the one-parameter branch at each step.
 
 use super::{from_guess, Point, Settings, Special};
-use crate::integrate::shooting::{Failure, Family, Shooting};
+use crate::integrate::shooting::{spectral_radius, Failure, Family, Shooting};
 
 /// One point of a two-parameter curve: the second parameter and the special point
 /// located in the first there.
@@ -42,6 +42,23 @@ pub struct CurveSettings {
     pub slice: Settings,
 }
 
+/// What a curve hands its progress as it goes: a found point, or a slice that found
+/// none (at second parameter `p2` with step `step`: why, from the slice's branch).
+#[derive(Debug, Clone, Copy)]
+pub enum CurveStep<'a> {
+    /// a point of the curve
+    Found(&'a CurvePoint),
+    /// a slice that missed: the curve halves its step, or ends at the smallest
+    Missed {
+        /// the second parameter of the slice
+        p2: f64,
+        /// the step in it from the curve's last point
+        step: f64,
+        /// what the slice's branch did instead (its points, special points and end)
+        why: &'a str,
+    },
+}
+
 /// How far past its predicted place (in margins) a slice looks for the point.
 const AHEAD: f64 = 4.0;
 /// How far back from its start (in margins) a slice may go (a branch that sets off away
@@ -63,7 +80,8 @@ fn slope(points: &[CurvePoint]) -> f64 {
 /// `slice.ds` before where the curve's slope (`slope`, from the points before) puts the
 /// special point, from the state of `last`'s regular point, followed towards it, and the
 /// point of `kind` located again with the regular point before it (about `slice.ds`
-/// from it) where the next slice starts. `Ok(None)`: the slice has no point of `kind`.
+/// from it) where the next slice starts. `Ok(Err(miss))`: the slice has no point of
+/// `kind`, and `miss` says what its branch did instead.
 /// A pure function of its arguments, so [`curve_point_again`] gives a stored point the
 /// same bits.
 fn slice<F: Family>(
@@ -74,7 +92,7 @@ fn slice<F: Family>(
     slope: f64,
     p2: f64,
     set: &Settings,
-) -> Result<Option<CurvePoint>, Failure> {
+) -> Result<Result<CurvePoint, Miss>, Failure> {
     let gap = last.point.p - last.before.p;
     let approach = if gap < 0.0 { -1.0 } else { 1.0 };
     let margin = set.ds;
@@ -95,13 +113,78 @@ fn slice<F: Family>(
         ..*set
     };
     let b = from_guess(fam, sh, p1, &last.before.x, approach, &slice)?;
-    let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else { return Ok(None) };
+    let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else {
+        return Ok(Err(Miss { why: missed(&b, &slice), grazed: grazed_end(&b, &slice) }));
+    };
     // the next slice starts from the regular point whose distance to it is nearest
     // `margin` (the state there stands for the state at that distance)
     let off = |p: &Point| ((p.p - b.points[i].p).abs() - margin).abs();
     let regular = b.points[..i].iter().filter(|p| matches!(p.special, None | Some(Special::Start)));
     let before = regular.min_by(|p, q| off(p).total_cmp(&off(q))).unwrap_or(&b.points[0]).clone();
-    Ok(Some(CurvePoint { p2, point: b.points[i].clone(), before }))
+    Ok(Ok(CurvePoint { p2, point: b.points[i].clone(), before }))
+}
+
+/// A slice that found no point of its kind: what its branch did instead, and, when that
+/// branch ended inside its window after a grazing (a nonsmooth end: Newton fails or the
+/// branch stalls past a point where the map is not smooth), the parameter of its last
+/// grazing and its last point.
+#[derive(Debug, Clone)]
+struct Miss {
+    why: String,
+    grazed: Option<(f64, f64)>,
+}
+
+/// Where a slice's branch `b` ended inside its window after a grazing, without
+/// leaving the window or running out of points: (where the last grazing is, the
+/// branch's last point's parameter). A slice locates no grazing (it looks for its kind
+/// only), so a grazing here is a located one or, as the branch's own test sees it before
+/// locating, two neighbouring points whose switches differ and whose leading
+/// multipliers' moduli differ tenfold (the later point's parameter).
+fn grazed_end(b: &super::Branch, set: &Settings) -> Option<(f64, f64)> {
+    let last = b.points.last()?;
+    let inside = (set.p_min..=set.p_max).contains(&last.p) && b.points.len() < set.max_points;
+    let felt = |a: &Point, c: &Point| {
+        let sw = matches!((a.switches, c.switches), (Some(x), Some(y)) if x.count != y.count);
+        sw && (spectral_radius(&c.multipliers).ln() - spectral_radius(&a.multipliers).ln()).abs() > std::f64::consts::LN_10
+    };
+    let graze = b
+        .points
+        .windows(2)
+        .rev()
+        .find_map(|w| (w[1].special == Some(Special::Grazing) || felt(&w[0], &w[1])).then_some(w[1].p))?;
+    inside.then_some((graze, last.p))
+}
+
+/// What a slice's branch `b` that has no point of its kind did: how many points over
+/// which stretch of the parameter within the window `set`, the special points it met
+/// (with the largest real multiplier at each, and whether the parameter turned there),
+/// and why it ended.
+fn missed(b: &super::Branch, set: &Settings) -> String {
+    let (lo, hi) = b.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p.p), h.max(p.p)));
+    let met: Vec<String> = b
+        .points
+        .iter()
+        .filter_map(|p| {
+            let k = p.special.filter(|k| !matches!(k, Special::Start | Special::End))?;
+            let lead = p.multipliers.first().map_or(f64::NAN, |m| m.0);
+            Some(format!("{} at {:.9} (leading multiplier {lead:.4})", k.as_str(), p.p))
+        })
+        .collect();
+    let turns = b
+        .points
+        .windows(2)
+        .filter(
+            |w| matches!((&w[0].tangent, &w[1].tangent), (Some(a), Some(c)) if (a[a.len() - 1] < 0.0) != (c[c.len() - 1] < 0.0)),
+        )
+        .count();
+    format!(
+        "{} points over [{lo:.9}, {hi:.9}] in the window [{:.9}, {:.9}], {turns} turns, {}; {}",
+        b.points.len(),
+        set.p_min,
+        set.p_max,
+        if met.is_empty() { "no special point".to_string() } else { met.join(", ") },
+        b.end
+    )
 }
 
 /// A stored curve point again from the points before it (`prior`: at least the one
@@ -117,8 +200,8 @@ pub fn curve_point_again<F: Family>(
 ) -> Result<CurvePoint, String> {
     let last = prior.last().ok_or("a curve point is re-derived from the one before it")?;
     match slice(fam, sh, kind, last, slope(prior), p2, set) {
-        Ok(Some(c)) => Ok(c),
-        Ok(None) => Err(format!("no {} in the slice at p2 = {p2}", kind.as_str())),
+        Ok(Ok(c)) => Ok(c),
+        Ok(Err(miss)) => Err(format!("no {} in the slice at p2 = {p2}: {}", kind.as_str(), miss.why)),
         Err(e) => Err(e.to_string()),
     }
 }
@@ -141,11 +224,11 @@ pub fn curve<F: Family, M: Fn(f64) -> Result<F, String>>(
     start: &Point,
     p2_0: f64,
     set: &CurveSettings,
-    progress: &mut dyn FnMut(&CurvePoint),
+    progress: &mut dyn FnMut(CurveStep<'_>),
 ) -> Curve {
     let kind = start.special.unwrap_or(Special::Fold);
     let first = CurvePoint { p2: p2_0, point: start.clone(), before: before.clone() };
-    progress(&first);
+    progress(CurveStep::Found(&first));
     curve_on(make, sh, kind, vec![first], set, progress)
 }
 
@@ -160,7 +243,7 @@ pub fn curve_on<F: Family, M: Fn(f64) -> Result<F, String>>(
     kind: Special,
     mut points: Vec<CurvePoint>,
     set: &CurveSettings,
-    progress: &mut dyn FnMut(&CurvePoint),
+    progress: &mut dyn FnMut(CurveStep<'_>),
 ) -> Curve {
     let Some(p2_0) = points.first().map(|c| c.p2) else {
         return Curve { kind, points, end: "a curve goes on only from its start".into() };
@@ -179,25 +262,100 @@ pub fn curve_on<F: Family, M: Fn(f64) -> Result<F, String>>(
         let p2 = if (set.p2_end - last.p2).abs() < dp2 { set.p2_end } else { last.p2 + dir * dp2 };
         let found =
             make(p2).map_err(Failure::NoSystem).and_then(|fam| slice(&fam, sh, kind, &last, slope(&points), p2, &set.slice));
-        match found {
-            Ok(Some(cp)) => {
-                progress(&cp);
-                points.push(cp);
+        let (why, grazed) = match &found {
+            Ok(Ok(cp)) => {
+                progress(CurveStep::Found(cp));
+                points.push(cp.clone());
                 dp2 = grown(&points);
+                continue;
             }
-            Ok(None) | Err(_) if dp2 * 0.5 >= set.dp2_min => {
-                dp2 *= 0.5
-            }
-            Ok(None) => {
-                break format!(
-                    "no {} near p = {:.9} at p2 = {p2:.9} (step {dp2:.1e}): the curve ends between p2 = {:.9} and {p2:.9} (a cusp, a tongue's tip, or it turns back)",
-                    kind.as_str(),
-                    last.point.p,
-                    last.p2
-                )
+            Ok(Err(miss)) => (miss.why.clone(), miss.grazed),
+            Err(e) => (e.to_string(), None),
+        };
+        progress(CurveStep::Missed { p2, step: dp2, why: &why });
+        match found {
+            Ok(_) | Err(_) if dp2 * 0.5 >= set.dp2_min => dp2 *= 0.5,
+            Ok(_) => {
+                let (k, p, a) = (kind.as_str(), last.point.p, last.p2);
+                break match grazed {
+                    Some((g, e)) => format!(
+                        "the {k} meets a grazing between p2 = {a:.9} and {p2:.9}: at p2 = {p2:.9} the branch ends at p = {e:.9} after a grazing at {g:.9}, before any {k} (the last {k} at p = {p:.9}); the last slice: {why}"
+                    ),
+                    None => format!(
+                        "no {k} near p = {p:.9} at p2 = {p2:.9} (step {dp2:.1e}): the curve ends between p2 = {a:.9} and {p2:.9} (a cusp, a tongue's tip, or it turns back); the last slice: {why}"
+                    ),
+                };
             }
             Err(e) => break format!("at p2 = {p2:.9}: {e} (step {dp2:.1e})"),
         }
     };
     Curve { kind, points, end }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{grazed_end, Point, Settings, Special};
+    use crate::integrate::continuation::Branch;
+    use crate::integrate::shooting::{Newton, Shooting, Switches};
+
+    fn at(p: f64, mu: f64, count: u64) -> Point {
+        Point {
+            p,
+            x: [0.0; crate::model::N_STATE],
+            xs: vec![],
+            multipliers: vec![(mu, 0.0)],
+            response: 0.0,
+            switches: Some(Switches { count, nearest: 1e-6 }),
+            outcome: None,
+            special: None,
+            p_err: None,
+            iterations: 3,
+            residual: 0.0,
+            ds: 1e-3,
+            base: None,
+            s: 0.0,
+            tangent: None,
+        }
+    }
+
+    fn branch(points: Vec<Point>, end: &str) -> Branch {
+        Branch { shooting: Shooting { n0: 0, periods: 256, segments: 1 }, points, end: end.into() }
+    }
+
+    /// The gear's slice at D = 1.4905 (fc14905, this session): |μ|max 5·10⁻⁶ → 0.185 as
+    /// the switches change 866 → 862 at Ω 1.87340, then Newton fails at 1.8734174 inside
+    /// the window: a nonsmooth end. A branch that leaves its window, or whose jump keeps
+    /// its switches, or that has no jump, did not end at a grazing.
+    #[test]
+    fn a_slice_ends_at_a_grazing_only_where_its_branch_ended_inside_after_a_felt_switch_issue_39() {
+        let set = Settings {
+            p_min: 1.86,
+            p_max: 1.88,
+            ds: 1e-3,
+            ds_min: 1e-7,
+            ds_max: 1e-2,
+            max_points: 80,
+            newton: Newton::default(),
+            locate_tol: 1e-7,
+            stop_at: Some(Special::Fold),
+        };
+        let pts = vec![at(1.8732, 5e-6, 866), at(1.87340, 0.185, 862), at(1.8734174, 0.15, 872)];
+        let newton_failed = branch(pts.clone(), "Newton did not converge");
+        assert_eq!(grazed_end(&newton_failed, &set), Some((1.87340, 1.8734174)));
+        let mut left = pts.clone();
+        left.push(at(1.8801, 0.15, 872));
+        assert_eq!(grazed_end(&branch(left, "left the range"), &set), None);
+        let mut kept = pts.clone();
+        kept[1].switches = Some(Switches { count: 866, nearest: 1e-6 });
+        kept[2].switches = Some(Switches { count: 866, nearest: 1e-6 });
+        assert_eq!(grazed_end(&branch(kept, "Newton did not converge"), &set), None);
+        let mut located = pts;
+        located[1].multipliers = vec![(1e-5, 0.0)];
+        located[2].multipliers = vec![(1e-5, 0.0)];
+        assert_eq!(grazed_end(&branch(located.clone(), "Newton did not converge"), &set), None);
+        located[1].special = Some(Special::Grazing);
+        assert_eq!(grazed_end(&branch(located, "Newton did not converge"), &set), Some((1.87340, 1.8734174)));
+        let full = Settings { max_points: 3, ..set };
+        assert_eq!(grazed_end(&newton_failed, &full), None);
+    }
 }

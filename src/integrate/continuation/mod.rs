@@ -24,7 +24,7 @@ mod curve;
 mod locate;
 mod switch;
 
-pub use curve::{curve, curve_on, curve_point_again, Curve, CurvePoint, CurveSettings};
+pub use curve::{curve, curve_on, curve_point_again, Curve, CurvePoint, CurveSettings, CurveStep};
 use locate::{graze, locate};
 pub use switch::{away, switch_at_doubling, switched_again};
 
