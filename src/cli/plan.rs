@@ -20,17 +20,101 @@ pub struct Args {
     /// directory upward; e.g. --profile paper for sweeps/profiles/paper.toml).
     #[arg(long, value_name = "NAME")]
     pub profile: Option<String>,
+    /// A `[refine]` spec's levels so far (a whole run, or the merge of a level's shards as
+    /// `gearsweep slurm` writes between levels): the expected cost of the levels left,
+    /// from the jobs its rows plan for the next level.
+    #[arg(long, value_name = "DIR")]
+    pub base: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<ExitCode, UsageError> {
-    let Args { spec, threads: t, lanes, force, profile } = args;
+    let Args { spec, threads: t, lanes, force, profile, base } = args;
     let threads = threads(t)?;
     let plan = load_plan(&spec, force, profile.as_deref())?;
-    print_plan(&plan, threads, lanes);
+    let base = match base {
+        None => None,
+        Some(b) => match based(&plan, &b)? {
+            Ok(found) => Some(found),
+            Err(code) => return Ok(code),
+        },
+    };
+    print_plan(&plan, threads, lanes, base);
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
+/// What `--base DIR` holds of a `[refine]` run: the jobs of its levels so far, and the
+/// next level and its jobs as the stored rows plan them (`None`: every level is there).
+struct Based {
+    dir: PathBuf,
+    counts: Vec<u64>,
+    pending: Option<(u32, u64)>,
+}
+
+/// `--base DIR` checked as every reader of a results directory checks it, of this spec,
+/// a whole run or a merge: `Err(code)` after the refusal is printed (a damaged base).
+fn based(plan: &Plan, dir: &Path) -> Result<Result<Based, ExitCode>, UsageError> {
+    if plan.spec.refine.is_none() {
+        return Err(UsageError("--base: the spec has no [refine] table; --base estimates the refinement levels left".into()));
+    }
+    if let Some(code) = trusted_complete(dir)? {
+        return Ok(Err(code));
+    }
+    let c = gearsweep::sweep::check::check_dir(dir, &|| None).map_err(|e| match e {
+        gearsweep::sweep::check::CheckError::Usage(m) => UsageError(format!("--base {}: {m}", dir.display())),
+        gearsweep::sweep::check::CheckError::Interrupted(s) => UsageError(format!("interrupted by signal {s}")),
+    })?;
+    let m = &c.manifest;
+    if m.spec_hash != plan.spec.hash {
+        return Err(UsageError(format!(
+            "--base {}: results of another spec (hash {}…), not of {} ({})",
+            dir.display(),
+            &m.spec_hash[..12.min(m.spec_hash.len())],
+            plan.spec.name,
+            gearsweep::store::manifest::short(&plan.spec.hash)
+        )));
+    }
+    if m.shard.is_some() {
+        return Err(UsageError(format!(
+            "--base {}: holds one shard; --base needs a whole run or the merge of a level's shards (gearsweep merge)",
+            dir.display()
+        )));
+    }
+    Ok(Ok(Based { dir: dir.to_path_buf(), counts: m.levels.clone().unwrap_or_default(), pending: c.pending }))
+}
+
+/// The expected cost of the levels a base leaves, at `per_job` s a job on `threads`
+/// threads. The next level's jobs are exact (the rows plan them); each level after it
+/// is taken to add as many as the one before in 1-D (an interval holding a change
+/// splits into two, about one of which still holds it) and twice as many in 2-D (a
+/// boundary crosses about two of a cell's four quarters), never more than the worst case.
+fn print_expected(plan: &Plan, b: &Based, per_job: f64, threads: usize) {
+    let r = plan.spec.refine.as_ref().expect("--base is refused without [refine]");
+    let done: u64 = b.counts.iter().sum();
+    let h = gearsweep::sweep::human_duration;
+    let Some((k, n)) = b.pending else {
+        println!("expected  nothing left: {} holds every level, {:?} jobs ({done} in all)", b.dir.display(), b.counts);
+        return;
+    };
+    let grow = if r.dims == 1 { 1.0 } else { 2.0 };
+    let (mut m, mut later) = (n as f64, 0.0);
+    for _ in k + 1..=r.levels {
+        m *= grow;
+        later += m;
+    }
+    let worst = plan.lattice().worst_case() as f64 - done as f64;
+    let left = (n as f64 + later).min(worst.max(n as f64));
+    let rule = if r.dims == 1 { "as many as the level before each" } else { "twice the level before each" };
+    let after = if k < r.levels { format!(", levels {} … {}: about {rule}", k + 1, r.levels) } else { String::new() };
+    println!(
+        "expected  {left:.0} jobs more, {} on {threads} thread{} ({} holds levels 0 … {}, {done} jobs; level {k}: {n} jobs, planned from its rows{after})",
+        h(per_job * left / threads as f64),
+        if threads == 1 { "" } else { "s" },
+        b.dir.display(),
+        k - 1
+    );
+}
+
+fn print_plan(plan: &Plan, threads: usize, lanes: Lanes, base: Option<Based>) {
     let s = &plan.spec;
     println!("spec      {} (system {}, hash {})", s.name, s.system.as_str(), gearsweep::store::manifest::short(&s.hash));
     if let Some(p) = &s.profile {
@@ -85,7 +169,7 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     };
     println!("lanes     {} jobs at once per thread{narrowed}", lanes.describe());
     let r = &s.run;
-    let Calibration { cal, plain_s, recorded_s, fixed } = calibrate(plan, kernel);
+    let Calibration { cal, plain_s, recorded_s } = calibrate(plan, kernel);
     let (plain, recorded) = match s.system {
         System::I => {
             let rec = r.record.min(r.sample_period);
@@ -94,7 +178,7 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
         System::II => (r.sample_period + r.transient, r.record),
         System::III => (r.sample_period + r.discard_rounds, r.rounds - r.discard_rounds),
     };
-    let per_job = fixed + plain_s * plain as f64 + recorded_s * recorded as f64;
+    let per_job = plain_s * plain as f64 + recorded_s * recorded as f64;
     // the threads the run can use: one per chain (a chain's jobs run in order)
     let busy = threads.min(units.max(1) as usize) as f64;
     let total = per_job * plan.count as f64 / busy;
@@ -104,28 +188,28 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes) {
     });
     let used = if (busy as usize) < threads { format!(" ({} used: one per chain)", busy as usize) } else { String::new() };
     println!(
-        "estimate  {:.2} s per job, {}{worst} on {threads} thread{}{used} (from the best of {PROBES} calibrations of {cal} and {} periods on {}: {:.1} µs a period, {:.1} recorded, {:.0} ms a job besides)",
+        "estimate  {:.2} s per job, {}{worst} on {threads} thread{}{used} (from the best of {PROBES} calibrations of {cal} periods on {}: {:.1} µs a period, {:.1} recorded)",
         per_job,
         gearsweep::sweep::human_duration(total),
         if threads == 1 { "" } else { "s" },
-        2 * cal,
         describe(kernel),
         plain_s * 1e6,
-        recorded_s * 1e6,
-        fixed * 1e3
+        recorded_s * 1e6
     );
+    if let Some(b) = &base {
+        print_expected(plan, b, per_job, threads);
+    }
     if let Some(c) = &s.continuation {
         print_continuation(plan, c, threads);
     }
 }
 
-/// What `plan`'s calibration measured: the probe's length (periods), the cost of a plain
-/// and of a recorded period and a job's fixed cost (s, per job).
+/// What `plan`'s calibration measured: the probe's length (periods) and the cost of a
+/// plain and of a recorded period (s, per job; a job's set-up is in them).
 struct Calibration {
     cal: u32,
     plain_s: f64,
     recorded_s: f64,
-    fixed: f64,
 }
 
 /// How many times the calibration runs; the estimate takes the fastest.
@@ -136,13 +220,14 @@ fn calibrate(plan: &Plan, kernel: Option<gearsweep::integrate::lanes::Kernel>) -
     // Calibration (issue 40): time short System I runs of job 0 on the path the run takes
     // (a batch of that many copies in lanes, or one job scalar), each the best of PROBES
     // runs so the figure does not swing with what else the machine did during one (a
-    // single run swung 1.1-5.4 s a job between calls): plain periods at two lengths, whose
-    // difference is a period's cost and the rest of the shorter the job's fixed cost, and
-    // recorded periods with the spec's own outputs (the Lyapunov tangents cost most).
+    // single run swung 1.1-5.4 s a job between calls): plain periods, and recorded periods
+    // with the spec's own outputs (the Lyapunov tangents cost most). A job's set-up is
+    // counted in its periods: the difference of a 40- and an 80-period probe put it at
+    // 0-5 ms here, and under load that difference was noise (0 µs a period).
     // Before issue 40 one 40-period probe that was all recorded (System I records its last
     // `record` periods) stood for every period: 3x the quickstart's run time.
     let mut job = plan.job(0);
-    let cal = plan.spec.run.sample_period.min(40);
+    let cal = plan.spec.run.sample_period.min(80);
     job.run.sample_average = 1;
     job.system = gearsweep::job::System::I;
     job.continuation = None;
@@ -166,10 +251,8 @@ fn calibrate(plan: &Plan, kernel: Option<gearsweep::integrate::lanes::Kernel>) -
             .fold(f64::INFINITY, f64::min)
             / copies as f64
     };
-    let (short, long, rec) = (probe(cal, false), probe(2 * cal, false), probe(2 * cal, true));
-    let plain_s = ((long - short) / cal as f64).max(0.0);
-    let fixed = (short - plain_s * cal as f64).max(0.0);
-    Calibration { cal, plain_s, recorded_s: ((rec - fixed) / (2 * cal) as f64).max(plain_s), fixed }
+    let plain_s = probe(cal, false) / cal as f64;
+    Calibration { cal, plain_s, recorded_s: (probe(cal, true) / cal as f64).max(plain_s) }
 }
 
 /// `plan`'s lines for a `[continue]` spec: its branches, one Newton iteration measured

@@ -216,6 +216,5 @@ pub fn curve_point_of(
     prior: &[CurvePoint],
     p2: f64,
 ) -> Result<CurvePoint, String> {
-    let fam = family_at(job, c, t, p2, None)?;
-    curve_point_again(&fam, sh, kind, prior, p2, &slice_settings(c, t))
+    curve_point_again(|q: f64| family_at(job, c, t, q, None), sh, kind, prior, p2, &slice_settings(c, t))
 }

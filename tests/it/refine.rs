@@ -555,3 +555,41 @@ fn with_multipliers_the_default_on_also_takes_the_circle() {
     assert!(!on(false).contains(&circle), "{:?}", on(false));
     assert_eq!(on(true).len(), on(false).len() + 1);
 }
+
+/// Issue 40: `plan --base DIR` of a refined line: the level after the base's is the jobs
+/// its rows plan, exactly as the whole run made it, and the levels after that are
+/// expected as many as it each (1-D); a base holding every level leaves nothing; a
+/// shard, another spec's results and a spec without `[refine]` are refused (exit 2).
+#[test]
+fn plan_with_a_base_expects_the_next_level_exactly_issue_40() {
+    let d = tmp("refine-plan-base");
+    let s = spec(&d, "line", LINE);
+    let sp = s.to_str().unwrap();
+    let whole = d.join("whole");
+    ok(&["run", sp, "--out", whole.to_str().unwrap(), "--quiet"]);
+    let counts: Vec<u64> =
+        crate::verify::manifest(&whole)["levels"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert_eq!(counts.len(), 4, "the test needs every level: {counts:?}");
+    let m0 = sharded(sp, 1, 0, &d.join("shards"));
+    let out = ok(&["plan", sp, "--base", m0.to_str().unwrap(), "--threads", "2"]);
+    let line = out.lines().find(|l| l.starts_with("expected")).unwrap_or_else(|| panic!("{out}"));
+    let n1 = counts[1];
+    assert!(line.contains(&format!("level 1: {n1} jobs, planned from its rows")), "{line}");
+    assert!(
+        line.contains("holds levels 0 … 0, 6 jobs") && line.contains("levels 2 … 3: about as many as the level before each"),
+        "{line}"
+    );
+    let left: u64 = line["expected  ".len()..].split_whitespace().next().unwrap().parse().unwrap();
+    assert_eq!(left, 3 * n1, "{line}");
+    let out = ok(&["plan", sp, "--base", whole.to_str().unwrap()]);
+    assert!(out.contains(&format!("expected  nothing left: {} holds every level, {counts:?} jobs", whole.display())), "{out}");
+    let shard = d.join("shards").join("L0-0");
+    let (c, _, e) = run(&["plan", sp, "--base", shard.to_str().unwrap()]);
+    assert!(c == 2 && e.contains("holds one shard; --base needs a whole run or the merge"), "{c} {e}");
+    let other = spec(&d, "other", &LINE.replace("levels = 3", "levels = 2"));
+    let (c, _, e) = run(&["plan", other.to_str().unwrap(), "--base", whole.to_str().unwrap()]);
+    assert!(c == 2 && e.contains("results of another spec"), "{c} {e}");
+    let plain = spec(&d, "plain", &LINE.replace("[refine]\nlevels = 3\n", ""));
+    let (c, _, e) = run(&["plan", plain.to_str().unwrap(), "--base", whole.to_str().unwrap()]);
+    assert!(c == 2 && e.contains("--base: the spec has no [refine] table"), "{c} {e}");
+}

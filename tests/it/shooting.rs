@@ -16,8 +16,8 @@
 
 use crate::common::oscillator::{Oscillator, HARDENING};
 use gearsweep::integrate::continuation::{
-    curve, curve_on, curve_point_again, follow, follow_on, from_guess, switch_at_doubling, Branch, CurveSettings, Settings,
-    Special,
+    curve, curve_on, curve_point_again, follow, follow_on, from_guess, switch_at_doubling, Branch, CurveSettings, CurveStep,
+    Settings, Special,
 };
 use gearsweep::integrate::floquet::modulus;
 use gearsweep::integrate::oracles::Mathieu;
@@ -475,7 +475,7 @@ fn the_mathieu_doubling_curve_follows_the_tongue_boundary_to_its_tip_issue_39() 
     // every point again from the points before it, as verify re-derives a stored curve
     for k in 1..c.points.len() {
         let again = curve_point_again(
-            &MathieuDelta { zeta, eps: c.points[k].p2 },
+            |eps| Ok(MathieuDelta { zeta, eps }),
             &sh,
             Special::PeriodDoubling,
             &c.points[k.saturating_sub(2)..k],
@@ -520,7 +520,16 @@ fn the_hardening_duffing_folds_meet_in_a_cusp_near_harmonic_balance_s_issue_39()
     let upper: &Point = &br.points[i];
     let before: &Point = br.points[..i].iter().rev().find(|p| upper.p - p.p >= 2e-3).unwrap();
     let set = CurveSettings { p2_end: 0.0, dp2: 0.05, dp2_min: 2e-4, slice: settings(0.0, 3.0, 2e-3, 0.05) };
-    let cv = curve(|f| Ok(HardeningAt(f)), &sh, before, upper, f0, &set, &mut |_| {});
+    // issue 39: the first step has the fold's own slope, so it
+    // is taken at dp2 without a miss to learn it (before, the slope was 0 there)
+    let (mut found, mut missed_first) = (0, 0);
+    let cv = curve(|f| Ok(HardeningAt(f)), &sh, before, upper, f0, &set, &mut |step| match step {
+        CurveStep::Found(_) => found += 1,
+        CurveStep::Missed { .. } if found == 1 => missed_first += 1,
+        CurveStep::Missed { .. } => {}
+    });
+    assert_eq!(missed_first, 0, "the first slice missed");
+    assert_eq!(cv.points[1].p2.to_bits(), (f0 - set.dp2).to_bits(), "the first step is dp2");
     let last = cv.points.last().unwrap().p2;
     eprintln!(
         "hardening Duffing fold curve: {} points, ends at F = {last:.5} ({}); harmonic balance's cusp F = {cusp_hb:.5}",
@@ -532,7 +541,7 @@ fn the_hardening_duffing_folds_meet_in_a_cusp_near_harmonic_balance_s_issue_39()
     for k in 1..cv.points.len() {
         let q = &cv.points[k];
         let again =
-            curve_point_again(&HardeningAt(q.p2), &sh, Special::Fold, &cv.points[k.saturating_sub(2)..k], q.p2, &set.slice);
+            curve_point_again(|f| Ok(HardeningAt(f)), &sh, Special::Fold, &cv.points[k.saturating_sub(2)..k], q.p2, &set.slice);
         assert_eq!(again.as_ref(), Ok(q), "point {k} again");
     }
     // along the curve each point is a fold: a multiplier at +1

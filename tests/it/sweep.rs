@@ -358,9 +358,9 @@ fn directories_of_the_old_plan_order_are_refused() {
     assert!(err.contains("alphabetical order"), "{err}");
 }
 
-/// Issue 40: `plan`'s estimate is its parts: the fixed cost of a job, the plain periods
-/// (System I's `sample_period` and the transient) at the measured plain rate and the
-/// recorded ones at the recorded rate (the Lyapunov tangents), as printed; and a seeded
+/// Issue 40: `plan`'s estimate is its parts: the plain periods (System I's
+/// `sample_period` and the transient) at the measured plain rate and the recorded ones at
+/// the recorded rate (the Lyapunov tangents), as printed; and a seeded
 /// spec of one chain is estimated on the one thread a chain uses.
 #[test]
 fn plan_estimates_a_job_from_its_plain_and_recorded_periods_issue_40() {
@@ -375,12 +375,12 @@ fn plan_estimates_a_job_from_its_plain_and_recorded_periods_issue_40() {
         let head = &line[..line.find(before).unwrap_or_else(|| panic!("{before} in {line}"))];
         head.split_whitespace().last().unwrap().parse().unwrap()
     };
-    let (per_job, plain, recorded, fixed) = (num(" s per job"), num(" µs a period"), num(" recorded"), num(" ms a job besides"));
-    assert!(plain > 0.0 && recorded >= plain, "{line}");
+    let (per_job, plain, recorded) = (num(" s per job"), num(" µs a period"), num(" recorded"));
+    assert!(plain >= 0.0 && recorded >= plain, "{line}");
     // SMALL: sample_period 60 + transient 5 plain, record 10 recorded
-    let parts = fixed * 1e-3 + (60.0 + 5.0) * plain * 1e-6 + 10.0 * recorded * 1e-6;
+    let parts = (60.0 + 5.0) * plain * 1e-6 + 10.0 * recorded * 1e-6;
     assert!((per_job - parts).abs() <= 0.006 + 0.01 * parts, "{per_job} against {parts}: {line}");
-    assert!(line.contains("best of 3 calibrations of 40 and 80 periods"), "{line}");
+    assert!(line.contains("best of 3 calibrations of 60 periods"), "{line}");
     assert!(!line.contains("used: one per chain"), "5 jobs use both threads: {line}");
     let chained = d.join("chain.toml");
     let one_chain = SMALL.replace("[grid]", "seed_from_previous = true\n[grid]").replace("D = [1.43, 1.6]\n", "");

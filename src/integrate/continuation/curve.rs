@@ -2,7 +2,10 @@
 //! second parameter moves, one slice of the one-parameter branch at each step.
 
 use super::{from_guess, Point, Settings, Special};
-use crate::integrate::shooting::{spectral_radius, Failure, Family, Shooting};
+use crate::integrate::shooting::{
+    dp_step, flow, linearise, max_abs, solve, spectral_radius, Failure, Family, Linearised, Orbit, Shooting,
+};
+use crate::model::State;
 
 /// One point of a two-parameter curve: the second parameter and the special point
 /// located in the first there.
@@ -68,12 +71,84 @@ const BEHIND: f64 = 2.0;
 /// fold, where the state moves fast, a margin in the parameter takes many steps).
 const SLICE_POINTS: usize = 80;
 
-/// The slope dp/dp2 of the curve at its last point (from the last two; 0 with one).
-fn slope(points: &[CurvePoint]) -> f64 {
+/// The slope dp/dp2 of the curve at its last point: from the last two, or with only its
+/// start, a fold's from its solvability condition ([`fold_slope`]; 0 where that cannot be
+/// had, and for the other kinds).
+fn slope<F: Family, M: Fn(f64) -> Result<F, String>>(make: &M, sh: &Shooting, kind: Special, points: &[CurvePoint]) -> f64 {
     match points {
         [.., a, b] => (b.point.p - a.point.p) / (b.p2 - a.p2),
+        [start] if kind == Special::Fold => fold_slope(make, sh, &start.point, start.p2).unwrap_or(0.0),
         _ => 0.0,
     }
+}
+
+/// The shooting map's linearisation at `at` (second parameter `p2`), with the parameter
+/// column, and the residual's derivative in the second parameter there (a forward
+/// difference, every segment at p2 + δ from the same starts).
+fn with_p2<F: Family, M: Fn(f64) -> Result<F, String>>(
+    make: &M,
+    sh: &Shooting,
+    at: &Point,
+    p2: f64,
+) -> Option<(Linearised, Vec<f64>)> {
+    let orbit = Orbit { p: at.p, xs: at.xs.clone() };
+    let lin = linearise(&make(p2).ok()?, sh, &orbit, true).ok()?;
+    let h = dp_step(p2);
+    let mut rk = make(p2 + h).ok()?.at(at.p).ok()?;
+    let mut g2 = Vec::with_capacity(orbit.xs.len() * lin.dim);
+    for (i, x) in orbit.xs.iter().enumerate() {
+        let e = flow(&mut rk, sh.segment_start(i), x, sh.segment_periods()).ok()?;
+        g2.extend((0..lin.dim).map(|k| (e[k] - lin.ends[i][k]) / h));
+    }
+    Some((lin, g2))
+}
+
+/// The slope dp/dp2 of a fold curve at its located point `at` (second parameter `p2`):
+/// along the curve the residual stays 0 and the fold's null direction keeps it singular,
+/// so ψ·(G_p dp + G_p2 dp2) = 0, ψ the left null vector of the Jacobian in the states
+/// (two steps of inverse iteration) and G_p, G_p2 the residual's derivatives in the two
+/// parameters. The curve's first step then needs no misses to learn the slope (on the
+/// gear's fold it is 1.7 in Ω per unit D: a first step of 0.01 in D moves the fold 17
+/// slice margins). `None` when any of it cannot be had.
+fn fold_slope<F: Family, M: Fn(f64) -> Result<F, String>>(make: &M, sh: &Shooting, at: &Point, p2: f64) -> Option<f64> {
+    let (lin, g2) = with_p2(make, sh, at, p2)?;
+    let d = lin.dim;
+    let gp: Vec<f64> = lin.dp.as_ref()?.iter().flat_map(|c| c[..d].to_vec()).collect();
+    let jt = lin.jacobian(None).transpose().to_owned();
+    let mut psi = vec![1.0; g2.len()];
+    for _ in 0..2 {
+        psi = solve(&jt, &psi)?;
+        let n = max_abs(&psi);
+        if !(n.is_finite() && n > 0.0) {
+            return None;
+        }
+        psi.iter_mut().for_each(|v| *v /= n);
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let s = -dot(&psi, &g2) / dot(&psi, &gp);
+    s.is_finite().then_some(s)
+}
+
+/// The state at the section a slice's Newton starts from at (`p1`, `p2`): the last
+/// slice's regular point `before` (at `p2_0`) moved to first order, x − J_x⁻¹(G_p·Δp +
+/// G_p2·Δp2). Along the curve the move has no part along the fold's near-null direction,
+/// so J_x⁻¹ does not blow it up. `None` when it cannot be had.
+fn predicted<F: Family, M: Fn(f64) -> Result<F, String>>(
+    make: &M,
+    sh: &Shooting,
+    before: &Point,
+    p2_0: f64,
+    p1: f64,
+    p2: f64,
+) -> Option<State> {
+    let (lin, g2) = with_p2(make, sh, before, p2_0)?;
+    let d = lin.dim;
+    let gp = lin.dp.as_ref()?;
+    let rhs: Vec<f64> = (0..g2.len()).map(|i| -(gp[i / d][i % d] * (p1 - before.p) + g2[i] * (p2 - p2_0))).collect();
+    let dx = solve(&lin.jacobian(None), &rhs)?;
+    let mut x = before.x;
+    (0..d).for_each(|k| x[k] += dx[k]);
+    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 /// One slice of a curve: at second parameter `p2`, the branch taken up again
@@ -84,8 +159,8 @@ fn slope(points: &[CurvePoint]) -> f64 {
 /// `kind`, and `miss` says what its branch did instead.
 /// A pure function of its arguments, so [`curve_point_again`] gives a stored point the
 /// same bits.
-fn slice<F: Family>(
-    fam: &F,
+fn slice<F: Family, M: Fn(f64) -> Result<F, String>>(
+    make: &M,
     sh: &Shooting,
     kind: Special,
     last: &CurvePoint,
@@ -93,6 +168,7 @@ fn slice<F: Family>(
     p2: f64,
     set: &Settings,
 ) -> Result<Result<CurvePoint, Miss>, Failure> {
+    let fam = make(p2).map_err(Failure::NoSystem)?;
     let gap = last.point.p - last.before.p;
     let approach = if gap < 0.0 { -1.0 } else { 1.0 };
     let margin = set.ds;
@@ -112,7 +188,15 @@ fn slice<F: Family>(
         stop_at: Some(kind),
         ..*set
     };
-    let b = from_guess(fam, sh, p1, &last.before.x, approach, &slice)?;
+    // Newton from the state the curve's tangent predicts there, or (where that cannot be
+    // had, or Newton fails from it) from the last slice's regular point as it is
+    let plain = last.before.x;
+    let guess = predicted(make, sh, &last.before, last.p2, p1, p2).unwrap_or(plain);
+    let b = match from_guess(&fam, sh, p1, &guess, approach, &slice) {
+        Ok(b) => b,
+        Err(_) if guess != plain => from_guess(&fam, sh, p1, &plain, approach, &slice)?,
+        Err(e) => return Err(e),
+    };
     let Some(i) = b.points.iter().position(|p| p.special == Some(kind)) else {
         return Ok(Err(Miss { why: missed(&b, &slice), grazed: grazed_end(&b, &slice) }));
     };
@@ -190,8 +274,8 @@ fn missed(b: &super::Branch, set: &Settings) -> String {
 /// A stored curve point again from the points before it (`prior`: at least the one
 /// before, and the one before that when there is one) at its stored `p2`: the slice that
 /// found it, as [`curve`] ran it. `verify`'s check of sampled curve points.
-pub fn curve_point_again<F: Family>(
-    fam: &F,
+pub fn curve_point_again<F: Family, M: Fn(f64) -> Result<F, String>>(
+    make: M,
     sh: &Shooting,
     kind: Special,
     prior: &[CurvePoint],
@@ -199,7 +283,7 @@ pub fn curve_point_again<F: Family>(
     set: &Settings,
 ) -> Result<CurvePoint, String> {
     let last = prior.last().ok_or("a curve point is re-derived from the one before it")?;
-    match slice(fam, sh, kind, last, slope(prior), p2, set) {
+    match slice(&make, sh, kind, last, slope(&make, sh, kind, prior), p2, set) {
         Ok(Ok(c)) => Ok(c),
         Ok(Err(miss)) => Err(format!("no {} in the slice at p2 = {p2}: {}", kind.as_str(), miss.why)),
         Err(e) => Err(e.to_string()),
@@ -254,14 +338,22 @@ pub fn curve_on<F: Family, M: Fn(f64) -> Result<F, String>>(
         _ => set.dp2.abs(),
     };
     let mut dp2 = grown(&points);
+    let mut first_slope: Option<f64> = None;
     let end = loop {
         let last = points.last().expect("the start is there").clone();
         if (set.p2_end - last.p2) * dir <= 0.0 {
             break format!("reached the end of the range at p2 = {:.9}", last.p2);
         }
         let p2 = if (set.p2_end - last.p2).abs() < dp2 { set.p2_end } else { last.p2 + dir * dp2 };
-        let found =
-            make(p2).map_err(Failure::NoSystem).and_then(|fam| slice(&fam, sh, kind, &last, slope(&points), p2, &set.slice));
+        // the slope from the curve's start only is computed once (misses retry with it)
+        let k = match (points.len(), first_slope) {
+            (1, Some(k)) => k,
+            _ => slope(&make, sh, kind, &points),
+        };
+        if points.len() == 1 {
+            first_slope = Some(k);
+        }
+        let found = slice(&make, sh, kind, &last, k, p2, &set.slice);
         let (why, grazed) = match &found {
             Ok(Ok(cp)) => {
                 progress(CurveStep::Found(cp));
@@ -272,9 +364,13 @@ pub fn curve_on<F: Family, M: Fn(f64) -> Result<F, String>>(
             Ok(Err(miss)) => (miss.why.clone(), miss.grazed),
             Err(e) => (e.to_string(), None),
         };
-        progress(CurveStep::Missed { p2, step: dp2, why: &why });
+        progress(CurveStep::Missed { p2, step: (p2 - last.p2).abs(), why: &why });
         match found {
-            Ok(_) | Err(_) if dp2 * 0.5 >= set.dp2_min => dp2 *= 0.5,
+            // a slice clamped to the range's end is retried nearer (the same slice again
+            // would miss again)
+            Ok(_) | Err(_) if dp2.min((set.p2_end - last.p2).abs()) * 0.5 >= set.dp2_min => {
+                dp2 = dp2.min((set.p2_end - last.p2).abs()) * 0.5
+            }
             Ok(_) => {
                 let (k, p, a) = (kind.as_str(), last.point.p, last.p2);
                 break match grazed {
