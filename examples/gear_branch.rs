@@ -1,6 +1,6 @@
 //! Issue 39 on the gear: the upper 2T branch of System II at D = 1.5 (unbalances off, so
 //! the forcing repeats after 256 T̄) continued in Ω through its end.
-//! `cargo run --release --example gear_branch -- [segments] [omega_start] [omega_max] [tol]`
+//! `cargo run --release --features dev-examples --example gear_branch -- [segments] [omega_start] [omega_max] [tol]`
 //! follows the branch; `… -- cost` times one Newton linearisation per segment count and
 //! thread count (threads: RAYON_NUM_THREADS for the branch).
 

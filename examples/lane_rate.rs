@@ -1,5 +1,5 @@
 //! Steady-state cost per job-step of each kernel this CPU runs, on 16 System II jobs
-//! with λ1 (Ω and D spread as in the bench), one thread: `cargo run --release --example
+//! with λ1 (Ω and D spread as in the bench), one thread: `cargo run --release --features dev-examples --example
 //! lane_rate [periods]`. The quick counterpart of `cargo bench --bench engine -- lanes`,
 //! for profiling (`perf record`) one kernel at a time: `lane_rate 400 AVX2x4`.
 use gearsweep::integrate::lanes::{Isa, Kernel};

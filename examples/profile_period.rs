@@ -1,5 +1,5 @@
 //! Times default periods, best of several repetitions (this VM's timings are noisy):
-//! `cargo run --release --example profile_period [PERIODS] [REPS]`.
+//! `cargo run --release --features dev-examples --example profile_period [PERIODS] [REPS]`.
 use gearsweep::integrate::{GearSystem, Rk4};
 use gearsweep::model::{Model, Params, RunSettings};
 fn main() {

@@ -149,6 +149,12 @@ fn open_target(path: &Path) -> Result<Result<(Option<gearsweep::verify::unpack::
 /// vouches for them (the manifest is written last, so a run that stopped before it left
 /// its parts, which `--resume` finishes).
 fn trusted(dir: &Path) -> Result<Option<ExitCode>, UsageError> {
+    Ok(trusted_check(dir)?.err())
+}
+
+/// [`trusted`] with what the check found: `Ok(None)` where there is no manifest (and no
+/// orphaned tables), `Err(code)` after a refusal is printed.
+fn trusted_check(dir: &Path) -> Result<Result<Option<gearsweep::sweep::check::Checked>, ExitCode>, UsageError> {
     let rd = gearsweep::store::dir::ResultsDir::new(dir);
     if !rd.manifest().exists() {
         if rd.runs().exists() && !rd.parts().exists() {
@@ -157,23 +163,23 @@ fn trusted(dir: &Path) -> Result<Option<ExitCode>, UsageError> {
                 dir.display(),
                 sh(&dir.display().to_string())
             );
-            return Ok(Some(ExitCode::from(1)));
+            return Ok(Err(ExitCode::from(1)));
         }
-        return Ok(None);
+        return Ok(Ok(None));
     }
     let signals = gearsweep::signals::Signals::register();
     match gearsweep::sweep::check::check_dir(dir, &|| signals.raised()) {
         Err(gearsweep::sweep::check::CheckError::Usage(m)) => Err(UsageError(m)),
-        Err(gearsweep::sweep::check::CheckError::Interrupted(s)) => Ok(Some(ExitCode::from(128 + s as u8))),
+        Err(gearsweep::sweep::check::CheckError::Interrupted(s)) => Ok(Err(ExitCode::from(128 + s as u8))),
         Ok(c) if !c.problems.is_empty() => {
             eprintln!("error: {}: does not match its manifest, so what it holds cannot be trusted:", dir.display());
             for p in &c.problems {
                 eprintln!("  {p}");
             }
             eprintln!("run gearsweep verify {} for the whole comparison", sh(&dir.display().to_string()));
-            Ok(Some(ExitCode::from(1)))
+            Ok(Err(ExitCode::from(1)))
         }
-        Ok(_) => Ok(None),
+        Ok(c) => Ok(Ok(Some(c))),
     }
 }
 

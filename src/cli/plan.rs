@@ -48,6 +48,8 @@ struct Based {
     dir: PathBuf,
     counts: Vec<u64>,
     pending: Option<(u32, u64)>,
+    /// the growth `Lattice::growth` reads off the next level's points
+    growth: Option<f64>,
 }
 
 /// `--base DIR` checked as every reader of a results directory checks it, of this spec,
@@ -56,13 +58,15 @@ fn based(plan: &Plan, dir: &Path) -> Result<Result<Based, ExitCode>, UsageError>
     if plan.spec.refine.is_none() {
         return Err(UsageError("--base: the spec has no [refine] table; --base estimates the refinement levels left".into()));
     }
-    if let Some(code) = trusted_complete(dir)? {
-        return Ok(Err(code));
-    }
-    let c = gearsweep::sweep::check::check_dir(dir, &|| None).map_err(|e| match e {
-        gearsweep::sweep::check::CheckError::Usage(m) => UsageError(format!("--base {}: {m}", dir.display())),
-        gearsweep::sweep::check::CheckError::Interrupted(s) => UsageError(format!("interrupted by signal {s}")),
-    })?;
+    // checked once, as every reader checks a results directory (a manifest required)
+    let c = match trusted_check(dir)? {
+        Err(code) => return Ok(Err(code)),
+        Ok(Some(c)) => c,
+        Ok(None) => {
+            gearsweep::sweep::check::completed_manifest(dir).map_err(UsageError)?;
+            return Err(UsageError(format!("--base {}: its manifest.json appeared while it was read", dir.display())));
+        }
+    };
     let m = &c.manifest;
     if m.spec_hash != plan.spec.hash {
         return Err(UsageError(format!(
@@ -79,14 +83,27 @@ fn based(plan: &Plan, dir: &Path) -> Result<Result<Based, ExitCode>, UsageError>
             dir.display()
         )));
     }
-    Ok(Ok(Based { dir: dir.to_path_buf(), counts: m.levels.clone().unwrap_or_default(), pending: c.pending }))
+    let growth = match c.pending {
+        None => None,
+        Some((k, _)) => {
+            let r = plan.spec.refine.as_ref().expect("checked above");
+            let runs = gearsweep::store::dir::ResultsDir::new(dir).runs();
+            let rows = gearsweep::sweep::refine::read_table(&runs, &r.on)
+                .map_err(|e| UsageError(format!("--base {}: {e}", dir.display())))?;
+            let plan0 = plan.with_levels(Vec::new());
+            let d = gearsweep::sweep::refine::derive(&plan0, &rows, k).map_err(UsageError)?;
+            d.levels.get(k as usize - 1).and_then(|l| plan.lattice().growth(k, &l.points))
+        }
+    };
+    Ok(Ok(Based { dir: dir.to_path_buf(), counts: m.levels.clone().unwrap_or_default(), pending: c.pending, growth }))
 }
 
 /// The expected cost of the levels a base leaves, at `per_job` s a job on `threads`
 /// threads. The next level's jobs are exact (the rows plan them); each level after it
-/// is taken to add as many as the one before in 1-D (an interval holding a change
-/// splits into two, about one of which still holds it) and twice as many in 2-D (a
-/// boundary crosses about two of a cell's four quarters), never more than the worst case.
+/// grows by the larger of two models, never by more than a level can add: bands of
+/// changes (`Lattice::growth` of the flagged intervals or cells that planned the next
+/// level) and changes first seen at a finer spacing (each flagged unit's other halves
+/// flagged at the base's rate f, level 1's jobs over the most it could add).
 fn print_expected(plan: &Plan, b: &Based, per_job: f64, threads: usize) {
     let r = plan.spec.refine.as_ref().expect("--base is refused without [refine]");
     let done: u64 = b.counts.iter().sum();
@@ -95,19 +112,33 @@ fn print_expected(plan: &Plan, b: &Based, per_job: f64, threads: usize) {
         println!("expected  nothing left: {} holds every level, {:?} jobs ({done} in all)", b.dir.display(), b.counts);
         return;
     };
-    let grow = if r.dims == 1 { 1.0 } else { 2.0 };
-    let (mut m, mut later) = (n as f64, 0.0);
-    for _ in k + 1..=r.levels {
-        m *= grow;
-        later += m;
-    }
-    let worst = plan.lattice().worst_case() as f64 - done as f64;
-    let left = (n as f64 + later).min(worst.max(n as f64));
-    let rule = if r.dims == 1 { "as many as the level before each" } else { "twice the level before each" };
-    let after = if k < r.levels { format!(", levels {} … {}: about {rule}", k + 1, r.levels) } else { String::new() };
+    let lat = plan.lattice();
+    let floor = if r.dims == 1 { 1.0 } else { 2.0 };
+    // the base rate: level 1's jobs over the most it could add
+    let n1 = if k == 1 { n } else { b.counts[1] };
+    let f = n1 as f64 / lat.level_worst(1).max(1) as f64;
+    let bands = b.growth.unwrap_or(floor);
+    let growth = bands.max(floor * (1.0 + f));
+    let levels = lat.expected_levels(k, n, r.levels, growth);
+    let left: f64 = levels.iter().sum();
+    // a level's jobs run side by side, on at most as many threads as it has jobs
+    let seconds: f64 = levels.iter().map(|&m| per_job * m / (threads as f64).min(m.ceil().max(1.0))).sum();
+    let after = if k < r.levels {
+        let later: Vec<String> = levels[1..].iter().map(|m| format!("{m:.0}")).collect();
+        let unit = if r.dims == 1 { "interval" } else { "cell" };
+        format!(
+            "; levels {} … {} about {} (each the one before times {growth:.3}, the larger of {bands:.3}, the mean over level {k}'s flagged {unit}s of max({floor}, its flagged neighbours), and {floor} × (1 + f), f = {f:.3} = {n1} of the {} level 1 could add)",
+            k + 1,
+            r.levels,
+            later.join(", "),
+            lat.level_worst(1)
+        )
+    } else {
+        String::new()
+    };
     println!(
         "expected  {left:.0} jobs more, {} on {threads} thread{} ({} holds levels 0 … {}, {done} jobs; level {k}: {n} jobs, planned from its rows{after})",
-        h(per_job * left / threads as f64),
+        h(seconds),
         if threads == 1 { "" } else { "s" },
         b.dir.display(),
         k - 1
@@ -168,19 +199,10 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes, base: Option<Based>) {
         String::new()
     };
     println!("lanes     {} jobs at once per thread{narrowed}", lanes.describe());
-    let r = &s.run;
     let Calibration { cal, plain_s, recorded_s } = calibrate(plan, kernel);
-    let (plain, recorded) = match s.system {
-        System::I => {
-            let rec = r.record.min(r.sample_period);
-            (r.sample_period - rec, rec)
-        }
-        System::II => (r.sample_period + r.transient, r.record),
-        System::III => (r.sample_period + r.discard_rounds, r.rounds - r.discard_rounds),
-    };
+    let (plain, recorded) = job_periods(plan);
     let per_job = plain_s * plain as f64 + recorded_s * recorded as f64;
-    // the threads the run can use: one per chain (a chain's jobs run in order)
-    let busy = threads.min(units.max(1) as usize) as f64;
+    let busy = threads_used(plan, threads) as f64;
     let total = per_job * plan.count as f64 / busy;
     let worst = s.refine.as_ref().map_or(String::new(), |_| {
         let w = per_job * plan.lattice().worst_case() as f64 / threads as f64;
@@ -202,6 +224,54 @@ fn print_plan(plan: &Plan, threads: usize, lanes: Lanes, base: Option<Based>) {
     if let Some(c) = &s.continuation {
         print_continuation(plan, c, threads);
     }
+}
+
+/// A job's plain and recorded periods (System III: rounds), as the calibration prices them.
+fn job_periods(plan: &Plan) -> (u32, u32) {
+    let r = &plan.spec.run;
+    match plan.spec.system {
+        System::I => {
+            let rec = r.record.min(r.sample_period);
+            (r.sample_period - rec, rec)
+        }
+        System::II => (r.sample_period + r.transient, r.record),
+        System::III => (r.sample_period + r.discard_rounds, r.rounds - r.discard_rounds),
+    }
+}
+
+/// The threads a run of `plan` can keep busy: one per chain (a chain's jobs run in order).
+fn threads_used(plan: &Plan, threads: usize) -> usize {
+    threads.min(plan.chain_count().max(1) as usize)
+}
+
+/// `plan`'s calibration for `run` to store beside its wall time (issue 40), when it is
+/// worth it: not for a `[continue]` spec (its branches are not priced by periods), and
+/// only where the probe's job-periods are at most 1 % of level 0's (a small test run
+/// would otherwise spend more on the probe than on its jobs).
+pub fn calibrated(plan: &Plan, lanes: Lanes, threads: usize) -> Option<gearsweep::sweep::execute::Calibrated> {
+    if plan.spec.continuation.is_some() {
+        return None;
+    }
+    let kernel = lanes.kernel_for(plan.chain_count(), threads);
+    let (plain, recorded) = job_periods(plan);
+    let cal = plan.spec.run.sample_period.min(80) as u64;
+    let probe = 2 * PROBES as u64 * cal * kernel.map_or(1, |k| k.width()) as u64;
+    if (plain as u64 + recorded as u64).saturating_mul(plan.count) < 100 * probe {
+        return None;
+    }
+    let c = calibrate(plan, kernel);
+    Some(gearsweep::sweep::execute::Calibrated {
+        per_job_s: c.plain_s * plain as f64 + c.recorded_s * recorded as f64,
+        threads_used: threads_used(plan, threads),
+        how: format!(
+            "the best of {PROBES} probes of {} plain and {} recorded periods of job 0 on {}: {:.1} µs a period, {:.1} recorded",
+            c.cal,
+            c.cal,
+            describe(kernel),
+            c.plain_s * 1e6,
+            c.recorded_s * 1e6
+        ),
+    })
 }
 
 /// What `plan`'s calibration measured: the probe's length (periods) and the cost of a

@@ -64,7 +64,10 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
         }
     }
     let out = out.unwrap_or_else(|| PathBuf::from("results").join(&plan.spec.name));
-    let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, lanes, level: level_run };
+    // plan's calibration, stored beside the wall time (not for a run found complete)
+    let complete = !force && gearsweep::store::dir::ResultsDir::new(&out).manifest().exists();
+    let calibrated = if complete { None } else { super::plan::calibrated(&plan, lanes, threads) };
+    let opts = RunOptions { out: out.clone(), threads, resume, force, shard: shard_pair, lanes, level: level_run, calibrated };
     let mut hint = resume_command(&spec, &out, shard_text.as_deref(), t.map(|_| threads), profile.as_deref(), lanes);
     if let (Some(k), Some(b)) = (level, &base) {
         hint = hint.replace(" --resume", &format!(" --level {k} --base {} --resume", sh(&b.display().to_string())));
@@ -87,6 +90,14 @@ pub fn run(args: Args) -> Result<ExitCode, UsageError> {
                 if threads == 1 { "" } else { "s" },
                 counts.join(", ")
             );
+            if let Some(e) = s.estimate_s {
+                println!(
+                    "estimate  {} for these {} jobs (gearsweep plan's calibration at the start); took {:.2}× that",
+                    gearsweep::sweep::human_duration(e),
+                    s.ran,
+                    s.wall_s / e
+                );
+            }
             if s.step_warnings > 0 {
                 println!("warning: {} jobs have max h·rho(J) > 2.5; raise steps_per_period", s.step_warnings);
             }

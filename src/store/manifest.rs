@@ -99,6 +99,26 @@ pub struct Manifest {
     /// `--level k --base DIR`: SHA-256 of the base directory's manifest.json
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base: Option<String>,
+    /// what `plan`'s calibration, run at the start, expected of the jobs this run ran
+    /// (issue 40), beside `wall_time_s`; `None` where the run did not calibrate (a probe
+    /// would cost more than 1 % of the run, a `[continue]` spec) and in a merge
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<Estimate>,
+}
+
+/// `plan`'s estimate of a run, as its manifest records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// the calibrated cost of one job (s)
+    pub per_job_s: f64,
+    /// the jobs this run ran (every level of a refined run)
+    pub jobs: u64,
+    /// the threads they were estimated on (one per chain at most)
+    pub threads_used: usize,
+    /// per_job_s × jobs / threads_used
+    pub seconds: f64,
+    /// how it was calibrated (the probe, the kernel)
+    pub calibration: String,
 }
 
 /// One file of a results directory as the manifest records it.

@@ -51,6 +51,33 @@ pub struct RunOptions {
     pub lanes: Lanes,
     /// `--level k --base DIR`: run level k's share, planned from the base
     pub level: Option<LevelRun>,
+    /// `plan`'s calibration of a job, made before the run (stored with the jobs it ran
+    /// in the manifest's `estimate`)
+    pub calibrated: Option<Calibrated>,
+}
+
+/// `plan`'s calibration of a job on the path the run takes.
+#[derive(Debug, Clone)]
+pub struct Calibrated {
+    /// the cost of one job (s)
+    pub per_job_s: f64,
+    /// the threads the run can keep busy (one per chain at most)
+    pub threads_used: usize,
+    /// the probe and kernel
+    pub how: String,
+}
+
+impl Calibrated {
+    /// What it expects of `jobs` jobs, as the manifest records it.
+    pub fn estimate(&self, jobs: u64) -> crate::store::manifest::Estimate {
+        crate::store::manifest::Estimate {
+            per_job_s: self.per_job_s,
+            jobs,
+            threads_used: self.threads_used,
+            seconds: self.per_job_s * jobs as f64 / self.threads_used.max(1) as f64,
+            calibration: self.how.clone(),
+        }
+    }
 }
 
 /// A shard of one `[refine]` level after the grid (`--level k --base DIR`).
@@ -77,6 +104,8 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// jobs whose step guard fired
     pub step_warnings: u64,
+    /// what the calibration expected of the jobs run (s), when it ran
+    pub estimate_s: Option<f64>,
 }
 
 /// Flush parts once the rows held reach this many (a few jobs with long recordings).
@@ -375,10 +404,12 @@ pub fn run_sweep(plan: &Plan, opts: &RunOptions, report: &dyn Report) -> Result<
     } else if plan.spec.refine.is_some() && opts.shard.is_some() {
         manifest.level = Some(0);
     }
+    manifest.estimate = opts.calibrated.as_ref().filter(|_| ran > 0).map(|c| c.estimate(ran));
+    let estimate_s = manifest.estimate.as_ref().map(|e| e.seconds);
     manifest.files = Some(dir.table_sums()?);
     write_text(&dir.manifest(), &manifest.to_json())?;
     std::fs::remove_dir_all(&parts).map_err(|e| StoreError::at(&parts, e))?;
-    Ok(RunSummary { total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings })
+    Ok(RunSummary { total, ran, skipped, counts: all_counts, wall_s: wall, step_warnings: warnings, estimate_s })
 }
 
 /// What opening the results directory found.
@@ -395,7 +426,7 @@ enum Opened {
 /// A run found complete: its counts, nothing run.
 fn complete(counts: BTreeMap<String, u64>) -> Opened {
     let total = counts.values().sum();
-    Opened::Done(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0 })
+    Opened::Done(RunSummary { total, ran: 0, skipped: total, counts, wall_s: 0.0, step_warnings: 0, estimate_s: None })
 }
 
 fn open_output(plan: &Plan, opts: &RunOptions, dir: &ResultsDir, me: &str, report: &dyn Report) -> Result<Opened, RunError> {
@@ -648,5 +679,6 @@ pub(super) fn new_manifest(
         levels: plan.spec.refine.as_ref().map(|_| plan.level_counts()),
         level: None,
         base: None,
+        estimate: None,
     }
 }

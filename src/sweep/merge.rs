@@ -348,6 +348,8 @@ fn merged_manifest(
     m.levels = plan.spec.refine.as_ref().map(|_| plan.levels_done());
     m.level = None;
     m.base = None;
+    // each shard's manifest holds its own estimate; the merge ran no jobs
+    m.estimate = None;
     m.status_counts = counts.clone();
     m.panics = manifests.iter().flat_map(|m| m.panics.clone()).collect();
     m.panics.sort_by_key(|p| p.job_id);

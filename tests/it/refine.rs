@@ -558,7 +558,7 @@ fn with_multipliers_the_default_on_also_takes_the_circle() {
 
 /// Issue 40: `plan --base DIR` of a refined line: the level after the base's is the jobs
 /// its rows plan, exactly as the whole run made it, and the levels after that are
-/// expected as many as it each (1-D); a base holding every level leaves nothing; a
+/// expected by the model (`Lattice::growth` of the level's flagged intervals); a base holding every level leaves nothing; a
 /// shard, another spec's results and a spec without `[refine]` are refused (exit 2).
 #[test]
 fn plan_with_a_base_expects_the_next_level_exactly_issue_40() {
@@ -575,12 +575,34 @@ fn plan_with_a_base_expects_the_next_level_exactly_issue_40() {
     let line = out.lines().find(|l| l.starts_with("expected")).unwrap_or_else(|| panic!("{out}"));
     let n1 = counts[1];
     assert!(line.contains(&format!("level 1: {n1} jobs, planned from its rows")), "{line}");
-    assert!(
-        line.contains("holds levels 0 … 0, 6 jobs") && line.contains("levels 2 … 3: about as many as the level before each"),
-        "{line}"
-    );
-    let left: u64 = line["expected  ".len()..].split_whitespace().next().unwrap().parse().unwrap();
-    assert_eq!(left, 3 * n1, "{line}");
+    assert!(line.contains("holds levels 0 … 0, 6 jobs") && line.contains("levels 2 … 3 about "), "{line}");
+    let left = |line: &str| -> u64 { line["expected  ".len()..].split_whitespace().next().unwrap().parse().unwrap() };
+    let growth = |line: &str| -> f64 {
+        let t = line.split("each the one before times ").nth(1).unwrap_or_else(|| panic!("{line}"));
+        let g: f64 = t[..t.find(',').unwrap()].parse().unwrap();
+        let bands: f64 = t.split("the larger of ").nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
+        let f: f64 = t.split("f = ").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap();
+        assert!((g - bands.max(1.0 + f)).abs() <= 1e-3, "{line}");
+        g
+    };
+    // the model: each later level the growth times the one before (1 … 2 in 1-D: the
+    // mean of max(1, flagged neighbours)), capped at what a level can add (5·2^(j−1))
+    let g = growth(line);
+    assert!((1.0..=2.0).contains(&g), "{line}");
+    assert!(line.contains("the mean over level 1's flagged intervals of max(1, its flagged neighbours)"), "{line}");
+    assert!(line.contains(&format!("f = {:.3} = {n1} of the 5 level 1 could add", n1 as f64 / 5.0)), "{line}");
+    let (l2, l3) = ((n1 as f64 * g).min(10.0), (n1 as f64 * g * g).min(20.0));
+    assert!((left(line) as f64 - (n1 as f64 + l2 + l3)).abs() <= 0.5 + 0.01 * left(line) as f64, "{line}");
+    // after level 1: level 2 exact, level 3 from level 2's own flagged intervals
+    let m1 = sharded(sp, 1, 1, &d.join("shards1"));
+    let out = ok(&["plan", sp, "--base", m1.to_str().unwrap(), "--threads", "2"]);
+    let line = out.lines().find(|l| l.starts_with("expected")).unwrap_or_else(|| panic!("{out}"));
+    let n2 = counts[2];
+    assert!(line.contains(&format!("level 2: {n2} jobs, planned from its rows")), "{line}");
+    let g = growth(line);
+    assert!((1.0..=2.0).contains(&g), "{line}");
+    let l3 = (n2 as f64 * g).min(20.0);
+    assert!((left(line) as f64 - (n2 as f64 + l3)).abs() <= 0.5 + 0.01 * left(line) as f64, "{line}");
     let out = ok(&["plan", sp, "--base", whole.to_str().unwrap()]);
     assert!(out.contains(&format!("expected  nothing left: {} holds every level, {counts:?} jobs", whole.display())), "{out}");
     let shard = d.join("shards").join("L0-0");

@@ -358,6 +358,48 @@ fn directories_of_the_old_plan_order_are_refused() {
     assert!(err.contains("alphabetical order"), "{err}");
 }
 
+/// Issue 40: a run large enough for `plan`'s probe to cost at most 1 % of it calibrates
+/// at its start, prints the estimate of the jobs it ran against the time they took, and
+/// stores it in the manifest beside `wall_time_s`; a run as small as the probe does not.
+#[test]
+fn a_run_stores_plans_estimate_beside_its_wall_time_issue_40() {
+    let d = tmp("run-estimate");
+    std::fs::create_dir_all(&d).unwrap();
+    // 200 jobs of 30 periods on the scalar path: 6000 job-periods, 100 × the probe's
+    // 2 × 3 × 10 (sample_period 10 is the probe's length)
+    let spec = d.join("many.toml");
+    std::fs::write(
+        &spec,
+        "name = \"many\"\nsystem = \"II\"\n[run]\nsample_period = 10\ntransient = 10\nrecord = 10\n[grid]\nOmega = { from = 1.0, to = 3.0, n = 200 }\n",
+    )
+    .unwrap();
+    let out = d.join("many");
+    let (c, so, e) =
+        run(&["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--lanes", "1", "--threads", "1", "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    let line = so.lines().find(|l| l.starts_with("estimate")).unwrap_or_else(|| panic!("{so}"));
+    assert!(line.contains("for these 200 jobs (gearsweep plan's calibration at the start); took "), "{line}");
+    let m = crate::verify::manifest(&out);
+    let est = &m["estimate"];
+    let (per_job, seconds) = (est["per_job_s"].as_f64().unwrap(), est["seconds"].as_f64().unwrap());
+    assert_eq!((est["jobs"].as_u64(), est["threads_used"].as_u64()), (Some(200), Some(1)), "{est}");
+    assert!(per_job > 0.0 && (seconds - per_job * 200.0).abs() <= 1e-12 * seconds, "{est}");
+    assert!(
+        est["calibration"].as_str().unwrap().contains("probes of 10 plain and 10 recorded periods of job 0 on 1 (scalar)"),
+        "{est}"
+    );
+    let ratio: f64 = line.rsplit("took ").next().unwrap().trim_end_matches("× that").parse().unwrap();
+    let wall = m["wall_time_s"].as_f64().unwrap();
+    assert!((ratio - wall / seconds).abs() <= 0.006 * ratio.max(1.0), "{ratio} against {wall} / {seconds}");
+    // the same spec with 100 jobs: the probe would be 2 % of it
+    std::fs::write(&spec, std::fs::read_to_string(&spec).unwrap().replace("n = 200", "n = 100")).unwrap();
+    let small = d.join("fewer");
+    let (c, so, e) = run(&["run", spec.to_str().unwrap(), "--out", small.to_str().unwrap(), "--lanes", "1", "--quiet"]);
+    assert_eq!(c, 0, "{e}");
+    assert!(!so.lines().any(|l| l.starts_with("estimate")), "{so}");
+    assert!(crate::verify::manifest(&small).get("estimate").is_none());
+}
+
 /// Issue 40: `plan`'s estimate is its parts: the plain periods (System I's
 /// `sample_period` and the transient) at the measured plain rate and the recorded ones at
 /// the recorded rate (the Lyapunov tangents), as printed; and a seeded
