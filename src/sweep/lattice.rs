@@ -50,10 +50,6 @@ impl Lattice {
         let halves = if both_directions { 2 } else { 1 };
         Lattice { dims: r.dims, scale: 1 << r.levels, n, rest, charts: rest * halves }
     }
-    /// Lattice positions along refined axis `a`.
-    pub fn extent(&self, a: usize) -> u64 {
-        (self.n[a] - 1) * self.scale + 1
-    }
     /// The chart and lattice position of level-0 job `id`.
     pub fn level0(&self, id: u64) -> (u64, [u64; 2]) {
         let grid = self.n[0] * self.n[1] * self.rest;
@@ -77,8 +73,7 @@ impl Lattice {
     /// The most jobs every level together could add to the grid's (every interval or cell
     /// halved `levels` times), saturating.
     pub fn worst_case(&self) -> u128 {
-        let per: u128 = (0..self.dims).map(|a| self.extent(a) as u128).product();
-        per.saturating_mul(self.charts as u128)
+        self.points_at(self.scale.trailing_zeros())
     }
 }
 
